@@ -1,0 +1,4 @@
+//! The thesis's problems declared with `ocp!`, and the code that runs its
+//! scenarios (see `../shared/SCENARIOS.md`).
+
+pub mod models;

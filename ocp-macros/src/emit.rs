@@ -1,0 +1,398 @@
+//! A lowered [`Model`] into Rust: a unit type implementing
+//! `::ocp_runtime::OcpModel`, each function straight-line code over
+//! fixed-size arrays (so no index can panic), one `let` per shared node.
+
+use crate::ast::Problem;
+use crate::lower::{Constraint, Function, Model};
+use crate::sym::{Cmp, Graph, Id, Node, Op1, Op2};
+use proc_macro2::{Literal, TokenStream};
+use quote::{format_ident, quote};
+
+/// Which argument slice a variable index lives in.
+struct Layout {
+    nx: usize,
+    nu: usize,
+}
+
+/// One output argument: its name and the `(index, node)` pairs written.
+struct Output {
+    name: &'static str,
+    len: usize,
+    writes: Vec<(usize, Id)>,
+}
+
+fn float(v: f64) -> TokenStream {
+    if v.is_nan() {
+        quote!(f64::NAN)
+    } else if v == f64::INFINITY {
+        quote!(f64::INFINITY)
+    } else if v == f64::NEG_INFINITY {
+        quote!(f64::NEG_INFINITY)
+    } else if v < 0.0 {
+        let l = Literal::f64_suffixed(-v);
+        quote!((-#l))
+    } else {
+        let l = Literal::f64_suffixed(v);
+        quote!(#l)
+    }
+}
+
+fn operand(g: &Graph, lay: &Layout, id: Id) -> TokenStream {
+    match g.node(id) {
+        Node::Const(bits) => float(f64::from_bits(bits)),
+        Node::Var(v) => {
+            let v = v as usize;
+            if v < lay.nx {
+                quote!(x[#v])
+            } else if v < lay.nx + lay.nu {
+                let i = v - lay.nx;
+                quote!(u[#i])
+            } else {
+                let i = v - lay.nx - lay.nu;
+                quote!(p[#i])
+            }
+        }
+        _ => {
+            let t = format_ident!("t{}", id);
+            quote!(#t)
+        }
+    }
+}
+
+fn node_expr(g: &Graph, lay: &Layout, id: Id) -> TokenStream {
+    let o = |c: Id| operand(g, lay, c);
+    match g.node(id) {
+        Node::Const(_) | Node::Var(_) => o(id),
+        Node::Unary(op, a) => {
+            let a = o(a);
+            match op {
+                Op1::Neg => quote!(-#a),
+                Op1::Sin => quote!(#a.sin()),
+                Op1::Cos => quote!(#a.cos()),
+                Op1::Tan => quote!(#a.tan()),
+                Op1::Asin => quote!(#a.asin()),
+                Op1::Acos => quote!(#a.acos()),
+                Op1::Atan => quote!(#a.atan()),
+                Op1::Sinh => quote!(#a.sinh()),
+                Op1::Cosh => quote!(#a.cosh()),
+                Op1::Tanh => quote!(#a.tanh()),
+                Op1::Exp => quote!(#a.exp()),
+                Op1::Ln => quote!(#a.ln()),
+                Op1::Sqrt => quote!(#a.sqrt()),
+                Op1::Abs => quote!(#a.abs()),
+            }
+        }
+        Node::Binary(op, a, b) => {
+            let (a, b) = (o(a), o(b));
+            match op {
+                Op2::Add => quote!(#a + #b),
+                Op2::Sub => quote!(#a - #b),
+                Op2::Mul => quote!(#a * #b),
+                Op2::Div => quote!(#a / #b),
+                Op2::Pow => quote!(#a.powf(#b)),
+                Op2::Atan2 => quote!(#a.atan2(#b)),
+            }
+        }
+        Node::Powi(a, n) => {
+            let a = o(a);
+            match n {
+                2 => quote!(#a * #a),
+                3 => quote!(#a * #a * #a),
+                -1 => quote!(1.0f64 / #a),
+                _ => quote!(#a.powi(#n)),
+            }
+        }
+        Node::Select(c, a, b, t, e) => {
+            let (a, b, t, e) = (o(a), o(b), o(t), o(e));
+            let cmp = match c {
+                Cmp::Lt => quote!(<),
+                Cmp::Le => quote!(<=),
+                Cmp::Gt => quote!(>),
+                Cmp::Ge => quote!(>=),
+            };
+            quote!(if #a #cmp #b { #t } else { #e })
+        }
+    }
+}
+
+/// The statements that compute `outputs` and write them.
+fn body(g: &Graph, lay: &Layout, outputs: &[Output]) -> TokenStream {
+    let roots: Vec<Id> = outputs.iter().flat_map(|o| o.writes.iter().map(|w| w.1)).collect();
+    let mut stmts = TokenStream::new();
+    for id in g.topo_order(&roots) {
+        if g.is_leaf(id) {
+            continue;
+        }
+        let t = format_ident!("t{}", id);
+        let e = node_expr(g, lay, id);
+        stmts.extend(quote!(let #t: f64 = #e;));
+    }
+    for out in outputs {
+        let name = format_ident!("{}", out.name);
+        for &(i, id) in &out.writes {
+            let v = operand(g, lay, id);
+            stmts.extend(quote!(#name[#i] = #v;));
+        }
+    }
+    stmts
+}
+
+fn values(name: &'static str, f: &Function) -> Output {
+    Output { name, len: f.values.len(), writes: f.values.iter().copied().enumerate().collect() }
+}
+
+/// Column-major nonzeros of a row-major Jacobian of nodes.
+fn jac(name: &'static str, rows: &[Vec<Id>], cols: usize) -> Output {
+    let m = rows.len();
+    let mut writes = Vec::new();
+    for j in 0..cols {
+        for (i, row) in rows.iter().enumerate() {
+            if row[j] != Graph::ZERO {
+                writes.push((i + j * m, row[j]));
+            }
+        }
+    }
+    Output { name, len: m * cols, writes }
+}
+
+fn nz_indices(o: &Output) -> TokenStream {
+    let idx = o.writes.iter().map(|w| w.0);
+    quote!(&[#(#idx),*])
+}
+
+struct Arg {
+    name: &'static str,
+    len: usize,
+}
+
+/// A whole trait method: size checks, then the body.
+fn method(
+    g: &Graph,
+    lay: &Layout,
+    fn_name: &str,
+    inputs: &[Arg],
+    outputs: &[Output],
+    stats: &mut Vec<TokenStream>,
+) -> TokenStream {
+    let fname = format_ident!("{}", fn_name);
+    let mut params = Vec::new();
+    let mut checks = Vec::new();
+    for a in inputs {
+        let n = format_ident!("{}", a.name);
+        let len = a.len;
+        let s = a.name;
+        params.push(quote!(#n: &[f64]));
+        checks.push(quote!(let #n: &[f64; #len] = ::ocp_runtime::model::fixed(#n, #s)?;));
+    }
+    for o in outputs {
+        let n = format_ident!("{}", o.name);
+        let len = o.len;
+        let s = o.name;
+        params.push(quote!(#n: &mut [f64]));
+        checks.push(quote!(let #n: &mut [f64; #len] = ::ocp_runtime::model::fixed_mut(#n, #s)?;));
+    }
+    let code = body(g, lay, outputs);
+    let roots: Vec<Id> = outputs.iter().flat_map(|o| o.writes.iter().map(|w| w.1)).collect();
+    let ops = g.dag_ops(&roots);
+    let tree = g.tree_ops(&roots) as u128;
+    let nonzeros = roots.len();
+    let entries: usize = outputs.iter().map(|o| o.len).sum();
+    stats.push(quote!(::ocp_runtime::CodegenStats {
+        function: #fn_name, ops: #ops, tree_ops: #tree, nonzeros: #nonzeros, entries: #entries
+    }));
+    quote! {
+        #[inline]
+        fn #fname(#(#params),*) -> ::core::result::Result<(), ::ocp_runtime::ModelError> {
+            #(#checks)*
+            #code
+            Ok(())
+        }
+    }
+}
+
+fn floats(v: impl IntoIterator<Item = f64>) -> TokenStream {
+    let items = v.into_iter().map(float);
+    quote!(&[#(#items),*])
+}
+
+fn soft(cs: &[Constraint]) -> TokenStream {
+    let items = cs.iter().map(|c| match c.soft {
+        None => quote!(None),
+        Some((l1, l2)) => {
+            let (l1, l2) = (float(l1), float(l2));
+            quote!(Some(::ocp_runtime::SoftPenalty { l1: #l1, l2: #l2 }))
+        }
+    });
+    quote!(&[#(#items),*])
+}
+
+fn strs(v: &[String]) -> TokenStream {
+    quote!(&[#(#v),*])
+}
+
+pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
+    let g = &m.graph;
+    let (nx, nu, np) = (m.nx(), m.nu(), m.np());
+    let lay = Layout { nx, nu };
+    let (ny, nyn, ng, ngn) = (
+        m.stage_residual.values.len(),
+        m.terminal_residual.values.len(),
+        m.path.len(),
+        m.terminal.len(),
+    );
+    let x = || Arg { name: "x", len: nx };
+    let u = || Arg { name: "u", len: nu };
+    let p = || Arg { name: "p", len: np };
+    let mut stats = Vec::new();
+
+    let dyn_jx = jac("jac_x", &m.dynamics.jac_x, nx);
+    let dyn_ju = jac("jac_u", &m.dynamics.jac_u, nu);
+    let st_jx = jac("jac_x", &m.stage_residual.jac_x, nx);
+    let st_ju = jac("jac_u", &m.stage_residual.jac_u, nu);
+    let te_jx = jac("jac_x", &m.terminal_residual.jac_x, nx);
+    let pc_jx = jac("jac_x", &m.path_fn.jac_x, nx);
+    let pc_ju = jac("jac_u", &m.path_fn.jac_u, nu);
+    let tc_jx = jac("jac_x", &m.terminal_fn.jac_x, nx);
+    let nz = [&dyn_jx, &dyn_ju, &st_jx, &st_ju, &te_jx, &pc_jx, &pc_ju, &tc_jx].map(nz_indices);
+    let [dyn_jx_nz, dyn_ju_nz, st_jx_nz, st_ju_nz, te_jx_nz, pc_jx_nz, pc_ju_nz, tc_jx_nz] = nz;
+    let path_uses_u: Vec<bool> = (0..ng).map(|i| m.path_fn.jac_u[i].iter().any(|&d| d != Graph::ZERO)).collect();
+
+    let methods = [
+        method(g, &lay, "dynamics", &[x(), u(), p()], &[values("x_next", &m.dynamics)], &mut stats),
+        method(
+            g,
+            &lay,
+            "dynamics_jac",
+            &[x(), u(), p()],
+            &[values("x_next", &m.dynamics), dyn_jx, dyn_ju],
+            &mut stats,
+        ),
+        method(g, &lay, "stage_residual", &[x(), u(), p()], &[values("r", &m.stage_residual)], &mut stats),
+        method(
+            g,
+            &lay,
+            "stage_residual_jac",
+            &[x(), u(), p()],
+            &[values("r", &m.stage_residual), st_jx, st_ju],
+            &mut stats,
+        ),
+        method(g, &lay, "terminal_residual", &[x(), p()], &[values("r", &m.terminal_residual)], &mut stats),
+        method(
+            g,
+            &lay,
+            "terminal_residual_jac",
+            &[x(), p()],
+            &[values("r", &m.terminal_residual), te_jx],
+            &mut stats,
+        ),
+        method(g, &lay, "path_constraints", &[x(), u(), p()], &[values("g", &m.path_fn)], &mut stats),
+        method(
+            g,
+            &lay,
+            "path_constraints_jac",
+            &[x(), u(), p()],
+            &[values("g", &m.path_fn), pc_jx, pc_ju],
+            &mut stats,
+        ),
+        method(g, &lay, "terminal_constraints", &[x(), p()], &[values("g", &m.terminal_fn)], &mut stats),
+        method(
+            g,
+            &lay,
+            "terminal_constraints_jac",
+            &[x(), p()],
+            &[values("g", &m.terminal_fn), tc_jx],
+            &mut stats,
+        ),
+    ];
+    let ode = match &m.ode {
+        Some(f) => {
+            let out = Output { name: "xdot", len: nx, writes: f.iter().copied().enumerate().collect() };
+            method(g, &lay, "ode", &[x(), u(), p()], &[out], &mut stats)
+        }
+        None => quote! {
+            fn ode(x: &[f64], u: &[f64], p: &[f64], xdot: &mut [f64]) -> ::core::result::Result<(), ::ocp_runtime::ModelError> {
+                Err(::ocp_runtime::ModelError::NoOde)
+            }
+        },
+    };
+
+    let Problem { attrs, vis, name, .. } = problem;
+    let name_str = name.to_string();
+    let horizon = m.horizon;
+    let dt = match m.dt {
+        Some(v) => {
+            let v = float(v);
+            quote!(Some(#v))
+        }
+        None => quote!(None),
+    };
+    let (state_names, control_names, param_names) =
+        (strs(&m.state_names), strs(&m.control_names), strs(&m.param_names));
+    let x_lo = floats(m.x_bounds.iter().map(|b| b.0));
+    let x_hi = floats(m.x_bounds.iter().map(|b| b.1));
+    let u_lo = floats(m.u_bounds.iter().map(|b| b.0));
+    let u_hi = floats(m.u_bounds.iter().map(|b| b.1));
+    let pc_lo = floats(m.path.iter().map(|c| c.lo));
+    let pc_hi = floats(m.path.iter().map(|c| c.hi));
+    let tc_lo = floats(m.terminal.iter().map(|c| c.lo));
+    let tc_hi = floats(m.terminal.iter().map(|c| c.hi));
+    let pc_soft = soft(&m.path);
+    let tc_soft = soft(&m.terminal);
+
+    quote! {
+        #(#attrs)*
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+        #vis struct #name;
+
+        #[allow(unused_variables, clippy::all)]
+        impl ::ocp_runtime::OcpModel for #name {
+            const NAME: &'static str = #name_str;
+            const NX: usize = #nx;
+            const NU: usize = #nu;
+            const NP: usize = #np;
+            const NY: usize = #ny;
+            const NYN: usize = #nyn;
+            const NG: usize = #ng;
+            const NGN: usize = #ngn;
+            const HORIZON: usize = #horizon;
+            const DT: Option<f64> = #dt;
+            const STATE_NAMES: &'static [&'static str] = #state_names;
+            const CONTROL_NAMES: &'static [&'static str] = #control_names;
+            const PARAM_NAMES: &'static [&'static str] = #param_names;
+            const STATE_LOWER: &'static [f64] = #x_lo;
+            const STATE_UPPER: &'static [f64] = #x_hi;
+            const CONTROL_LOWER: &'static [f64] = #u_lo;
+            const CONTROL_UPPER: &'static [f64] = #u_hi;
+            const PATH_LOWER: &'static [f64] = #pc_lo;
+            const PATH_UPPER: &'static [f64] = #pc_hi;
+            const PATH_SOFT: &'static [Option<::ocp_runtime::SoftPenalty>] = #pc_soft;
+            const PATH_USES_CONTROL: &'static [bool] = &[#(#path_uses_u),*];
+            const TERMINAL_LOWER: &'static [f64] = #tc_lo;
+            const TERMINAL_UPPER: &'static [f64] = #tc_hi;
+            const TERMINAL_SOFT: &'static [Option<::ocp_runtime::SoftPenalty>] = #tc_soft;
+            const DYNAMICS_JAC_X_NZ: &'static [usize] = #dyn_jx_nz;
+            const DYNAMICS_JAC_U_NZ: &'static [usize] = #dyn_ju_nz;
+            const STAGE_JAC_X_NZ: &'static [usize] = #st_jx_nz;
+            const STAGE_JAC_U_NZ: &'static [usize] = #st_ju_nz;
+            const TERMINAL_JAC_X_NZ: &'static [usize] = #te_jx_nz;
+            const PATH_JAC_X_NZ: &'static [usize] = #pc_jx_nz;
+            const PATH_JAC_U_NZ: &'static [usize] = #pc_ju_nz;
+            const TERMINAL_CONSTRAINT_JAC_X_NZ: &'static [usize] = #tc_jx_nz;
+            const CODEGEN_STATS: &'static [::ocp_runtime::CodegenStats] = &[#(#stats),*];
+
+            #(#methods)*
+            #ode
+        }
+    }
+}
+
+/// What is emitted when the declaration has errors: the type alone, so that
+/// the user sees the real errors and not a cascade of "cannot find type".
+pub fn stub(problem: &Problem) -> TokenStream {
+    let Problem { attrs, vis, name, .. } = problem;
+    quote! {
+        #(#attrs)*
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+        #vis struct #name;
+    }
+}

@@ -1,0 +1,247 @@
+//! Every function `ocp!` emits for S1 and S5, and every Jacobian, against
+//! central finite differences at many random points; the integrators and
+//! the exact unicycle map against independent hand-written versions.
+
+use generated_examples::models::{AerialMpcS1, AerialMpcS2, UnicycleQuadratic, UnicycleQuartic};
+use ocp_runtime::{ModelError, OcpModel};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+/// A function of (x, u) into an output vector.
+type Eval<'a> = dyn Fn(&[f64], &[f64], &mut [f64]) + 'a;
+
+/// Compares an analytic column-major Jacobian with central differences of `f`
+/// in the inputs `z` (`which` = 0 for x, 1 for u). Entries outside the
+/// declared sparsity must be untouched (they hold NaN on entry) and the true
+/// derivative there must vanish.
+fn check_jacobian(
+    label: &str,
+    f: &Eval,
+    x: &[f64],
+    u: &[f64],
+    which: usize,
+    rows: usize,
+    jac: &[f64],
+    nz: &[usize],
+) {
+    let cols = if which == 0 { x.len() } else { u.len() };
+    assert_eq!(jac.len(), rows * cols);
+    let mut fp = vec![0.0; rows];
+    let mut fm = vec![0.0; rows];
+    for j in 0..cols {
+        let (mut xp, mut up) = (x.to_vec(), u.to_vec());
+        let (mut xm, mut um) = (x.to_vec(), u.to_vec());
+        let base = if which == 0 { x[j] } else { u[j] };
+        let h = 1e-6 * (1.0 + base.abs());
+        if which == 0 {
+            xp[j] += h;
+            xm[j] -= h;
+        } else {
+            up[j] += h;
+            um[j] -= h;
+        }
+        f(&xp, &up, &mut fp);
+        f(&xm, &um, &mut fm);
+        for i in 0..rows {
+            let fd = (fp[i] - fm[i]) / (2.0 * h);
+            let k = i + j * rows;
+            let got = if nz.contains(&k) {
+                assert!(jac[k].is_finite(), "{label}: declared nonzero ({i},{j}) not written");
+                jac[k]
+            } else {
+                assert!(jac[k].is_nan(), "{label}: entry ({i},{j}) outside the sparsity pattern was written");
+                0.0
+            };
+            let tol = 1e-6 * (1.0 + fd.abs().max(got.abs()));
+            assert!(
+                (got - fd).abs() <= tol,
+                "{label}: d out[{i}] / d {}[{j}] = {got}, finite differences say {fd}",
+                if which == 0 { "x" } else { "u" }
+            );
+        }
+    }
+}
+
+/// Checks all emitted functions of `M` at one point.
+fn check_point<M: OcpModel>(x: &[f64], u: &[f64], p: &[f64]) {
+    let (nx, nu) = (M::NX, M::NU);
+    let name = M::NAME;
+    // Dynamics: the value from `dynamics_jac` equals `dynamics`.
+    let mut f = vec![0.0; nx];
+    M::dynamics(x, u, p, &mut f).unwrap();
+    let mut f2 = vec![0.0; nx];
+    let mut a = vec![f64::NAN; nx * nx];
+    let mut b = vec![f64::NAN; nx * nu];
+    M::dynamics_jac(x, u, p, &mut f2, &mut a, &mut b).unwrap();
+    assert_eq!(f, f2, "{name}: dynamics and dynamics_jac disagree");
+    let dynf = |x: &[f64], u: &[f64], out: &mut [f64]| M::dynamics(x, u, p, out).unwrap();
+    check_jacobian(&format!("{name} dF/dx"), &dynf, x, u, 0, nx, &a, M::DYNAMICS_JAC_X_NZ);
+    check_jacobian(&format!("{name} dF/du"), &dynf, x, u, 1, nx, &b, M::DYNAMICS_JAC_U_NZ);
+
+    // Stage residual.
+    let ny = M::NY;
+    let mut r = vec![0.0; ny];
+    M::stage_residual(x, u, p, &mut r).unwrap();
+    let mut r2 = vec![0.0; ny];
+    let mut jx = vec![f64::NAN; ny * nx];
+    let mut ju = vec![f64::NAN; ny * nu];
+    M::stage_residual_jac(x, u, p, &mut r2, &mut jx, &mut ju).unwrap();
+    assert_eq!(r, r2);
+    let res = |x: &[f64], u: &[f64], out: &mut [f64]| M::stage_residual(x, u, p, out).unwrap();
+    check_jacobian(&format!("{name} dr/dx"), &res, x, u, 0, ny, &jx, M::STAGE_JAC_X_NZ);
+    check_jacobian(&format!("{name} dr/du"), &res, x, u, 1, ny, &ju, M::STAGE_JAC_U_NZ);
+
+    // Terminal residual.
+    let nyn = M::NYN;
+    let mut rn = vec![0.0; nyn];
+    let mut jxn = vec![f64::NAN; nyn * nx];
+    M::terminal_residual_jac(x, p, &mut rn, &mut jxn).unwrap();
+    let tres = |x: &[f64], _u: &[f64], out: &mut [f64]| M::terminal_residual(x, p, out).unwrap();
+    check_jacobian(&format!("{name} drN/dx"), &tres, x, u, 0, nyn, &jxn, M::TERMINAL_JAC_X_NZ);
+
+    // Path constraints.
+    let ng = M::NG;
+    let mut g = vec![0.0; ng];
+    let mut gx = vec![f64::NAN; ng * nx];
+    let mut gu = vec![f64::NAN; ng * nu];
+    M::path_constraints_jac(x, u, p, &mut g, &mut gx, &mut gu).unwrap();
+    let pc = |x: &[f64], u: &[f64], out: &mut [f64]| M::path_constraints(x, u, p, out).unwrap();
+    check_jacobian(&format!("{name} dg/dx"), &pc, x, u, 0, ng, &gx, M::PATH_JAC_X_NZ);
+    check_jacobian(&format!("{name} dg/du"), &pc, x, u, 1, ng, &gu, M::PATH_JAC_U_NZ);
+
+    // Terminal constraints.
+    let ngn = M::NGN;
+    let mut gn = vec![0.0; ngn];
+    let mut gxn = vec![f64::NAN; ngn * nx];
+    M::terminal_constraints_jac(x, p, &mut gn, &mut gxn).unwrap();
+    let tc = |x: &[f64], _u: &[f64], out: &mut [f64]| M::terminal_constraints(x, p, out).unwrap();
+    check_jacobian(&format!("{name} dgN/dx"), &tc, x, u, 0, ngn, &gxn, M::TERMINAL_CONSTRAINT_JAC_X_NZ);
+}
+
+fn random_aerial(rng: &mut StdRng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let x: Vec<f64> = (0..3)
+        .flat_map(|_| [rng.gen_range(0.0..6.0), rng.gen_range(-3.0..3.0), rng.gen_range(0.0..1.0), rng.gen_range(-4.0..4.0)])
+        .collect();
+    // Reorder to the declared layout: x[0..3], y[0..3], z[0..3], theta[0..3].
+    let x: Vec<f64> = (0..4).flat_map(|c| (0..3).map(move |r| (r, c))).map(|(r, c)| x[r * 4 + c]).collect();
+    let u: Vec<f64> = (0..9).map(|_| rng.gen_range(-0.7..0.7)).collect();
+    let p: Vec<f64> = (0..4).map(|_| rng.gen_range(-0.3..0.3)).collect();
+    (x, u, p)
+}
+
+#[test]
+fn aerial_functions_match_finite_differences() {
+    let mut rng = StdRng::seed_from_u64(1);
+    for _ in 0..200 {
+        let (x, u, p) = random_aerial(&mut rng);
+        check_point::<AerialMpcS1>(&x, &u, &p);
+        check_point::<AerialMpcS2>(&x, &u, &p);
+    }
+}
+
+#[test]
+fn aerial_sizes_and_constraints_are_as_declared() {
+    assert_eq!((AerialMpcS1::NX, AerialMpcS1::NU, AerialMpcS1::NP), (12, 9, 4));
+    assert_eq!((AerialMpcS1::NY, AerialMpcS1::NYN), (21, 12));
+    // Three pairs and three robot-to-observer distances, at stages 1..N.
+    assert_eq!((AerialMpcS1::NG, AerialMpcS1::NGN), (6, 6));
+    assert!(AerialMpcS1::PATH_USES_CONTROL.iter().all(|&b| !b));
+    assert_eq!((AerialMpcS1::HORIZON, AerialMpcS2::HORIZON), (20, 30));
+    assert_eq!((AerialMpcS1::DT, AerialMpcS2::DT), (Some(0.2), Some(0.1)));
+    assert_eq!(AerialMpcS1::STATE_NAMES[0], "x[0]");
+    assert_eq!(AerialMpcS1::STATE_NAMES[11], "theta[2]");
+    assert_eq!(AerialMpcS1::CONTROL_UPPER, &[0.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.7, 0.7, 0.7]);
+    assert_eq!(AerialMpcS1::STATE_LOWER[8], 0.0);
+    assert_eq!(AerialMpcS1::STATE_UPPER[11], f64::INFINITY);
+    // Pair (0, 1) at distance exactly 2 rc is on the boundary.
+    let mut x = vec![0.0; 12];
+    x[0] = 1.0;
+    x[1] = 1.0 + 2.0 * 0.225;
+    x[2] = 4.0;
+    let mut g = vec![0.0; 6];
+    AerialMpcS1::path_constraints(&x, &[0.0; 9], &[0.0; 4], &mut g).unwrap();
+    assert!(g[0].abs() < 1e-12, "g = {g:?}");
+}
+
+#[test]
+fn euler_dynamics_is_one_euler_step_of_the_ode() {
+    let mut rng = StdRng::seed_from_u64(2);
+    for _ in 0..50 {
+        let (x, u, p) = random_aerial(&mut rng);
+        let mut f = vec![0.0; 12];
+        let mut xdot = vec![0.0; 12];
+        AerialMpcS1::dynamics(&x, &u, &p, &mut f).unwrap();
+        AerialMpcS1::ode(&x, &u, &p, &mut xdot).unwrap();
+        // (6.1) written out by hand for robot 1.
+        let (xi, yi, th) = (x[1], x[4], x[10]);
+        let (vx, vz, wz) = (u[1], u[4], u[7]);
+        let (vxo, vyo, vzo, wzo) = (p[0], p[1], p[2], p[3]);
+        let want = [vx * th.cos() - vxo + yi * wzo, vx * th.sin() - vyo - xi * wzo, vz - vzo, wz - wzo];
+        for (k, idx) in [1, 4, 7, 10].into_iter().enumerate() {
+            assert!((xdot[idx] - want[k]).abs() < 1e-14);
+            assert!((f[idx] - (x[idx] + 0.2 * want[k])).abs() < 1e-14);
+        }
+    }
+}
+
+/// (3.2) written out independently, with its straight-line limit.
+fn unicycle_exact(x: &[f64], u: &[f64], delta: f64) -> [f64; 3] {
+    let (px, py, th) = (x[0], x[1], x[2]);
+    let (v, w) = (u[0], u[1]);
+    if w == 0.0 {
+        [px + v * delta * th.cos(), py + v * delta * th.sin(), th]
+    } else {
+        [
+            px + v / w * ((th + delta * w).sin() - th.sin()),
+            py + v / w * (th.cos() - (th + delta * w).cos()),
+            th + delta * w,
+        ]
+    }
+}
+
+#[test]
+fn unicycle_functions_match_finite_differences_and_the_exact_map() {
+    let mut rng = StdRng::seed_from_u64(3);
+    for k in 0..400 {
+        let x = [rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0), rng.gen_range(-4.0..4.0)];
+        // Every fourth point on the straight-line branch, and some just above it.
+        let w = match k % 4 {
+            0 => rng.gen_range(-1e-5..1e-5),
+            1 => rng.gen_range(-2e-3..2e-3),
+            _ => rng.gen_range(-0.8..0.8),
+        };
+        let u = [rng.gen_range(-0.6..0.6), w];
+        check_point::<UnicycleQuartic>(&x, &u, &[]);
+        check_point::<UnicycleQuadratic>(&x, &u, &[]);
+        let mut f = [0.0; 3];
+        UnicycleQuartic::dynamics(&x, &u, &[], &mut f).unwrap();
+        let want = unicycle_exact(&x, &u, 0.25);
+        // The reference's own rounding grows like |v / w| eps near w = 0.
+        let tol = 1e-12 + 4.0 * f64::EPSILON * (u[0] / u[1]).abs();
+        for i in 0..3 {
+            assert!((f[i] - want[i]).abs() < tol, "k {k}: {f:?} vs {want:?}");
+        }
+    }
+}
+
+#[test]
+fn quartic_residuals_square_to_the_running_cost() {
+    let (x, u) = ([0.3, -0.2, 0.5], [0.1, -0.4]);
+    let mut r = [0.0; 5];
+    UnicycleQuartic::stage_residual(&x, &u, &[], &mut r).unwrap();
+    let w = generated_examples::models::unicycle::s5_weights();
+    let cost: f64 = r.iter().zip(w).map(|(r, w)| w * r * r).sum();
+    let want = 1.0 * x[0].powi(4) + 5.0 * x[1].powi(2) + 0.1 * x[2].powi(4) + 0.125 * u[0].powi(4) + 0.0125 * u[1].powi(4);
+    assert!((cost - want).abs() < 1e-15);
+}
+
+#[test]
+fn wrong_lengths_are_typed_errors() {
+    let mut out = [0.0; 3];
+    let err = UnicycleQuartic::dynamics(&[0.0; 2], &[0.0; 2], &[], &mut out).unwrap_err();
+    assert_eq!(err, ModelError::Dimension { argument: "x", expected: 3, found: 2 });
+    let mut short = [0.0; 2];
+    let err = UnicycleQuartic::dynamics(&[0.0; 3], &[0.0; 2], &[], &mut short).unwrap_err();
+    assert_eq!(err, ModelError::Dimension { argument: "x_next", expected: 3, found: 2 });
+    assert_eq!(UnicycleQuartic::ode(&[0.0; 3], &[0.0; 2], &[], &mut out), Err(ModelError::NoOde));
+}
