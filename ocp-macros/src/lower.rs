@@ -282,7 +282,9 @@ impl Lowerer {
                 "the problem has no `dynamics`: add `dynamics ode(rk4, dt = ..) { der(x) = ..; }` or `dynamics discrete { next(x) = ..; }`",
             );
         }
-        if stage_res.is_empty() && term_res.is_empty() {
+        let declares_objective =
+            seen_items.contains_key("stage_residual") || seen_items.contains_key("terminal_residual");
+        if !declares_objective || (self.errors.is_empty() && stage_res.is_empty() && term_res.is_empty()) {
             self.errors.push(
                 problem.name.span(),
                 "the problem has no objective: add `stage_residual { .. }` and/or `terminal_residual { .. }` (least-squares rows)",
@@ -343,7 +345,7 @@ impl Lowerer {
     /// Checks that a new global name is not taken; reports and returns false if it is.
     fn check_fresh(&mut self, name: &Ident) -> bool {
         let s = name.to_string();
-        let prev = self.consts.get(&s).map(|c| ("a constant", c.1)).or_else(|| {
+        let prev = self.consts.get(&s).map(|c| ("constant", c.1)).or_else(|| {
             self.symbols.get(&s).map(|sym| (sym.kind.noun(), sym.span))
         });
         if let Some((what, _)) = prev {
@@ -652,7 +654,7 @@ impl Lowerer {
             Expr::Lit(_) => true,
             Expr::Path(p) => p.path.get_ident().map_or(false, |i| {
                 let s = i.to_string();
-                !self.symbols.contains_key(&s)
+                self.consts.contains_key(&s) || self.lookup_local(&s).is_some() || s == "PI" || s == "pi"
             }),
             Expr::Index(_) => false,
             Expr::Unary(u) => self.is_constant_syntax(&u.expr),

@@ -1,0 +1,12 @@
+use ocp_macros::ocp;
+
+ocp! {
+    pub struct P;
+    horizon = 10;
+    state x, theta;
+    control v, w;
+    dynamics discrete { next(x) = x + v * cos(thta); next(theta) = theta + w; }
+    stage_residual { x; theta; v; w; }
+}
+
+fn main() {}
