@@ -1,6 +1,19 @@
 //! The runtime of generated optimal-control solvers: the [`OcpModel`] trait
-//! that `ocp!` implements, and the solvers that drive it.
+//! that `ocp!` implements, and the real-time iteration solver that drives it.
+//!
+//! Everything a solver needs is allocated in its `new`; `prepare`,
+//! `feedback` and `shift` take `&mut self` and never allocate.
 
+pub mod error;
 pub mod model;
+pub mod qp;
+pub mod rti;
+pub mod settings;
+pub mod timing;
 
+pub use error::SolverError;
 pub use model::{CodegenStats, ModelError, OcpModel, SoftPenalty};
+pub use qp::QpStatus;
+pub use rti::{RtiSolver, SolveReport, StepReport};
+pub use settings::{QpForm, QpSolverKind, SolverSettings};
+pub use timing::Timings;

@@ -1,0 +1,63 @@
+//! Errors of the solvers. None allocates, so they can be returned from the
+//! real-time path.
+
+use crate::model::ModelError;
+
+/// Why a solver call was refused. A refused call leaves the solver as it was.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum SolverError {
+    /// A value was NaN or infinite.
+    #[error("{what} is not finite at stage {stage}, index {index}")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// The stage it was given for (0 where there is none).
+        stage: usize,
+        /// The component.
+        index: usize,
+    },
+    /// A slice had the wrong length.
+    #[error("{what} has length {found}, expected {expected}")]
+    Dimension {
+        /// Which input.
+        what: &'static str,
+        /// The length the problem needs.
+        expected: usize,
+        /// The length given.
+        found: usize,
+    },
+    /// A stage index beyond the horizon.
+    #[error("stage {stage} is outside the horizon 0..={horizon}")]
+    StageOutOfRange {
+        /// The stage given.
+        stage: usize,
+        /// The horizon `N`.
+        horizon: usize,
+    },
+    /// A bound was set where the declaration has none (the QP's rows are
+    /// fixed when the solver is created), or set to an infinite or empty value.
+    #[error("bound {what}[{index}] cannot be set: {reason}")]
+    Bound {
+        /// Which bound vector.
+        what: &'static str,
+        /// The component.
+        index: usize,
+        /// Why.
+        reason: &'static str,
+    },
+    /// A weight matrix that is not symmetric.
+    #[error("the weight matrix of stage {stage} is not symmetric")]
+    NotSymmetric {
+        /// The stage.
+        stage: usize,
+    },
+    /// Settings that do not fit together or out of range.
+    #[error("invalid settings: {0}")]
+    Settings(&'static str),
+    /// The QP back end could not be created.
+    #[error("the QP back end could not be created")]
+    QpSetup,
+    /// A generated model function refused its arguments (a bug in the caller's sizes).
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}

@@ -1,0 +1,183 @@
+//! Multiple-shooting linearization around the current guess, and the
+//! Gauss-Newton blocks of the cost.
+
+use crate::model::{ModelError, OcpModel};
+use nalgebra::{DMatrix, DVector};
+
+/// Column `k` of a column-major matrix as a slice.
+#[inline]
+pub fn col(m: &DMatrix<f64>, k: usize) -> &[f64] {
+    let r = m.nrows();
+    &m.as_slice()[k * r..(k + 1) * r]
+}
+
+/// Column `k` of a column-major matrix as a mutable slice.
+#[inline]
+pub fn col_mut(m: &mut DMatrix<f64>, k: usize) -> &mut [f64] {
+    let r = m.nrows();
+    &mut m.as_mut_slice()[k * r..(k + 1) * r]
+}
+
+/// The data the QP builders read: per stage `k` the dynamics
+/// `dx_{k+1} = A_k dx_k + B_k du_k + d_k`, the Gauss-Newton cost blocks
+/// `1/2 [dx; du]' [Q S; S' R] [dx; du] + [q; s]' [dx; du]`, and the
+/// constraint linearizations `g + Gx dx + Gu du`.
+pub struct Linearization {
+    pub a: Vec<DMatrix<f64>>,
+    pub b: Vec<DMatrix<f64>>,
+    /// Defects `F(x_k, u_k) - x_{k+1}`, one column per stage.
+    pub d: DMatrix<f64>,
+    pub q_xx: Vec<DMatrix<f64>>,
+    pub s_xu: Vec<DMatrix<f64>>,
+    pub r_uu: Vec<DMatrix<f64>>,
+    /// Gradient in x, one column per stage `0..=N`.
+    pub q_x: DMatrix<f64>,
+    /// Gradient in u, one column per stage.
+    pub r_u: DMatrix<f64>,
+    /// Path constraint values, one column per stage.
+    pub g: DMatrix<f64>,
+    pub g_x: Vec<DMatrix<f64>>,
+    pub g_u: Vec<DMatrix<f64>>,
+    /// Terminal constraint values and Jacobian.
+    pub g_n: DVector<f64>,
+    pub g_n_x: DMatrix<f64>,
+    /// The cost at the linearization point.
+    pub cost: f64,
+    // Jacobian buffers, one per stage: the generated functions write only
+    // their structural nonzeros, so each buffer keeps its zeros for good.
+    jac_x: Vec<DMatrix<f64>>,
+    jac_u: Vec<DMatrix<f64>>,
+    jac_x_n: DMatrix<f64>,
+    res: DVector<f64>,
+    res_n: DVector<f64>,
+    w_jx: DMatrix<f64>,
+    w_ju: DMatrix<f64>,
+    w_res: DVector<f64>,
+    w_jx_n: DMatrix<f64>,
+    w_res_n: DVector<f64>,
+    f: DVector<f64>,
+}
+
+/// What a linearization reads.
+pub struct Point<'a> {
+    pub x: &'a DMatrix<f64>,
+    pub u: &'a DMatrix<f64>,
+    pub p: &'a DMatrix<f64>,
+    pub yref: &'a DMatrix<f64>,
+    pub yref_n: &'a DVector<f64>,
+    pub w: &'a [DMatrix<f64>],
+    pub w_n: &'a DMatrix<f64>,
+}
+
+impl Linearization {
+    pub fn new<M: OcpModel>(n: usize) -> Self {
+        let (nx, nu, ny, nyn, ng, ngn) = (M::NX, M::NU, M::NY, M::NYN, M::NG, M::NGN);
+        let mats = |r: usize, c: usize, k: usize| (0..k).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
+        Linearization {
+            a: mats(nx, nx, n),
+            b: mats(nx, nu, n),
+            d: DMatrix::zeros(nx, n),
+            q_xx: mats(nx, nx, n + 1),
+            s_xu: mats(nx, nu, n),
+            r_uu: mats(nu, nu, n),
+            q_x: DMatrix::zeros(nx, n + 1),
+            r_u: DMatrix::zeros(nu, n),
+            g: DMatrix::zeros(ng, n),
+            g_x: mats(ng, nx, n),
+            g_u: mats(ng, nu, n),
+            g_n: DVector::zeros(ngn),
+            g_n_x: DMatrix::zeros(ngn, nx),
+            cost: 0.0,
+            jac_x: mats(ny, nx, n),
+            jac_u: mats(ny, nu, n),
+            jac_x_n: DMatrix::zeros(nyn, nx),
+            res: DVector::zeros(ny),
+            res_n: DVector::zeros(nyn),
+            w_jx: DMatrix::zeros(ny, nx),
+            w_ju: DMatrix::zeros(ny, nu),
+            w_res: DVector::zeros(ny),
+            w_jx_n: DMatrix::zeros(nyn, nx),
+            w_res_n: DVector::zeros(nyn),
+            f: DVector::zeros(nx),
+        }
+    }
+
+    /// Linearizes around `pt`. Allocation-free.
+    pub fn compute<M: OcpModel>(&mut self, pt: &Point) -> Result<(), ModelError> {
+        let n = self.a.len();
+        let mut cost = 0.0;
+        for k in 0..n {
+            let (xk, uk, pk) = (col(pt.x, k), col(pt.u, k), col(pt.p, k));
+            M::dynamics_jac(xk, uk, pk, self.f.as_mut_slice(), self.a[k].as_mut_slice(), self.b[k].as_mut_slice())?;
+            let next = col(pt.x, k + 1);
+            for (i, di) in col_mut(&mut self.d, k).iter_mut().enumerate() {
+                *di = self.f[i] - next[i];
+            }
+
+            M::stage_residual_jac(
+                xk,
+                uk,
+                pk,
+                self.res.as_mut_slice(),
+                self.jac_x[k].as_mut_slice(),
+                self.jac_u[k].as_mut_slice(),
+            )?;
+            for (i, r) in self.res.iter_mut().enumerate() {
+                *r -= pt.yref[(i, k)];
+            }
+            let w = &pt.w[k];
+            self.w_jx.gemm(1.0, w, &self.jac_x[k], 0.0);
+            self.w_ju.gemm(1.0, w, &self.jac_u[k], 0.0);
+            self.w_res.gemv(1.0, w, &self.res, 0.0);
+            cost += self.res.dot(&self.w_res);
+            self.q_xx[k].gemm_tr(1.0, &self.jac_x[k], &self.w_jx, 0.0);
+            self.s_xu[k].gemm_tr(1.0, &self.jac_x[k], &self.w_ju, 0.0);
+            self.r_uu[k].gemm_tr(1.0, &self.jac_u[k], &self.w_ju, 0.0);
+            self.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x[k], &self.w_res, 0.0);
+            self.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u[k], &self.w_res, 0.0);
+
+            if M::NG > 0 {
+                M::path_constraints_jac(
+                    xk,
+                    uk,
+                    pk,
+                    col_mut(&mut self.g, k),
+                    self.g_x[k].as_mut_slice(),
+                    self.g_u[k].as_mut_slice(),
+                )?;
+            }
+        }
+        let (xn, pn) = (col(pt.x, n), col(pt.p, n));
+        M::terminal_residual_jac(xn, pn, self.res_n.as_mut_slice(), self.jac_x_n.as_mut_slice())?;
+        self.res_n -= pt.yref_n;
+        self.w_jx_n.gemm(1.0, pt.w_n, &self.jac_x_n, 0.0);
+        self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
+        cost += self.res_n.dot(&self.w_res_n);
+        self.q_xx[n].gemm_tr(1.0, &self.jac_x_n, &self.w_jx_n, 0.0);
+        self.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
+        if M::NGN > 0 {
+            M::terminal_constraints_jac(xn, pn, self.g_n.as_mut_slice(), self.g_n_x.as_mut_slice())?;
+        }
+        self.cost = cost;
+        Ok(())
+    }
+
+    /// Whether every number the QP is built from is finite.
+    pub fn is_finite(&self) -> bool {
+        let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| m.iter().all(|v| v.is_finite()));
+        self.cost.is_finite()
+            && self.d.iter().all(|v| v.is_finite())
+            && self.q_x.iter().all(|v| v.is_finite())
+            && self.r_u.iter().all(|v| v.is_finite())
+            && self.g.iter().all(|v| v.is_finite())
+            && self.g_n.iter().all(|v| v.is_finite())
+            && all(&self.a)
+            && all(&self.b)
+            && all(&self.q_xx)
+            && all(&self.s_xu)
+            && all(&self.r_uu)
+            && all(&self.g_x)
+            && all(&self.g_u)
+            && self.g_n_x.iter().all(|v| v.is_finite())
+    }
+}

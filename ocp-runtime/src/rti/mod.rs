@@ -1,0 +1,598 @@
+//! The real-time iteration (RTI) solver: multiple shooting, Gauss-Newton,
+//! condensed or sparse QP, a preparation/feedback split, and no heap
+//! allocation after [`RtiSolver::new`].
+
+mod condensed;
+mod linearize;
+mod qp_form;
+mod rows;
+mod sparse;
+
+pub use linearize::{col, col_mut};
+
+use crate::error::SolverError;
+use crate::model::OcpModel;
+use crate::qp::clarabel::{default_settings, ClarabelBackend};
+use crate::qp::{QpBackend, QpStatus};
+use crate::settings::{QpForm, QpSolverKind, SolverSettings};
+use crate::timing::Timings;
+use condensed::Condensed;
+use linearize::{Linearization, Point};
+use nalgebra::{DMatrix, DVector};
+use qp_form::{Around, QpWithX0};
+use rows::{RowKind, Rows};
+use sparse::Sparse;
+use std::marker::PhantomData;
+use std::time::Instant;
+
+enum Builder {
+    Condensed(Condensed),
+    Sparse(Sparse),
+}
+
+impl Builder {
+    fn out(&self) -> &QpWithX0 {
+        match self {
+            Builder::Condensed(c) => &c.out,
+            Builder::Sparse(s) => &s.out,
+        }
+    }
+    fn out_mut(&mut self) -> &mut QpWithX0 {
+        match self {
+            Builder::Condensed(c) => &mut c.out,
+            Builder::Sparse(s) => &mut s.out,
+        }
+    }
+    fn slack_offset(&self) -> usize {
+        match self {
+            Builder::Condensed(c) => c.slack_offset(),
+            Builder::Sparse(s) => s.slack_offset(),
+        }
+    }
+}
+
+/// What one feedback step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    /// The QP's outcome.
+    pub qp_status: QpStatus,
+    /// QP iterations.
+    pub qp_iterations: u32,
+    /// Whether the step was taken. When the QP failed it was not, and
+    /// [`RtiSolver::control`] is the first control of the previous
+    /// (shifted) solution: the fallback.
+    pub step_taken: bool,
+    /// The KKT value `|q' z| + sum |lambda_i b_i|` of the QP (ACADO's measure).
+    pub kkt: f64,
+    /// The largest slack of a soft constraint: positive when a constraint
+    /// had to be softened.
+    pub max_slack: f64,
+}
+
+impl StepReport {
+    /// Whether a soft constraint is violated in the solution.
+    pub fn softened(&self) -> bool {
+        self.max_slack > 1e-6
+    }
+}
+
+/// What [`RtiSolver::solve`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveReport {
+    /// Iterations run.
+    pub iterations: usize,
+    /// Whether the KKT tolerance was reached.
+    pub converged: bool,
+    /// The last step.
+    pub last: StepReport,
+}
+
+/// An RTI Gauss-Newton solver for the model `M`.
+///
+/// The usual real-time loop, with preparation between samples:
+///
+/// ```ignore
+/// solver.prepare()?;                    // before the new state is known
+/// let report = solver.feedback(&x0)?;   // insert it, solve the QP
+/// apply(solver.control());
+/// solver.shift();
+/// ```
+pub struct RtiSolver<M: OcpModel> {
+    n: usize,
+    settings: SolverSettings,
+    x: DMatrix<f64>,
+    u: DMatrix<f64>,
+    p: DMatrix<f64>,
+    yref: DMatrix<f64>,
+    yref_n: DVector<f64>,
+    w: Vec<DMatrix<f64>>,
+    w_n: DMatrix<f64>,
+    x_lower: DVector<f64>,
+    x_upper: DVector<f64>,
+    u_lower: DVector<f64>,
+    u_upper: DVector<f64>,
+    lin: Linearization,
+    rows: Rows,
+    builder: Builder,
+    backend: Box<dyn QpBackend>,
+    dx0: DVector<f64>,
+    dx: DMatrix<f64>,
+    du: DMatrix<f64>,
+    prepared: bool,
+    linearization_ok: bool,
+    last: Option<StepReport>,
+    timings: Timings,
+    sim: DVector<f64>,
+    _model: PhantomData<M>,
+}
+
+fn check_finite(what: &'static str, stage: usize, v: &[f64]) -> Result<(), SolverError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(SolverError::NonFinite { what, stage, index }),
+        None => Ok(()),
+    }
+}
+
+fn check_len(what: &'static str, expected: usize, v: &[f64]) -> Result<(), SolverError> {
+    if v.len() == expected {
+        Ok(())
+    } else {
+        Err(SolverError::Dimension { what, expected, found: v.len() })
+    }
+}
+
+impl<M: OcpModel> RtiSolver<M> {
+    /// Creates the solver: every buffer, the QP's pattern and the QP back
+    /// end. The guess starts at zero, references at zero, weights at identity.
+    pub fn new(settings: SolverSettings) -> Result<Self, SolverError> {
+        settings.validate()?;
+        let n = settings.horizon.unwrap_or(M::HORIZON);
+        let (nx, nu, np, ny, nyn) = (M::NX, M::NU, M::NP, M::NY, M::NYN);
+        let rows = Rows::new::<M>(n);
+        let builder = match settings.qp_form {
+            QpForm::Condensed => Builder::Condensed(Condensed::new(nx, nu, M::NG, M::NGN, n, &rows)),
+            QpForm::Sparse => Builder::Sparse(Sparse::new(nx, nu, n, &rows)),
+        };
+        let backend: Box<dyn QpBackend> = match settings.qp_solver {
+            QpSolverKind::Clarabel => Box::new(
+                ClarabelBackend::new(&builder.out().qp, default_settings()).map_err(|_| SolverError::QpSetup)?,
+            ),
+        };
+        Ok(RtiSolver {
+            n,
+            settings,
+            x: DMatrix::zeros(nx, n + 1),
+            u: DMatrix::zeros(nu, n),
+            p: DMatrix::zeros(np, n + 1),
+            yref: DMatrix::zeros(ny, n),
+            yref_n: DVector::zeros(nyn),
+            w: (0..n).map(|_| DMatrix::identity(ny, ny)).collect(),
+            w_n: DMatrix::identity(nyn, nyn),
+            x_lower: DVector::from_column_slice(M::STATE_LOWER),
+            x_upper: DVector::from_column_slice(M::STATE_UPPER),
+            u_lower: DVector::from_column_slice(M::CONTROL_LOWER),
+            u_upper: DVector::from_column_slice(M::CONTROL_UPPER),
+            lin: Linearization::new::<M>(n),
+            rows,
+            builder,
+            backend,
+            dx0: DVector::zeros(nx),
+            dx: DMatrix::zeros(nx, n + 1),
+            du: DMatrix::zeros(nu, n),
+            prepared: false,
+            linearization_ok: false,
+            last: None,
+            timings: Timings::default(),
+            sim: DVector::zeros(nx),
+            _model: PhantomData,
+        })
+    }
+
+    /// The horizon `N`.
+    pub fn horizon(&self) -> usize {
+        self.n
+    }
+
+    /// The settings it was created with.
+    pub fn settings(&self) -> &SolverSettings {
+        &self.settings
+    }
+
+    fn check_stage(&self, stage: usize, max: usize) -> Result<(), SolverError> {
+        if stage > max {
+            Err(SolverError::StageOutOfRange { stage, horizon: self.n })
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Sets the reference `yref_k` of the stage residual (`k < N`).
+    pub fn set_reference(&mut self, stage: usize, yref: &[f64]) -> Result<(), SolverError> {
+        self.check_stage(stage, self.n.saturating_sub(1))?;
+        check_len("reference", M::NY, yref)?;
+        check_finite("reference", stage, yref)?;
+        col_mut(&mut self.yref, stage).copy_from_slice(yref);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets the reference of the terminal residual.
+    pub fn set_terminal_reference(&mut self, yref: &[f64]) -> Result<(), SolverError> {
+        check_len("terminal reference", M::NYN, yref)?;
+        check_finite("terminal reference", self.n, yref)?;
+        self.yref_n.copy_from_slice(yref);
+        self.prepared = false;
+        Ok(())
+    }
+
+    fn check_weight(stage: usize, dim: usize, w: &[f64]) -> Result<(), SolverError> {
+        check_len("weight", dim * dim, w)?;
+        check_finite("weight", stage, w)?;
+        for i in 0..dim {
+            for j in 0..i {
+                let (a, b) = (w[i + j * dim], w[j + i * dim]);
+                if (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs())) {
+                    return Err(SolverError::NotSymmetric { stage });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets the weight `W_k` (`NY x NY`, column-major, symmetric) of one stage.
+    pub fn set_weight(&mut self, stage: usize, w: &[f64]) -> Result<(), SolverError> {
+        self.check_stage(stage, self.n.saturating_sub(1))?;
+        Self::check_weight(stage, M::NY, w)?;
+        self.w[stage].copy_from_slice(w);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets the same stage weight for every stage.
+    pub fn set_weights(&mut self, w: &[f64]) -> Result<(), SolverError> {
+        Self::check_weight(0, M::NY, w)?;
+        for wk in &mut self.w {
+            wk.copy_from_slice(w);
+        }
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets a diagonal weight for every stage.
+    pub fn set_weights_diagonal(&mut self, diag: &[f64]) -> Result<(), SolverError> {
+        check_len("weight diagonal", M::NY, diag)?;
+        check_finite("weight diagonal", 0, diag)?;
+        for wk in &mut self.w {
+            wk.fill(0.0);
+            for (i, &d) in diag.iter().enumerate() {
+                wk[(i, i)] = d;
+            }
+        }
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets the terminal weight `W_N` (`NYN x NYN`, column-major, symmetric).
+    pub fn set_terminal_weight(&mut self, w: &[f64]) -> Result<(), SolverError> {
+        Self::check_weight(self.n, M::NYN, w)?;
+        self.w_n.copy_from_slice(w);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets a diagonal terminal weight.
+    pub fn set_terminal_weight_diagonal(&mut self, diag: &[f64]) -> Result<(), SolverError> {
+        check_len("terminal weight diagonal", M::NYN, diag)?;
+        check_finite("terminal weight diagonal", self.n, diag)?;
+        self.w_n.fill(0.0);
+        for (i, &d) in diag.iter().enumerate() {
+            self.w_n[(i, i)] = d;
+        }
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets the online parameters of stage `k` (`0..=N`).
+    pub fn set_parameters(&mut self, stage: usize, p: &[f64]) -> Result<(), SolverError> {
+        self.check_stage(stage, self.n)?;
+        check_len("parameters", M::NP, p)?;
+        check_finite("parameters", stage, p)?;
+        col_mut(&mut self.p, stage).copy_from_slice(p);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets the same parameters for every stage.
+    pub fn set_parameters_all(&mut self, p: &[f64]) -> Result<(), SolverError> {
+        check_len("parameters", M::NP, p)?;
+        check_finite("parameters", 0, p)?;
+        for k in 0..=self.n {
+            col_mut(&mut self.p, k).copy_from_slice(p);
+        }
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Checks new bounds against the declaration: finite exactly where it
+    /// is finite (the QP's rows are fixed at creation), and not crossing.
+    fn check_bounds(
+        what: &'static str,
+        declared_lower: &[f64],
+        declared_upper: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+    ) -> Result<(), SolverError> {
+        check_len(what, declared_lower.len(), lower)?;
+        check_len(what, declared_upper.len(), upper)?;
+        for i in 0..lower.len() {
+            let (lo, hi) = (lower[i], upper[i]);
+            if lo.is_nan() || hi.is_nan() || lo.is_finite() != declared_lower[i].is_finite() || hi.is_finite() != declared_upper[i].is_finite() {
+                return Err(SolverError::Bound {
+                    what,
+                    index: i,
+                    reason: "a bound is finite exactly where the declaration makes it finite",
+                });
+            }
+            if lo > hi {
+                return Err(SolverError::Bound { what, index: i, reason: "the lower bound exceeds the upper" });
+            }
+        }
+        Ok(())
+    }
+
+    /// Changes the state bounds (stages `1..=N`). Components the declaration
+    /// leaves unbounded stay unbounded (`inf` there).
+    pub fn set_state_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), SolverError> {
+        Self::check_bounds("state bounds", M::STATE_LOWER, M::STATE_UPPER, lower, upper)?;
+        self.x_lower.copy_from_slice(lower);
+        self.x_upper.copy_from_slice(upper);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Changes the control bounds.
+    pub fn set_control_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), SolverError> {
+        Self::check_bounds("control bounds", M::CONTROL_LOWER, M::CONTROL_UPPER, lower, upper)?;
+        self.u_lower.copy_from_slice(lower);
+        self.u_upper.copy_from_slice(upper);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets the guess of the state at stage `k` (`0..=N`).
+    pub fn set_state_guess(&mut self, stage: usize, x: &[f64]) -> Result<(), SolverError> {
+        self.check_stage(stage, self.n)?;
+        check_len("state guess", M::NX, x)?;
+        check_finite("state guess", stage, x)?;
+        col_mut(&mut self.x, stage).copy_from_slice(x);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets the guess of the control at stage `k` (`0..N`).
+    pub fn set_control_guess(&mut self, stage: usize, u: &[f64]) -> Result<(), SolverError> {
+        self.check_stage(stage, self.n.saturating_sub(1))?;
+        check_len("control guess", M::NU, u)?;
+        check_finite("control guess", stage, u)?;
+        col_mut(&mut self.u, stage).copy_from_slice(u);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Initializes the guess by simulating the model from `x0` under a
+    /// constant control `u`.
+    pub fn initialize_by_simulation(&mut self, x0: &[f64], u: &[f64]) -> Result<(), SolverError> {
+        check_len("initial state", M::NX, x0)?;
+        check_finite("initial state", 0, x0)?;
+        check_len("control guess", M::NU, u)?;
+        check_finite("control guess", 0, u)?;
+        col_mut(&mut self.x, 0).copy_from_slice(x0);
+        for k in 0..self.n {
+            col_mut(&mut self.u, k).copy_from_slice(u);
+            M::dynamics(col(&self.x, k), u, col(&self.p, k), self.sim.as_mut_slice())?;
+            col_mut(&mut self.x, k + 1).copy_from_slice(self.sim.as_slice());
+        }
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Preparation: linearize around the current guess and build the QP,
+    /// everything that does not need the new initial state.
+    pub fn prepare(&mut self) -> Result<(), SolverError> {
+        let t0 = Instant::now();
+        let pt = Point {
+            x: &self.x,
+            u: &self.u,
+            p: &self.p,
+            yref: &self.yref,
+            yref_n: &self.yref_n,
+            w: &self.w,
+            w_n: &self.w_n,
+        };
+        self.lin.compute::<M>(&pt)?;
+        let t1 = Instant::now();
+        self.linearization_ok = self.lin.is_finite();
+        if self.linearization_ok {
+            let at = Around {
+                x: &self.x,
+                u: &self.u,
+                x_lower: &self.x_lower,
+                x_upper: &self.x_upper,
+                u_lower: &self.u_lower,
+                u_upper: &self.u_upper,
+                path_lower: M::PATH_LOWER,
+                path_upper: M::PATH_UPPER,
+                terminal_lower: M::TERMINAL_LOWER,
+                terminal_upper: M::TERMINAL_UPPER,
+            };
+            match &mut self.builder {
+                Builder::Condensed(c) => c.build(&self.lin, &self.rows, &at),
+                Builder::Sparse(s) => s.build(&self.lin, &self.rows, &at),
+            }
+            self.backend.update_matrices(&self.builder.out().qp);
+        }
+        let t2 = Instant::now();
+        self.timings.linearize = t1 - t0;
+        self.timings.condense = t2 - t1;
+        self.timings.preparation = t2 - t0;
+        self.prepared = true;
+        Ok(())
+    }
+
+    /// Feedback: insert the initial state `x0`, solve the QP, take the full
+    /// step. Prepares first if the data changed since the last preparation.
+    /// A non-finite `x0` is refused and changes nothing; a failed QP is
+    /// reported in the [`StepReport`] and the guess is kept, so
+    /// [`RtiSolver::control`] returns the fallback.
+    pub fn feedback(&mut self, x0: &[f64]) -> Result<StepReport, SolverError> {
+        check_len("initial state", M::NX, x0)?;
+        check_finite("initial state", 0, x0)?;
+        if !self.prepared {
+            self.prepare()?;
+        }
+        let t0 = Instant::now();
+        for i in 0..M::NX {
+            self.dx0[i] = x0[i] - self.x[(i, 0)];
+        }
+        let report = if self.linearization_ok {
+            self.builder.out_mut().insert_x0(&self.dx0);
+            let tq = Instant::now();
+            let status = self.backend.solve(&self.builder.out().qp);
+            self.timings.qp = tq.elapsed();
+            let iterations = self.backend.iterations();
+            if status.is_usable() && self.backend.primal().iter().all(|v| v.is_finite()) {
+                self.take_step();
+                let (kkt, max_slack) = self.kkt_and_slack();
+                StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
+            } else {
+                let status = if status.is_usable() { QpStatus::Failed } else { status };
+                StepReport { qp_status: status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+            }
+        } else {
+            self.timings.qp = Default::default();
+            StepReport { qp_status: QpStatus::Failed, qp_iterations: 0, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+        };
+        // The guess changed (or must be re-linearized after a failure).
+        self.prepared = false;
+        self.timings.feedback = t0.elapsed();
+        self.last = Some(report);
+        Ok(report)
+    }
+
+    fn take_step(&mut self) {
+        let z = self.backend.primal();
+        match &self.builder {
+            Builder::Condensed(c) => c.expand(z, &self.lin, &self.dx0, &mut self.dx, &mut self.du),
+            Builder::Sparse(s) => s.expand(z, &mut self.dx, &mut self.du),
+        }
+        self.x += &self.dx;
+        self.u += &self.du;
+        // The first state is the measured one, exactly.
+        for i in 0..M::NX {
+            self.x[(i, 0)] = self.x[(i, 0)] - self.dx[(i, 0)] + self.dx0[i];
+        }
+    }
+
+    fn kkt_and_slack(&self) -> (f64, f64) {
+        let qp = &self.builder.out().qp;
+        let z = self.backend.primal();
+        let lam = self.backend.dual();
+        let mut kkt: f64 = qp.q.iter().zip(z).map(|(q, z)| q * z).sum::<f64>().abs();
+        for (l, b) in lam.iter().zip(qp.b.iter()) {
+            kkt += (l * b).abs();
+        }
+        let so = self.builder.slack_offset();
+        let max_slack = z[so..].iter().fold(0.0f64, |m, &s| m.max(s));
+        (kkt, max_slack)
+    }
+
+    /// Iterates preparation and feedback from `x0` until the KKT value is
+    /// below the tolerance or the iteration bound is reached.
+    pub fn solve(&mut self, x0: &[f64]) -> Result<SolveReport, SolverError> {
+        let mut last = None;
+        for it in 1..=self.settings.max_iterations {
+            self.prepare()?;
+            let r = self.feedback(x0)?;
+            last = Some(r);
+            if !r.step_taken {
+                return Ok(SolveReport { iterations: it, converged: false, last: r });
+            }
+            if r.kkt < self.settings.kkt_tolerance {
+                return Ok(SolveReport { iterations: it, converged: true, last: r });
+            }
+        }
+        Ok(SolveReport { iterations: self.settings.max_iterations, converged: false, last: last.expect("at least one iteration") })
+    }
+
+    /// Shifts the trajectories by one stage: `x_k <- x_{k+1}`,
+    /// `u_k <- u_{k+1}`, the last control repeated and the last state
+    /// simulated from it.
+    pub fn shift(&mut self) {
+        let (nx, nu, n) = (M::NX, M::NU, self.n);
+        let xs = self.x.as_mut_slice();
+        xs.copy_within(nx.., 0);
+        if n > 1 {
+            let us = self.u.as_mut_slice();
+            us.copy_within(nu.., 0);
+        }
+        let ok = M::dynamics(col(&self.x, n - 1), col(&self.u, n - 1), col(&self.p, n - 1), self.sim.as_mut_slice());
+        if ok.is_ok() && self.sim.iter().all(|v| v.is_finite()) {
+            col_mut(&mut self.x, n).copy_from_slice(self.sim.as_slice());
+        }
+        self.prepared = false;
+    }
+
+    /// The first control of the current solution (after a failed step: of
+    /// the previous, shifted solution).
+    pub fn control(&self) -> &[f64] {
+        col(&self.u, 0)
+    }
+
+    /// The predicted state at stage `k` (`0..=N`).
+    pub fn state(&self, stage: usize) -> &[f64] {
+        col(&self.x, stage.min(self.n))
+    }
+
+    /// The control at stage `k` (`0..N`).
+    pub fn control_at(&self, stage: usize) -> &[f64] {
+        col(&self.u, stage.min(self.n - 1))
+    }
+
+    /// All predicted states, `NX x (N + 1)`, one column per stage.
+    pub fn states(&self) -> &DMatrix<f64> {
+        &self.x
+    }
+
+    /// All controls, `NU x N`.
+    pub fn controls(&self) -> &DMatrix<f64> {
+        &self.u
+    }
+
+    /// The cost at the last linearization point.
+    pub fn cost(&self) -> f64 {
+        self.lin.cost
+    }
+
+    /// The report of the last feedback.
+    pub fn last_report(&self) -> Option<StepReport> {
+        self.last
+    }
+
+    /// Timings of the last preparation and feedback.
+    pub fn timings(&self) -> Timings {
+        self.timings
+    }
+
+    /// Number of QP variables and rows (for diagnostics).
+    pub fn qp_size(&self) -> (usize, usize) {
+        let qp = &self.builder.out().qp;
+        (qp.n, qp.m())
+    }
+
+    /// The number of inequality rows that bound state `i` (for tests).
+    #[doc(hidden)]
+    pub fn count_rows(&self, pred: impl Fn(RowKind) -> bool) -> usize {
+        self.rows.rows.iter().filter(|r| pred(r.kind)).count()
+    }
+}
+

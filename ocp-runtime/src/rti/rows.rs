@@ -1,0 +1,103 @@
+//! The inequality rows of the QP, fixed when the solver is created: one row
+//! per finite side of every bound and constraint, and one per slack.
+//! Both QP forms share this catalog; they differ in the coefficients.
+
+use crate::model::{OcpModel, SoftPenalty};
+
+/// What one inequality row constrains (`upper`: the row is `expr <= hi`,
+/// otherwise `-expr <= -lo`).
+#[derive(Clone, Copy, Debug)]
+pub enum RowKind {
+    /// Control `i` of stage `k`.
+    Control { k: usize, i: usize },
+    /// State `i` of stage `k` (`1..=N`).
+    State { k: usize, i: usize },
+    /// Path constraint `i` of stage `k` (`0..N`).
+    Path { k: usize, i: usize },
+    /// Terminal constraint `i`.
+    Terminal { i: usize },
+    /// `s_j >= 0`.
+    Slack { j: usize },
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Row {
+    pub kind: RowKind,
+    pub upper: bool,
+    /// The slack that relaxes this row, for soft constraints.
+    pub slack: Option<usize>,
+}
+
+/// One slack variable: which constraint it softens and its penalty.
+#[derive(Clone, Copy, Debug)]
+pub struct Slack {
+    pub penalty: SoftPenalty,
+}
+
+pub struct Rows {
+    pub rows: Vec<Row>,
+    pub slacks: Vec<Slack>,
+    /// `stage_start[k]..stage_start[k + 1]`: the rows of stage `k`
+    /// (controls, then states, then path constraints); stage `N` holds the
+    /// state bounds and terminal constraints; the slack rows come last.
+    pub stage_start: Vec<usize>,
+}
+
+impl Rows {
+    pub fn new<M: OcpModel>(n: usize) -> Self {
+        let mut rows = Vec::new();
+        let mut slacks = Vec::new();
+        let mut stage_start = Vec::new();
+        let both_sides = |rows: &mut Vec<Row>, kind: RowKind, lo: f64, hi: f64, slack: Option<usize>| {
+            if lo.is_finite() {
+                rows.push(Row { kind, upper: false, slack });
+            }
+            if hi.is_finite() {
+                rows.push(Row { kind, upper: true, slack });
+            }
+        };
+        for k in 0..=n {
+            stage_start.push(rows.len());
+            if k < n {
+                for i in 0..M::NU {
+                    both_sides(&mut rows, RowKind::Control { k, i }, M::CONTROL_LOWER[i], M::CONTROL_UPPER[i], None);
+                }
+            }
+            if k > 0 {
+                for i in 0..M::NX {
+                    both_sides(&mut rows, RowKind::State { k, i }, M::STATE_LOWER[i], M::STATE_UPPER[i], None);
+                }
+            }
+            if k < n {
+                for i in 0..M::NG {
+                    // At stage 0 a state-only row is fixed by the initial state.
+                    if k == 0 && !M::PATH_USES_CONTROL[i] {
+                        continue;
+                    }
+                    let slack = M::PATH_SOFT[i].map(|penalty| {
+                        slacks.push(Slack { penalty });
+                        slacks.len() - 1
+                    });
+                    both_sides(&mut rows, RowKind::Path { k, i }, M::PATH_LOWER[i], M::PATH_UPPER[i], slack);
+                }
+            } else {
+                for i in 0..M::NGN {
+                    let slack = M::TERMINAL_SOFT[i].map(|penalty| {
+                        slacks.push(Slack { penalty });
+                        slacks.len() - 1
+                    });
+                    both_sides(&mut rows, RowKind::Terminal { i }, M::TERMINAL_LOWER[i], M::TERMINAL_UPPER[i], slack);
+                }
+            }
+        }
+        stage_start.push(rows.len());
+        for j in 0..slacks.len() {
+            rows.push(Row { kind: RowKind::Slack { j }, upper: true, slack: Some(j) });
+        }
+        Rows { rows, slacks, stage_start }
+    }
+
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+}

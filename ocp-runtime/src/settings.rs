@@ -1,0 +1,90 @@
+//! Solver settings: a builder with defaults and a `validate()`.
+
+use crate::error::SolverError;
+
+/// How the QP of each step is formed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QpForm {
+    /// Full condensing: the states are eliminated, leaving a dense QP in the
+    /// controls (and slacks), built by an O(N^2) algorithm as ACADO does.
+    Condensed,
+    /// The uncondensed multiple-shooting QP, states and controls of every stage.
+    Sparse,
+}
+
+/// Which QP solver runs the QP.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QpSolverKind {
+    /// `clarabel`, the general interior-point reference.
+    Clarabel,
+}
+
+/// Settings of an [`RtiSolver`](crate::RtiSolver).
+#[derive(Clone, Debug)]
+pub struct SolverSettings {
+    /// Number of intervals `N`; `None` takes the declared horizon.
+    pub horizon: Option<usize>,
+    /// Condensed or sparse QP.
+    pub qp_form: QpForm,
+    /// The QP solver.
+    pub qp_solver: QpSolverKind,
+    /// Bound on iterations of [`RtiSolver::solve`](crate::RtiSolver::solve).
+    pub max_iterations: usize,
+    /// KKT tolerance of [`RtiSolver::solve`](crate::RtiSolver::solve).
+    pub kkt_tolerance: f64,
+}
+
+impl Default for SolverSettings {
+    /// Condensed QP, clarabel, and the thesis's 10 iterations at 1e-4.
+    fn default() -> Self {
+        SolverSettings {
+            horizon: None,
+            qp_form: QpForm::Condensed,
+            qp_solver: QpSolverKind::Clarabel,
+            max_iterations: 10,
+            kkt_tolerance: 1e-4,
+        }
+    }
+}
+
+impl SolverSettings {
+    /// Sets the horizon.
+    pub fn horizon(mut self, n: usize) -> Self {
+        self.horizon = Some(n);
+        self
+    }
+    /// Sets the QP form.
+    pub fn qp_form(mut self, form: QpForm) -> Self {
+        self.qp_form = form;
+        self
+    }
+    /// Sets the QP solver.
+    pub fn qp_solver(mut self, kind: QpSolverKind) -> Self {
+        self.qp_solver = kind;
+        self
+    }
+    /// Sets the iteration bound of `solve`.
+    pub fn max_iterations(mut self, n: usize) -> Self {
+        self.max_iterations = n;
+        self
+    }
+    /// Sets the KKT tolerance of `solve`.
+    pub fn kkt_tolerance(mut self, tol: f64) -> Self {
+        self.kkt_tolerance = tol;
+        self
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), SolverError> {
+        if self.horizon == Some(0) {
+            return Err(SolverError::Settings("the horizon must be at least 1"));
+        }
+        if self.max_iterations == 0 {
+            return Err(SolverError::Settings("max_iterations must be at least 1"));
+        }
+        if !(self.kkt_tolerance.is_finite() && self.kkt_tolerance > 0.0) {
+            return Err(SolverError::Settings("kkt_tolerance must be positive and finite"));
+        }
+        Ok(())
+    }
+}

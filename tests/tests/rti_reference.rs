@@ -1,0 +1,242 @@
+//! The RTI solver against independent references: the discrete LQR for an
+//! unconstrained linear-quadratic problem, and a dense full-space QP built
+//! here (with clarabel called directly) when bounds are active.
+
+use nalgebra::{DMatrix, DVector};
+use ocp_macros::ocp;
+use ocp_runtime::{OcpModel, QpForm, RtiSolver, SolverSettings};
+
+const A: [[f64; 3]; 3] = [[1.0, 0.1, 0.0], [0.0, 1.0, 0.1], [0.05, 0.0, 0.98]];
+const B: [[f64; 2]; 3] = [[0.0, 0.0], [0.1, 0.0], [0.02, 0.1]];
+
+ocp! {
+    /// x+ = A x + B u, no constraints.
+    pub struct Linear;
+    horizon = 12;
+    state x0, x1, x2;
+    control u0, u1;
+    dynamics discrete {
+        next(x0) = x0 + 0.1 * x1;
+        next(x1) = x1 + 0.1 * x2 + 0.1 * u0;
+        next(x2) = 0.05 * x0 + 0.98 * x2 + 0.02 * u0 + 0.1 * u1;
+    }
+    stage_residual { x0; x1; x2; u0; u1; }
+    terminal_residual { x0; x1; x2; }
+}
+
+ocp! {
+    /// The same system with bounds that are active from `X0`.
+    pub struct LinearBounded;
+    horizon = 12;
+    state x0, x1, x2;
+    control u0, u1;
+    dynamics discrete {
+        next(x0) = x0 + 0.1 * x1;
+        next(x1) = x1 + 0.1 * x2 + 0.1 * u0;
+        next(x2) = 0.05 * x0 + 0.98 * x2 + 0.02 * u0 + 0.1 * u1;
+    }
+    stage_residual { x0; x1; x2; u0; u1; }
+    terminal_residual { x0; x1; x2; }
+    bounds {
+        -0.5 <= u0 <= 0.5;
+        -0.3 <= u1 <= 0.3;
+        -0.4 <= x1 <= 2.0;
+    }
+}
+
+const Q: [f64; 3] = [4.0, 1.0, 0.5];
+const R: [f64; 2] = [0.3, 0.2];
+const QF: [f64; 3] = [10.0, 5.0, 2.0];
+const X0: [f64; 3] = [1.0, -0.5, 0.8];
+
+fn mat_a() -> DMatrix<f64> {
+    DMatrix::from_fn(3, 3, |i, j| A[i][j])
+}
+fn mat_b() -> DMatrix<f64> {
+    DMatrix::from_fn(3, 2, |i, j| B[i][j])
+}
+
+fn configure<M: OcpModel>(s: &mut RtiSolver<M>) {
+    let mut w = Q.to_vec();
+    w.extend(R);
+    s.set_weights_diagonal(&w).unwrap();
+    s.set_terminal_weight_diagonal(&QF).unwrap();
+}
+
+/// Finite-horizon Riccati recursion: the optimal feedback gains.
+fn lqr_controls(n: usize) -> (Vec<DVector<f64>>, Vec<DVector<f64>>) {
+    let (a, b) = (mat_a(), mat_b());
+    let q = DMatrix::from_diagonal(&DVector::from_column_slice(&Q));
+    let r = DMatrix::from_diagonal(&DVector::from_column_slice(&R));
+    let mut p = DMatrix::from_diagonal(&DVector::from_column_slice(&QF));
+    let mut gains = vec![DMatrix::zeros(2, 3); n];
+    for k in (0..n).rev() {
+        let s = &r + b.transpose() * &p * &b;
+        let k_gain = s.cholesky().unwrap().solve(&(b.transpose() * &p * &a));
+        p = &q + a.transpose() * &p * (&a - &b * &k_gain);
+        gains[k] = k_gain;
+    }
+    let mut x = DVector::from_column_slice(&X0);
+    let (mut xs, mut us) = (vec![x.clone()], vec![]);
+    for k in 0..n {
+        let u = -&gains[k] * &x;
+        x = &a * &x + &b * &u;
+        us.push(u);
+        xs.push(x.clone());
+    }
+    (xs, us)
+}
+
+#[test]
+fn unconstrained_rti_equals_lqr() {
+    let n = Linear::HORIZON;
+    let (xs, us) = lqr_controls(n);
+    for form in [QpForm::Condensed, QpForm::Sparse] {
+        let mut s = RtiSolver::<Linear>::new(SolverSettings::default().qp_form(form)).unwrap();
+        configure(&mut s);
+        // A linear-quadratic problem is solved by one Gauss-Newton step, from any guess.
+        s.set_control_guess(3, &[0.7, -0.2]).unwrap();
+        s.set_state_guess(5, &[1.0, 2.0, 3.0]).unwrap();
+        s.prepare().unwrap();
+        let rep = s.feedback(&X0).unwrap();
+        assert!(rep.step_taken, "{form:?}: {rep:?}");
+        for k in 0..n {
+            for i in 0..2 {
+                let err = (s.control_at(k)[i] - us[k][i]).abs();
+                assert!(err < 1e-9, "{form:?}: u[{k}][{i}] = {} vs LQR {} (err {err:e})", s.control_at(k)[i], us[k][i]);
+            }
+        }
+        for k in 0..=n {
+            for i in 0..3 {
+                assert!((s.state(k)[i] - xs[k][i]).abs() < 1e-9, "{form:?}: x[{k}][{i}]");
+            }
+        }
+        // A second iteration from the solution changes nothing: KKT ~ 0.
+        let rep = s.solve(&X0).unwrap();
+        assert!(rep.converged && rep.iterations == 1, "{rep:?}");
+        assert!(rep.last.kkt < 1e-10, "{rep:?}");
+    }
+}
+
+/// The same problem as a full-space QP in (x_0..x_N, u_0..u_{N-1}), built
+/// here from A and B and solved by clarabel directly.
+fn dense_reference(n: usize) -> (Vec<f64>, Vec<f64>) {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::*;
+    let (nx, nu) = (3, 2);
+    let nv = (n + 1) * nx + n * nu;
+    let xi = |k: usize, i: usize| k * nx + i;
+    let ui = |k: usize, i: usize| (n + 1) * nx + k * nu + i;
+    let mut p = DMatrix::<f64>::zeros(nv, nv);
+    for k in 0..n {
+        for i in 0..nx {
+            p[(xi(k, i), xi(k, i))] = 2.0 * Q[i];
+        }
+        for i in 0..nu {
+            p[(ui(k, i), ui(k, i))] = 2.0 * R[i];
+        }
+    }
+    for i in 0..nx {
+        p[(xi(n, i), xi(n, i))] = 2.0 * QF[i];
+    }
+    let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+    let mut eq = 0;
+    for i in 0..nx {
+        rows.push((vec![(xi(0, i), 1.0)], X0[i]));
+        eq += 1;
+    }
+    for k in 0..n {
+        for i in 0..nx {
+            let mut r = vec![(xi(k + 1, i), 1.0)];
+            for j in 0..nx {
+                r.push((xi(k, j), -A[i][j]));
+            }
+            for j in 0..nu {
+                r.push((ui(k, j), -B[i][j]));
+            }
+            rows.push((r, 0.0));
+            eq += 1;
+        }
+    }
+    for k in 0..n {
+        for (i, lim) in [0.5, 0.3].into_iter().enumerate() {
+            rows.push((vec![(ui(k, i), 1.0)], lim));
+            rows.push((vec![(ui(k, i), -1.0)], lim));
+        }
+    }
+    for k in 1..=n {
+        rows.push((vec![(xi(k, 1), 1.0)], 2.0));
+        rows.push((vec![(xi(k, 1), -1.0)], 0.4));
+    }
+    let m = rows.len();
+    let mut a = DMatrix::<f64>::zeros(m, nv);
+    let mut bvec = vec![0.0; m];
+    for (r, (coefs, rhs)) in rows.iter().enumerate() {
+        for &(c, v) in coefs {
+            a[(r, c)] = v;
+        }
+        bvec[r] = *rhs;
+    }
+    let to_csc = |m: &DMatrix<f64>, upper: bool| {
+        let (mut ii, mut jj, mut vv) = (vec![], vec![], vec![]);
+        for j in 0..m.ncols() {
+            for i in 0..m.nrows() {
+                if m[(i, j)] != 0.0 && (!upper || i <= j) {
+                    ii.push(i);
+                    jj.push(j);
+                    vv.push(m[(i, j)]);
+                }
+            }
+        }
+        CscMatrix::new_from_triplets(m.nrows(), m.ncols(), ii, jj, vv)
+    };
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-12)
+        .tol_gap_rel(1e-12)
+        .tol_feas(1e-12)
+        .build()
+        .unwrap();
+    let cones = [ZeroConeT(eq), NonnegativeConeT(m - eq)];
+    let q = vec![0.0; nv];
+    let mut solver = DefaultSolver::new(&to_csc(&p, true), &q, &to_csc(&a, false), &bvec, &cones, settings).unwrap();
+    solver.solve();
+    assert_eq!(solver.solution.status, SolverStatus::Solved);
+    let x = solver.solution.x.clone();
+    (x[..(n + 1) * nx].to_vec(), x[(n + 1) * nx..].to_vec())
+}
+
+#[test]
+fn active_bounds_condensed_equals_sparse_equals_dense_reference() {
+    let n = LinearBounded::HORIZON;
+    let (xs_ref, us_ref) = dense_reference(n);
+    let mut active = 0;
+    for k in 0..n {
+        if (us_ref[k * 2].abs() - 0.5).abs() < 1e-6 {
+            active += 1;
+        }
+    }
+    assert!(active >= 2, "the reference should have active control bounds, has {active}");
+    let mut sols = Vec::new();
+    for form in [QpForm::Condensed, QpForm::Sparse] {
+        let mut s = RtiSolver::<LinearBounded>::new(SolverSettings::default().qp_form(form)).unwrap();
+        configure(&mut s);
+        let rep = s.solve(&X0).unwrap();
+        assert!(rep.last.step_taken, "{form:?}: {rep:?}");
+        for k in 0..n {
+            for i in 0..2 {
+                let got = s.control_at(k)[i];
+                let want = us_ref[k * 2 + i];
+                assert!((got - want).abs() < 1e-6, "{form:?}: u[{k}][{i}] = {got} vs reference {want}");
+            }
+        }
+        for k in 0..=n {
+            for i in 0..3 {
+                assert!((s.state(k)[i] - xs_ref[k * 3 + i]).abs() < 1e-6, "{form:?}: x[{k}][{i}]");
+            }
+        }
+        sols.push(s.controls().clone());
+    }
+    let diff = (&sols[0] - &sols[1]).amax();
+    assert!(diff < 1e-7, "condensed and sparse differ by {diff:e}");
+}
