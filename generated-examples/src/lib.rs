@@ -2,3 +2,5 @@
 //! scenarios (see `../shared/SCENARIOS.md`).
 
 pub mod models;
+pub mod scenarios;
+pub mod report;

@@ -5,6 +5,7 @@
 //! `feedback` and `shift` take `&mut self` and never allocate.
 
 pub mod error;
+pub mod linalg;
 pub mod model;
 pub mod qp;
 pub mod rti;

@@ -32,6 +32,17 @@ pub struct SolverSettings {
     pub max_iterations: usize,
     /// KKT tolerance of [`RtiSolver::solve`](crate::RtiSolver::solve).
     pub kkt_tolerance: f64,
+    /// Levenberg-Marquardt term `mu I` added to the Gauss-Newton Hessian of
+    /// every stage: keeps the QP strictly convex where the residual
+    /// Jacobians lose rank (quartic costs at the origin).
+    pub levenberg_marquardt: f64,
+    /// Backtracking line search in [`RtiSolver::solve`](crate::RtiSolver::solve):
+    /// each step's controls are scaled by `alpha = 1, 1/2, ...` until the
+    /// cost of the trajectory simulated from `x0` (plus a penalty on bound
+    /// violations) decreases. Off, every iteration takes the full step, as
+    /// RTI does. Gauss-Newton on nonzero-residual problems (the quartic
+    /// cost of S5) needs it to converge.
+    pub line_search: bool,
 }
 
 impl Default for SolverSettings {
@@ -43,6 +54,8 @@ impl Default for SolverSettings {
             qp_solver: QpSolverKind::Clarabel,
             max_iterations: 10,
             kkt_tolerance: 1e-4,
+            levenberg_marquardt: 0.0,
+            line_search: false,
         }
     }
 }
@@ -74,6 +87,18 @@ impl SolverSettings {
         self
     }
 
+    /// Sets the Levenberg-Marquardt term.
+    pub fn levenberg_marquardt(mut self, mu: f64) -> Self {
+        self.levenberg_marquardt = mu;
+        self
+    }
+
+    /// Turns the line search of `solve` on or off.
+    pub fn line_search(mut self, on: bool) -> Self {
+        self.line_search = on;
+        self
+    }
+
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SolverError> {
         if self.horizon == Some(0) {
@@ -84,6 +109,9 @@ impl SolverSettings {
         }
         if !(self.kkt_tolerance.is_finite() && self.kkt_tolerance > 0.0) {
             return Err(SolverError::Settings("kkt_tolerance must be positive and finite"));
+        }
+        if !(self.levenberg_marquardt.is_finite() && self.levenberg_marquardt >= 0.0) {
+            return Err(SolverError::Settings("levenberg_marquardt must be finite and not negative"));
         }
         Ok(())
     }

@@ -7,6 +7,7 @@ use super::linearize::Linearization;
 use super::qp_form::{rhs, sign, simple_bound, slack_objective, slack_rows, Around, QpWithX0};
 use super::rows::{RowKind, Rows};
 use crate::qp::{PatternBuilder, Qp};
+use crate::linalg::{gemm, gemm_tn};
 use nalgebra::{DMatrix, DVector};
 
 pub struct Condensed {
@@ -95,19 +96,19 @@ impl Condensed {
         // sum_{l > i} Phi(l, i+1)' Q_l Gamma_{l,j} backwards.
         let p = &mut self.out.qp.p;
         for j in 0..n {
-            self.v.gemm(1.0, &lin.q_xx[n], &self.gamma.view((n * nx, j * nu), (nx, nu)), 0.0);
+            gemm(1.0, &lin.q_xx[n], &self.gamma.view((n * nx, j * nu), (nx, nu)), 0.0, &mut self.v);
             for i in (j..n).rev() {
-                self.h_block.gemm_tr(1.0, &lin.b[i], &self.v, 0.0);
+                gemm_tn(1.0, &lin.b[i], &self.v, 0.0, &mut self.h_block);
                 if i > j {
-                    self.h_block.gemm_tr(1.0, &lin.s_xu[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 1.0);
+                    gemm_tn(1.0, &lin.s_xu[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 1.0, &mut self.h_block);
                 } else {
                     self.h_block += &lin.r_uu[j];
                 }
                 p.view_mut((i * nu, j * nu), (nu, nu)).copy_from(&self.h_block);
                 p.view_mut((j * nu, i * nu), (nu, nu)).tr_copy_from(&self.h_block);
                 if i > j {
-                    self.v2.gemm(1.0, &lin.q_xx[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 0.0);
-                    self.v2.gemm_tr(1.0, &lin.a[i], &self.v, 1.0);
+                    gemm(1.0, &lin.q_xx[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 0.0, &mut self.v2);
+                    gemm_tn(1.0, &lin.a[i], &self.v, 1.0, &mut self.v2);
                     std::mem::swap(&mut self.v, &mut self.v2);
                 }
             }
@@ -116,22 +117,22 @@ impl Condensed {
         // Gradient and its dependence on dx0, by the same recursion.
         self.w.copy_from(&lin.q_x.column(n));
         self.w.gemv(1.0, &lin.q_xx[n], &self.c.column(n), 1.0);
-        self.mx.gemm(1.0, &lin.q_xx[n], &self.g.view((n * nx, 0), (nx, nx)), 0.0);
+        gemm(1.0, &lin.q_xx[n], &self.g.view((n * nx, 0), (nx, nx)), 0.0, &mut self.mx);
         for i in (0..n).rev() {
             let mut gi = self.out.q_c.rows_mut(i * nu, nu);
             gi.copy_from(&lin.r_u.column(i));
             gi.gemv_tr(1.0, &lin.s_xu[i], &self.c.column(i), 1.0);
             gi.gemv_tr(1.0, &lin.b[i], &self.w, 1.0);
             let mut gqi = self.out.gq.view_mut((i * nu, 0), (nu, nx));
-            gqi.gemm_tr(1.0, &lin.s_xu[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0);
-            gqi.gemm_tr(1.0, &lin.b[i], &self.mx, 1.0);
+            gemm_tn(1.0, &lin.s_xu[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut gqi);
+            gemm_tn(1.0, &lin.b[i], &self.mx, 1.0, &mut gqi);
             if i > 0 {
                 self.w2.copy_from(&lin.q_x.column(i));
                 self.w2.gemv(1.0, &lin.q_xx[i], &self.c.column(i), 1.0);
                 self.w2.gemv_tr(1.0, &lin.a[i], &self.w, 1.0);
                 std::mem::swap(&mut self.w, &mut self.w2);
-                self.mx2.gemm(1.0, &lin.q_xx[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0);
-                self.mx2.gemm_tr(1.0, &lin.a[i], &self.mx, 1.0);
+                gemm(1.0, &lin.q_xx[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut self.mx2);
+                gemm_tn(1.0, &lin.a[i], &self.mx, 1.0, &mut self.mx2);
                 std::mem::swap(&mut self.mx, &mut self.mx2);
             }
         }
@@ -147,11 +148,11 @@ impl Condensed {
         for k in 0..n {
             let (prev, next) = self.gamma.rows_range_pair_mut(k * nx..(k + 1) * nx, (k + 1) * nx..(k + 2) * nx);
             let mut next = next;
-            next.columns_mut(0, k * nu).gemm(1.0, &lin.a[k], &prev.columns(0, k * nu), 0.0);
+            gemm(1.0, &lin.a[k], &prev.columns(0, k * nu), 0.0, &mut next.columns_mut(0, k * nu));
             next.columns_mut(k * nu, nu).copy_from(&lin.b[k]);
             let (gp, gn) = self.g.rows_range_pair_mut(k * nx..(k + 1) * nx, (k + 1) * nx..(k + 2) * nx);
             let mut gn = gn;
-            gn.gemm(1.0, &lin.a[k], &gp, 0.0);
+            gemm(1.0, &lin.a[k], &gp, 0.0, &mut gn);
             let (cp, cn) = self.c.columns_range_pair_mut(k, k + 1);
             let mut cn = cn;
             cn.copy_from(&lin.d.column(k));
@@ -169,14 +170,14 @@ impl Condensed {
                 let gamma_k = self.gamma.view((k * nx, 0), (nx, n * nu));
                 let g_k = self.g.view((k * nx, 0), (nx, nx));
                 if k < n {
-                    self.lg.gemm(1.0, &lin.g_x[k], &gamma_k, 0.0);
+                    gemm(1.0, &lin.g_x[k], &gamma_k, 0.0, &mut self.lg);
                     self.lg.columns_mut(k * nu, nu).copy_from(&lin.g_u[k]);
-                    self.gg.gemm(1.0, &lin.g_x[k], &g_k, 0.0);
+                    gemm(1.0, &lin.g_x[k], &g_k, 0.0, &mut self.gg);
                     self.gc.copy_from(&lin.g.column(k));
                     self.gc.gemv(1.0, &lin.g_x[k], &self.c.column(k), 1.0);
                 } else {
-                    self.lg_n.gemm(1.0, &lin.g_n_x, &gamma_k, 0.0);
-                    self.gg_n.gemm(1.0, &lin.g_n_x, &g_k, 0.0);
+                    gemm(1.0, &lin.g_n_x, &gamma_k, 0.0, &mut self.lg_n);
+                    gemm(1.0, &lin.g_n_x, &g_k, 0.0, &mut self.gg_n);
                     self.gc_n.copy_from(&lin.g_n);
                     self.gc_n.gemv(1.0, &lin.g_n_x, &self.c.column(n), 1.0);
                 }

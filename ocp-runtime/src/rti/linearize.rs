@@ -2,6 +2,7 @@
 //! Gauss-Newton blocks of the cost.
 
 use crate::model::{ModelError, OcpModel};
+use crate::linalg::{gemm, gemm_tn};
 use nalgebra::{DMatrix, DVector};
 
 /// Column `k` of a column-major matrix as a slice.
@@ -102,8 +103,9 @@ impl Linearization {
         }
     }
 
-    /// Linearizes around `pt`. Allocation-free.
-    pub fn compute<M: OcpModel>(&mut self, pt: &Point) -> Result<(), ModelError> {
+    /// Linearizes around `pt`, adding `lm I` to every Hessian block.
+    /// Allocation-free.
+    pub fn compute<M: OcpModel>(&mut self, pt: &Point, lm: f64) -> Result<(), ModelError> {
         let n = self.a.len();
         let mut cost = 0.0;
         for k in 0..n {
@@ -126,13 +128,21 @@ impl Linearization {
                 *r -= pt.yref[(i, k)];
             }
             let w = &pt.w[k];
-            self.w_jx.gemm(1.0, w, &self.jac_x[k], 0.0);
-            self.w_ju.gemm(1.0, w, &self.jac_u[k], 0.0);
+            gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
+            gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
             self.w_res.gemv(1.0, w, &self.res, 0.0);
             cost += self.res.dot(&self.w_res);
-            self.q_xx[k].gemm_tr(1.0, &self.jac_x[k], &self.w_jx, 0.0);
-            self.s_xu[k].gemm_tr(1.0, &self.jac_x[k], &self.w_ju, 0.0);
-            self.r_uu[k].gemm_tr(1.0, &self.jac_u[k], &self.w_ju, 0.0);
+            gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.q_xx[k]);
+            gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.s_xu[k]);
+            gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.r_uu[k]);
+            if lm > 0.0 {
+                for i in 0..self.q_xx[k].nrows() {
+                    self.q_xx[k][(i, i)] += lm;
+                }
+                for i in 0..self.r_uu[k].nrows() {
+                    self.r_uu[k][(i, i)] += lm;
+                }
+            }
             self.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x[k], &self.w_res, 0.0);
             self.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u[k], &self.w_res, 0.0);
 
@@ -150,16 +160,38 @@ impl Linearization {
         let (xn, pn) = (col(pt.x, n), col(pt.p, n));
         M::terminal_residual_jac(xn, pn, self.res_n.as_mut_slice(), self.jac_x_n.as_mut_slice())?;
         self.res_n -= pt.yref_n;
-        self.w_jx_n.gemm(1.0, pt.w_n, &self.jac_x_n, 0.0);
+        gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
         self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
         cost += self.res_n.dot(&self.w_res_n);
-        self.q_xx[n].gemm_tr(1.0, &self.jac_x_n, &self.w_jx_n, 0.0);
+        gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.q_xx[n]);
+        for i in 0..self.q_xx[n].nrows() {
+            self.q_xx[n][(i, i)] += lm;
+        }
         self.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
         if M::NGN > 0 {
             M::terminal_constraints_jac(xn, pn, self.g_n.as_mut_slice(), self.g_n_x.as_mut_slice())?;
         }
         self.cost = cost;
         Ok(())
+    }
+
+    /// The cost `sum ||r_k - yref_k||^2_W + ||r_N - yref_N||^2_WN` at `pt`,
+    /// without derivatives. Allocation-free.
+    pub fn cost_at<M: OcpModel>(&mut self, pt: &Point) -> Result<f64, ModelError> {
+        let n = self.a.len();
+        let mut cost = 0.0;
+        for k in 0..n {
+            M::stage_residual(col(pt.x, k), col(pt.u, k), col(pt.p, k), self.res.as_mut_slice())?;
+            for (i, r) in self.res.iter_mut().enumerate() {
+                *r -= pt.yref[(i, k)];
+            }
+            self.w_res.gemv(1.0, &pt.w[k], &self.res, 0.0);
+            cost += self.res.dot(&self.w_res);
+        }
+        M::terminal_residual(col(pt.x, n), col(pt.p, n), self.res_n.as_mut_slice())?;
+        self.res_n -= pt.yref_n;
+        self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
+        Ok(cost + self.res_n.dot(&self.w_res_n))
     }
 
     /// Whether every number the QP is built from is finite.

@@ -123,6 +123,8 @@ pub struct RtiSolver<M: OcpModel> {
     last: Option<StepReport>,
     timings: Timings,
     sim: DVector<f64>,
+    x_old: DMatrix<f64>,
+    u_old: DMatrix<f64>,
     _model: PhantomData<M>,
 }
 
@@ -184,6 +186,8 @@ impl<M: OcpModel> RtiSolver<M> {
             last: None,
             timings: Timings::default(),
             sim: DVector::zeros(nx),
+            x_old: DMatrix::zeros(nx, n + 1),
+            u_old: DMatrix::zeros(nu, n),
             _model: PhantomData,
         })
     }
@@ -409,7 +413,7 @@ impl<M: OcpModel> RtiSolver<M> {
             w: &self.w,
             w_n: &self.w_n,
         };
-        self.lin.compute::<M>(&pt)?;
+        self.lin.compute::<M>(&pt, self.settings.levenberg_marquardt)?;
         let t1 = Instant::now();
         self.linearization_ok = self.lin.is_finite();
         if self.linearization_ok {
@@ -507,21 +511,75 @@ impl<M: OcpModel> RtiSolver<M> {
     }
 
     /// Iterates preparation and feedback from `x0` until the KKT value is
-    /// below the tolerance or the iteration bound is reached.
+    /// below the tolerance or the iteration bound is reached (with the line
+    /// search of [`SolverSettings::line_search`] when it is on).
     pub fn solve(&mut self, x0: &[f64]) -> Result<SolveReport, SolverError> {
+        check_len("initial state", M::NX, x0)?;
+        check_finite("initial state", 0, x0)?;
         let mut last = None;
         for it in 1..=self.settings.max_iterations {
             self.prepare()?;
+            if self.settings.line_search {
+                self.x_old.copy_from(&self.x);
+                self.u_old.copy_from(&self.u);
+                col_mut(&mut self.x_old, 0).copy_from_slice(x0);
+            }
             let r = self.feedback(x0)?;
             last = Some(r);
             if !r.step_taken {
                 return Ok(SolveReport { iterations: it, converged: false, last: r });
+            }
+            if self.settings.line_search {
+                self.backtrack()?;
             }
             if r.kkt < self.settings.kkt_tolerance {
                 return Ok(SolveReport { iterations: it, converged: true, last: r });
             }
         }
         Ok(SolveReport { iterations: self.settings.max_iterations, converged: false, last: last.expect("at least one iteration") })
+    }
+
+    /// The cost of the trajectory simulated from `x_old`'s first state under
+    /// the controls `u`, written into `x`, plus a penalty on state-bound
+    /// violations.
+    fn simulated_merit(&mut self, use_new: bool) -> Result<f64, SolverError> {
+        let (x, u) = if use_new { (&mut self.x, &self.u) } else { (&mut self.dx, &self.u_old) };
+        x.column_mut(0).copy_from(&self.x_old.column(0));
+        let mut violation = 0.0;
+        for k in 0..self.n {
+            M::dynamics(col(x, k), col(u, k), col(&self.p, k), self.sim.as_mut_slice())?;
+            col_mut(x, k + 1).copy_from_slice(self.sim.as_slice());
+            for i in 0..M::NX {
+                let v = self.sim[i];
+                violation += (self.x_lower[i] - v).max(0.0) + (v - self.x_upper[i]).max(0.0);
+            }
+        }
+        let pt = Point { x, u, p: &self.p, yref: &self.yref, yref_n: &self.yref_n, w: &self.w, w_n: &self.w_n };
+        let cost = self.lin.cost_at::<M>(&pt)?;
+        Ok(cost + 1e3 * violation)
+    }
+
+    /// Backtracking on the simulated cost after a full step from
+    /// `(x_old, u_old)` to `(x, u)`; leaves the accepted, simulated
+    /// trajectory in `x`, `u`.
+    fn backtrack(&mut self) -> Result<(), SolverError> {
+        // `dx` serves as scratch for the old trajectory's simulation.
+        let before = self.simulated_merit(false)?;
+        self.du.copy_from(&self.u);
+        self.du -= &self.u_old;
+        let mut alpha = 1.0;
+        loop {
+            let merit = self.simulated_merit(true)?;
+            if merit.is_finite() && (merit <= before || alpha < 1.0 / 64.0) {
+                break;
+            }
+            alpha *= 0.5;
+            for ((u, &old), &d) in self.u.iter_mut().zip(self.u_old.iter()).zip(self.du.iter()) {
+                *u = old + alpha * d;
+            }
+        }
+        self.prepared = false;
+        Ok(())
     }
 
     /// Shifts the trajectories by one stage: `x_k <- x_{k+1}`,
@@ -571,6 +629,21 @@ impl<M: OcpModel> RtiSolver<M> {
     /// The cost at the last linearization point.
     pub fn cost(&self) -> f64 {
         self.lin.cost
+    }
+
+    /// The cost of the current trajectories (after a step: of the new
+    /// solution). Allocation-free.
+    pub fn objective(&mut self) -> Result<f64, SolverError> {
+        let pt = Point {
+            x: &self.x,
+            u: &self.u,
+            p: &self.p,
+            yref: &self.yref,
+            yref_n: &self.yref_n,
+            w: &self.w,
+            w_n: &self.w_n,
+        };
+        Ok(self.lin.cost_at::<M>(&pt)?)
     }
 
     /// The report of the last feedback.

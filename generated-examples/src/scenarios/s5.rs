@@ -1,0 +1,164 @@
+//! S5, Chapter 3: point stabilization of the unicycle without terminal
+//! cost or constraints, quartic running cost (3.5) against the quadratic one.
+
+use crate::models::unicycle::s5_weights;
+use crate::models::{UnicycleQuadratic, UnicycleQuartic};
+use ocp_runtime::{OcpModel, RtiSolver, SolverError, SolverSettings};
+
+/// Which running cost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cost {
+    /// (3.5): `q1 x^4 + q2 y^2 + q3 theta^4 + r1 v^4 + r2 w^4`.
+    Quartic,
+    /// `x' diag(q1, q2, q3) x + u' diag(r1, r2) u`.
+    Quadratic,
+}
+
+/// How each MPC step is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepMode {
+    /// Gauss-Newton iterated to the KKT tolerance (at most `max_iterations`).
+    Converged,
+    /// One real-time iteration per step.
+    Rti,
+}
+
+/// One closed-loop run.
+#[derive(Clone, Debug)]
+pub struct S5Config {
+    pub cost: Cost,
+    pub horizon: usize,
+    pub x0: [f64; 3],
+    pub steps: usize,
+    pub mode: StepMode,
+    pub kkt_tolerance: f64,
+    pub max_iterations: usize,
+}
+
+impl S5Config {
+    /// Fig. 3.7 / 3.8: `x0 = (0, 0.1, 0)`, `N = 37`.
+    pub fn figure_3_7(cost: Cost) -> Self {
+        S5Config {
+            cost,
+            horizon: 37,
+            x0: [0.0, 0.1, 0.0],
+            steps: 120,
+            mode: StepMode::Converged,
+            kkt_tolerance: 1e-8,
+            max_iterations: 100,
+        }
+    }
+}
+
+/// What a run produced, one entry per closed-loop step.
+#[derive(Clone, Debug, Default)]
+pub struct S5Result {
+    /// `x(n)`, including the final state (`steps + 1` entries).
+    pub states: Vec<[f64; 3]>,
+    pub controls: Vec<[f64; 2]>,
+    /// `V_N(x(n))`: the optimal value at each step.
+    pub values: Vec<f64>,
+    /// KKT value of the last iteration of each step.
+    pub kkt: Vec<f64>,
+    /// Gauss-Newton iterations per step.
+    pub iterations: Vec<usize>,
+}
+
+impl S5Result {
+    /// Distance of the final position (and orientation) from the origin.
+    pub fn final_distance(&self) -> f64 {
+        let x = self.states.last().copied().unwrap_or_default();
+        (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
+    }
+
+    /// Whether `V` never increased by more than `tol` (relative) from step to step.
+    pub fn value_decreasing(&self, tol: f64) -> bool {
+        self.values.windows(2).all(|w| w[1] <= w[0] * (1.0 + tol) + 1e-14)
+    }
+}
+
+fn configure<M: OcpModel>(c: &S5Config) -> Result<RtiSolver<M>, SolverError> {
+    let settings = SolverSettings::default()
+        .horizon(c.horizon)
+        .kkt_tolerance(c.kkt_tolerance)
+        .max_iterations(c.max_iterations)
+        .levenberg_marquardt(1e-9)
+        .line_search(c.mode == StepMode::Converged);
+    let mut s = RtiSolver::<M>::new(settings)?;
+    s.set_weights_diagonal(&s5_weights())?;
+    Ok(s)
+}
+
+/// Runs one closed loop. The plant is the exact discrete model (3.2).
+/// The first guess comes from the quadratic problem (the quartic one's
+/// Gauss-Newton model is flat at a zero guess, see the module notes).
+pub fn run(c: &S5Config) -> Result<S5Result, SolverError> {
+    match c.cost {
+        Cost::Quartic => run_with::<UnicycleQuartic>(c, true),
+        Cost::Quadratic => run_with::<UnicycleQuadratic>(c, false),
+    }
+}
+
+fn run_with<M: OcpModel>(c: &S5Config, warm_from_quadratic: bool) -> Result<S5Result, SolverError> {
+    let mut s = configure::<M>(c)?;
+    if warm_from_quadratic {
+        let mut q = configure::<UnicycleQuadratic>(c)?;
+        q.solve(&c.x0)?;
+        // The quartic Gauss-Newton model is flat where states and controls
+        // vanish (every residual Jacobian is zero there): nudge the guess.
+        for k in 0..c.horizon {
+            let u = q.control_at(k);
+            s.set_control_guess(k, &[u[0] + 1e-3, u[1] + 1e-3])?;
+        }
+        for k in 0..=c.horizon {
+            s.set_state_guess(k, q.state(k))?;
+        }
+    }
+    let mut out = S5Result::default();
+    let mut x = c.x0;
+    out.states.push(x);
+    for _ in 0..c.steps {
+        let (kkt, iters) = match c.mode {
+            StepMode::Converged => {
+                let r = s.solve(&x)?;
+                (r.last.kkt, r.iterations)
+            }
+            StepMode::Rti => {
+                s.prepare()?;
+                let r = s.feedback(&x)?;
+                (r.kkt, 1)
+            }
+        };
+        out.values.push(s.objective()?);
+        out.kkt.push(kkt);
+        out.iterations.push(iters);
+        let u = [s.control()[0], s.control()[1]];
+        let mut next = [0.0; 3];
+        M::dynamics(&x, &u, &[], &mut next)?;
+        out.controls.push(u);
+        x = next;
+        out.states.push(x);
+        s.shift();
+    }
+    Ok(out)
+}
+
+/// Fig. 3.10: 8 starts on the circle of radius 1.9 (`N = 7`, `V` must reach
+/// 1e-9) and 5 on the circle of radius 0.1 (`N = 15`, 1e-11). The thesis
+/// does not list the points; fixed here: start `i` at polar angle `i pi/4`
+/// with orientation `i pi/4` (`i = 0..8` on the large circle, `i = 0..5`
+/// on the small one).
+pub fn figure_3_10_starts() -> Vec<(S5Config, f64)> {
+    let mut out = Vec::new();
+    for (radius, count, horizon, target) in [(1.9, 8, 7, 1e-9), (0.1, 5, 15, 1e-11)] {
+        for i in 0..count {
+            let a = i as f64 * std::f64::consts::FRAC_PI_4;
+            let mut c = S5Config::figure_3_7(Cost::Quartic);
+            c.x0 = [radius * a.cos(), radius * a.sin(), a];
+            c.horizon = horizon;
+            c.steps = 160;
+            out.push((c, target));
+        }
+    }
+    out
+}

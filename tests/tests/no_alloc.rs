@@ -1,0 +1,116 @@
+//! The real-time path never allocates: a counting global allocator around
+//! preparation, feedback and shift of every solver we ship, after warm-up.
+//!
+//! clarabel 0.11 allocates once in every `solve()`: its timers rebuild a
+//! hash map (`Timers::reset_timer` drops the sub-timers, and the first
+//! insertion into the new map allocates 404 bytes). Nothing in its settings
+//! turns that off. The clarabel tests therefore allow exactly that one
+//! allocation per step and fail on anything our own code adds.
+
+use generated_examples::models::{AerialMpcS1, AerialMpcS2, UnicycleQuartic};
+use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+static BYTES: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+            BYTES.fetch_add(layout.size(), Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+            BYTES.fetch_add(new_size, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+// Tests in one binary run in parallel threads; the counter is global, so
+// every measurement holds this lock.
+static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Allocations made by `f`.
+fn count(f: impl FnOnce()) -> (usize, usize) {
+    ALLOCATIONS.store(0, Ordering::SeqCst);
+    BYTES.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    f();
+    COUNTING.store(false, Ordering::SeqCst);
+    (ALLOCATIONS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst))
+}
+
+/// Runs a few closed-loop steps, then counts the allocations of more.
+fn loop_allocations<M: OcpModel>(settings: SolverSettings, x0: &[f64], p: &[f64]) -> (usize, usize) {
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut s = RtiSolver::<M>::new(settings).unwrap();
+    s.set_parameters_all(p).unwrap();
+    s.initialize_by_simulation(x0, &vec![0.0; M::NU]).unwrap();
+    let mut x = x0.to_vec();
+    let mut xn = vec![0.0; M::NX];
+    let step = |s: &mut RtiSolver<M>, x: &mut Vec<f64>, xn: &mut Vec<f64>| {
+        s.prepare().unwrap();
+        let r = s.feedback(x).unwrap();
+        assert!(r.step_taken, "{r:?}");
+        M::dynamics(x, s.control(), p, xn).unwrap();
+        x.copy_from_slice(xn);
+        s.shift();
+    };
+    for _ in 0..3 {
+        step(&mut s, &mut x, &mut xn);
+    }
+    count(|| {
+        for _ in 0..5 {
+            step(&mut s, &mut x, &mut xn);
+        }
+    })
+}
+
+/// clarabel's own per-solve allocation: at most one, 404 bytes, per step.
+fn assert_only_clarabel_timers(what: &str, (n, bytes): (usize, usize), steps: usize) {
+    assert!(n <= steps && bytes <= 404 * steps, "{what}: {n} allocations ({bytes} bytes) in {steps} steps");
+}
+
+const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
+const S1_P: [f64; 4] = [0.1, 0.0, 0.0, 0.0];
+
+#[test]
+fn clarabel_condensed_s1_adds_no_allocation() {
+    let s = SolverSettings::default().qp_form(QpForm::Condensed).qp_solver(QpSolverKind::Clarabel);
+    assert_only_clarabel_timers("condensed S1", loop_allocations::<AerialMpcS1>(s, &S1_X0, &S1_P), 5);
+}
+
+#[test]
+fn clarabel_sparse_s1_adds_no_allocation() {
+    let s = SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel);
+    assert_only_clarabel_timers("sparse S1", loop_allocations::<AerialMpcS1>(s, &S1_X0, &S1_P), 5);
+}
+
+#[test]
+fn clarabel_condensed_s2_adds_no_allocation() {
+    let s = SolverSettings::default().qp_form(QpForm::Condensed).qp_solver(QpSolverKind::Clarabel);
+    assert_only_clarabel_timers("condensed S2", loop_allocations::<AerialMpcS2>(s, &S1_X0, &S1_P), 5);
+}
+
+#[test]
+fn clarabel_unicycle_adds_no_allocation() {
+    for form in [QpForm::Condensed, QpForm::Sparse] {
+        let s = SolverSettings::default().qp_form(form);
+        assert_only_clarabel_timers(&format!("unicycle {form:?}"), loop_allocations::<UnicycleQuartic>(s, &[0.0, 0.1, 0.0], &[]), 5);
+    }
+}
