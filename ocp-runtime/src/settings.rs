@@ -17,6 +17,9 @@ pub enum QpForm {
 pub enum QpSolverKind {
     /// `clarabel`, the general interior-point reference.
     Clarabel,
+    /// Our structure-exploiting interior-point method: Riccati recursion
+    /// over the stages (HPIPM's approach); needs [`QpForm::Sparse`].
+    RiccatiIpm,
 }
 
 /// Settings of an [`RtiSolver`](crate::RtiSolver).
@@ -46,12 +49,13 @@ pub struct SolverSettings {
 }
 
 impl Default for SolverSettings {
-    /// Condensed QP, clarabel, and the thesis's 10 iterations at 1e-4.
+    /// The sparse QP with the Riccati interior-point method (allocation-free),
+    /// and the thesis's 10 iterations at 1e-4.
     fn default() -> Self {
         SolverSettings {
             horizon: None,
-            qp_form: QpForm::Condensed,
-            qp_solver: QpSolverKind::Clarabel,
+            qp_form: QpForm::Sparse,
+            qp_solver: QpSolverKind::RiccatiIpm,
             max_iterations: 10,
             kkt_tolerance: 1e-4,
             levenberg_marquardt: 0.0,

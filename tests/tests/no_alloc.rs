@@ -110,7 +110,38 @@ fn clarabel_condensed_s2_adds_no_allocation() {
 #[test]
 fn clarabel_unicycle_adds_no_allocation() {
     for form in [QpForm::Condensed, QpForm::Sparse] {
-        let s = SolverSettings::default().qp_form(form);
+        let s = SolverSettings::default().qp_form(form).qp_solver(QpSolverKind::Clarabel);
         assert_only_clarabel_timers(&format!("unicycle {form:?}"), loop_allocations::<UnicycleQuartic>(s, &[0.0, 0.1, 0.0], &[]), 5);
     }
+}
+
+#[test]
+fn riccati_ipm_allocates_nothing() {
+    let riccati = || SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::RiccatiIpm);
+    let (n, bytes) = loop_allocations::<AerialMpcS1>(riccati(), &S1_X0, &S1_P);
+    assert_eq!((n, bytes), (0, 0), "S1");
+    let (n, bytes) = loop_allocations::<AerialMpcS2>(riccati(), &S1_X0, &S1_P);
+    assert_eq!((n, bytes), (0, 0), "S2");
+    let (n, bytes) = loop_allocations::<UnicycleQuartic>(riccati(), &[0.0, 0.1, 0.0], &[]);
+    assert_eq!((n, bytes), (0, 0), "unicycle");
+}
+
+#[test]
+fn solve_with_line_search_allocates_nothing() {
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let settings = SolverSettings::default()
+        .qp_form(QpForm::Sparse)
+        .qp_solver(QpSolverKind::RiccatiIpm)
+        .line_search(true)
+        .levenberg_marquardt(1e-9);
+    let mut s = RtiSolver::<UnicycleQuartic>::new(settings).unwrap();
+    s.set_weights_diagonal(&generated_examples::models::unicycle::s5_weights()).unwrap();
+    s.initialize_by_simulation(&[0.0, 0.1, 0.0], &[0.01, 0.01]).unwrap();
+    s.solve(&[0.0, 0.1, 0.0]).unwrap();
+    let (n, bytes) = count(|| {
+        s.shift();
+        s.solve(&[0.01, 0.09, -0.05]).unwrap();
+        s.objective().unwrap();
+    });
+    assert_eq!((n, bytes), (0, 0));
 }

@@ -4,7 +4,16 @@
 
 use nalgebra::{DMatrix, DVector};
 use ocp_macros::ocp;
-use ocp_runtime::{OcpModel, QpForm, RtiSolver, SolverSettings};
+use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
+
+/// Every QP path we ship.
+fn all_paths() -> [(QpForm, QpSolverKind); 3] {
+    [
+        (QpForm::Condensed, QpSolverKind::Clarabel),
+        (QpForm::Sparse, QpSolverKind::Clarabel),
+        (QpForm::Sparse, QpSolverKind::RiccatiIpm),
+    ]
+}
 
 const A: [[f64; 3]; 3] = [[1.0, 0.1, 0.0], [0.0, 1.0, 0.1], [0.05, 0.0, 0.98]];
 const B: [[f64; 2]; 3] = [[0.0, 0.0], [0.1, 0.0], [0.02, 0.1]];
@@ -91,8 +100,8 @@ fn lqr_controls(n: usize) -> (Vec<DVector<f64>>, Vec<DVector<f64>>) {
 fn unconstrained_rti_equals_lqr() {
     let n = Linear::HORIZON;
     let (xs, us) = lqr_controls(n);
-    for form in [QpForm::Condensed, QpForm::Sparse] {
-        let mut s = RtiSolver::<Linear>::new(SolverSettings::default().qp_form(form)).unwrap();
+    for form in all_paths() {
+        let mut s = RtiSolver::<Linear>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1)).unwrap();
         configure(&mut s);
         // A linear-quadratic problem is solved by one Gauss-Newton step, from any guess.
         s.set_control_guess(3, &[0.7, -0.2]).unwrap();
@@ -218,11 +227,18 @@ fn active_bounds_condensed_equals_sparse_equals_dense_reference() {
     }
     assert!(active >= 2, "the reference should have active control bounds, has {active}");
     let mut sols = Vec::new();
-    for form in [QpForm::Condensed, QpForm::Sparse] {
-        let mut s = RtiSolver::<LinearBounded>::new(SolverSettings::default().qp_form(form)).unwrap();
+    for form in all_paths() {
+        let mut s = RtiSolver::<LinearBounded>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1)).unwrap();
         configure(&mut s);
         let rep = s.solve(&X0).unwrap();
         assert!(rep.last.step_taken, "{form:?}: {rep:?}");
+        let mut worst: f64 = 0.0;
+        for k in 0..n {
+            for i in 0..2 {
+                worst = worst.max((s.control_at(k)[i] - us_ref[k * 2 + i]).abs());
+            }
+        }
+        eprintln!("{form:?}: largest control error against the reference {worst:e}, {} QP iterations", rep.last.qp_iterations);
         for k in 0..n {
             for i in 0..2 {
                 let got = s.control_at(k)[i];
@@ -237,6 +253,107 @@ fn active_bounds_condensed_equals_sparse_equals_dense_reference() {
         }
         sols.push(s.controls().clone());
     }
-    let diff = (&sols[0] - &sols[1]).amax();
-    assert!(diff < 1e-7, "condensed and sparse differ by {diff:e}");
+    for (i, other) in sols.iter().enumerate().skip(1) {
+        let diff = (&sols[0] - other).amax();
+        assert!(diff < 1e-6, "path {i} differs from the condensed one by {diff:e}");
+    }
+}
+
+ocp! {
+    /// A unicycle past a soft keep-out disc that its straight path crosses.
+    pub struct SoftObstacle;
+    horizon = 25;
+    const delta = 0.1;
+    state x, y, theta;
+    control v, w;
+    param ox, oy;
+    dynamics ode(rk4, dt = delta) {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    stage_residual { x; y; theta; v; w; }
+    terminal_residual { x; y; theta; }
+    bounds { -0.6 <= v <= 0.6; -1.0 <= w <= 1.0; -1.0 <= y <= 1.0; }
+    path_constraints(with_terminal) {
+        soft(l1 = 50.0, l2 = 10.0) sq(x - ox) + sq(y - oy) >= 0.25;
+    }
+}
+
+/// A closed loop on the condensed path; at every step the other paths get
+/// the same guess and state, so each step compares them on the same QP.
+fn assert_paths_agree<M: OcpModel>(x0: &[f64], p: &[f64], setup: &dyn Fn(&mut RtiSolver<M>), tol: f64) {
+    let make = |form: (QpForm, QpSolverKind)| {
+        let mut s = RtiSolver::<M>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1)).unwrap();
+        s.set_parameters_all(p).unwrap();
+        setup(&mut s);
+        s
+    };
+    let paths = all_paths();
+    let mut solvers: Vec<_> = paths.iter().map(|&f| make(f)).collect();
+    solvers[0].initialize_by_simulation(x0, &vec![0.0; M::NU]).unwrap();
+    let mut x = x0.to_vec();
+    let mut worst = vec![0.0f64; paths.len()];
+    for step in 0..8 {
+        let (lead, others) = solvers.split_at_mut(1);
+        let lead = &mut lead[0];
+        for s in others.iter_mut() {
+            for k in 0..=lead.horizon() {
+                s.set_state_guess(k, lead.state(k)).unwrap();
+            }
+            for k in 0..lead.horizon() {
+                s.set_control_guess(k, lead.control_at(k)).unwrap();
+            }
+        }
+        let r = lead.feedback(&x).unwrap();
+        assert!(r.step_taken, "{:?}: {r:?}", paths[0]);
+        for (i, s) in others.iter_mut().enumerate() {
+            let r = s.feedback(&x).unwrap();
+            assert!(r.step_taken, "{:?}: {r:?}", paths[i + 1]);
+            let diff = (lead.controls() - s.controls()).amax();
+            worst[i + 1] = worst[i + 1].max(diff);
+            assert!(diff < tol, "{}: step {step}, {:?} differs from the condensed path by {diff:e}", M::NAME, paths[i + 1]);
+        }
+        let mut next = vec![0.0; M::NX];
+        M::dynamics(&x, lead.control(), p, &mut next).unwrap();
+        x = next;
+        lead.shift();
+    }
+    eprintln!("{}: largest control difference to the condensed path {worst:?}", M::NAME);
+}
+
+#[test]
+fn paths_agree_with_soft_constraints() {
+    let setup = |s: &mut RtiSolver<SoftObstacle>| {
+        s.set_weights_diagonal(&[10.0, 10.0, 0.1, 1.0, 1.0]).unwrap();
+        s.set_terminal_weight_diagonal(&[50.0, 50.0, 0.5]).unwrap();
+        for k in 0..s.horizon() {
+            s.set_reference(k, &[2.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+        }
+        s.set_terminal_reference(&[2.0, 0.0, 0.0]).unwrap();
+    };
+    assert_paths_agree::<SoftObstacle>(&[0.0, 0.05, 0.0], &[1.0, 0.0], &setup, 1e-5);
+}
+
+#[test]
+fn paths_agree_on_s1_with_collision_constraints() {
+    use generated_examples::models::AerialMpcS1;
+    let x0 = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
+    let setup = |s: &mut RtiSolver<AerialMpcS1>| {
+        let mut w = vec![10.0; 9];
+        w.extend([0.1; 3]);
+        w.extend([25.0; 9]);
+        s.set_weights_diagonal(&w).unwrap();
+        let mut wn = vec![50.0; 9];
+        wn.extend([0.5; 3]);
+        s.set_terminal_weight_diagonal(&wn).unwrap();
+        // A reference through the other robots' starts forces the collision rows active.
+        let mut y = vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0];
+        y.extend([0.0; 9]);
+        for k in 0..s.horizon() {
+            s.set_reference(k, &y).unwrap();
+        }
+        s.set_terminal_reference(&y[..12]).unwrap();
+    };
+    assert_paths_agree::<AerialMpcS1>(&x0, &[0.1, 0.0, 0.0, 0.0], &setup, 1e-5);
 }

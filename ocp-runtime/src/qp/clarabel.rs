@@ -33,10 +33,16 @@ fn csc(rows: usize, cols: usize, pattern: &[(usize, usize)], values: &[f64]) -> 
     CscMatrix::new(rows, cols, colptr, rowval, values.to_vec())
 }
 
-/// Settings for solving RTI QPs: structure kept for in-place updates.
+/// Settings for solving RTI QPs: structure kept for in-place updates, and
+/// tolerances tighter than clarabel's defaults (1e-8, relative to costs of
+/// order 1e4 in S1) because it is the reference the other back ends are
+/// tested against.
 pub fn default_settings() -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .max_iter(100)

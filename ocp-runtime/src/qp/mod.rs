@@ -8,6 +8,7 @@
 //! it are ever written, so every update keeps the pattern.
 
 pub mod clarabel;
+pub mod riccati_ipm;
 
 
 use nalgebra::{DMatrix, DVector};

@@ -3,28 +3,30 @@
 //! allocation after [`RtiSolver::new`].
 
 mod condensed;
-mod linearize;
+pub(crate) mod linearize;
 mod qp_form;
-mod rows;
+pub(crate) mod rows;
 mod sparse;
 
-pub use linearize::{col, col_mut};
+pub use linearize::{col, col_mut, Linearization};
+pub use rows::{RowKind, Rows};
 
 use crate::error::SolverError;
 use crate::model::OcpModel;
 use crate::qp::clarabel::{default_settings, ClarabelBackend};
+use crate::qp::riccati_ipm::{IpmSettings, IpmStatus, RiccatiIpm};
 use crate::qp::{QpBackend, QpStatus};
 use crate::settings::{QpForm, QpSolverKind, SolverSettings};
 use crate::timing::Timings;
 use condensed::Condensed;
-use linearize::{Linearization, Point};
+use linearize::Point;
 use nalgebra::{DMatrix, DVector};
 use qp_form::{Around, QpWithX0};
-use rows::{RowKind, Rows};
 use sparse::Sparse;
 use std::marker::PhantomData;
 use std::time::Instant;
 
+/// A QP assembled into matrices, for a general QP solver.
 enum Builder {
     Condensed(Condensed),
     Sparse(Sparse),
@@ -49,6 +51,15 @@ impl Builder {
             Builder::Sparse(s) => s.slack_offset(),
         }
     }
+}
+
+/// What solves the QP of each step.
+enum Engine {
+    /// Matrices, then a general back end (clarabel).
+    Matrix { builder: Builder, backend: Box<dyn QpBackend> },
+    /// The stagewise QP straight from the linearization, by the Riccati
+    /// interior-point method; `b` holds the rows' right-hand sides.
+    Riccati { ipm: Box<RiccatiIpm>, b: DVector<f64> },
 }
 
 /// What one feedback step did.
@@ -113,8 +124,7 @@ pub struct RtiSolver<M: OcpModel> {
     u_upper: DVector<f64>,
     lin: Linearization,
     rows: Rows,
-    builder: Builder,
-    backend: Box<dyn QpBackend>,
+    engine: Engine,
     dx0: DVector<f64>,
     dx: DMatrix<f64>,
     du: DMatrix<f64>,
@@ -151,14 +161,26 @@ impl<M: OcpModel> RtiSolver<M> {
         let n = settings.horizon.unwrap_or(M::HORIZON);
         let (nx, nu, np, ny, nyn) = (M::NX, M::NU, M::NP, M::NY, M::NYN);
         let rows = Rows::new::<M>(n);
-        let builder = match settings.qp_form {
-            QpForm::Condensed => Builder::Condensed(Condensed::new(nx, nu, M::NG, M::NGN, n, &rows)),
-            QpForm::Sparse => Builder::Sparse(Sparse::new(nx, nu, n, &rows)),
-        };
-        let backend: Box<dyn QpBackend> = match settings.qp_solver {
-            QpSolverKind::Clarabel => Box::new(
-                ClarabelBackend::new(&builder.out().qp, default_settings()).map_err(|_| SolverError::QpSetup)?,
-            ),
+        let engine = match (settings.qp_solver, settings.qp_form) {
+            (QpSolverKind::Clarabel, form) => {
+                let builder = match form {
+                    QpForm::Condensed => Builder::Condensed(Condensed::new(nx, nu, M::NG, M::NGN, n, &rows)),
+                    QpForm::Sparse => Builder::Sparse(Sparse::new(nx, nu, n, &rows)),
+                };
+                let backend = Box::new(
+                    ClarabelBackend::new(&builder.out().qp, default_settings()).map_err(|_| SolverError::QpSetup)?,
+                );
+                Engine::Matrix { builder, backend }
+            }
+            (QpSolverKind::RiccatiIpm, QpForm::Sparse) => Engine::Riccati {
+                ipm: Box::new(RiccatiIpm::new(nx, nu, n, &rows, IpmSettings::default())),
+                b: DVector::zeros(rows.len()),
+            },
+            (QpSolverKind::RiccatiIpm, QpForm::Condensed) => {
+                return Err(SolverError::Settings(
+                    "the Riccati interior-point solver works on the stage structure: use QpForm::Sparse",
+                ))
+            }
         };
         Ok(RtiSolver {
             n,
@@ -176,8 +198,7 @@ impl<M: OcpModel> RtiSolver<M> {
             u_upper: DVector::from_column_slice(M::CONTROL_UPPER),
             lin: Linearization::new::<M>(n),
             rows,
-            builder,
-            backend,
+            engine,
             dx0: DVector::zeros(nx),
             dx: DMatrix::zeros(nx, n + 1),
             du: DMatrix::zeros(nu, n),
@@ -429,11 +450,16 @@ impl<M: OcpModel> RtiSolver<M> {
                 terminal_lower: M::TERMINAL_LOWER,
                 terminal_upper: M::TERMINAL_UPPER,
             };
-            match &mut self.builder {
-                Builder::Condensed(c) => c.build(&self.lin, &self.rows, &at),
-                Builder::Sparse(s) => s.build(&self.lin, &self.rows, &at),
+            match &mut self.engine {
+                Engine::Matrix { builder, backend } => {
+                    match builder {
+                        Builder::Condensed(c) => c.build(&self.lin, &self.rows, &at),
+                        Builder::Sparse(s) => s.build(&self.lin, &self.rows, &at),
+                    }
+                    backend.update_matrices(&builder.out().qp);
+                }
+                Engine::Riccati { b, .. } => qp_form::row_rhs_into(&self.rows, &self.lin, &at, b),
             }
-            self.backend.update_matrices(&self.builder.out().qp);
         }
         let t2 = Instant::now();
         self.timings.linearize = t1 - t0;
@@ -459,12 +485,10 @@ impl<M: OcpModel> RtiSolver<M> {
             self.dx0[i] = x0[i] - self.x[(i, 0)];
         }
         let report = if self.linearization_ok {
-            self.builder.out_mut().insert_x0(&self.dx0);
             let tq = Instant::now();
-            let status = self.backend.solve(&self.builder.out().qp);
+            let (status, iterations, finite) = self.solve_qp();
             self.timings.qp = tq.elapsed();
-            let iterations = self.backend.iterations();
-            if status.is_usable() && self.backend.primal().iter().all(|v| v.is_finite()) {
+            if status.is_usable() && finite {
                 self.take_step();
                 let (kkt, max_slack) = self.kkt_and_slack();
                 StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
@@ -483,11 +507,42 @@ impl<M: OcpModel> RtiSolver<M> {
         Ok(report)
     }
 
+    /// Inserts `dx0` and solves the QP: status, iterations, and whether the
+    /// solution is finite.
+    fn solve_qp(&mut self) -> (QpStatus, u32, bool) {
+        match &mut self.engine {
+            Engine::Matrix { builder, backend } => {
+                builder.out_mut().insert_x0(&self.dx0);
+                let status = backend.solve(&builder.out().qp);
+                (status, backend.iterations(), backend.primal().iter().all(|v| v.is_finite()))
+            }
+            Engine::Riccati { ipm, b } => {
+                let status = match ipm.solve(&self.rows, &self.lin, b, &self.dx0) {
+                    IpmStatus::Solved => QpStatus::Solved,
+                    IpmStatus::AlmostSolved => QpStatus::AlmostSolved,
+                    IpmStatus::MaxIterations => QpStatus::MaxIterations,
+                    IpmStatus::Infeasible => QpStatus::Infeasible,
+                    IpmStatus::Failed => QpStatus::Failed,
+                };
+                let finite = ipm.x.iter().chain(ipm.u.iter()).all(|v| v.is_finite());
+                (status, ipm.iterations, finite)
+            }
+        }
+    }
+
     fn take_step(&mut self) {
-        let z = self.backend.primal();
-        match &self.builder {
-            Builder::Condensed(c) => c.expand(z, &self.lin, &self.dx0, &mut self.dx, &mut self.du),
-            Builder::Sparse(s) => s.expand(z, &mut self.dx, &mut self.du),
+        match &self.engine {
+            Engine::Matrix { builder, backend } => {
+                let z = backend.primal();
+                match builder {
+                    Builder::Condensed(c) => c.expand(z, &self.lin, &self.dx0, &mut self.dx, &mut self.du),
+                    Builder::Sparse(s) => s.expand(z, &mut self.dx, &mut self.du),
+                }
+            }
+            Engine::Riccati { ipm, .. } => {
+                self.dx.copy_from(&ipm.x);
+                self.du.copy_from(&ipm.u);
+            }
         }
         self.x += &self.dx;
         self.u += &self.du;
@@ -497,17 +552,31 @@ impl<M: OcpModel> RtiSolver<M> {
         }
     }
 
+    /// ACADO's KKT value `|g' z| + sum |lambda_i b_i|`, and the largest slack.
     fn kkt_and_slack(&self) -> (f64, f64) {
-        let qp = &self.builder.out().qp;
-        let z = self.backend.primal();
-        let lam = self.backend.dual();
-        let mut kkt: f64 = qp.q.iter().zip(z).map(|(q, z)| q * z).sum::<f64>().abs();
-        for (l, b) in lam.iter().zip(qp.b.iter()) {
-            kkt += (l * b).abs();
+        match &self.engine {
+            Engine::Matrix { builder, backend } => {
+                let qp = &builder.out().qp;
+                let z = backend.primal();
+                let mut kkt: f64 = qp.q.iter().zip(z).map(|(q, z)| q * z).sum::<f64>().abs();
+                for (l, b) in backend.dual().iter().zip(qp.b.iter()) {
+                    kkt += (l * b).abs();
+                }
+                let so = builder.slack_offset();
+                (kkt, z[so..].iter().fold(0.0f64, |m, &s| m.max(s)))
+            }
+            Engine::Riccati { ipm, b } => {
+                let mut g = self.lin.q_x.dot(&ipm.x) + self.lin.r_u.dot(&ipm.u);
+                for (j, s) in self.rows.slacks.iter().enumerate() {
+                    g += 0.5 * s.penalty.l1 * ipm.s[j];
+                }
+                let mut kkt = g.abs();
+                for (l, b) in ipm.multipliers().iter().zip(b.iter()) {
+                    kkt += (l * b).abs();
+                }
+                (kkt, ipm.s.iter().fold(0.0f64, |m, &s| m.max(s)))
+            }
         }
-        let so = self.builder.slack_offset();
-        let max_slack = z[so..].iter().fold(0.0f64, |m, &s| m.max(s));
-        (kkt, max_slack)
     }
 
     /// Iterates preparation and feedback from `x0` until the KKT value is
@@ -658,8 +727,13 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Number of QP variables and rows (for diagnostics).
     pub fn qp_size(&self) -> (usize, usize) {
-        let qp = &self.builder.out().qp;
-        (qp.n, qp.m())
+        match &self.engine {
+            Engine::Matrix { builder, .. } => (builder.out().qp.n, builder.out().qp.m()),
+            Engine::Riccati { .. } => (
+                (self.n + 1) * M::NX + self.n * M::NU + self.rows.slacks.len(),
+                (self.n + 1) * M::NX + self.rows.len(),
+            ),
+        }
     }
 
     /// The number of inequality rows that bound state `i` (for tests).

@@ -2,6 +2,7 @@
 //! apart, so that feedback only inserts `dx0`:
 //! `q = q_c + Gq dx0`, `b = b_c + Gb dx0`.
 
+use super::linearize::Linearization;
 use super::rows::{RowKind, Rows};
 use crate::qp::Qp;
 use nalgebra::{DMatrix, DVector};
@@ -92,5 +93,24 @@ pub fn slack_rows(out: &mut QpWithX0, rows: &Rows, slack_offset: usize, row_offs
         if let Some(j) = row.slack {
             out.qp.a[(row_offset + r, slack_offset + j)] = -1.0;
         }
+    }
+}
+
+/// The right-hand side of every catalog row for the step `z = (dx, du, s)`
+/// of the uncondensed form: `coef' z <= b`.
+pub fn row_rhs_into<S>(rows: &Rows, lin: &Linearization, at: &Around, b: &mut nalgebra::Matrix<f64, nalgebra::Dyn, nalgebra::U1, S>)
+where
+    S: nalgebra::RawStorageMut<f64, nalgebra::Dyn, nalgebra::U1>,
+{
+    for (r, row) in rows.rows.iter().enumerate() {
+        b[r] = match row.kind {
+            RowKind::Control { .. } | RowKind::State { .. } => {
+                let (lo, hi, v) = simple_bound(row.kind, at);
+                rhs(row.upper, v, lo, hi)
+            }
+            RowKind::Path { k, i } => rhs(row.upper, lin.g[(i, k)], at.path_lower[i], at.path_upper[i]),
+            RowKind::Terminal { i } => rhs(row.upper, lin.g_n[i], at.terminal_lower[i], at.terminal_upper[i]),
+            RowKind::Slack { .. } => 0.0,
+        };
     }
 }

@@ -2,7 +2,7 @@
 //! with the linearized dynamics as equality rows.
 
 use super::linearize::Linearization;
-use super::qp_form::{rhs, sign, simple_bound, slack_objective, slack_rows, Around, QpWithX0};
+use super::qp_form::{row_rhs_into, sign, slack_objective, slack_rows, Around, QpWithX0};
 use super::rows::{RowKind, Rows};
 use crate::qp::{PatternBuilder, Qp};
 use nalgebra::DMatrix;
@@ -100,16 +100,8 @@ impl Sparse {
             let r = m_eq + ri;
             let s = sign(row.upper);
             match row.kind {
-                RowKind::Control { k, i } => {
-                    let (lo, hi, v) = simple_bound(row.kind, at);
-                    out.qp.a[(r, uo + k * nu + i)] = s;
-                    out.b_c[r] = rhs(row.upper, v, lo, hi);
-                }
-                RowKind::State { k, i } => {
-                    let (lo, hi, v) = simple_bound(row.kind, at);
-                    out.qp.a[(r, k * nx + i)] = s;
-                    out.b_c[r] = rhs(row.upper, v, lo, hi);
-                }
+                RowKind::Control { k, i } => out.qp.a[(r, uo + k * nu + i)] = s,
+                RowKind::State { k, i } => out.qp.a[(r, k * nx + i)] = s,
                 RowKind::Path { k, i } => {
                     for c in 0..nx {
                         out.qp.a[(r, k * nx + c)] = s * lin.g_x[k][(i, c)];
@@ -117,17 +109,17 @@ impl Sparse {
                     for c in 0..nu {
                         out.qp.a[(r, uo + k * nu + c)] = s * lin.g_u[k][(i, c)];
                     }
-                    out.b_c[r] = rhs(row.upper, lin.g[(i, k)], at.path_lower[i], at.path_upper[i]);
                 }
                 RowKind::Terminal { i } => {
                     for c in 0..nx {
                         out.qp.a[(r, n * nx + c)] = s * lin.g_n_x[(i, c)];
                     }
-                    out.b_c[r] = rhs(row.upper, lin.g_n[i], at.terminal_lower[i], at.terminal_upper[i]);
                 }
-                RowKind::Slack { .. } => out.b_c[r] = 0.0,
+                RowKind::Slack { .. } => {}
             }
         }
+        let mut b_in = out.b_c.rows_mut(m_eq, rows.len());
+        row_rhs_into(rows, lin, at, &mut b_in);
     }
 
     /// The step, read off the QP's solution.
