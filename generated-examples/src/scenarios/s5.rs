@@ -90,8 +90,7 @@ fn configure<M: OcpModel>(c: &S5Config) -> Result<RtiSolver<M>, SolverError> {
 }
 
 /// Runs one closed loop. The plant is the exact discrete model (3.2).
-/// The first guess comes from the quadratic problem (the quartic one's
-/// Gauss-Newton model is flat at a zero guess, see the module notes).
+/// The quartic problem's first guess is the quadratic problem's solution.
 pub fn run(c: &S5Config) -> Result<S5Result, SolverError> {
     match c.cost {
         Cost::Quartic => run_with::<UnicycleQuartic>(c, true),
@@ -101,14 +100,19 @@ pub fn run(c: &S5Config) -> Result<S5Result, SolverError> {
 
 fn run_with<M: OcpModel>(c: &S5Config, warm_from_quadratic: bool) -> Result<S5Result, SolverError> {
     let mut s = configure::<M>(c)?;
+    // (0, y, 0) with zero controls is a stationary point of both problems
+    // (no first-order effect of v or w on y): start every guess off it.
+    let nudge = [1e-3, 1e-3];
+    s.initialize_by_simulation(&c.x0, &nudge)?;
     if warm_from_quadratic {
         let mut q = configure::<UnicycleQuadratic>(c)?;
+        q.initialize_by_simulation(&c.x0, &nudge)?;
         q.solve(&c.x0)?;
-        // The quartic Gauss-Newton model is flat where states and controls
-        // vanish (every residual Jacobian is zero there): nudge the guess.
+        // The quartic Gauss-Newton model is also flat where states and
+        // controls vanish (every residual Jacobian is zero there).
         for k in 0..c.horizon {
             let u = q.control_at(k);
-            s.set_control_guess(k, &[u[0] + 1e-3, u[1] + 1e-3])?;
+            s.set_control_guess(k, &[u[0] + nudge[0], u[1] + nudge[1]])?;
         }
         for k in 0..=c.horizon {
             s.set_state_guess(k, q.state(k))?;
