@@ -56,3 +56,83 @@ pub fn ocp(input: TokenStream) -> TokenStream {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The pipeline outside the proc-macro boundary, on the S1 declaration.
+
+    use super::*;
+
+    /// The S1 model of `generated-examples` (three aerial robots).
+    const S1: &str = r#"
+        pub struct S1;
+        horizon = 20;
+        const delta = 0.2, rc = 0.225, rp = 0.3, robots = 3;
+        state x[robots], y[robots], z[robots], theta[robots];
+        control vx[robots], vz[robots], wz[robots];
+        param vxo, vyo, vzo, wzo;
+        dynamics ode(euler, dt = delta) {
+            for i in 0..robots {
+                der(x[i]) = vx[i] * cos(theta[i]) - vxo + y[i] * wzo;
+                der(y[i]) = vx[i] * sin(theta[i]) - vyo - x[i] * wzo;
+                der(z[i]) = vz[i] - vzo;
+                der(theta[i]) = wz[i] - wzo;
+            }
+        }
+        stage_residual {
+            for i in 0..robots { x[i]; y[i]; z[i]; theta[i]; }
+            for i in 0..robots { vx[i]; vz[i]; wz[i]; }
+        }
+        terminal_residual { for i in 0..robots { x[i]; y[i]; z[i]; theta[i]; } }
+        bounds {
+            for i in 0..robots {
+                0.0 <= x[i] <= 6.0; -3.0 <= y[i] <= 3.0; 0.0 <= z[i] <= 1.0;
+                -0.25 <= vx[i] <= 0.6; -0.25 <= vz[i] <= 0.6; -0.7 <= wz[i] <= 0.7;
+            }
+        }
+        path_constraints(with_terminal) {
+            for i in 0..robots {
+                for j in i + 1..robots {
+                    1.0 - (sq(x[i] - x[j]) + sq(y[i] - y[j]) + sq(z[i] - z[j])) / (4.0 * sq(rc)) <= 0.0;
+                }
+            }
+            for i in 0..robots { 1.0 - (sq(x[i]) + sq(y[i]) + sq(z[i])) / sq(rc + rp) <= 0.0; }
+        }
+    "#;
+
+    #[test]
+    fn s1_lowers_with_the_expected_structure() {
+        let t0 = std::time::Instant::now();
+        let problem: ast::Problem = syn::parse_str(S1).unwrap();
+        let model = lower::lower(&problem).unwrap();
+        let code = emit::emit(&problem, &model).to_string();
+        let elapsed = t0.elapsed();
+        let (nx, nu) = (model.nx(), model.nu());
+        assert_eq!((nx, nu, model.np()), (12, 9, 4));
+        // dF/dx of the Euler step: the identity, plus per robot d x/d theta,
+        // d y/d theta, and the coupling through wzo (x <- y, y <- x): 12 + 6 + 6.
+        let jx: usize = model.dynamics.jac_x.iter().flatten().filter(|&&d| d != sym::Graph::ZERO).count();
+        assert_eq!(jx, 24);
+        // dF/du: per robot d x/d vx, d y/d vx, d z/d vz, d theta/d wz.
+        let ju: usize = model.dynamics.jac_u.iter().flatten().filter(|&&d| d != sym::Graph::ZERO).count();
+        assert_eq!(ju, 12);
+        let g = &model.graph;
+        let mut roots: Vec<sym::Id> = model.dynamics.values.clone();
+        roots.extend(model.dynamics.jac_x.iter().flatten().chain(model.dynamics.jac_u.iter().flatten()));
+        let (dag, tree) = (g.dag_ops(&roots), g.tree_ops(&roots));
+        assert!((dag as u128) < tree, "shared subexpressions must save operations: {dag} vs {tree}");
+        let f_ops = g.dag_ops(&model.dynamics.values);
+        let mut croots: Vec<sym::Id> = model.path_fn.values.clone();
+        croots.extend(model.path_fn.jac_x.iter().flatten());
+        eprintln!(
+            "S1: expansion {elapsed:?}, emitted {} bytes; F alone {f_ops} ops; dynamics_jac {dag} ops (tree {tree}; \
+             dense forward mode would be about {} ops), {} of {} entries nonzero; path_constraints_jac {} ops (tree {})",
+            code.len(),
+            f_ops * (1 + nx + nu),
+            jx + ju + nx,
+            nx * (nx + nu) + nx,
+            g.dag_ops(&croots),
+            g.tree_ops(&croots)
+        );
+    }
+}
