@@ -4,8 +4,18 @@
 use proc_macro2::Span;
 use syn::{Attribute, Expr, Ident, Visibility};
 
-/// A whole `ocp!` declaration.
+/// Which macro a declaration came from.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum Kind {
+    Ocp,
+    /// `mhe!`: `window` for `horizon`, `input` for `control`, and the
+    /// residuals built from `measurement` and the inputs.
+    Mhe,
+}
+
+/// A whole `ocp!` or `mhe!` declaration.
 pub struct Problem {
+    pub kind: Kind,
     pub attrs: Vec<Attribute>,
     pub vis: Visibility,
     pub name: Ident,
@@ -54,6 +64,8 @@ pub struct SymbolDecl {
 pub enum BlockKind {
     StageResidual,
     TerminalResidual,
+    /// `mhe!` only: the measurement function, one row per measured component.
+    Measurement,
     Bounds,
     PathConstraints,
     TerminalConstraints,
@@ -64,6 +76,7 @@ impl BlockKind {
         match self {
             BlockKind::StageResidual => "stage_residual",
             BlockKind::TerminalResidual => "terminal_residual",
+            BlockKind::Measurement => "measurement",
             BlockKind::Bounds => "bounds",
             BlockKind::PathConstraints => "path_constraints",
             BlockKind::TerminalConstraints => "terminal_constraints",
@@ -99,8 +112,9 @@ pub enum Stmt {
     For { var: Ident, start: Expr, end: Expr, inclusive: bool, body: Vec<Stmt>, span: Span },
     /// `der(target) = value;` or `next(target) = value;`
     Equation { op: Ident, target: Expr, value: Expr },
-    /// A residual row `expr;`, a bound or a constraint `lo <= expr <= hi;`.
-    Row { row: Row, soft: Option<Soft>, span: Span },
+    /// A residual row `expr;` (`angle expr;` for an angle, whose residual
+    /// is wrapped), a bound or a constraint `lo <= expr <= hi;`.
+    Row { row: Row, soft: Option<Soft>, angle: Option<Ident>, span: Span },
 }
 
 /// A row: a plain expression, or a chain of comparisons.

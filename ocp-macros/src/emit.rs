@@ -337,6 +337,7 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
     let tc_lo = floats(m.terminal.iter().map(|c| c.lo));
     let tc_hi = floats(m.terminal.iter().map(|c| c.hi));
     let pc_soft = soft(&m.path);
+    let (stage_angles, terminal_angles, nmeas) = (&m.stage_angles, &m.terminal_angles, m.nmeas);
     let tc_soft = soft(&m.terminal);
 
     quote! {
@@ -363,6 +364,9 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
             const STATE_UPPER: &'static [f64] = #x_hi;
             const CONTROL_LOWER: &'static [f64] = #u_lo;
             const CONTROL_UPPER: &'static [f64] = #u_hi;
+            const STAGE_RESIDUAL_ANGLES: &'static [bool] = &[#(#stage_angles),*];
+            const TERMINAL_RESIDUAL_ANGLES: &'static [bool] = &[#(#terminal_angles),*];
+            const NMEAS: usize = #nmeas;
             const PATH_LOWER: &'static [f64] = #pc_lo;
             const PATH_UPPER: &'static [f64] = #pc_hi;
             const PATH_SOFT: &'static [Option<::ocp_runtime::SoftPenalty>] = #pc_soft;

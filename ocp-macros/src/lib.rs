@@ -47,11 +47,45 @@ use proc_macro::TokenStream;
 #[proc_macro]
 pub fn ocp(input: TokenStream) -> TokenStream {
     let problem = syn::parse_macro_input!(input as ast::Problem);
-    match lower::lower(&problem) {
-        Ok(model) => emit::emit(&problem, &model).into(),
+    expand(&problem)
+}
+
+/// Declares a moving horizon estimator and generates its model type.
+///
+/// ```ignore
+/// mhe! {
+///     pub struct RelativePose;
+///     window = 30;                       // N_E intervals, N_E + 1 measurements
+///     const delta = 0.1;
+///     state x, y, theta;
+///     input v, w, vo, wo;                // estimated, with measured values (odometry)
+///     dynamics ode(euler, dt = delta) {
+///         der(x) = v * cos(theta) - vo + y * wo;
+///         der(y) = v * sin(theta) - x * wo;
+///         der(theta) = w - wo;
+///     }
+///     measurement { sqrt(sq(x) + sq(y)); angle atan2(y, x); }
+///     bounds { -0.25 <= v <= 0.6; }
+/// }
+/// ```
+///
+/// The model is an `OcpModel` whose controls are the inputs: the stage
+/// residual is the measurement rows then the inputs, the terminal residual
+/// the measurement rows (`NMEAS` of them); rows marked `angle` are wrapped.
+/// `ocp_runtime::Mhe` runs it with an arrival cost.
+#[proc_macro]
+pub fn mhe(input: TokenStream) -> TokenStream {
+    let problem = syn::parse_macro_input!(input with parse::parse_mhe);
+    expand(&problem)
+}
+
+fn expand(problem: &ast::Problem) -> TokenStream {
+    let problem = problem;
+    match lower::lower(problem) {
+        Ok(model) => emit::emit(problem, &model).into(),
         Err(err) => {
             let mut out = err.into_compile_error();
-            out.extend(emit::stub(&problem));
+            out.extend(emit::stub(problem));
             out.into()
         }
     }

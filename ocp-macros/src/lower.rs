@@ -68,6 +68,11 @@ pub struct Model {
     pub terminal_fn: Function,
     pub x_bounds: Vec<(f64, f64)>,
     pub u_bounds: Vec<(f64, f64)>,
+    /// Residual rows declared `angle`.
+    pub stage_angles: Vec<bool>,
+    pub terminal_angles: Vec<bool>,
+    /// Rows of the measurement function (`mhe!`), 0 for `ocp!`.
+    pub nmeas: usize,
 }
 
 impl Model {
@@ -216,6 +221,10 @@ impl Lowerer {
         let mut dt = None;
         let mut stage_res = Vec::new();
         let mut term_res = Vec::new();
+        let mut stage_angles = Vec::new();
+        let mut term_angles = Vec::new();
+        let mut meas = Vec::new();
+        let mut meas_angles = Vec::new();
         let mut path = Vec::new();
         let mut terminal = Vec::new();
         let mut x_bounds: Vec<Option<(f64, f64)>> = vec![None; nx];
@@ -251,11 +260,14 @@ impl Lowerer {
                         }
                     }
                     match kind {
-                        BlockKind::StageResidual => {
-                            self.rows(body, Ctx::Stage("stage_residual"), &mut |l, stmt| l.residual_row(stmt, Ctx::Stage("stage_residual"), &mut stage_res))
-                        }
+                        BlockKind::StageResidual => self.rows(body, Ctx::Stage("stage_residual"), &mut |l, stmt| {
+                            l.residual_row(stmt, Ctx::Stage("stage_residual"), &mut stage_res, &mut stage_angles)
+                        }),
                         BlockKind::TerminalResidual => self.rows(body, Ctx::Terminal("terminal_residual"), &mut |l, stmt| {
-                            l.residual_row(stmt, Ctx::Terminal("terminal_residual"), &mut term_res)
+                            l.residual_row(stmt, Ctx::Terminal("terminal_residual"), &mut term_res, &mut term_angles)
+                        }),
+                        BlockKind::Measurement => self.rows(body, Ctx::Terminal("measurement"), &mut |l, stmt| {
+                            l.residual_row(stmt, Ctx::Terminal("measurement"), &mut meas, &mut meas_angles)
                         }),
                         BlockKind::PathConstraints => self.rows(body, Ctx::Stage("path_constraints"), &mut |l, stmt| {
                             l.constraint_row(stmt, Ctx::Stage("path_constraints"), &mut path)
@@ -276,14 +288,31 @@ impl Lowerer {
         if let Some(span) = path_with_terminal {
             self.extend_to_terminal(span, &path, &mut terminal);
         }
+        let nmeas = meas.len();
+        if problem.kind == Kind::Mhe {
+            if !seen_items.contains_key("measurement") {
+                self.errors.push(problem.name.span(), "`mhe!` needs `measurement { .. }`: one row per measured component, `angle` before angles");
+            }
+            // Residuals: measured minus predicted outputs, then measured minus estimated inputs.
+            stage_res = meas.clone();
+            stage_angles = meas_angles.clone();
+            for i in 0..nu {
+                let v = self.g.var(nx + i);
+                stage_res.push(v);
+                stage_angles.push(false);
+            }
+            term_res = meas;
+            term_angles = meas_angles;
+        }
         if !seen_items.contains_key("dynamics") {
             self.errors.push(
                 problem.name.span(),
                 "the problem has no `dynamics`: add `dynamics ode(rk4, dt = ..) { der(x) = ..; }` or `dynamics discrete { next(x) = ..; }`",
             );
         }
-        let declares_objective =
-            seen_items.contains_key("stage_residual") || seen_items.contains_key("terminal_residual");
+        let declares_objective = seen_items.contains_key("stage_residual")
+            || seen_items.contains_key("terminal_residual")
+            || problem.kind == Kind::Mhe;
         if !declares_objective || (self.errors.is_empty() && stage_res.is_empty() && term_res.is_empty()) {
             self.errors.push(
                 problem.name.span(),
@@ -327,6 +356,9 @@ impl Lowerer {
             terminal_fn,
             x_bounds: x_bounds.into_iter().map(|b| b.unwrap_or(unbounded)).collect(),
             u_bounds: u_bounds.into_iter().map(|b| b.unwrap_or(unbounded)).collect(),
+            stage_angles,
+            terminal_angles: term_angles,
+            nmeas,
         })
     }
 
@@ -459,11 +491,12 @@ impl Lowerer {
         self.scopes.pop();
     }
 
-    fn residual_row(&mut self, stmt: &Stmt, ctx: Ctx, out: &mut Vec<Id>) {
+    fn residual_row(&mut self, stmt: &Stmt, ctx: Ctx, out: &mut Vec<Id>, angles: &mut Vec<bool>) {
         match stmt {
-            Stmt::Row { row, soft: None, .. } if row.parts.len() == 1 => {
+            Stmt::Row { row, soft: None, angle, .. } if row.parts.len() == 1 => {
                 if let Some(id) = self.expr(&row.parts[0], ctx) {
                     out.push(id);
+                    angles.push(angle.is_some());
                 }
             }
             Stmt::Row { soft: Some(s), .. } => {
@@ -482,7 +515,11 @@ impl Lowerer {
 
     fn constraint_row(&mut self, stmt: &Stmt, ctx: Ctx, out: &mut Vec<Constraint>) {
         let (row, soft, span) = match stmt {
-            Stmt::Row { row, soft, span } => (row, soft, *span),
+            Stmt::Row { angle: Some(a), .. } => {
+                self.errors.push(a.span(), "`angle` marks residual and measurement rows, not constraints");
+                return;
+            }
+            Stmt::Row { row, soft, span, .. } => (row, soft, *span),
             Stmt::Equation { op, .. } => {
                 self.errors.push(op.span(), format!("`{op}(..) = ..` belongs in `dynamics`; a constraint is `lo <= g <= hi;`"));
                 return;
@@ -583,7 +620,11 @@ impl Lowerer {
 
     fn bound_row(&mut self, stmt: &Stmt, xb: &mut [Option<(f64, f64)>], ub: &mut [Option<(f64, f64)>]) {
         let (row, span) = match stmt {
-            Stmt::Row { row, soft: None, span } => (row, *span),
+            Stmt::Row { angle: Some(a), .. } => {
+                self.errors.push(a.span(), "`angle` marks residual and measurement rows, not bounds");
+                return;
+            }
+            Stmt::Row { row, soft: None, span, .. } => (row, *span),
             Stmt::Row { soft: Some(s), .. } => {
                 self.errors.push(s.keyword.span(), "simple bounds are hard; use `path_constraints` for a soft constraint");
                 return;
@@ -1005,6 +1046,13 @@ impl Lowerer {
                 self.errors.push(
                     span,
                     format!("{what} must be a compile-time constant, but `{name}` is a {}", sym.kind.noun()),
+                );
+                None
+            }
+            (Ctx::Terminal("measurement"), SymbolKind::Control) => {
+                self.errors.push(
+                    span,
+                    format!("input `{name}` cannot appear in the measurement function: it is a function of the states (and parameters)"),
                 );
                 None
             }

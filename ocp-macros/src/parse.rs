@@ -10,8 +10,21 @@ use syn::{braced, parenthesized, Attribute, Expr, Ident, Token, Visibility};
 const SECTIONS: &str = "`horizon`, `const`, `state`, `control`, `param`, `dynamics`, \
 `stage_residual`, `terminal_residual`, `bounds`, `path_constraints` or `terminal_constraints`";
 
+/// Parses an `mhe!` declaration.
+pub fn parse_mhe(input: ParseStream) -> syn::Result<Problem> {
+    let mut p = parse_problem(input, Kind::Mhe)?;
+    p.kind = Kind::Mhe;
+    Ok(p)
+}
+
 impl Parse for Problem {
     fn parse(input: ParseStream) -> syn::Result<Self> {
+        parse_problem(input, Kind::Ocp)
+    }
+}
+
+fn parse_problem(input: ParseStream, kind: Kind) -> syn::Result<Problem> {
+    {
         let attrs = input.call(Attribute::parse_outer)?;
         let vis: Visibility = input.parse()?;
         if !input.peek(Token![struct]) {
@@ -24,13 +37,13 @@ impl Parse for Problem {
         input.parse::<Token![;]>()?;
         let mut items = Vec::new();
         while !input.is_empty() {
-            items.push(parse_item(input)?);
+            items.push(parse_item(input, kind)?);
         }
-        Ok(Problem { attrs, vis, name, items })
+        Ok(Problem { kind, attrs, vis, name, items })
     }
 }
 
-fn parse_item(input: ParseStream) -> syn::Result<Item> {
+fn parse_item(input: ParseStream, kind: Kind) -> syn::Result<Item> {
     if input.peek(Token![const]) {
         input.parse::<Token![const]>()?;
         let mut decls = Vec::new();
@@ -52,9 +65,23 @@ fn parse_item(input: ParseStream) -> syn::Result<Item> {
         .parse()
         .map_err(|e| syn::Error::new(e.span(), format!("expected a section: {SECTIONS}")))?;
     let kw = keyword.to_string();
+    // Words of the other macro: say which to use instead.
+    let wrong = match (kind, kw.as_str()) {
+        (Kind::Mhe, "horizon") => Some("`mhe!` calls the horizon `window = N_E;`"),
+        (Kind::Mhe, "control" | "controls") => Some("`mhe!` estimates inputs: declare them with `input`"),
+        (Kind::Mhe, "stage_residual" | "terminal_residual") => {
+            Some("`mhe!` builds its residuals from `measurement { .. }` and the inputs; remove this block")
+        }
+        (Kind::Ocp, "window") => Some("`window` belongs to `mhe!`; `ocp!` takes `horizon = N;`"),
+        (Kind::Ocp, "input" | "inputs" | "measurement") => Some("this section belongs to `mhe!`"),
+        _ => None,
+    };
+    if let Some(msg) = wrong {
+        return Err(syn::Error::new(keyword.span(), msg));
+    }
     let symbol_kind = match kw.as_str() {
         "state" | "states" => Some(SymbolKind::State),
-        "control" | "controls" => Some(SymbolKind::Control),
+        "control" | "controls" | "input" | "inputs" => Some(SymbolKind::Control),
         "param" | "params" => Some(SymbolKind::Param),
         _ => None,
     };
@@ -84,6 +111,7 @@ fn parse_item(input: ParseStream) -> syn::Result<Item> {
         "terminal_residual" => Some(BlockKind::TerminalResidual),
         "bounds" => Some(BlockKind::Bounds),
         "path_constraints" => Some(BlockKind::PathConstraints),
+        "measurement" => Some(BlockKind::Measurement),
         "terminal_constraints" => Some(BlockKind::TerminalConstraints),
         _ => None,
     };
@@ -99,7 +127,7 @@ fn parse_item(input: ParseStream) -> syn::Result<Item> {
         return Ok(Item::Block { kind, keyword, options, body });
     }
     match kw.as_str() {
-        "horizon" => {
+        "horizon" | "window" => {
             input.parse::<Token![=]>()?;
             let value = parse_expr_until(input, &[";"])?;
             input.parse::<Token![;]>()?;
@@ -241,11 +269,20 @@ fn parse_stmt(input: ParseStream) -> syn::Result<Stmt> {
             input.parse::<Ident>()?;
             let soft = parse_soft(input, op)?;
             let (row, span) = parse_row(input)?;
-            return Ok(Stmt::Row { row, soft: Some(soft), span });
+            return Ok(Stmt::Row { row, soft: Some(soft), angle: None, span });
+        }
+        // `angle expr;`: an identifier followed by more than `;` or an operator.
+        if op_s == "angle" && !fork.peek(Token![;]) && !fork.peek(syn::token::Paren) && !fork.peek(syn::token::Bracket)
+            && !fork.peek(Token![+]) && !fork.peek(Token![-]) && !fork.peek(Token![*]) && !fork.peek(Token![/])
+            && !fork.peek(Token![.]) && !fork.peek(Token![<]) && !fork.peek(Token![>]) && !fork.peek(Token![=])
+        {
+            input.parse::<Ident>()?;
+            let (row, span) = parse_row(input)?;
+            return Ok(Stmt::Row { row, soft: None, angle: Some(op), span });
         }
     }
     let (row, span) = parse_row(input)?;
-    Ok(Stmt::Row { row, soft: None, span })
+    Ok(Stmt::Row { row, soft: None, angle: None, span })
 }
 
 fn parse_soft(input: ParseStream, keyword: Ident) -> syn::Result<Soft> {

@@ -5,14 +5,18 @@
 //! `feedback` and `shift` take `&mut self` and never allocate.
 
 pub mod error;
+pub mod ekf;
 pub mod linalg;
+pub mod mhe;
 pub mod model;
 pub mod qp;
 pub mod rti;
 pub mod settings;
 pub mod timing;
 
+pub use ekf::Ekf;
 pub use error::SolverError;
+pub use mhe::{Mhe, MheReport, MheSettings};
 pub use model::{CodegenStats, ModelError, OcpModel, SoftPenalty};
 pub use qp::QpStatus;
 pub use rti::{RtiSolver, SolveReport, StepReport};

@@ -6,7 +6,7 @@
 //! and skip zero entries of the right factor, so the structural zeros of
 //! the model's Jacobians (a block-diagonal `A` in S1) cost nothing.
 
-use nalgebra::{Dyn, Matrix, RawStorage, RawStorageMut};
+use nalgebra::{DMatrix, Dyn, Matrix, RawStorage, RawStorageMut};
 
 type M<S> = Matrix<f64, Dyn, Dyn, S>;
 
@@ -54,10 +54,179 @@ where
     }
 }
 
+/// `c = alpha a b' + beta c`.
+pub fn gemm_nt<SA, SB, SC>(alpha: f64, a: &M<SA>, b: &M<SB>, beta: f64, c: &mut M<SC>)
+where
+    SA: RawStorage<f64, Dyn, Dyn>,
+    SB: RawStorage<f64, Dyn, Dyn>,
+    SC: RawStorageMut<f64, Dyn, Dyn>,
+{
+    debug_assert_eq!(a.ncols(), b.ncols());
+    debug_assert_eq!((a.nrows(), b.nrows()), c.shape());
+    for j in 0..b.nrows() {
+        let mut cj = c.column_mut(j);
+        if beta == 0.0 {
+            cj.fill(0.0);
+        } else if beta != 1.0 {
+            cj *= beta;
+        }
+        for l in 0..a.ncols() {
+            let blj = alpha * b[(j, l)];
+            if blj != 0.0 {
+                cj.axpy(blj, &a.column(l), 1.0);
+            }
+        }
+    }
+}
+
+/// In-place Cholesky `A = L L'` (the lower triangle holds `L`); false if
+/// `A` is not positive definite.
+pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
+    let n = a.nrows();
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= a[(j, k)] * a[(j, k)];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[(j, j)] = d;
+        for i in j + 1..n {
+            let mut v = a[(i, j)];
+            for k in 0..j {
+                v -= a[(i, k)] * a[(j, k)];
+            }
+            a[(i, j)] = v / d;
+        }
+    }
+    true
+}
+
+/// Solves `L L' x = b` in place, `L` from [`cholesky_in_place`].
+pub fn solve_lower_upper(l: &DMatrix<f64>, x: &mut [f64]) {
+    let n = l.nrows();
+    for i in 0..n {
+        let mut v = x[i];
+        for k in 0..i {
+            v -= l[(i, k)] * x[k];
+        }
+        x[i] = v / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut v = x[i];
+        for k in i + 1..n {
+            v -= l[(k, i)] * x[k];
+        }
+        x[i] = v / l[(i, i)];
+    }
+}
+
+/// Inverts a symmetric positive definite `a` in place, with `work` (same
+/// size) as scratch; false (and `a` unspecified) if it is not positive definite.
+pub fn spd_inverse_in_place(a: &mut DMatrix<f64>, work: &mut DMatrix<f64>) -> bool {
+    work.copy_from(a);
+    if !cholesky_in_place(work) {
+        return false;
+    }
+    a.fill_with_identity();
+    for c in 0..a.ncols() {
+        let mut col = a.column_mut(c);
+        solve_lower_upper(work, col.as_mut_slice());
+    }
+    // Exactly symmetric.
+    let n = a.nrows();
+    for i in 0..n {
+        for j in 0..i {
+            let v = 0.5 * (a[(i, j)] + a[(j, i)]);
+            a[(i, j)] = v;
+            a[(j, i)] = v;
+        }
+    }
+    true
+}
+
+/// Householder QR in place: `a` (m x n, m >= n) becomes `R` in its upper
+/// triangle (below it: garbage), and `b` becomes `Q' b`.
+pub fn householder_qr_in_place<S>(a: &mut DMatrix<f64>, b: &mut Matrix<f64, Dyn, nalgebra::U1, S>)
+where
+    S: RawStorageMut<f64, Dyn, nalgebra::U1>,
+{
+    let (m, n) = a.shape();
+    for j in 0..n.min(m) {
+        let mut norm = 0.0;
+        for i in j..m {
+            norm += a[(i, j)] * a[(i, j)];
+        }
+        let norm = norm.sqrt();
+        if norm == 0.0 {
+            continue;
+        }
+        let alpha = if a[(j, j)] > 0.0 { -norm } else { norm };
+        // v = x - alpha e1, stored in place below the diagonal; v_j separately.
+        let vj = a[(j, j)] - alpha;
+        let mut vnorm2 = vj * vj;
+        for i in j + 1..m {
+            vnorm2 += a[(i, j)] * a[(i, j)];
+        }
+        if vnorm2 == 0.0 {
+            continue;
+        }
+        // Apply H = I - 2 v v' / (v' v) to the remaining columns and to b.
+        for c in j + 1..n {
+            let mut dot = vj * a[(j, c)];
+            for i in j + 1..m {
+                dot += a[(i, j)] * a[(i, c)];
+            }
+            let f = 2.0 * dot / vnorm2;
+            a[(j, c)] -= f * vj;
+            for i in j + 1..m {
+                let aij = a[(i, j)];
+                a[(i, c)] -= f * aij;
+            }
+        }
+        let mut dot = vj * b[j];
+        for i in j + 1..m {
+            dot += a[(i, j)] * b[i];
+        }
+        let f = 2.0 * dot / vnorm2;
+        b[j] -= f * vj;
+        for i in j + 1..m {
+            let aij = a[(i, j)];
+            b[i] -= f * aij;
+        }
+        a[(j, j)] = alpha;
+        for i in j + 1..m {
+            a[(i, j)] = 0.0;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::DMatrix;
+
+
+    #[test]
+    fn factorizations_match_nalgebra() {
+        let b = DMatrix::from_fn(5, 3, |i, j| ((i * 7 + j * 3) % 5) as f64 - 1.5 + if i == j { 3.0 } else { 0.0 });
+        let spd = b.transpose() * &b + DMatrix::identity(3, 3);
+        let mut inv = spd.clone();
+        let mut work = DMatrix::zeros(3, 3);
+        assert!(spd_inverse_in_place(&mut inv, &mut work));
+        assert!((&inv * &spd - DMatrix::<f64>::identity(3, 3)).amax() < 1e-12);
+        let mut a = b.clone();
+        let mut rhs = nalgebra::DVector::from_fn(5, |i, _| i as f64 - 2.0);
+        let want_rhs = rhs.clone();
+        householder_qr_in_place(&mut a, &mut rhs);
+        let r = a.rows(0, 3).upper_triangle();
+        // R'R = B'B, and the least-squares solution agrees.
+        assert!((r.transpose() * &r - b.transpose() * &b).amax() < 1e-12);
+        let x = r.solve_upper_triangular(&rhs.rows(0, 3).into_owned()).unwrap();
+        let x_ref = (b.transpose() * &b).cholesky().unwrap().solve(&(b.transpose() * want_rhs));
+        assert!((x - x_ref).amax() < 1e-10);
+    }
 
     #[test]
     fn kernels_match_nalgebra() {

@@ -114,6 +114,16 @@ pub trait OcpModel {
     /// Upper bounds on the controls.
     const CONTROL_UPPER: &'static [f64];
 
+    /// Stage residual rows declared `angle`: their difference to the
+    /// reference is wrapped into `(-pi, pi]`.
+    const STAGE_RESIDUAL_ANGLES: &'static [bool];
+    /// Terminal residual rows declared `angle`.
+    const TERMINAL_RESIDUAL_ANGLES: &'static [bool];
+    /// Rows of the measurement function, for models declared with `mhe!`
+    /// (the first rows of the stage residual and all of the terminal one);
+    /// 0 for `ocp!`.
+    const NMEAS: usize;
+
     /// Lower ends of the path constraints.
     const PATH_LOWER: &'static [f64];
     /// Upper ends of the path constraints.

@@ -46,6 +46,10 @@ pub struct SolverSettings {
     /// RTI does. Gauss-Newton on nonzero-residual problems (the quartic
     /// cost of S5) needs it to converge.
     pub line_search: bool,
+    /// Estimation: the initial state is a variable, weighted by the arrival
+    /// cost ([`RtiSolver::set_arrival_cost`](crate::RtiSolver::set_arrival_cost)),
+    /// as in moving horizon estimation. Needs [`QpSolverKind::RiccatiIpm`].
+    pub free_initial_state: bool,
 }
 
 impl Default for SolverSettings {
@@ -60,6 +64,7 @@ impl Default for SolverSettings {
             kkt_tolerance: 1e-4,
             levenberg_marquardt: 0.0,
             line_search: false,
+            free_initial_state: false,
         }
     }
 }
@@ -103,6 +108,12 @@ impl SolverSettings {
         self
     }
 
+    /// Makes the initial state a variable (estimation).
+    pub fn free_initial_state(mut self, on: bool) -> Self {
+        self.free_initial_state = on;
+        self
+    }
+
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SolverError> {
         if self.horizon == Some(0) {
@@ -113,6 +124,9 @@ impl SolverSettings {
         }
         if !(self.kkt_tolerance.is_finite() && self.kkt_tolerance > 0.0) {
             return Err(SolverError::Settings("kkt_tolerance must be positive and finite"));
+        }
+        if self.free_initial_state && self.qp_solver != QpSolverKind::RiccatiIpm {
+            return Err(SolverError::Settings("a free initial state needs QpSolverKind::RiccatiIpm"));
         }
         if !(self.levenberg_marquardt.is_finite() && self.levenberg_marquardt >= 0.0) {
             return Err(SolverError::Settings("levenberg_marquardt must be finite and not negative"));

@@ -1,7 +1,9 @@
 //! The thesis's problems, declared with `ocp!`.
 
 pub mod aerial;
+pub mod relative;
 pub mod unicycle;
 
 pub use aerial::{AerialMpcS1, AerialMpcS2};
+pub use relative::{RelativeMhe20, RelativeMhe30};
 pub use unicycle::{UnicycleQuadratic, UnicycleQuartic};

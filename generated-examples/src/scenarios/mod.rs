@@ -1,3 +1,4 @@
 //! The scenarios of SCENARIOS.md, as library code the binaries and tests share.
 
+pub mod chapter6;
 pub mod s5;

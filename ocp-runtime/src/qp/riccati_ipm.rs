@@ -18,6 +18,7 @@
 //! rank-one Schur complement before the recursion, and recovered after it.
 
 use crate::rti::{Linearization, RowKind, Rows};
+use crate::linalg::{cholesky_in_place, solve_lower_upper};
 use nalgebra::{DMatrix, DVector};
 
 /// Settings of the interior-point iterations.
@@ -52,6 +53,10 @@ pub struct RiccatiIpm {
     nx: usize,
     nu: usize,
     n: usize,
+    /// The initial state is a variable (estimation).
+    free_x0: bool,
+    /// Cholesky factor of `P_0` when the initial state is free.
+    chol0: DMatrix<f64>,
     settings: IpmSettings,
     /// Stage of each row.
     row_stage: Vec<usize>,
@@ -125,7 +130,7 @@ pub struct RiccatiIpm {
 }
 
 impl RiccatiIpm {
-    pub fn new(nx: usize, nu: usize, n: usize, rows: &Rows, settings: IpmSettings) -> Self {
+    pub fn new(nx: usize, nu: usize, n: usize, rows: &Rows, settings: IpmSettings, free_x0: bool) -> Self {
         let m = rows.len();
         let ns = rows.slacks.len();
         let mut row_stage = vec![0; m];
@@ -166,6 +171,8 @@ impl RiccatiIpm {
             nx,
             nu,
             n,
+            free_x0,
+            chol0: DMatrix::zeros(nx, nx),
             settings,
             row_stage,
             stage_rows,
@@ -353,7 +360,7 @@ impl RiccatiIpm {
             g.copy_from(&self.se[k]);
             cholesky_solve_in_place(re, g);
             g.neg_mut();
-            if k > 0 {
+            if k > 0 || self.free_x0 {
                 let pk = &mut head[k];
                 pk.copy_from(&self.qt[k]);
                 crate::linalg::gemm_tn(1.0, &lin.a[k], &self.pa, 1.0, pk);
@@ -366,6 +373,12 @@ impl RiccatiIpm {
                         pk[(j, i)] = v;
                     }
                 }
+            }
+        }
+        if self.free_x0 {
+            self.chol0.copy_from(&self.p[0]);
+            if !cholesky_in_place(&mut self.chol0) {
+                return false;
             }
         }
         true
@@ -455,7 +468,7 @@ impl RiccatiIpm {
             cholesky_solve_vec_in_place(&self.chol[k], &mut self.ru);
             self.kff.column_mut(k).copy_from(&self.ru);
             self.kff.column_mut(k).neg_mut();
-            if k > 0 {
+            if k > 0 || self.free_x0 {
                 let mut col = self.pv.column_mut(k);
                 col.copy_from(&self.gx.column(k));
                 col.gemv_tr(1.0, &lin.a[k], &self.h, 1.0);
@@ -463,7 +476,15 @@ impl RiccatiIpm {
             }
         }
         // Forward sweep, and the multiplier step dnu_k = P_{k+1} dx_{k+1} + p_{k+1}.
-        self.xp.column_mut(0).fill(0.0);
+        if self.free_x0 {
+            // The free initial state minimizes 1/2 dx' P_0 dx + p_0' dx.
+            let mut x0 = self.xp.column_mut(0);
+            x0.copy_from(&self.pv.column(0));
+            x0.neg_mut();
+            solve_lower_upper(&self.chol0, x0.as_mut_slice());
+        } else {
+            self.xp.column_mut(0).fill(0.0);
+        }
         for k in 0..n {
             let (xk, mut xn) = self.xp.columns_range_pair_mut(k, k + 1);
             let mut uk = self.up.column_mut(k);
@@ -560,9 +581,10 @@ impl RiccatiIpm {
             }
         }
         self.cvec = c;
+        let first = if self.free_x0 { 0 } else { 1 };
         let stat = self
             .gx
-            .columns(1, n)
+            .columns(first, n + 1 - first)
             .amax()
             .max(self.gu.amax())
             .max(if self.sp.is_empty() { 0.0 } else { self.sp.amax() });
@@ -718,30 +740,6 @@ fn max_step(v: &DVector<f64>, dv: &DVector<f64>) -> f64 {
     a
 }
 
-/// In-place Cholesky `A = L L'` (lower triangle); false if not positive definite.
-fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
-    let n = a.nrows();
-    for j in 0..n {
-        let mut d = a[(j, j)];
-        for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
-        }
-        if !(d > 0.0) || !d.is_finite() {
-            return false;
-        }
-        let d = d.sqrt();
-        a[(j, j)] = d;
-        for i in j + 1..n {
-            let mut v = a[(i, j)];
-            for k in 0..j {
-                v -= a[(i, k)] * a[(j, k)];
-            }
-            a[(i, j)] = v / d;
-        }
-    }
-    true
-}
-
 /// Solves `L L' X = B` in place for every column of `b`.
 fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
     for c in 0..b.ncols() {
@@ -752,23 +750,5 @@ fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
 
 fn cholesky_solve_vec_in_place(l: &DMatrix<f64>, b: &mut DVector<f64>) {
     solve_lower_upper(l, b.as_mut_slice());
-}
-
-fn solve_lower_upper(l: &DMatrix<f64>, x: &mut [f64]) {
-    let n = l.nrows();
-    for i in 0..n {
-        let mut v = x[i];
-        for k in 0..i {
-            v -= l[(i, k)] * x[k];
-        }
-        x[i] = v / l[(i, i)];
-    }
-    for i in (0..n).rev() {
-        let mut v = x[i];
-        for k in i + 1..n {
-            v -= l[(k, i)] * x[k];
-        }
-        x[i] = v / l[(i, i)];
-    }
 }
 

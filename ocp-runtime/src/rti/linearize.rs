@@ -59,6 +59,27 @@ pub struct Linearization {
     f: DVector<f64>,
 }
 
+/// `||x_0 - x_hat||^2_A` on a free initial state.
+pub struct ArrivalCost<'a> {
+    pub x_hat: &'a DVector<f64>,
+    pub weight: &'a DMatrix<f64>,
+}
+
+/// Wraps an angle difference into `(-pi, pi]`.
+#[inline]
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    if (-PI..=PI).contains(&a) {
+        return a;
+    }
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w == -PI {
+        PI
+    } else {
+        w
+    }
+}
+
 /// What a linearization reads.
 pub struct Point<'a> {
     pub x: &'a DMatrix<f64>,
@@ -68,6 +89,7 @@ pub struct Point<'a> {
     pub yref_n: &'a DVector<f64>,
     pub w: &'a [DMatrix<f64>],
     pub w_n: &'a DMatrix<f64>,
+    pub arrival: Option<ArrivalCost<'a>>,
 }
 
 impl Linearization {
@@ -124,9 +146,7 @@ impl Linearization {
                 self.jac_x[k].as_mut_slice(),
                 self.jac_u[k].as_mut_slice(),
             )?;
-            for (i, r) in self.res.iter_mut().enumerate() {
-                *r -= pt.yref[(i, k)];
-            }
+            residual_minus_reference(self.res.as_mut_slice(), col(pt.yref, k), M::STAGE_RESIDUAL_ANGLES);
             let w = &pt.w[k];
             gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
             gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
@@ -159,7 +179,7 @@ impl Linearization {
         }
         let (xn, pn) = (col(pt.x, n), col(pt.p, n));
         M::terminal_residual_jac(xn, pn, self.res_n.as_mut_slice(), self.jac_x_n.as_mut_slice())?;
-        self.res_n -= pt.yref_n;
+        residual_minus_reference(self.res_n.as_mut_slice(), pt.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
         gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
         self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
         cost += self.res_n.dot(&self.w_res_n);
@@ -170,6 +190,19 @@ impl Linearization {
         self.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
         if M::NGN > 0 {
             M::terminal_constraints_jac(xn, pn, self.g_n.as_mut_slice(), self.g_n_x.as_mut_slice())?;
+        }
+        if let Some(arr) = &pt.arrival {
+            // ||x_0 - x_hat||^2_A: Hessian A, gradient A (x_0 - x_hat) (QP units: half the cost).
+            for i in 0..self.f.len() {
+                self.f[i] = pt.x[(i, 0)] - arr.x_hat[i];
+            }
+            self.q_xx[0] += arr.weight;
+            self.q_x.column_mut(0).gemv(1.0, arr.weight, &self.f, 1.0);
+            for j in 0..self.f.len() {
+                for i in 0..self.f.len() {
+                    cost += self.f[i] * arr.weight[(i, j)] * self.f[j];
+                }
+            }
         }
         self.cost = cost;
         Ok(())
@@ -182,16 +215,27 @@ impl Linearization {
         let mut cost = 0.0;
         for k in 0..n {
             M::stage_residual(col(pt.x, k), col(pt.u, k), col(pt.p, k), self.res.as_mut_slice())?;
-            for (i, r) in self.res.iter_mut().enumerate() {
-                *r -= pt.yref[(i, k)];
-            }
+            residual_minus_reference(self.res.as_mut_slice(), col(pt.yref, k), M::STAGE_RESIDUAL_ANGLES);
             self.w_res.gemv(1.0, &pt.w[k], &self.res, 0.0);
             cost += self.res.dot(&self.w_res);
         }
         M::terminal_residual(col(pt.x, n), col(pt.p, n), self.res_n.as_mut_slice())?;
-        self.res_n -= pt.yref_n;
+        residual_minus_reference(self.res_n.as_mut_slice(), pt.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
         self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
-        Ok(cost + self.res_n.dot(&self.w_res_n))
+        cost += self.res_n.dot(&self.w_res_n);
+        if let Some(arr) = &pt.arrival {
+            for i in 0..self.f.len() {
+                self.f[i] = pt.x[(i, 0)] - arr.x_hat[i];
+            }
+            let mut acc = 0.0;
+            for j in 0..self.f.len() {
+                for i in 0..self.f.len() {
+                    acc += self.f[i] * arr.weight[(i, j)] * self.f[j];
+                }
+            }
+            cost += acc;
+        }
+        Ok(cost)
     }
 
     /// Whether every number the QP is built from is finite.
@@ -211,5 +255,15 @@ impl Linearization {
             && all(&self.g_x)
             && all(&self.g_u)
             && self.g_n_x.iter().all(|v| v.is_finite())
+    }
+}
+
+/// `r - yref`, wrapped into `(-pi, pi]` on the rows declared as angles.
+fn residual_minus_reference(r: &mut [f64], yref: &[f64], angles: &[bool]) {
+    for i in 0..r.len() {
+        r[i] -= yref[i];
+        if angles.get(i).copied().unwrap_or(false) {
+            r[i] = wrap_angle(r[i]);
+        }
     }
 }

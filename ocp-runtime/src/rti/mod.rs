@@ -8,7 +8,7 @@ mod qp_form;
 pub(crate) mod rows;
 mod sparse;
 
-pub use linearize::{col, col_mut, Linearization};
+pub use linearize::{col, col_mut, wrap_angle, Linearization};
 pub use rows::{RowKind, Rows};
 
 use crate::error::SolverError;
@@ -19,7 +19,7 @@ use crate::qp::{QpBackend, QpStatus};
 use crate::settings::{QpForm, QpSolverKind, SolverSettings};
 use crate::timing::Timings;
 use condensed::Condensed;
-use linearize::Point;
+use linearize::{ArrivalCost, Point};
 use nalgebra::{DMatrix, DVector};
 use qp_form::{Around, QpWithX0};
 use sparse::Sparse;
@@ -133,6 +133,8 @@ pub struct RtiSolver<M: OcpModel> {
     last: Option<StepReport>,
     timings: Timings,
     sim: DVector<f64>,
+    arrival_x: DVector<f64>,
+    arrival_w: DMatrix<f64>,
     x_old: DMatrix<f64>,
     u_old: DMatrix<f64>,
     _model: PhantomData<M>,
@@ -160,7 +162,7 @@ impl<M: OcpModel> RtiSolver<M> {
         settings.validate()?;
         let n = settings.horizon.unwrap_or(M::HORIZON);
         let (nx, nu, np, ny, nyn) = (M::NX, M::NU, M::NP, M::NY, M::NYN);
-        let rows = Rows::new::<M>(n);
+        let rows = Rows::new::<M>(n, settings.free_initial_state);
         let engine = match (settings.qp_solver, settings.qp_form) {
             (QpSolverKind::Clarabel, form) => {
                 let builder = match form {
@@ -173,7 +175,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 Engine::Matrix { builder, backend }
             }
             (QpSolverKind::RiccatiIpm, QpForm::Sparse) => Engine::Riccati {
-                ipm: Box::new(RiccatiIpm::new(nx, nu, n, &rows, IpmSettings::default())),
+                ipm: Box::new(RiccatiIpm::new(nx, nu, n, &rows, IpmSettings::default(), settings.free_initial_state)),
                 b: DVector::zeros(rows.len()),
             },
             (QpSolverKind::RiccatiIpm, QpForm::Condensed) => {
@@ -207,6 +209,8 @@ impl<M: OcpModel> RtiSolver<M> {
             last: None,
             timings: Timings::default(),
             sim: DVector::zeros(nx),
+            arrival_x: DVector::zeros(nx),
+            arrival_w: DMatrix::zeros(nx, nx),
             x_old: DMatrix::zeros(nx, n + 1),
             u_old: DMatrix::zeros(nu, n),
             _model: PhantomData,
@@ -421,6 +425,47 @@ impl<M: OcpModel> RtiSolver<M> {
         Ok(())
     }
 
+    /// Sets the arrival cost `||x_0 - x_hat||^2_A` of a free initial state
+    /// (`A` column-major `NX x NX`, symmetric).
+    pub fn set_arrival_cost(&mut self, x_hat: &[f64], weight: &[f64]) -> Result<(), SolverError> {
+        if !self.settings.free_initial_state {
+            return Err(SolverError::Settings("the arrival cost needs SolverSettings::free_initial_state"));
+        }
+        check_len("arrival state", M::NX, x_hat)?;
+        check_finite("arrival state", 0, x_hat)?;
+        Self::check_weight(0, M::NX, weight)?;
+        self.arrival_x.copy_from_slice(x_hat);
+        self.arrival_w.copy_from_slice(weight);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// The arrival cost's `(x_hat, A)`.
+    pub fn arrival_cost(&self) -> (&DVector<f64>, &DMatrix<f64>) {
+        (&self.arrival_x, &self.arrival_w)
+    }
+
+    /// The linearization of the last preparation (for estimators built on
+    /// the solver: covariances, arrival-cost updates).
+    pub fn linearization(&self) -> &Linearization {
+        &self.lin
+    }
+
+    /// The parameters of stage `k`.
+    pub fn parameters(&self, stage: usize) -> &[f64] {
+        col(&self.p, stage.min(self.n))
+    }
+
+    /// The feedback of an estimator: the initial state is free, so no state
+    /// is inserted; solves the QP and takes the step.
+    pub fn feedback_estimation(&mut self) -> Result<StepReport, SolverError> {
+        if !self.settings.free_initial_state {
+            return Err(SolverError::Settings("feedback_estimation needs SolverSettings::free_initial_state"));
+        }
+        let x0: [f64; 0] = [];
+        self.feedback_inner(&x0, true)
+    }
+
     /// Preparation: linearize around the current guess and build the QP,
     /// everything that does not need the new initial state.
     pub fn prepare(&mut self) -> Result<(), SolverError> {
@@ -433,6 +478,11 @@ impl<M: OcpModel> RtiSolver<M> {
             yref_n: &self.yref_n,
             w: &self.w,
             w_n: &self.w_n,
+            arrival: if self.settings.free_initial_state {
+                Some(ArrivalCost { x_hat: &self.arrival_x, weight: &self.arrival_w })
+            } else {
+                None
+            },
         };
         self.lin.compute::<M>(&pt, self.settings.levenberg_marquardt)?;
         let t1 = Instant::now();
@@ -475,14 +525,21 @@ impl<M: OcpModel> RtiSolver<M> {
     /// reported in the [`StepReport`] and the guess is kept, so
     /// [`RtiSolver::control`] returns the fallback.
     pub fn feedback(&mut self, x0: &[f64]) -> Result<StepReport, SolverError> {
+        if self.settings.free_initial_state {
+            return Err(SolverError::Settings("an estimator's initial state is free: use feedback_estimation"));
+        }
         check_len("initial state", M::NX, x0)?;
         check_finite("initial state", 0, x0)?;
+        self.feedback_inner(x0, false)
+    }
+
+    fn feedback_inner(&mut self, x0: &[f64], free: bool) -> Result<StepReport, SolverError> {
         if !self.prepared {
             self.prepare()?;
         }
         let t0 = Instant::now();
         for i in 0..M::NX {
-            self.dx0[i] = x0[i] - self.x[(i, 0)];
+            self.dx0[i] = if free { 0.0 } else { x0[i] - self.x[(i, 0)] };
         }
         let report = if self.linearization_ok {
             let tq = Instant::now();
@@ -546,9 +603,11 @@ impl<M: OcpModel> RtiSolver<M> {
         }
         self.x += &self.dx;
         self.u += &self.du;
-        // The first state is the measured one, exactly.
-        for i in 0..M::NX {
-            self.x[(i, 0)] = self.x[(i, 0)] - self.dx[(i, 0)] + self.dx0[i];
+        if !self.settings.free_initial_state {
+            // The first state is the measured one, exactly.
+            for i in 0..M::NX {
+                self.x[(i, 0)] = self.x[(i, 0)] - self.dx[(i, 0)] + self.dx0[i];
+            }
         }
     }
 
@@ -623,7 +682,12 @@ impl<M: OcpModel> RtiSolver<M> {
                 violation += (self.x_lower[i] - v).max(0.0) + (v - self.x_upper[i]).max(0.0);
             }
         }
-        let pt = Point { x, u, p: &self.p, yref: &self.yref, yref_n: &self.yref_n, w: &self.w, w_n: &self.w_n };
+        let arrival = if self.settings.free_initial_state {
+            Some(ArrivalCost { x_hat: &self.arrival_x, weight: &self.arrival_w })
+        } else {
+            None
+        };
+        let pt = Point { x, u, p: &self.p, yref: &self.yref, yref_n: &self.yref_n, w: &self.w, w_n: &self.w_n, arrival };
         let cost = self.lin.cost_at::<M>(&pt)?;
         Ok(cost + 1e3 * violation)
     }
@@ -711,6 +775,11 @@ impl<M: OcpModel> RtiSolver<M> {
             yref_n: &self.yref_n,
             w: &self.w,
             w_n: &self.w_n,
+            arrival: if self.settings.free_initial_state {
+                Some(ArrivalCost { x_hat: &self.arrival_x, weight: &self.arrival_w })
+            } else {
+                None
+            },
         };
         Ok(self.lin.cost_at::<M>(&pt)?)
     }

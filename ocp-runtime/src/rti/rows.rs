@@ -10,7 +10,7 @@ use crate::model::{OcpModel, SoftPenalty};
 pub enum RowKind {
     /// Control `i` of stage `k`.
     Control { k: usize, i: usize },
-    /// State `i` of stage `k` (`1..=N`).
+    /// State `i` of stage `k` (`1..=N`, and 0 when the initial state is free).
     State { k: usize, i: usize },
     /// Path constraint `i` of stage `k` (`0..N`).
     Path { k: usize, i: usize },
@@ -44,7 +44,8 @@ pub struct Rows {
 }
 
 impl Rows {
-    pub fn new<M: OcpModel>(n: usize) -> Self {
+    /// `free_x0`: the initial state is a variable (estimation), so its bounds are rows too.
+    pub fn new<M: OcpModel>(n: usize, free_x0: bool) -> Self {
         let mut rows = Vec::new();
         let mut slacks = Vec::new();
         let mut stage_start = Vec::new();
@@ -63,7 +64,7 @@ impl Rows {
                     both_sides(&mut rows, RowKind::Control { k, i }, M::CONTROL_LOWER[i], M::CONTROL_UPPER[i], None);
                 }
             }
-            if k > 0 {
+            if k > 0 || free_x0 {
                 for i in 0..M::NX {
                     both_sides(&mut rows, RowKind::State { k, i }, M::STATE_LOWER[i], M::STATE_UPPER[i], None);
                 }

@@ -1,0 +1,481 @@
+//! Moving horizon estimation on a model declared with `mhe!`: the RTI
+//! machinery with a free initial state, an arrival cost updated after every
+//! step, and the estimate's covariance.
+//!
+//! The window has `N_E` intervals and `N_E + 1` measurement stages; stage `j`
+//! holds measurement `y_j`, interval `j` the input reading `u_j` (odometry
+//! over that interval). Each [`Mhe::update`] appends the newest measurement
+//! (at stage `N_E`) and the input reading of the interval that just ended.
+//!
+//! Start-up, while fewer than `N_E + 1` measurements exist: the window is
+//! *padded at the front*. Padded intervals are stationary (their inputs are
+//! held at zero by a heavy weight, and the models of Chapter 6 stand still
+//! under zero inputs) and padded measurements have zero weight, so the
+//! arrival cost on `x_0` is a prior on the state at the first measurement.
+//! The arrival cost is updated only once the window is full.
+//!
+//! A lost packet (`None` for the measurement or the input reading) is a
+//! sample with zero weight. A NaN or infinite reading is refused with
+//! [`SolverError::NonFinite`] and changes nothing.
+
+use crate::error::SolverError;
+use crate::linalg::{gemm, gemm_nt, householder_qr_in_place, spd_inverse_in_place};
+use crate::model::OcpModel;
+use crate::rti::{wrap_angle, RtiSolver, StepReport};
+use crate::settings::{QpForm, QpSolverKind, SolverSettings};
+use nalgebra::{DMatrix, DVector};
+
+/// Weight that holds padded inputs at zero during start-up.
+const PADDING_WEIGHT: f64 = 1e6;
+
+/// Settings of an estimator.
+#[derive(Clone, Debug)]
+pub struct MheSettings {
+    /// Gauss-Newton iterations per update (1: real-time iteration).
+    pub iterations: usize,
+    /// Levenberg-Marquardt term of the Gauss-Newton Hessian.
+    pub levenberg_marquardt: f64,
+}
+
+impl Default for MheSettings {
+    fn default() -> Self {
+        MheSettings { iterations: 1, levenberg_marquardt: 1e-8 }
+    }
+}
+
+/// What one update did.
+#[derive(Clone, Copy, Debug)]
+pub struct MheReport {
+    /// The last RTI step.
+    pub step: StepReport,
+    /// Measurements in the window (at most `N_E + 1`).
+    pub samples: usize,
+}
+
+/// A moving horizon estimator for the `mhe!` model `M`.
+pub struct Mhe<M: OcpModel> {
+    solver: RtiSolver<M>,
+    settings: MheSettings,
+    n: usize,
+    /// Measurements and input readings of the window, and whether each is valid.
+    y: DMatrix<f64>,
+    y_ok: Vec<bool>,
+    u: DMatrix<f64>,
+    u_ok: Vec<bool>,
+    samples: usize,
+    meas_weight: DVector<f64>,
+    input_weight: DVector<f64>,
+    /// The arrival cost (x_hat, A).
+    x_hat: DVector<f64>,
+    a: DMatrix<f64>,
+    covariance: DMatrix<f64>,
+    // Scratch.
+    yref: DVector<f64>,
+    wdiag: DVector<f64>,
+    wmat: DMatrix<f64>,
+    wn: DMatrix<f64>,
+    r: DVector<f64>,
+    jx: DMatrix<f64>,
+    ju: DMatrix<f64>,
+    f: DVector<f64>,
+    fx: DMatrix<f64>,
+    fu: DMatrix<f64>,
+    qr: DMatrix<f64>,
+    qr_rhs: DVector<f64>,
+    g: DMatrix<f64>,
+    lt: DMatrix<f64>,
+    lt_rhs: DVector<f64>,
+    p: DMatrix<f64>,
+    p2: DMatrix<f64>,
+    work: DMatrix<f64>,
+    work_u: DMatrix<f64>,
+    chol_a: DMatrix<f64>,
+    rinv: DMatrix<f64>,
+    tmp_xu: DMatrix<f64>,
+    tmp_xx: DMatrix<f64>,
+}
+
+fn check(what: &'static str, expected: usize, v: &[f64]) -> Result<(), SolverError> {
+    if v.len() != expected {
+        return Err(SolverError::Dimension { what, expected, found: v.len() });
+    }
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(SolverError::NonFinite { what, stage: 0, index }),
+        None => Ok(()),
+    }
+}
+
+impl<M: OcpModel> Mhe<M> {
+    /// An estimator with the declared window; measurement and input weights
+    /// (diagonals) as given.
+    pub fn new(settings: MheSettings, meas_weight: &[f64], input_weight: &[f64]) -> Result<Self, SolverError> {
+        let (nx, nu, nm) = (M::NX, M::NU, M::NMEAS);
+        if nm == 0 {
+            return Err(SolverError::Settings("Mhe needs a model declared with mhe! (it has no measurement rows)"));
+        }
+        if settings.iterations == 0 {
+            return Err(SolverError::Settings("MheSettings::iterations must be at least 1"));
+        }
+        check("measurement weights", nm, meas_weight)?;
+        check("input weights", nu, input_weight)?;
+        let s = SolverSettings::default()
+            .qp_form(QpForm::Sparse)
+            .qp_solver(QpSolverKind::RiccatiIpm)
+            .free_initial_state(true)
+            .levenberg_marquardt(settings.levenberg_marquardt);
+        let solver = RtiSolver::<M>::new(s)?;
+        let n = solver.horizon();
+        let ny = M::NY;
+        let m_qr = nx + nm + nu;
+        Ok(Mhe {
+            solver,
+            settings,
+            n,
+            y: DMatrix::zeros(nm, n + 1),
+            y_ok: vec![false; n + 1],
+            u: DMatrix::zeros(nu, n),
+            u_ok: vec![false; n],
+            samples: 0,
+            meas_weight: DVector::from_column_slice(meas_weight),
+            input_weight: DVector::from_column_slice(input_weight),
+            x_hat: DVector::zeros(nx),
+            a: DMatrix::identity(nx, nx),
+            covariance: DMatrix::identity(nx, nx),
+            yref: DVector::zeros(ny),
+            wdiag: DVector::zeros(ny),
+            wmat: DMatrix::zeros(ny, ny),
+            wn: DMatrix::zeros(nm, nm),
+            r: DVector::zeros(ny),
+            jx: DMatrix::zeros(ny, nx),
+            ju: DMatrix::zeros(ny, nu),
+            f: DVector::zeros(nx),
+            fx: DMatrix::zeros(nx, nx),
+            fu: DMatrix::zeros(nx, nu),
+            qr: DMatrix::zeros(m_qr, nx + nu),
+            qr_rhs: DVector::zeros(m_qr),
+            g: DMatrix::zeros(nx, nx + nu),
+            lt: DMatrix::zeros(nx + nu, nx),
+            lt_rhs: DVector::zeros(nx + nu),
+            p: DMatrix::zeros(nx, nx),
+            p2: DMatrix::zeros(nx, nx),
+            work: DMatrix::zeros(nx, nx),
+            work_u: DMatrix::zeros(nu, nu),
+            chol_a: DMatrix::zeros(nx, nx),
+            rinv: DMatrix::zeros(nu, nu),
+            tmp_xu: DMatrix::zeros(nx, nu),
+            tmp_xx: DMatrix::zeros(nx, nx),
+        })
+    }
+
+    /// The window `N_E`.
+    pub fn window(&self) -> usize {
+        self.n
+    }
+
+    /// Sets the online parameters of every stage.
+    pub fn set_parameters(&mut self, p: &[f64]) -> Result<(), SolverError> {
+        self.solver.set_parameters_all(p)
+    }
+
+    /// Sets the prior: the first guess `x0` and the weight `A0` (column-major)
+    /// of the arrival cost. Call before the first update (again to restart).
+    pub fn initialize(&mut self, x0: &[f64], a0: &[f64]) -> Result<(), SolverError> {
+        check("initial estimate", M::NX, x0)?;
+        check("arrival weight", M::NX * M::NX, a0)?;
+        self.x_hat.copy_from_slice(x0);
+        self.a.copy_from_slice(a0);
+        self.solver.set_arrival_cost(x0, a0)?;
+        for k in 0..=self.n {
+            self.solver.set_state_guess(k, x0)?;
+        }
+        let zeros = [0.0; 64];
+        for k in 0..self.n {
+            self.solver.set_control_guess(k, &zeros[..M::NU])?;
+        }
+        self.samples = 0;
+        self.y_ok.iter_mut().for_each(|v| *v = false);
+        self.u_ok.iter_mut().for_each(|v| *v = false);
+        self.covariance.copy_from(&self.a);
+        let ok = spd_inverse_in_place(&mut self.covariance, &mut self.work);
+        if !ok {
+            return Err(SolverError::Settings("the arrival weight must be positive definite"));
+        }
+        Ok(())
+    }
+
+    /// Appends the newest measurement and the input reading of the interval
+    /// that just ended (ignored at the first update), solves, and returns.
+    pub fn update(&mut self, y: Option<&[f64]>, u: Option<&[f64]>) -> Result<MheReport, SolverError> {
+        if let Some(y) = y {
+            check("measurement", M::NMEAS, y)?;
+        }
+        if let Some(u) = u {
+            check("input reading", M::NU, u)?;
+        }
+        let n = self.n;
+        if self.samples > 0 {
+            if self.samples > n {
+                self.update_arrival_cost()?;
+            }
+            // Shift the window by one sample.
+            self.y.as_mut_slice().copy_within(M::NMEAS.., 0);
+            self.y_ok.copy_within(1.., 0);
+            if n > 1 {
+                self.u.as_mut_slice().copy_within(M::NU.., 0);
+                self.u_ok.copy_within(1.., 0);
+            }
+            self.solver.shift();
+            let u_new = self.u.column_mut(n - 1);
+            match u {
+                Some(u) => {
+                    let mut u_new = u_new;
+                    u_new.copy_from_slice(u);
+                    self.u_ok[n - 1] = true;
+                    // The new interval's guess: the reading, clamped into the bounds.
+                    let mut guess = [0.0; 64];
+                    for i in 0..M::NU {
+                        guess[i] = u[i].clamp(M::CONTROL_LOWER[i], M::CONTROL_UPPER[i]);
+                    }
+                    self.solver.set_control_guess(n - 1, &guess[..M::NU])?;
+                    M::dynamics(self.solver.state(n - 1), &guess[..M::NU], self.solver.parameters(n - 1), self.f.as_mut_slice())?;
+                    if self.f.iter().all(|v| v.is_finite()) {
+                        let mut next = [0.0; 64];
+                        next[..M::NX].copy_from_slice(self.f.as_slice());
+                        self.solver.set_state_guess(n, &next[..M::NX])?;
+                    }
+                }
+                None => self.u_ok[n - 1] = false,
+            }
+        }
+        match y {
+            Some(y) => {
+                self.y.column_mut(n).copy_from_slice(y);
+                self.y_ok[n] = true;
+            }
+            None => self.y_ok[n] = false,
+        }
+        self.samples += 1;
+        self.write_window()?;
+        let mut step = None;
+        for _ in 0..self.settings.iterations {
+            self.solver.prepare()?;
+            let r = self.solver.feedback_estimation()?;
+            step = Some(r);
+            if !r.step_taken {
+                break;
+            }
+        }
+        self.compute_covariance();
+        Ok(MheReport { step: step.expect("at least one iteration"), samples: self.samples.min(n + 1) })
+    }
+
+    /// References and weights of every stage from the window's samples.
+    fn write_window(&mut self) -> Result<(), SolverError> {
+        let (n, nm, nu) = (self.n, M::NMEAS, M::NU);
+        let first_real = (n + 1).saturating_sub(self.samples);
+        for k in 0..=n {
+            let padded = k < first_real;
+            for i in 0..nm {
+                self.yref[i] = self.y[(i, k)];
+                self.wdiag[i] = if self.y_ok[k] && !padded { self.meas_weight[i] } else { 0.0 };
+            }
+            if k == n {
+                self.wn.fill(0.0);
+                for i in 0..nm {
+                    self.wn[(i, i)] = self.wdiag[i];
+                }
+                self.solver.set_terminal_reference(&self.yref.as_slice()[..nm])?;
+                self.solver.set_terminal_weight(self.wn.as_slice())?;
+                continue;
+            }
+            // Interval k: padded intervals stand still.
+            let padded_interval = k < first_real;
+            for i in 0..nu {
+                let (v, w) = if padded_interval {
+                    (0.0, PADDING_WEIGHT)
+                } else if self.u_ok[k] {
+                    (self.u[(i, k)], self.input_weight[i])
+                } else {
+                    (0.0, 0.0)
+                };
+                self.yref[nm + i] = v;
+                self.wdiag[nm + i] = w;
+            }
+            self.wmat.fill(0.0);
+            for i in 0..nm + nu {
+                self.wmat[(i, i)] = self.wdiag[i];
+            }
+            self.solver.set_reference(k, self.yref.as_slice())?;
+            self.solver.set_weight(k, self.wmat.as_slice())?;
+        }
+        Ok(())
+    }
+
+    /// The arrival cost for the window starting one sample later, from the
+    /// solution's first stage: a QR-based smoothed EKF update.
+    ///
+    /// With `dz = (x_0 - xs, w_0 - ws)` around the smoothed solution, the
+    /// first stage's least squares is `|| M dz - m ||^2` with
+    /// `M = [R_A 0; V H 0; 0 W]` (`A = R_A' R_A`, `V`, `W` the square roots of
+    /// the measurement and input weights) and `m` the prior, measurement and
+    /// input residuals. A QR of `M` gives the mean and covariance of `dz`;
+    /// through `x_1 = F + [X U] dz` they give the new `x_hat` and, by a second
+    /// QR, the new weight `A_1 = P_1^-1`.
+    fn update_arrival_cost(&mut self) -> Result<(), SolverError> {
+        let (nx, nu, nm) = (M::NX, M::NU, M::NMEAS);
+        let xs = self.solver.state(0);
+        let ws = self.solver.control_at(0);
+        let p = self.solver.parameters(0);
+        M::stage_residual_jac(xs, ws, p, self.r.as_mut_slice(), self.jx.as_mut_slice(), self.ju.as_mut_slice())?;
+        M::dynamics_jac(xs, ws, p, self.f.as_mut_slice(), self.fx.as_mut_slice(), self.fu.as_mut_slice())?;
+        // R_A from the Cholesky factor of A (upper = L').
+        self.chol_a.copy_from(&self.a);
+        if !crate::linalg::cholesky_in_place(&mut self.chol_a) {
+            return Ok(()); // keep the previous arrival cost
+        }
+        let l = &self.chol_a;
+        self.qr.fill(0.0);
+        self.qr_rhs.fill(0.0);
+        for i in 0..nx {
+            for j in i..nx {
+                self.qr[(i, j)] = l[(j, i)];
+            }
+        }
+        for i in 0..nx {
+            let mut acc = 0.0;
+            for j in i..nx {
+                acc += l[(j, i)] * (self.x_hat[j] - xs[j]);
+            }
+            self.qr_rhs[i] = acc;
+        }
+        let angles = M::STAGE_RESIDUAL_ANGLES;
+        for i in 0..nm {
+            let w = if self.y_ok[0] { self.meas_weight[i] } else { 0.0 };
+            let v = w.sqrt();
+            for j in 0..nx {
+                self.qr[(nx + i, j)] = v * self.jx[(i, j)];
+            }
+            let mut res = self.y[(i, 0)] - self.r[i];
+            if angles[i] {
+                res = wrap_angle(res);
+            }
+            self.qr_rhs[nx + i] = v * res;
+        }
+        for i in 0..nu {
+            // A lost input reading still bounds the input a little, so that
+            // the marginal stays proper.
+            let w = if self.u_ok[0] { self.input_weight[i] } else { 1e-6 * self.input_weight[i] };
+            let v = w.sqrt();
+            self.qr[(nx + nm + i, nx + i)] = v;
+            self.qr_rhs[nx + nm + i] = v * (self.u[(i, 0)] - ws[i]);
+        }
+        householder_qr_in_place(&mut self.qr, &mut self.qr_rhs);
+        let nz = nx + nu;
+        for i in 0..nz {
+            if self.qr[(i, i)].abs() < 1e-12 {
+                self.qr[(i, i)] = 1e-12;
+            }
+        }
+        // dz = R^-1 Q' m.
+        for i in (0..nz).rev() {
+            let mut v = self.qr_rhs[i];
+            for j in i + 1..nz {
+                v -= self.qr[(i, j)] * self.qr_rhs[j];
+            }
+            self.qr_rhs[i] = v / self.qr[(i, i)];
+        }
+        // G = [X U]; x_hat_1 = F + G dz.
+        self.g.view_mut((0, 0), (nx, nx)).copy_from(&self.fx);
+        self.g.view_mut((0, nx), (nx, nu)).copy_from(&self.fu);
+        for i in 0..nx {
+            let mut v = self.f[i];
+            for j in 0..nz {
+                v += self.g[(i, j)] * self.qr_rhs[j];
+            }
+            self.x_hat[i] = v;
+        }
+        // L' = R^-T G' (solve R' L' = G'), then QR of L' gives P_1 = R2' R2.
+        for c in 0..nx {
+            for i in 0..nz {
+                let mut v = self.g[(c, i)];
+                for j in 0..i {
+                    v -= self.qr[(j, i)] * self.lt[(j, c)];
+                }
+                self.lt[(i, c)] = v / self.qr[(i, i)];
+            }
+        }
+        self.lt_rhs.fill(0.0);
+        householder_qr_in_place(&mut self.lt, &mut self.lt_rhs);
+        // P_1 = R2' R2, A_1 = P_1^-1.
+        for i in 0..nx {
+            for j in 0..nx {
+                let mut acc = 0.0;
+                for k in 0..=i.min(j) {
+                    acc += self.lt[(k, i)] * self.lt[(k, j)];
+                }
+                self.p[(i, j)] = acc + if i == j { 1e-12 } else { 0.0 };
+            }
+        }
+        self.p2.copy_from(&self.p);
+        if !spd_inverse_in_place(&mut self.p2, &mut self.tmp_xx) {
+            return Ok(());
+        }
+        self.a.copy_from(&self.p2);
+        self.solver.set_arrival_cost(self.x_hat.as_slice(), self.a.as_slice())?;
+        Ok(())
+    }
+
+    /// The covariance of the current estimate: an information filter pass
+    /// along the window's linearization, from the arrival cost.
+    fn compute_covariance(&mut self) {
+        let n = self.n;
+        let lin = self.solver.linearization();
+        // P = (A + H_0' B H_0)^-1: lin.q_xx[0] holds both (and the LM term).
+        self.p.copy_from(&lin.q_xx[0]);
+        if !spd_inverse_in_place(&mut self.p, &mut self.tmp_xx) {
+            return;
+        }
+        for k in 0..n {
+            // Predict: P = X P X' + U R^-1 U'.
+            self.rinv.copy_from(&lin.r_uu[k]);
+            if !spd_inverse_in_place(&mut self.rinv, &mut self.work_u) {
+                return;
+            }
+            gemm(1.0, &lin.a[k], &self.p, 0.0, &mut self.tmp_xx);
+            gemm_nt(1.0, &self.tmp_xx, &lin.a[k], 0.0, &mut self.p2);
+            gemm(1.0, &lin.b[k], &self.rinv, 0.0, &mut self.tmp_xu);
+            gemm_nt(1.0, &self.tmp_xu, &lin.b[k], 1.0, &mut self.p2);
+            // Update with stage k+1's information.
+            if !spd_inverse_in_place(&mut self.p2, &mut self.tmp_xx) {
+                return;
+            }
+            self.p2 += &lin.q_xx[k + 1];
+            self.p.copy_from(&self.p2);
+            if !spd_inverse_in_place(&mut self.p, &mut self.tmp_xx) {
+                return;
+            }
+        }
+        self.covariance.copy_from(&self.p);
+    }
+
+    /// The current estimate (the window's last state).
+    pub fn estimate(&self) -> &[f64] {
+        self.solver.state(self.n)
+    }
+
+    /// The covariance of the estimate (in the units of the weights).
+    pub fn covariance(&self) -> &DMatrix<f64> {
+        &self.covariance
+    }
+
+    /// The arrival cost `(x_hat, A)`.
+    pub fn arrival_cost(&self) -> (&DVector<f64>, &DMatrix<f64>) {
+        (&self.x_hat, &self.a)
+    }
+
+    /// The underlying solver (trajectories, timings).
+    pub fn solver(&self) -> &RtiSolver<M> {
+        &self.solver
+    }
+}
+
