@@ -114,10 +114,14 @@ mod tests {
             }
         }
         stage_residual {
-            for i in 0..robots { x[i]; y[i]; z[i]; theta[i]; }
-            for i in 0..robots { vx[i]; vz[i]; wz[i]; }
+            for i in 0..robots { x[i]; } for i in 0..robots { y[i]; }
+            for i in 0..robots { z[i]; } for i in 0..robots { theta[i]; }
+            for i in 0..robots { vx[i]; } for i in 0..robots { vz[i]; } for i in 0..robots { wz[i]; }
         }
-        terminal_residual { for i in 0..robots { x[i]; y[i]; z[i]; theta[i]; } }
+        terminal_residual {
+            for i in 0..robots { x[i]; } for i in 0..robots { y[i]; }
+            for i in 0..robots { z[i]; } for i in 0..robots { theta[i]; }
+        }
         bounds {
             for i in 0..robots {
                 0.0 <= x[i] <= 6.0; -3.0 <= y[i] <= 3.0; 0.0 <= z[i] <= 1.0;

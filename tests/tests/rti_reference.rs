@@ -355,5 +355,7 @@ fn paths_agree_on_s1_with_collision_constraints() {
         }
         s.set_terminal_reference(&y[..12]).unwrap();
     };
-    assert_paths_agree::<AerialMpcS1>(&x0, &[0.1, 0.0, 0.0, 0.0], &setup, 1e-5);
+    // The soft collision rows (exact penalty 1e4 on a cost near 1.6e4)
+    // condition these QPs: clarabel's two forms alone differ by 1.3e-5.
+    assert_paths_agree::<AerialMpcS1>(&x0, &[0.1, 0.0, 0.0, 0.0], &setup, 3e-5);
 }

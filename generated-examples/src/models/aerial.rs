@@ -35,34 +35,44 @@ macro_rules! aerial_mpc {
                     der(theta[i]) = wz[i] - wzo;
                 }
             }
+            // Rows in the order of the state and control vectors.
             stage_residual {
-                for i in 0..robots { x[i]; y[i]; z[i]; theta[i]; }
-                for i in 0..robots { vx[i]; vz[i]; wz[i]; }
+                for i in 0..robots { x[i]; } for i in 0..robots { y[i]; }
+                for i in 0..robots { z[i]; } for i in 0..robots { theta[i]; }
+                for i in 0..robots { vx[i]; } for i in 0..robots { vz[i]; } for i in 0..robots { wz[i]; }
             }
             terminal_residual {
-                for i in 0..robots { x[i]; y[i]; z[i]; theta[i]; }
+                for i in 0..robots { x[i]; } for i in 0..robots { y[i]; }
+                for i in 0..robots { z[i]; } for i in 0..robots { theta[i]; }
             }
-            // (6.12)
+            // (6.12): U on the controls (hard); X on the states is soft,
+            // below, since the state at stage 0 is an estimate that may lie
+            // outside X by more than one step can correct.
             bounds {
                 for i in 0..robots {
-                    0.0 <= x[i] <= 6.0;
-                    -3.0 <= y[i] <= 3.0;
-                    0.0 <= z[i] <= 1.0;
                     -0.25 <= vx[i] <= 0.6;
                     -0.25 <= vz[i] <= 0.6;
                     -0.7 <= wz[i] <= 0.7;
                 }
             }
             // (6.10) between each pair of observed robots, (6.11) to the
-            // observing robot at the origin; stages 1..N.
+            // observing robot at the origin; stages 1..N. Soft, with an exact
+            // penalty: estimates and references that violate them still give
+            // a control, and the slack says by how much.
             path_constraints(with_terminal) {
                 for i in 0..robots {
                     for j in i + 1..robots {
-                        1.0 - (sq(x[i] - x[j]) + sq(y[i] - y[j]) + sq(z[i] - z[j])) / (4.0 * sq(rc)) <= 0.0;
+                        soft(l1 = 1e4, l2 = 1e3)
+                            1.0 - (sq(x[i] - x[j]) + sq(y[i] - y[j]) + sq(z[i] - z[j])) / (4.0 * sq(rc)) <= 0.0;
                     }
                 }
                 for i in 0..robots {
-                    1.0 - (sq(x[i]) + sq(y[i]) + sq(z[i])) / sq(rc + rp) <= 0.0;
+                    soft(l1 = 1e4, l2 = 1e3) 1.0 - (sq(x[i]) + sq(y[i]) + sq(z[i])) / sq(rc + rp) <= 0.0;
+                }
+                for i in 0..robots {
+                    soft(l1 = 1e4, l2 = 1e3) 0.0 <= x[i] <= 6.0;
+                    soft(l1 = 1e4, l2 = 1e3) -3.0 <= y[i] <= 3.0;
+                    soft(l1 = 1e4, l2 = 1e3) 0.0 <= z[i] <= 1.0;
                 }
             }
         }

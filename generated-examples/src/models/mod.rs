@@ -1,9 +1,11 @@
 //! The thesis's problems, declared with `ocp!`.
 
 pub mod aerial;
+pub mod ground;
 pub mod relative;
 pub mod unicycle;
 
 pub use aerial::{AerialMpcS1, AerialMpcS2};
+pub use ground::{GroundMhe30, GroundMpcS3};
 pub use relative::{RelativeMhe20, RelativeMhe30};
 pub use unicycle::{UnicycleQuadratic, UnicycleQuartic};

@@ -1,0 +1,422 @@
+//! Algorithm 6.1, the Chapter 6 loop: each sample, every observed robot's
+//! MHE on its newest range/bearing reading and odometry, then the
+//! centralized MPC from the stacked estimates with the observing robot's
+//! latest odometry as parameters, its first controls applied to the
+//! simulated plant. Scenarios S1, S2 (aerial) and S3 (ground).
+
+use super::chapter6::{plant_step, s1_observer, s1_references, Circle, Noise, Observer};
+use crate::models::relative::{initial_guess, input_weights, measurement_weights, NOISE_CASES};
+use crate::models::{AerialMpcS1, AerialMpcS2, GroundMhe30, GroundMpcS3, RelativeMhe20, RelativeMhe30};
+use ocp_runtime::rti::wrap_angle;
+use ocp_runtime::{Mhe, MheSettings, OcpModel, QpStatus, RtiSolver, SolverError, SolverSettings};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use std::time::Instant;
+
+/// Which scenario of SCENARIOS.md.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scenario {
+    S1,
+    S2,
+    S3,
+}
+
+/// A run's settings.
+#[derive(Clone, Debug)]
+pub struct LoopConfig {
+    pub scenario: Scenario,
+    /// S1/S2 case (1 or 2); ignored by S3.
+    pub case: usize,
+    pub seed: u64,
+    /// Samples to run; `None` for the scenario's duration.
+    pub steps: Option<usize>,
+}
+
+/// One sample of the loop, per robot where it says so.
+#[derive(Clone, Debug, Default)]
+pub struct Sample {
+    pub t: f64,
+    /// True relative states `(x, y, z, theta)` (z = 0 for ground robots).
+    pub truth: Vec<[f64; 4]>,
+    pub estimate: Vec<[f64; 4]>,
+    /// Standard deviations from the estimator's covariance.
+    pub estimate_std: Vec<[f64; 4]>,
+    pub reference: Vec<[f64; 4]>,
+    /// Applied `(vx, vz, wz)`.
+    pub control: Vec<[f64; 3]>,
+    pub mhe_seconds: Vec<f64>,
+    pub mpc_preparation: f64,
+    pub mpc_feedback: f64,
+    pub qp_status: Option<QpStatus>,
+    pub max_slack: f64,
+}
+
+/// Mean and maximum of a series.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Stat {
+    pub mean: f64,
+    pub max: f64,
+}
+
+impl Stat {
+    pub fn of(v: impl IntoIterator<Item = f64>) -> Stat {
+        let (mut s, mut m, mut n) = (0.0, f64::NEG_INFINITY, 0usize);
+        for x in v {
+            s += x;
+            m = m.max(x);
+            n += 1;
+        }
+        Stat { mean: if n > 0 { s / n as f64 } else { f64::NAN }, max: m }
+    }
+}
+
+/// What the summary tables report.
+#[derive(Clone, Debug, Default)]
+pub struct Summary {
+    pub robots: usize,
+    pub delta: f64,
+    pub horizon: usize,
+    pub window: usize,
+    /// Per robot: estimation RMSE and worst error after the first second (position, orientation).
+    pub est_rmse: Vec<(f64, f64)>,
+    pub est_worst: Vec<(f64, f64)>,
+    /// Per robot: tracking RMSE and worst error over the second half of the run.
+    pub track_rmse: Vec<(f64, f64)>,
+    pub track_worst: Vec<(f64, f64)>,
+    pub min_pair_distance: f64,
+    pub pair_limit: f64,
+    pub min_observer_distance: f64,
+    pub observer_limit: f64,
+    pub worst_control_violation: f64,
+    pub softened_steps: usize,
+    pub qp_failures: Vec<(usize, QpStatus)>,
+    pub deadline_overruns: usize,
+    pub mhe_time: Vec<Stat>,
+    pub mpc_preparation: Stat,
+    pub mpc_feedback: Stat,
+    pub mpc_total: Stat,
+    pub total: Stat,
+}
+
+/// How a scenario's robots are laid out in the MPC's stacked vectors.
+struct Layout {
+    robots: usize,
+    aerial: bool,
+}
+
+impl Layout {
+    /// Components per robot of the MPC state: `(x, y, z, theta)` or `(x, y, theta)`.
+    fn state_comps(&self) -> &'static [usize] {
+        if self.aerial {
+            &[0, 1, 2, 3]
+        } else {
+            &[0, 1, 3]
+        }
+    }
+    /// Components of `(vx, vz, wz)` the MPC controls.
+    fn control_comps(&self) -> &'static [usize] {
+        if self.aerial {
+            &[0, 1, 2]
+        } else {
+            &[0, 2]
+        }
+    }
+}
+
+struct ScenarioData {
+    refs: Vec<Circle>,
+    x0: Vec<[f64; 4]>,
+    observer: Observer,
+    delta: f64,
+    duration: f64,
+    rc: f64,
+    rp: f64,
+}
+
+fn scenario_data(cfg: &LoopConfig) -> ScenarioData {
+    use std::f64::consts::FRAC_PI_2;
+    match cfg.scenario {
+        Scenario::S1 | Scenario::S2 => ScenarioData {
+            refs: s1_references(cfg.case).to_vec(),
+            x0: vec![[5.0, -1.0, 0.0, FRAC_PI_2], [1.0, -2.5, 0.0, 0.0], [1.0, 2.5, 1.0, -FRAC_PI_2]],
+            observer: s1_observer(cfg.case),
+            delta: if cfg.scenario == Scenario::S1 { 0.2 } else { 0.1 },
+            duration: 75.0,
+            rc: 0.225,
+            rp: 0.3,
+        },
+        Scenario::S3 => ScenarioData {
+            refs: vec![
+                Circle { cx: 2.0, cy: 0.0, a: 1.2, w: 0.15, z: 0.0 },
+                Circle { cx: 2.0, cy: -0.9, a: 1.2, w: 0.2, z: 0.0 },
+            ],
+            x0: vec![[1.0, 1.5, 0.0, 0.0], [1.0, -1.5, 0.0, 0.0]],
+            observer: [0.0; 4],
+            delta: 0.1,
+            duration: 65.0,
+            rc: 0.5,
+            rp: 0.3,
+        },
+    }
+}
+
+/// Runs one scenario to the end; `progress` is called after every sample.
+pub fn run(cfg: &LoopConfig, progress: impl FnMut(usize, usize)) -> Result<(Vec<Sample>, Summary), SolverError> {
+    match cfg.scenario {
+        Scenario::S1 => run_with::<AerialMpcS1, RelativeMhe20>(cfg, progress),
+        Scenario::S2 => run_with::<AerialMpcS2, RelativeMhe30>(cfg, progress),
+        Scenario::S3 => run_with::<GroundMpcS3, GroundMhe30>(cfg, progress),
+    }
+}
+
+/// The MPC weights of (6.15) in the stacked layout.
+fn mpc_weights<Mpc: OcpModel>(mpc: &mut RtiSolver<Mpc>, lay: &Layout) -> Result<(), SolverError> {
+    let (q, r, p) = ([10.0, 10.0, 10.0, 0.1], [25.0, 25.0, 25.0], [50.0, 50.0, 50.0, 0.5]);
+    let mut w = Vec::new();
+    let mut wn = Vec::new();
+    for &c in lay.state_comps() {
+        for _ in 0..lay.robots {
+            w.push(q[c]);
+            wn.push(p[c]);
+        }
+    }
+    for &c in lay.control_comps() {
+        for _ in 0..lay.robots {
+            w.push(r[c]);
+        }
+    }
+    mpc.set_weights_diagonal(&w)?;
+    mpc.set_terminal_weight_diagonal(&wn)
+}
+
+fn run_with<Mpc: OcpModel, Est: OcpModel>(
+    cfg: &LoopConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(Vec<Sample>, Summary), SolverError> {
+    let sc = scenario_data(cfg);
+    let lay = Layout { robots: sc.refs.len(), aerial: cfg.scenario != Scenario::S3 };
+    let m = lay.robots;
+    let delta = sc.delta;
+    let steps = cfg.steps.unwrap_or((sc.duration / delta).round() as usize);
+    let (sigma_r, sigma_a) = NOISE_CASES[1];
+    let noise = Noise::new(sigma_r, sigma_a);
+    let mut rng = StdRng::seed_from_u64(cfg.seed);
+
+    // One MHE per observed robot: its measurement and input weights.
+    let nm = Est::NMEAS;
+    let meas_w = &measurement_weights(sigma_r, sigma_a)[..nm];
+    let in_w_all = input_weights(); // (vx, vz, wz, vxo, vzo, wzo)
+    let in_idx: &[usize] = if lay.aerial { &[0, 1, 2, 3, 4, 5] } else { &[0, 2, 3, 5] };
+    let in_w: Vec<f64> = in_idx.iter().map(|&i| in_w_all[i]).collect();
+    let mut mhes = Vec::new();
+    for _ in 0..m {
+        mhes.push(Mhe::<Est>::new(MheSettings::default(), meas_w, &in_w)?);
+    }
+    let prior_std = [0.2, 0.2, 0.2, 1.0];
+    let est_comps = lay.state_comps();
+    let nxe = Est::NX;
+    let mut a0 = vec![0.0; nxe * nxe];
+    for (k, &c) in est_comps.iter().enumerate() {
+        a0[k * (nxe + 1)] = 1.0 / prior_std[c];
+    }
+
+    let settings = if std::env::var("LOOP6_CLARABEL").is_ok() {
+        SolverSettings::default().qp_solver(ocp_runtime::QpSolverKind::Clarabel)
+    } else {
+        SolverSettings::default()
+    };
+    let mut mpc = RtiSolver::<Mpc>::new(settings)?;
+    mpc_weights(&mut mpc, &lay)?;
+    let n = mpc.horizon();
+    let (nx, nu) = (Mpc::NX, Mpc::NU);
+
+    let mut truth = sc.x0.clone();
+    let mut theta_ref_prev: Vec<f64> = sc.refs.iter().map(|c| c.state(0.0, &sc.observer, 0.0)[3]).collect();
+    let mut odometry: Vec<[f64; 6]> = vec![[0.0; 6]; m];
+    let mut observer_reading = sc.observer;
+    let mut samples = Vec::with_capacity(steps + 1);
+    let mut x0 = vec![0.0; nx];
+    let mut yref = vec![0.0; Mpc::NY];
+    let mut yref_n = vec![0.0; Mpc::NYN];
+    let mut guess_x = vec![0.0; nx];
+    let mut guess_u = vec![0.0; nu];
+
+    for step in 0..=steps {
+        let t = step as f64 * delta;
+        let mut s = Sample { t, truth: truth.clone(), ..Sample::default() };
+        // 1. The estimators.
+        for i in 0..m {
+            let y4 = noise.measurement(&truth[i], &mut rng);
+            // Ground robots (z = 0) read range and azimuth only.
+            let y = &y4[..nm];
+            let t0 = Instant::now();
+            if step == 0 {
+                let g = if lay.aerial { initial_guess(y).to_vec() } else { vec![y[0] * y[1].cos(), y[0] * y[1].sin(), 0.0] };
+                mhes[i].initialize(&g, &a0)?;
+                mhes[i].update(Some(y), None)?;
+            } else {
+                let u: Vec<f64> = in_idx.iter().map(|&k| odometry[i][k]).collect();
+                mhes[i].update(Some(y), Some(&u))?;
+            }
+            s.mhe_seconds.push(t0.elapsed().as_secs_f64());
+            let e = mhes[i].estimate();
+            let cov = mhes[i].covariance();
+            let (mut est, mut sd) = ([0.0; 4], [0.0; 4]);
+            for (k, &c) in est_comps.iter().enumerate() {
+                est[c] = e[k];
+                sd[c] = cov[(k, k)].max(0.0).sqrt();
+            }
+            s.estimate.push(est);
+            s.estimate_std.push(sd);
+        }
+        // 2. The MPC from the stacked estimates.
+        for (kc, &c) in est_comps.iter().enumerate() {
+            for i in 0..m {
+                x0[kc * m + i] = s.estimate[i][c];
+            }
+        }
+        mpc.set_parameters_all(&observer_reading)?;
+        for k in 0..=n {
+            let tk = t + k as f64 * delta;
+            for i in 0..m {
+                // Headings unwrapped along time and along the horizon.
+                let theta_kc = est_comps.len() - 1;
+                let prev = if k == 0 { theta_ref_prev[i] } else { yref[theta_kc * m + i] };
+                let st = sc.refs[i].state(tk, &sc.observer, prev);
+                if k == 0 {
+                    theta_ref_prev[i] = st[3];
+                    s.reference.push(st);
+                }
+                let sp = sc.refs[i].speeds(tk, &sc.observer);
+                for (kc, &c) in est_comps.iter().enumerate() {
+                    let v = st[c];
+                    if k < n {
+                        yref[kc * m + i] = v;
+                    }
+                    if k == n {
+                        yref_n[kc * m + i] = v;
+                    }
+                    if step == 0 && k <= n {
+                        guess_x[kc * m + i] = v;
+                    }
+                }
+                for (kc, &c) in lay.control_comps().iter().enumerate() {
+                    yref[nx + kc * m + i] = sp[c];
+                    if step == 0 {
+                        guess_u[kc * m + i] = sp[c];
+                    }
+                }
+            }
+            if k < n {
+                mpc.set_reference(k, &yref)?;
+            }
+            if step == 0 {
+                mpc.set_state_guess(k, &guess_x)?;
+                if k < n {
+                    mpc.set_control_guess(k, &guess_u)?;
+                }
+            }
+        }
+        mpc.set_terminal_reference(&yref_n)?;
+        let tp = Instant::now();
+        mpc.prepare()?;
+        s.mpc_preparation = tp.elapsed().as_secs_f64();
+        let tf = Instant::now();
+        let report = mpc.feedback(&x0)?;
+        s.mpc_feedback = tf.elapsed().as_secs_f64();
+        s.qp_status = Some(report.qp_status);
+        s.max_slack = report.max_slack;
+        // 3. Apply the first controls; the plant moves; odometry reads them back.
+        let u = mpc.control();
+        for i in 0..m {
+            let mut ui = [0.0; 3];
+            for (kc, &c) in lay.control_comps().iter().enumerate() {
+                ui[c] = u[kc * m + i];
+            }
+            s.control.push(ui);
+            odometry[i] = noise.odometry(&ui, &sc.observer, &mut rng);
+            plant_step(&mut truth[i], &ui, &sc.observer, delta);
+            if !lay.aerial {
+                truth[i][2] = 0.0;
+            }
+        }
+        let o = noise.odometry(&[0.0; 3], &sc.observer, &mut rng);
+        observer_reading = [o[3], 0.0, if lay.aerial { o[4] } else { 0.0 }, o[5]];
+        mpc.shift();
+        samples.push(s);
+        progress(step, steps);
+    }
+    let summary = summarize(&samples, &lay, &sc, n, mhes[0].window());
+    Ok((samples, summary))
+}
+
+fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: usize, window: usize) -> Summary {
+    let m = lay.robots;
+    let delta = sc.delta;
+    let mut sum = Summary {
+        robots: m,
+        delta,
+        horizon: n,
+        window,
+        pair_limit: 2.0 * sc.rc,
+        observer_limit: sc.rc + sc.rp,
+        min_pair_distance: f64::INFINITY,
+        min_observer_distance: f64::INFINITY,
+        ..Summary::default()
+    };
+    let pos_err = |a: &[f64; 4], b: &[f64; 4]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    let half = samples.len() / 2;
+    for i in 0..m {
+        let est: Vec<(f64, f64)> = samples
+            .iter()
+            .filter(|s| s.t >= 1.0)
+            .map(|s| (pos_err(&s.estimate[i], &s.truth[i]), wrap_angle(s.estimate[i][3] - s.truth[i][3]).abs()))
+            .collect();
+        let track: Vec<(f64, f64)> = samples[half..]
+            .iter()
+            .map(|s| (pos_err(&s.truth[i], &s.reference[i]), wrap_angle(s.truth[i][3] - s.reference[i][3]).abs()))
+            .collect();
+        let rms = |v: &[(f64, f64)]| {
+            let k = v.len().max(1) as f64;
+            ((v.iter().map(|e| e.0 * e.0).sum::<f64>() / k).sqrt(), (v.iter().map(|e| e.1 * e.1).sum::<f64>() / k).sqrt())
+        };
+        let worst = |v: &[(f64, f64)]| (v.iter().map(|e| e.0).fold(0.0, f64::max), v.iter().map(|e| e.1).fold(0.0, f64::max));
+        sum.est_rmse.push(rms(&est));
+        sum.est_worst.push(worst(&est));
+        sum.track_rmse.push(rms(&track));
+        sum.track_worst.push(worst(&track));
+        sum.mhe_time.push(Stat::of(samples.iter().map(|s| s.mhe_seconds[i])));
+    }
+    let limits: [(f64, f64); 3] = [(-0.25, 0.6), (-0.25, 0.6), (-0.7, 0.7)];
+    for s in samples {
+        for i in 0..m {
+            let p = &s.truth[i];
+            sum.min_observer_distance = sum.min_observer_distance.min((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt());
+            for j in i + 1..m {
+                sum.min_pair_distance = sum.min_pair_distance.min(pos_err(&s.truth[i], &s.truth[j]));
+            }
+            for c in 0..3 {
+                let (lo, hi) = limits[c];
+                let u = s.control[i][c];
+                sum.worst_control_violation = sum.worst_control_violation.max(lo - u).max(u - hi);
+            }
+        }
+        if s.max_slack > 1e-6 {
+            sum.softened_steps += 1;
+        }
+        if let Some(st) = s.qp_status {
+            if !st.is_usable() {
+                sum.qp_failures.push(((s.t / delta).round() as usize, st));
+            }
+        }
+        let total = s.mhe_seconds.iter().sum::<f64>() + s.mpc_preparation + s.mpc_feedback;
+        if total > delta {
+            sum.deadline_overruns += 1;
+        }
+    }
+    sum.mpc_preparation = Stat::of(samples.iter().map(|s| s.mpc_preparation));
+    sum.mpc_feedback = Stat::of(samples.iter().map(|s| s.mpc_feedback));
+    sum.mpc_total = Stat::of(samples.iter().map(|s| s.mpc_preparation + s.mpc_feedback));
+    sum.total = Stat::of(samples.iter().map(|s| s.mhe_seconds.iter().sum::<f64>() + s.mpc_preparation + s.mpc_feedback));
+    sum
+}
