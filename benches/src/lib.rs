@@ -15,7 +15,7 @@ pub const PATHS: [(&str, QpForm, QpSolverKind); 3] = [
 /// S1/S2 initial state (x[0..3], y[0..3], z[0..3], theta[0..3]).
 pub const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.5708, 0.0, -1.5708];
 /// The observing robot's speeds in S1 case 1.
-pub const S1_P: [f64; 4] = [0.1, 0.0, 0.0, 0.0];
+pub const S1_P: [f64; 5] = [0.1, 0.0, 0.0, 0.0, 0.0];
 
 fn aerial_weights<M: OcpModel>(s: &mut RtiSolver<M>) {
     // (6.15): Q = diag(10, 10, 10, 0.1), R = diag(25, 25, 25), P = diag(50, 50, 50, 0.5) per robot.

@@ -125,7 +125,8 @@ fn random_aerial(rng: &mut StdRng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     // Reorder to the declared layout: x[0..3], y[0..3], z[0..3], theta[0..3].
     let x: Vec<f64> = (0..4).flat_map(|c| (0..3).map(move |r| (r, c))).map(|(r, c)| x[r * 4 + c]).collect();
     let u: Vec<f64> = (0..9).map(|_| rng.gen_range(-0.7..0.7)).collect();
-    let p: Vec<f64> = (0..4).map(|_| rng.gen_range(-0.3..0.3)).collect();
+    let mut p: Vec<f64> = (0..4).map(|_| rng.gen_range(-0.3..0.3)).collect();
+    p.push(rng.gen_range(0.0..0.2));
     (x, u, p)
 }
 
@@ -141,25 +142,27 @@ fn aerial_functions_match_finite_differences() {
 
 #[test]
 fn aerial_sizes_and_constraints_are_as_declared() {
-    assert_eq!((AerialMpcS1::NX, AerialMpcS1::NU, AerialMpcS1::NP), (12, 9, 4));
+    assert_eq!((AerialMpcS1::NX, AerialMpcS1::NU, AerialMpcS1::NP), (12, 9, 5));
     assert_eq!((AerialMpcS1::NY, AerialMpcS1::NYN), (21, 12));
-    // Three pairs and three robot-to-observer distances, at stages 1..N.
-    assert_eq!((AerialMpcS1::NG, AerialMpcS1::NGN), (6, 6));
+    // Three pairs, three robot-to-observer distances and the 9 soft state
+    // bounds, at stages 1..N.
+    assert_eq!((AerialMpcS1::NG, AerialMpcS1::NGN), (15, 15));
     assert!(AerialMpcS1::PATH_USES_CONTROL.iter().all(|&b| !b));
     assert_eq!((AerialMpcS1::HORIZON, AerialMpcS2::HORIZON), (20, 30));
     assert_eq!((AerialMpcS1::DT, AerialMpcS2::DT), (Some(0.2), Some(0.1)));
     assert_eq!(AerialMpcS1::STATE_NAMES[0], "x[0]");
     assert_eq!(AerialMpcS1::STATE_NAMES[11], "theta[2]");
     assert_eq!(AerialMpcS1::CONTROL_UPPER, &[0.6, 0.6, 0.6, 0.6, 0.6, 0.6, 0.7, 0.7, 0.7]);
-    assert_eq!(AerialMpcS1::STATE_LOWER[8], 0.0);
+    // The state box is soft (path constraints), so the simple state bounds are open.
+    assert_eq!(AerialMpcS1::STATE_LOWER[8], f64::NEG_INFINITY);
     assert_eq!(AerialMpcS1::STATE_UPPER[11], f64::INFINITY);
     // Pair (0, 1) at distance exactly 2 rc is on the boundary.
     let mut x = vec![0.0; 12];
     x[0] = 1.0;
     x[1] = 1.0 + 2.0 * 0.225;
     x[2] = 4.0;
-    let mut g = vec![0.0; 6];
-    AerialMpcS1::path_constraints(&x, &[0.0; 9], &[0.0; 4], &mut g).unwrap();
+    let mut g = vec![0.0; 15];
+    AerialMpcS1::path_constraints(&x, &[0.0; 9], &[0.0; 5], &mut g).unwrap();
     assert!(g[0].abs() < 1e-12, "g = {g:?}");
 }
 

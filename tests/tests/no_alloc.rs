@@ -87,7 +87,7 @@ fn assert_only_clarabel_timers(what: &str, (n, bytes): (usize, usize), steps: us
 }
 
 const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
-const S1_P: [f64; 4] = [0.1, 0.0, 0.0, 0.0];
+const S1_P: [f64; 5] = [0.1, 0.0, 0.0, 0.0, 0.0];
 
 #[test]
 fn clarabel_condensed_s1_adds_no_allocation() {

@@ -357,5 +357,5 @@ fn paths_agree_on_s1_with_collision_constraints() {
     };
     // The soft collision rows (exact penalty 1e4 on a cost near 1.6e4)
     // condition these QPs: clarabel's two forms alone differ by 1.3e-5.
-    assert_paths_agree::<AerialMpcS1>(&x0, &[0.1, 0.0, 0.0, 0.0], &setup, 3e-5);
+    assert_paths_agree::<AerialMpcS1>(&x0, &[0.1, 0.0, 0.0, 0.0, 0.0], &setup, 3e-5);
 }

@@ -32,6 +32,13 @@ struct Args {
     /// Samples to run (default: the scenario's duration).
     #[arg(long)]
     steps: Option<usize>,
+    /// Safety margin added to the collision distances in the MPC [m].
+    #[arg(long, default_value_t = 0.1)]
+    margin: f64,
+    /// MPC iterations per sample (1: real-time iteration; the thesis
+    /// iterated to a KKT value of 1e-4, at most 10).
+    #[arg(long, default_value_t = 1)]
+    mpc_iterations: usize,
     /// Output folder.
     #[arg(long, default_value = "results/chapter6")]
     out: PathBuf,
@@ -84,6 +91,7 @@ fn print_tables(name: &str, s: &Summary) {
         println!("min pairwise distance      {:.3} m (limit 2 rc = {:.3} m)", s.min_pair_distance, s.pair_limit);
     }
     println!("min distance to observer   {:.3} m (limit rc + rp = {:.3} m)", s.min_observer_distance, s.observer_limit);
+    println!("  (true states; the MPC keeps its estimates a margin of {:.2} m further apart)", s.margin);
     println!("worst control bound violation {:.2e}", s.worst_control_violation.max(0.0));
     println!("steps with a softened collision constraint: {}", s.softened_steps);
     if s.qp_failures.is_empty() {
@@ -195,7 +203,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     };
     let name = format!("{scenario:?}{}", if scenario == Scenario::S3 { String::new() } else { format!(" case {}", args.case) });
     println!("Chapter 6 loop, {name}, seed {}: MHE per robot (6 estimated inputs, vy and vyo dropped) + centralized MPC (RTI, Riccati IPM)", args.seed);
-    let cfg = LoopConfig { scenario, case: args.case, seed: args.seed, steps: args.steps };
+    let cfg = LoopConfig { scenario, case: args.case, seed: args.seed, steps: args.steps, margin: args.margin, mpc_iterations: args.mpc_iterations };
     let bar = progress(1, &name);
     let (samples, summary) = run(&cfg, |step, steps| {
         bar.set_length(steps as u64 + 1);

@@ -5,9 +5,11 @@
 //! State per robot `(x, y, z, theta)` relative to the observing robot,
 //! controls `(vx, vz, wz)` (the non-holonomic `vy = 0` is dropped, as
 //! SCENARIOS.md allows), parameters the observing robot's speeds
-//! `(vxo, vyo, vzo, wzo)`. Stage residual: the 12 states then the 9
-//! controls; terminal residual: the 12 states. References and the weights
-//! `Q`, `R`, `P` of (6.15) are set at run time.
+//! `(vxo, vyo, vzo, wzo)` and a safety `margin` added to the collision
+//! distances (for the estimation error: the MPC sees estimates, the robots
+//! are where they are). Stage residual: the 12 states then the 9 controls;
+//! terminal residual: the 12 states. References and the weights `Q`, `R`,
+//! `P` of (6.15) are set at run time.
 
 use ocp_macros::ocp;
 
@@ -25,7 +27,7 @@ macro_rules! aerial_mpc {
             const delta = $dt, rc = 0.225, rp = 0.3, robots = 3;
             state x[robots], y[robots], z[robots], theta[robots];
             control vx[robots], vz[robots], wz[robots];
-            param vxo, vyo, vzo, wzo;
+            param vxo, vyo, vzo, wzo, margin;
             // (6.1) with vy = 0, in Euler form (6.3).
             dynamics ode(euler, dt = delta) {
                 for i in 0..robots {
@@ -63,11 +65,11 @@ macro_rules! aerial_mpc {
                 for i in 0..robots {
                     for j in i + 1..robots {
                         soft(l1 = 1e4, l2 = 1e3)
-                            1.0 - (sq(x[i] - x[j]) + sq(y[i] - y[j]) + sq(z[i] - z[j])) / (4.0 * sq(rc)) <= 0.0;
+                            1.0 - (sq(x[i] - x[j]) + sq(y[i] - y[j]) + sq(z[i] - z[j])) / sq(2.0 * rc + margin) <= 0.0;
                     }
                 }
                 for i in 0..robots {
-                    soft(l1 = 1e4, l2 = 1e3) 1.0 - (sq(x[i]) + sq(y[i]) + sq(z[i])) / sq(rc + rp) <= 0.0;
+                    soft(l1 = 1e4, l2 = 1e3) 1.0 - (sq(x[i]) + sq(y[i]) + sq(z[i])) / sq(rc + rp + margin) <= 0.0;
                 }
                 for i in 0..robots {
                     soft(l1 = 1e4, l2 = 1e3) 0.0 <= x[i] <= 6.0;

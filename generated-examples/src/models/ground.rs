@@ -12,13 +12,14 @@ pub const RP: f64 = 0.3;
 ocp! {
     /// The centralized MPC of S3: 2 ground robots, `delta = 0.1`, `N_C = 30`.
     /// State `(x[0..2], y[0..2], theta[0..2])`, controls `(vx[0..2], wz[0..2])`,
-    /// parameters the observer's speeds `(vxo, vyo, vzo, wzo)` (`vzo` unused).
+    /// parameters the observer's speeds `(vxo, vyo, vzo, wzo)` (`vzo` unused)
+    /// and the collision distances' safety `margin`.
     pub struct GroundMpcS3;
     horizon = 30;
     const delta = 0.1, rc = 0.5, rp = 0.3, robots = 2;
     state x[robots], y[robots], theta[robots];
     control vx[robots], wz[robots];
-    param vxo, vyo, vzo, wzo;
+    param vxo, vyo, vzo, wzo, margin;
     dynamics ode(euler, dt = delta) {
         for i in 0..robots {
             der(x[i]) = vx[i] * cos(theta[i]) - vxo + y[i] * wzo;
@@ -42,11 +43,11 @@ ocp! {
     path_constraints(with_terminal) {
         for i in 0..robots {
             for j in i + 1..robots {
-                soft(l1 = 1e4, l2 = 1e3) 1.0 - (sq(x[i] - x[j]) + sq(y[i] - y[j])) / (4.0 * sq(rc)) <= 0.0;
+                soft(l1 = 1e4, l2 = 1e3) 1.0 - (sq(x[i] - x[j]) + sq(y[i] - y[j])) / sq(2.0 * rc + margin) <= 0.0;
             }
         }
         for i in 0..robots {
-            soft(l1 = 1e4, l2 = 1e3) 1.0 - (sq(x[i]) + sq(y[i])) / sq(rc + rp) <= 0.0;
+            soft(l1 = 1e4, l2 = 1e3) 1.0 - (sq(x[i]) + sq(y[i])) / sq(rc + rp + margin) <= 0.0;
         }
         for i in 0..robots {
             soft(l1 = 1e4, l2 = 1e3) 0.0 <= x[i] <= 6.0;

@@ -30,6 +30,13 @@ pub struct LoopConfig {
     pub seed: u64,
     /// Samples to run; `None` for the scenario's duration.
     pub steps: Option<usize>,
+    /// Added to the collision distances `2 rc` and `rc + rp` in the MPC, for
+    /// the estimation error (fixed here: 0.1 m, about two standard
+    /// deviations of the relative position error between two robots).
+    pub margin: f64,
+    /// MPC Gauss-Newton iterations per sample: 1 is RTI; more iterate to
+    /// the thesis's KKT tolerance 1e-4 (6.4.3), at most this many.
+    pub mpc_iterations: usize,
 }
 
 /// One sample of the loop, per robot where it says so.
@@ -85,6 +92,7 @@ pub struct Summary {
     pub track_worst: Vec<(f64, f64)>,
     pub min_pair_distance: f64,
     pub pair_limit: f64,
+    pub margin: f64,
     pub min_observer_distance: f64,
     pub observer_limit: f64,
     pub worst_control_violation: f64,
@@ -220,11 +228,7 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         a0[k * (nxe + 1)] = 1.0 / prior_std[c];
     }
 
-    let settings = if std::env::var("LOOP6_CLARABEL").is_ok() {
-        SolverSettings::default().qp_solver(ocp_runtime::QpSolverKind::Clarabel)
-    } else {
-        SolverSettings::default()
-    };
+    let settings = SolverSettings::default().max_iterations(cfg.mpc_iterations.max(1)).kkt_tolerance(1e-4);
     let mut mpc = RtiSolver::<Mpc>::new(settings)?;
     mpc_weights(&mut mpc, &lay)?;
     let n = mpc.horizon();
@@ -275,7 +279,8 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
                 x0[kc * m + i] = s.estimate[i][c];
             }
         }
-        mpc.set_parameters_all(&observer_reading)?;
+        let p = [observer_reading[0], observer_reading[1], observer_reading[2], observer_reading[3], cfg.margin];
+        mpc.set_parameters_all(&p)?;
         for k in 0..=n {
             let tk = t + k as f64 * delta;
             for i in 0..m {
@@ -322,7 +327,15 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         mpc.prepare()?;
         s.mpc_preparation = tp.elapsed().as_secs_f64();
         let tf = Instant::now();
-        let report = mpc.feedback(&x0)?;
+        let mut report = mpc.feedback(&x0)?;
+        // Further iterations (prepare + feedback) count as feedback time.
+        for _ in 1..cfg.mpc_iterations {
+            if !report.step_taken || report.kkt < 1e-4 {
+                break;
+            }
+            mpc.prepare()?;
+            report = mpc.feedback(&x0)?;
+        }
         s.mpc_feedback = tf.elapsed().as_secs_f64();
         s.qp_status = Some(report.qp_status);
         s.max_slack = report.max_slack;
@@ -346,7 +359,8 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         samples.push(s);
         progress(step, steps);
     }
-    let summary = summarize(&samples, &lay, &sc, n, mhes[0].window());
+    let mut summary = summarize(&samples, &lay, &sc, n, mhes[0].window());
+    summary.margin = cfg.margin;
     Ok((samples, summary))
 }
 

@@ -665,6 +665,10 @@ impl RiccatiIpm {
                 return self.status;
             }
             let almost = stat < 1e6 * tol * scale && rdyn < 1e3 * tol && rprim < 1e3 * tol && mu < 1e3 * tol;
+            if it + 1 == self.settings.max_iterations {
+                self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::MaxIterations };
+                return self.status;
+            }
             if !(stat.is_finite() && rdyn.is_finite() && rprim.is_finite()) {
                 self.status = IpmStatus::Failed;
                 return self.status;
@@ -686,7 +690,7 @@ impl RiccatiIpm {
             }
             self.solve_lq(rows, lin);
             if m == 0 {
-                self.take(1.0);
+                self.take(1.0, 1.0);
                 continue;
             }
             self.apply_c(rows, lin, true);
@@ -706,21 +710,25 @@ impl RiccatiIpm {
             self.solve_lq(rows, lin);
             self.apply_c(rows, lin, true);
             self.row_directions(mu_t, true, false);
-            let alpha = (0.995 * max_step(&self.t, &self.dt).min(max_step(&self.lam, &self.dl))).min(1.0);
-            self.take(alpha);
+            // Separate primal and dual step lengths: the residuals are
+            // recomputed from the iterate, so nothing assumes a common one.
+            let alpha_p = (0.995 * max_step(&self.t, &self.dt)).min(1.0);
+            let alpha_d = (0.995 * max_step(&self.lam, &self.dl)).min(1.0);
+            self.take(alpha_p, alpha_d);
         }
         self.iterations = self.settings.max_iterations as u32;
         self.status
     }
 
-    /// Takes the step `alpha` along `(xp, up, sp, dnu, dt, dl)`.
-    fn take(&mut self, alpha: f64) {
-        self.x.zip_apply(&self.xp, |v, d| *v += alpha * d);
-        self.u.zip_apply(&self.up, |v, d| *v += alpha * d);
-        self.s.axpy(alpha, &self.sp, 1.0);
-        self.nu_mult.zip_apply(&self.dnu, |v, d| *v += alpha * d);
-        self.t.axpy(alpha, &self.dt, 1.0);
-        self.lam.axpy(alpha, &self.dl, 1.0);
+    /// Takes the primal step `ap` along `(xp, up, sp, dt)` and the dual
+    /// step `ad` along `(dnu, dl)`.
+    fn take(&mut self, ap: f64, ad: f64) {
+        self.x.zip_apply(&self.xp, |v, d| *v += ap * d);
+        self.u.zip_apply(&self.up, |v, d| *v += ap * d);
+        self.s.axpy(ap, &self.sp, 1.0);
+        self.t.axpy(ap, &self.dt, 1.0);
+        self.nu_mult.zip_apply(&self.dnu, |v, d| *v += ad * d);
+        self.lam.axpy(ad, &self.dl, 1.0);
     }
 
     /// The multipliers of the rows.

@@ -1,0 +1,26 @@
+//! A short S1 case 1 run of the Chapter 6 loop (MHE per robot + centralized
+//! MPC) against the thesis's bounds: estimation accuracy, tracking after the
+//! transient, no collision, controls inside (6.12), no QP failure.
+
+use generated_examples::scenarios::loop6::{run, LoopConfig, Scenario};
+
+#[test]
+fn short_s1_case_1_loop_tracks_and_keeps_its_distances() {
+    let cfg = LoopConfig { scenario: Scenario::S1, case: 1, seed: 6, steps: Some(100), margin: 0.1, mpc_iterations: 1 };
+    let (samples, s) = run(&cfg, |_, _| {}).unwrap();
+    assert_eq!(samples.len(), 101);
+    assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
+    for (i, &(pos, ang)) in s.est_rmse.iter().enumerate() {
+        // Thesis, S1: estimation within ~10 cm / ~0.18 rad.
+        assert!(pos < 0.12 && ang < 0.2, "robot {i}: estimation RMSE {pos} m, {ang} rad");
+    }
+    // No collision beyond 1e-3 m, on the true states.
+    assert!(s.min_pair_distance > s.pair_limit - 1e-3, "pairwise {} < {}", s.min_pair_distance, s.pair_limit);
+    assert!(s.min_observer_distance > s.observer_limit - 1e-3, "observer {} < {}", s.min_observer_distance, s.observer_limit);
+    assert!(s.worst_control_violation <= 1e-9, "control bound violated by {}", s.worst_control_violation);
+    // From initial errors of 1.2 to 3.2 m, every robot is near its reference
+    // after the transient (second half of these 20 s).
+    for (i, &(pos, _)) in s.track_rmse.iter().enumerate() {
+        assert!(pos < 0.35, "robot {i}: tracking RMSE {pos} m over the second half");
+    }
+}
