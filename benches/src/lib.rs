@@ -2,6 +2,7 @@
 //! configured as in their scenarios and warmed up along a closed loop.
 
 use generated_examples::models::unicycle::s5_weights;
+use generated_examples::scenarios::loop6::stacked_weights;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, UnicycleQuartic};
 use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
 
@@ -18,13 +19,8 @@ pub const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.5
 pub const S1_P: [f64; 5] = [0.1, 0.0, 0.0, 0.0, 0.0];
 
 fn aerial_weights<M: OcpModel>(s: &mut RtiSolver<M>) {
-    // (6.15): Q = diag(10, 10, 10, 0.1), R = diag(25, 25, 25), P = diag(50, 50, 50, 0.5) per robot.
-    let mut w = vec![10.0; 9];
-    w.extend([0.1; 3]);
-    w.extend([25.0; 9]);
+    let (w, wn) = stacked_weights(3, true);
     s.set_weights_diagonal(&w).unwrap();
-    let mut wn = vec![50.0; 9];
-    wn.extend([0.5; 3]);
     s.set_terminal_weight_diagonal(&wn).unwrap();
     // A reference near the S1 circles' centres.
     let mut y = vec![4.0, 2.0, 2.0, 1.5, 0.5, 2.0, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0];

@@ -3,7 +3,7 @@
 //! measurement rows of the stage residual (with their Jacobian) for the
 //! update, angle rows wrapped. Allocation-free after `new`.
 
-use crate::error::SolverError;
+use crate::error::{check_input, SolverError};
 use crate::linalg::{gemm, gemm_nt, spd_inverse_in_place};
 use crate::model::OcpModel;
 use crate::rti::wrap_angle;
@@ -36,16 +36,6 @@ pub struct Ekf<M: OcpModel> {
     _model: std::marker::PhantomData<M>,
 }
 
-fn check(what: &'static str, expected: usize, v: &[f64]) -> Result<(), SolverError> {
-    if v.len() != expected {
-        return Err(SolverError::Dimension { what, expected, found: v.len() });
-    }
-    match v.iter().position(|x| !x.is_finite()) {
-        Some(index) => Err(SolverError::NonFinite { what, stage: 0, index }),
-        None => Ok(()),
-    }
-}
-
 impl<M: OcpModel> Ekf<M> {
     /// A filter with input-noise and measurement-noise standard deviations.
     pub fn new(input_std: &[f64], meas_std: &[f64]) -> Result<Self, SolverError> {
@@ -53,8 +43,8 @@ impl<M: OcpModel> Ekf<M> {
         if nm == 0 {
             return Err(SolverError::Settings("Ekf needs a model declared with mhe!"));
         }
-        check("input standard deviations", nu, input_std)?;
-        check("measurement standard deviations", nm, meas_std)?;
+        check_input("input standard deviations", nu, input_std)?;
+        check_input("measurement standard deviations", nm, meas_std)?;
         Ok(Ekf {
             x: DVector::zeros(nx),
             p: DMatrix::identity(nx, nx),
@@ -83,8 +73,8 @@ impl<M: OcpModel> Ekf<M> {
 
     /// Sets the estimate and its covariance (column-major).
     pub fn initialize(&mut self, x0: &[f64], p0: &[f64]) -> Result<(), SolverError> {
-        check("initial estimate", M::NX, x0)?;
-        check("initial covariance", M::NX * M::NX, p0)?;
+        check_input("initial estimate", M::NX, x0)?;
+        check_input("initial covariance", M::NX * M::NX, p0)?;
         self.x.copy_from_slice(x0);
         self.p.copy_from_slice(p0);
         Ok(())
@@ -92,14 +82,14 @@ impl<M: OcpModel> Ekf<M> {
 
     /// Sets the online parameters.
     pub fn set_parameters(&mut self, p: &[f64]) -> Result<(), SolverError> {
-        check("parameters", M::NP, p)?;
+        check_input("parameters", M::NP, p)?;
         self.params.copy_from_slice(p);
         Ok(())
     }
 
     /// Prediction through one interval under the input reading `u`.
     pub fn predict(&mut self, u: &[f64]) -> Result<(), SolverError> {
-        check("input reading", M::NU, u)?;
+        check_input("input reading", M::NU, u)?;
         M::dynamics_jac(
             self.x.as_slice(),
             u,
@@ -123,7 +113,7 @@ impl<M: OcpModel> Ekf<M> {
 
     /// Measurement update with `y`; the innovation of angle rows is wrapped.
     pub fn correct(&mut self, y: &[f64]) -> Result<(), SolverError> {
-        check("measurement", M::NMEAS, y)?;
+        check_input("measurement", M::NMEAS, y)?;
         let nm = M::NMEAS;
         M::stage_residual_jac(
             self.x.as_slice(),

@@ -61,3 +61,26 @@ pub enum SolverError {
     #[error(transparent)]
     Model(#[from] ModelError),
 }
+
+/// Refuses a slice of the wrong length.
+pub(crate) fn check_len(what: &'static str, expected: usize, v: &[f64]) -> Result<(), SolverError> {
+    if v.len() == expected {
+        Ok(())
+    } else {
+        Err(SolverError::Dimension { what, expected, found: v.len() })
+    }
+}
+
+/// Refuses a NaN or infinite value.
+pub(crate) fn check_finite(what: &'static str, stage: usize, v: &[f64]) -> Result<(), SolverError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(SolverError::NonFinite { what, stage, index }),
+        None => Ok(()),
+    }
+}
+
+/// Both checks, for inputs that belong to no stage.
+pub(crate) fn check_input(what: &'static str, expected: usize, v: &[f64]) -> Result<(), SolverError> {
+    check_len(what, expected, v)?;
+    check_finite(what, 0, v)
+}

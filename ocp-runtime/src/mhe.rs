@@ -18,7 +18,7 @@
 //! sample with zero weight. A NaN or infinite reading is refused with
 //! [`SolverError::NonFinite`] and changes nothing.
 
-use crate::error::SolverError;
+use crate::error::{check_input, SolverError};
 use crate::linalg::{gemm, gemm_nt, householder_qr_in_place, spd_inverse_in_place};
 use crate::model::OcpModel;
 use crate::rti::{wrap_angle, RtiSolver, StepReport};
@@ -95,16 +95,6 @@ pub struct Mhe<M: OcpModel> {
     tmp_xx: DMatrix<f64>,
 }
 
-fn check(what: &'static str, expected: usize, v: &[f64]) -> Result<(), SolverError> {
-    if v.len() != expected {
-        return Err(SolverError::Dimension { what, expected, found: v.len() });
-    }
-    match v.iter().position(|x| !x.is_finite()) {
-        Some(index) => Err(SolverError::NonFinite { what, stage: 0, index }),
-        None => Ok(()),
-    }
-}
-
 impl<M: OcpModel> Mhe<M> {
     /// An estimator with the declared window; measurement and input weights
     /// (diagonals) as given.
@@ -116,8 +106,8 @@ impl<M: OcpModel> Mhe<M> {
         if settings.iterations == 0 {
             return Err(SolverError::Settings("MheSettings::iterations must be at least 1"));
         }
-        check("measurement weights", nm, meas_weight)?;
-        check("input weights", nu, input_weight)?;
+        check_input("measurement weights", nm, meas_weight)?;
+        check_input("input weights", nu, input_weight)?;
         let s = SolverSettings::default()
             .qp_form(QpForm::Sparse)
             .qp_solver(QpSolverKind::RiccatiIpm)
@@ -180,8 +170,8 @@ impl<M: OcpModel> Mhe<M> {
     /// Sets the prior: the first guess `x0` and the weight `A0` (column-major)
     /// of the arrival cost. Call before the first update (again to restart).
     pub fn initialize(&mut self, x0: &[f64], a0: &[f64]) -> Result<(), SolverError> {
-        check("initial estimate", M::NX, x0)?;
-        check("arrival weight", M::NX * M::NX, a0)?;
+        check_input("initial estimate", M::NX, x0)?;
+        check_input("arrival weight", M::NX * M::NX, a0)?;
         self.x_hat.copy_from_slice(x0);
         self.a.copy_from_slice(a0);
         self.solver.set_arrival_cost(x0, a0)?;
@@ -207,10 +197,10 @@ impl<M: OcpModel> Mhe<M> {
     /// that just ended (ignored at the first update), solves, and returns.
     pub fn update(&mut self, y: Option<&[f64]>, u: Option<&[f64]>) -> Result<MheReport, SolverError> {
         if let Some(y) = y {
-            check("measurement", M::NMEAS, y)?;
+            check_input("measurement", M::NMEAS, y)?;
         }
         if let Some(u) = u {
-            check("input reading", M::NU, u)?;
+            check_input("input reading", M::NU, u)?;
         }
         let n = self.n;
         if self.samples > 0 {

@@ -340,12 +340,8 @@ fn paths_agree_on_s1_with_collision_constraints() {
     use generated_examples::models::AerialMpcS1;
     let x0 = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
     let setup = |s: &mut RtiSolver<AerialMpcS1>| {
-        let mut w = vec![10.0; 9];
-        w.extend([0.1; 3]);
-        w.extend([25.0; 9]);
+        let (w, wn) = generated_examples::scenarios::loop6::stacked_weights(3, true);
         s.set_weights_diagonal(&w).unwrap();
-        let mut wn = vec![50.0; 9];
-        wn.extend([0.5; 3]);
         s.set_terminal_weight_diagonal(&wn).unwrap();
         // A reference through the other robots' starts forces the collision rows active.
         let mut y = vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0];

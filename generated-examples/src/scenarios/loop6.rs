@@ -177,24 +177,25 @@ pub fn run(cfg: &LoopConfig, progress: impl FnMut(usize, usize)) -> Result<(Vec<
     }
 }
 
-/// The MPC weights of (6.15) in the stacked layout.
-fn mpc_weights<Mpc: OcpModel>(mpc: &mut RtiSolver<Mpc>, lay: &Layout) -> Result<(), SolverError> {
+/// The weights (6.15) in the order of the stacked residuals: per robot
+/// `Q = diag(10, 10, 10, 0.1)`, `R = diag(25, 25, 25)`, `P = diag(50, 50, 50, 0.5)`,
+/// ground robots without the z entries. Returns the stage and terminal diagonals.
+pub fn stacked_weights(robots: usize, aerial: bool) -> (Vec<f64>, Vec<f64>) {
+    let lay = Layout { robots, aerial };
     let (q, r, p) = ([10.0, 10.0, 10.0, 0.1], [25.0, 25.0, 25.0], [50.0, 50.0, 50.0, 0.5]);
-    let mut w = Vec::new();
-    let mut wn = Vec::new();
+    let (mut w, mut wn) = (Vec::new(), Vec::new());
     for &c in lay.state_comps() {
-        for _ in 0..lay.robots {
+        for _ in 0..robots {
             w.push(q[c]);
             wn.push(p[c]);
         }
     }
     for &c in lay.control_comps() {
-        for _ in 0..lay.robots {
+        for _ in 0..robots {
             w.push(r[c]);
         }
     }
-    mpc.set_weights_diagonal(&w)?;
-    mpc.set_terminal_weight_diagonal(&wn)
+    (w, wn)
 }
 
 fn run_with<Mpc: OcpModel, Est: OcpModel>(
@@ -230,7 +231,9 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
 
     let settings = SolverSettings::default().max_iterations(cfg.mpc_iterations.max(1)).kkt_tolerance(1e-4);
     let mut mpc = RtiSolver::<Mpc>::new(settings)?;
-    mpc_weights(&mut mpc, &lay)?;
+    let (w, wn) = stacked_weights(m, lay.aerial);
+    mpc.set_weights_diagonal(&w)?;
+    mpc.set_terminal_weight_diagonal(&wn)?;
     let n = mpc.horizon();
     let (nx, nu) = (Mpc::NX, Mpc::NU);
 

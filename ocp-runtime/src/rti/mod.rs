@@ -11,7 +11,7 @@ mod sparse;
 pub use linearize::{col, col_mut, wrap_angle, Linearization};
 pub use rows::{RowKind, Rows};
 
-use crate::error::SolverError;
+use crate::error::{check_finite, check_len, SolverError};
 use crate::model::OcpModel;
 use crate::qp::clarabel::{default_settings, ClarabelBackend};
 use crate::qp::riccati_ipm::{IpmSettings, IpmStatus, RiccatiIpm};
@@ -140,19 +140,9 @@ pub struct RtiSolver<M: OcpModel> {
     _model: PhantomData<M>,
 }
 
-fn check_finite(what: &'static str, stage: usize, v: &[f64]) -> Result<(), SolverError> {
-    match v.iter().position(|x| !x.is_finite()) {
-        Some(index) => Err(SolverError::NonFinite { what, stage, index }),
-        None => Ok(()),
-    }
-}
-
-fn check_len(what: &'static str, expected: usize, v: &[f64]) -> Result<(), SolverError> {
-    if v.len() == expected {
-        Ok(())
-    } else {
-        Err(SolverError::Dimension { what, expected, found: v.len() })
-    }
+/// The arrival cost of a free initial state, or none.
+fn arrival<'a>(free: bool, x_hat: &'a DVector<f64>, weight: &'a DMatrix<f64>) -> Option<ArrivalCost<'a>> {
+    free.then_some(ArrivalCost { x_hat, weight })
 }
 
 impl<M: OcpModel> RtiSolver<M> {
@@ -478,11 +468,7 @@ impl<M: OcpModel> RtiSolver<M> {
             yref_n: &self.yref_n,
             w: &self.w,
             w_n: &self.w_n,
-            arrival: if self.settings.free_initial_state {
-                Some(ArrivalCost { x_hat: &self.arrival_x, weight: &self.arrival_w })
-            } else {
-                None
-            },
+            arrival: arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w),
         };
         self.lin.compute::<M>(&pt, self.settings.levenberg_marquardt)?;
         let t1 = Instant::now();
@@ -682,11 +668,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 violation += (self.x_lower[i] - v).max(0.0) + (v - self.x_upper[i]).max(0.0);
             }
         }
-        let arrival = if self.settings.free_initial_state {
-            Some(ArrivalCost { x_hat: &self.arrival_x, weight: &self.arrival_w })
-        } else {
-            None
-        };
+        let arrival = arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w);
         let pt = Point { x, u, p: &self.p, yref: &self.yref, yref_n: &self.yref_n, w: &self.w, w_n: &self.w_n, arrival };
         let cost = self.lin.cost_at::<M>(&pt)?;
         Ok(cost + 1e3 * violation)
@@ -775,11 +757,7 @@ impl<M: OcpModel> RtiSolver<M> {
             yref_n: &self.yref_n,
             w: &self.w,
             w_n: &self.w_n,
-            arrival: if self.settings.free_initial_state {
-                Some(ArrivalCost { x_hat: &self.arrival_x, weight: &self.arrival_w })
-            } else {
-                None
-            },
+            arrival: arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w),
         };
         Ok(self.lin.cost_at::<M>(&pt)?)
     }
