@@ -59,6 +59,7 @@ fn print_tables(name: &str, s: &Summary) {
     }
     println!("{:<26} {:>10.3} {:>10.3}", "MPC preparation", ms(s.mpc_preparation.mean), ms(s.mpc_preparation.max));
     println!("{:<26} {:>10.3} {:>10.3}", "MPC feedback", ms(s.mpc_feedback.mean), ms(s.mpc_feedback.max));
+    println!("{:<26} {:>10.1} {:>10.0}", "  QP iterations", s.qp_iterations.mean, s.qp_iterations.max);
     println!("{:<26} {:>10.3} {:>10.3}", "MPC total", ms(s.mpc_total.mean), ms(s.mpc_total.max));
     println!("{:<26} {:>10.3} {:>10.3}", "total (all MHEs + MPC)", ms(s.total.mean), ms(s.total.max));
     println!(

@@ -55,6 +55,7 @@ pub struct Sample {
     pub mpc_preparation: f64,
     pub mpc_feedback: f64,
     pub qp_status: Option<QpStatus>,
+    pub qp_iterations: u32,
     pub max_slack: f64,
 }
 
@@ -104,6 +105,7 @@ pub struct Summary {
     pub mpc_feedback: Stat,
     pub mpc_total: Stat,
     pub total: Stat,
+    pub qp_iterations: Stat,
 }
 
 /// How a scenario's robots are laid out in the MPC's stacked vectors.
@@ -341,6 +343,7 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         }
         s.mpc_feedback = tf.elapsed().as_secs_f64();
         s.qp_status = Some(report.qp_status);
+        s.qp_iterations = report.qp_iterations;
         s.max_slack = report.max_slack;
         // 3. Apply the first controls; the plant moves; odometry reads them back.
         let u = mpc.control();
@@ -434,6 +437,7 @@ fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: usize, wind
     sum.mpc_preparation = Stat::of(samples.iter().map(|s| s.mpc_preparation));
     sum.mpc_feedback = Stat::of(samples.iter().map(|s| s.mpc_feedback));
     sum.mpc_total = Stat::of(samples.iter().map(|s| s.mpc_preparation + s.mpc_feedback));
+    sum.qp_iterations = Stat::of(samples.iter().map(|s| s.qp_iterations as f64));
     sum.total = Stat::of(samples.iter().map(|s| s.mhe_seconds.iter().sum::<f64>() + s.mpc_preparation + s.mpc_feedback));
     sum
 }

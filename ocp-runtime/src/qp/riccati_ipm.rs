@@ -60,6 +60,8 @@ pub struct RiccatiIpm {
     settings: IpmSettings,
     /// Stage of each row.
     row_stage: Vec<usize>,
+    /// Per row, the entries of `(x_k, u_k)` it depends on (compile-time sparsity).
+    row_nz: Vec<Vec<usize>>,
     /// Rows of each stage (including slack rows of that stage's slacks).
     stage_rows: Vec<Vec<usize>>,
     /// Slacks of each stage.
@@ -130,7 +132,15 @@ pub struct RiccatiIpm {
 }
 
 impl RiccatiIpm {
-    pub fn new(nx: usize, nu: usize, n: usize, rows: &Rows, settings: IpmSettings, free_x0: bool) -> Self {
+    pub fn new(
+        nx: usize,
+        nu: usize,
+        n: usize,
+        rows: &Rows,
+        row_nz: Vec<Vec<usize>>,
+        settings: IpmSettings,
+        free_x0: bool,
+    ) -> Self {
         let m = rows.len();
         let ns = rows.slacks.len();
         let mut row_stage = vec![0; m];
@@ -175,6 +185,7 @@ impl RiccatiIpm {
             chol0: DMatrix::zeros(nx, nx),
             settings,
             row_stage,
+            row_nz,
             stage_rows,
             stage_slacks,
             slack_upper,
@@ -228,26 +239,25 @@ impl RiccatiIpm {
         }
     }
 
-    /// Writes row `r`'s coefficients on `(x_k, u_k)` into `c` (dense), apart
-    /// from its slack. Returns false for slack rows.
+    /// Writes row `r`'s coefficients on `(x_k, u_k)` into `c` at the row's
+    /// nonzeros (`row_nz[r]`), apart from its slack; the other entries of `c`
+    /// are left as they are, and every reader reads only those nonzeros.
+    /// Returns false for slack rows.
+    #[inline]
     fn coef(&self, r: usize, rows: &Rows, lin: &Linearization, c: &mut DVector<f64>) -> bool {
-        let (nx, nu) = (self.nx, self.nu);
-        c.fill(0.0);
+        let nx = self.nx;
         let row = rows.rows[r];
         let sg = if row.upper { 1.0 } else { -1.0 };
         match row.kind {
             RowKind::Control { i, .. } => c[nx + i] = sg,
             RowKind::State { i, .. } => c[i] = sg,
             RowKind::Path { k, i } => {
-                for j in 0..nx {
-                    c[j] = sg * lin.g_x[k][(i, j)];
-                }
-                for j in 0..nu {
-                    c[nx + j] = sg * lin.g_u[k][(i, j)];
+                for &j in &self.row_nz[r] {
+                    c[j] = sg * if j < nx { lin.g_x[k][(i, j)] } else { lin.g_u[k][(i, j - nx)] };
                 }
             }
             RowKind::Terminal { i } => {
-                for j in 0..nx {
+                for &j in &self.row_nz[r] {
                     c[j] = sg * lin.g_n_x[(i, j)];
                 }
             }
@@ -268,17 +278,14 @@ impl RiccatiIpm {
                 RowKind::State { k, i } => sg * x[(i, k)],
                 RowKind::Path { k, i } => {
                     let mut acc = 0.0;
-                    for j in 0..nx {
-                        acc += lin.g_x[k][(i, j)] * x[(j, k)];
-                    }
-                    for j in 0..self.nu {
-                        acc += lin.g_u[k][(i, j)] * u[(j, k)];
+                    for &j in &self.row_nz[r] {
+                        acc += if j < nx { lin.g_x[k][(i, j)] * x[(j, k)] } else { lin.g_u[k][(i, j - nx)] * u[(j - nx, k)] };
                     }
                     sg * acc
                 }
                 RowKind::Terminal { i } => {
                     let mut acc = 0.0;
-                    for j in 0..nx {
+                    for &j in &self.row_nz[r] {
                         acc += lin.g_n_x[(i, j)] * x[(j, n)];
                     }
                     sg * acc
@@ -317,7 +324,7 @@ impl RiccatiIpm {
                     RowKind::Slack { .. } => {}
                     _ => {
                         self.coef(r, rows, lin, &mut c);
-                        self.add_outer(k, &c, sr);
+                        self.add_outer(k, r, &c, sr);
                     }
                 }
             }
@@ -334,7 +341,8 @@ impl RiccatiIpm {
                 self.slack_d[j] = d;
                 self.slack_g(j, rows, lin, &mut c);
                 self.slack_v.column_mut(j).copy_from(&c);
-                self.add_outer(k, &c, ((a + b) * base + 4.0 * a * b) / d);
+                let r = self.slack_any_row(j);
+                self.add_outer(k, r, &c, ((a + b) * base + 4.0 * a * b) / d);
             }
         }
         self.cvec = c;
@@ -384,33 +392,40 @@ impl RiccatiIpm {
         true
     }
 
-    /// `H += alpha c c'` on stage `k`'s `(x, u)` block.
-    fn add_outer(&mut self, k: usize, c: &DVector<f64>, alpha: f64) {
-        let (nx, nu) = (self.nx, self.nu);
-        for j in 0..nx + nu {
+    /// `H += alpha c c'` on stage `k`'s `(x, u)` block, `c` the coefficients
+    /// of row `r` (nonzero only at its compile-time sparsity).
+    fn add_outer(&mut self, k: usize, r: usize, c: &DVector<f64>, alpha: f64) {
+        let nx = self.nx;
+        let nz = std::mem::take(&mut self.row_nz[r]);
+        for &j in &nz {
             let cj = alpha * c[j];
-            if cj == 0.0 {
-                continue;
-            }
-            for i in 0..nx + nu {
+            for &i in &nz {
                 let v = c[i] * cj;
-                if v == 0.0 {
-                    continue;
-                }
                 match (i < nx, j < nx) {
                     (true, true) => self.qt[k][(i, j)] += v,
-                    (true, false) => {
-                        if k < self.n {
-                            self.st[k][(i, j - nx)] += v
-                        }
-                    }
-                    (false, false) => {
-                        if k < self.n {
-                            self.rt[k][(i - nx, j - nx)] += v
-                        }
-                    }
-                    (false, true) => {} // the transpose of the (true, false) block
+                    (true, false) if k < self.n => self.st[k][(i, j - nx)] += v,
+                    (false, false) if k < self.n => self.rt[k][(i - nx, j - nx)] += v,
+                    _ => {} // (false, true) is the transpose of (true, false)
                 }
+            }
+        }
+        self.row_nz[r] = nz;
+    }
+
+    /// A soft row of slack `j` (its upper one if it has both).
+    fn slack_any_row(&self, j: usize) -> usize {
+        self.slack_upper[j].or(self.slack_lower[j]).unwrap_or(self.slack_row[j])
+    }
+
+    /// `g[:, k] += w c` over row `r`'s nonzeros.
+    fn add_row_gradient(&mut self, r: usize, k: usize, c: &DVector<f64>, w: f64) {
+        let nx = self.nx;
+        for idx in 0..self.row_nz[r].len() {
+            let i = self.row_nz[r][idx];
+            if i < nx {
+                self.gx[(i, k)] += c[i] * w;
+            } else if k < self.n {
+                self.gu[(i - nx, k)] += c[i] * w;
             }
         }
     }
@@ -420,7 +435,7 @@ impl RiccatiIpm {
     /// dynamics residuals as defects, forward sweep from `dx_0 = 0`. The step
     /// goes into `xp, up, sp`, the multiplier step into `dnu`.
     fn solve_lq(&mut self, rows: &Rows, lin: &Linearization) {
-        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let (nx, _nu, n) = (self.nx, self.nu, self.n);
         let mut c = std::mem::replace(&mut self.cvec, DVector::zeros(0));
         self.gx.copy_from(&self.g0x);
         self.gu.copy_from(&self.g0u);
@@ -430,14 +445,7 @@ impl RiccatiIpm {
             if wr == 0.0 || !self.coef(r, rows, lin, &mut c) {
                 continue;
             }
-            for i in 0..nx {
-                self.gx[(i, k)] += c[i] * wr;
-            }
-            if k < n {
-                for i in 0..nu {
-                    self.gu[(i, k)] += c[nx + i] * wr;
-                }
-            }
+            self.add_row_gradient(r, k, &c, wr);
         }
         self.cvec = c;
         // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains (a - b) g g_s / D.
@@ -448,12 +456,13 @@ impl RiccatiIpm {
             let gs = self.g0s[j] - wu - wl - self.w[self.slack_row[j]];
             self.slack_omega[j] = gs;
             let f = (a - b) * gs / self.slack_d[j];
-            for i in 0..nx {
-                self.gx[(i, k)] += self.slack_v[(i, j)] * f;
-            }
-            if k < n {
-                for i in 0..nu {
-                    self.gu[(i, k)] += self.slack_v[(nx + i, j)] * f;
+            let r = self.slack_any_row(j);
+            for idx in 0..self.row_nz[r].len() {
+                let i = self.row_nz[r][idx];
+                if i < nx {
+                    self.gx[(i, k)] += self.slack_v[(i, j)] * f;
+                } else if k < n {
+                    self.gu[(i - nx, k)] += self.slack_v[(i, j)] * f;
                 }
             }
         }
@@ -504,13 +513,9 @@ impl RiccatiIpm {
             let k = self.stage_of_slack(j);
             let (a, b) = self.slack_sigmas(j);
             let mut gy = 0.0;
-            for i in 0..nx {
-                gy += self.slack_v[(i, j)] * self.xp[(i, k)];
-            }
-            if k < n {
-                for i in 0..nu {
-                    gy += self.slack_v[(nx + i, j)] * self.up[(i, k)];
-                }
+            let r = self.slack_any_row(j);
+            for &i in &self.row_nz[r] {
+                gy += self.slack_v[(i, j)] * if i < nx { self.xp[(i, k)] } else { self.up[(i - nx, k)] };
             }
             self.sp[j] = ((a - b) * gy - self.slack_omega[j]) / self.slack_d[j];
         }
@@ -521,7 +526,7 @@ impl RiccatiIpm {
     /// Returns the infinity norms of stationarity (with `C' lambda`), of the
     /// dynamics and of the rows.
     fn residuals(&mut self, rows: &Rows, lin: &Linearization, b: &DVector<f64>) -> (f64, f64, f64) {
-        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let n = self.n;
         for k in 0..n {
             let mut re = self.re.column_mut(k);
             re.copy_from(&lin.d.column(k));
@@ -571,14 +576,7 @@ impl RiccatiIpm {
             if l == 0.0 || !self.coef(r, rows, lin, &mut c) {
                 continue;
             }
-            for i in 0..nx {
-                self.gx[(i, k)] += c[i] * l;
-            }
-            if k < n {
-                for i in 0..nu {
-                    self.gu[(i, k)] += c[nx + i] * l;
-                }
-            }
+            self.add_row_gradient(r, k, &c, l);
         }
         self.cvec = c;
         let first = if self.free_x0 { 0 } else { 1 };

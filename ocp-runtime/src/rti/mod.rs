@@ -165,7 +165,15 @@ impl<M: OcpModel> RtiSolver<M> {
                 Engine::Matrix { builder, backend }
             }
             (QpSolverKind::RiccatiIpm, QpForm::Sparse) => Engine::Riccati {
-                ipm: Box::new(RiccatiIpm::new(nx, nu, n, &rows, IpmSettings::default(), settings.free_initial_state)),
+                ipm: Box::new(RiccatiIpm::new(
+                    nx,
+                    nu,
+                    n,
+                    &rows,
+                    rows.nonzeros::<M>(),
+                    IpmSettings::default(),
+                    settings.free_initial_state,
+                )),
                 b: DVector::zeros(rows.len()),
             },
             (QpSolverKind::RiccatiIpm, QpForm::Condensed) => {

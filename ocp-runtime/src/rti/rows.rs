@@ -101,4 +101,27 @@ impl Rows {
     pub fn len(&self) -> usize {
         self.rows.len()
     }
+
+    /// Per row, the entries of `(x_k, u_k)` (indices `0..NX`, then `NX..NX+NU`)
+    /// on which it can depend, from the model's compile-time sparsity.
+    pub fn nonzeros<M: OcpModel>(&self) -> Vec<Vec<usize>> {
+        let (nx, ng, ngn) = (M::NX, M::NG, M::NGN);
+        let cols = |pattern: &[usize], rows: usize, i: usize, offset: usize| {
+            pattern.iter().filter(|&&e| e % rows == i).map(|&e| offset + e / rows).collect::<Vec<_>>()
+        };
+        self.rows
+            .iter()
+            .map(|row| match row.kind {
+                RowKind::Control { i, .. } => vec![nx + i],
+                RowKind::State { i, .. } => vec![i],
+                RowKind::Path { i, .. } => {
+                    let mut v = cols(M::PATH_JAC_X_NZ, ng, i, 0);
+                    v.extend(cols(M::PATH_JAC_U_NZ, ng, i, nx));
+                    v
+                }
+                RowKind::Terminal { i } => cols(M::TERMINAL_CONSTRAINT_JAC_X_NZ, ngn, i, 0),
+                RowKind::Slack { .. } => vec![],
+            })
+            .collect()
+    }
 }
