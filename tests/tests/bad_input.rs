@@ -1,0 +1,79 @@
+//! Bad input to the solver: refused with a typed error, nothing changed,
+//! and the next step works. An infeasible QP gives a status and the
+//! fallback control, and the next feasible step works again.
+
+use ocp_macros::ocp;
+use ocp_runtime::{QpForm, QpSolverKind, QpStatus, RtiSolver, SolverError, SolverSettings};
+
+ocp! {
+    /// A double integrator with a hard bound on the position.
+    pub struct Bounded;
+    horizon = 10;
+    state p, v;
+    control a;
+    dynamics discrete {
+        next(p) = p + 0.1 * v;
+        next(v) = v + 0.1 * a;
+    }
+    stage_residual { p; v; a; }
+    terminal_residual { p; v; }
+    bounds { -1.0 <= a <= 1.0; -0.5 <= p <= 2.0; }
+}
+
+fn paths() -> [(QpForm, QpSolverKind); 3] {
+    [
+        (QpForm::Sparse, QpSolverKind::RiccatiIpm),
+        (QpForm::Sparse, QpSolverKind::Clarabel),
+        (QpForm::Condensed, QpSolverKind::Clarabel),
+    ]
+}
+
+#[test]
+fn non_finite_and_misshapen_input_is_refused_and_changes_nothing() {
+    for (form, kind) in paths() {
+        let mut s = RtiSolver::<Bounded>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
+        s.feedback(&[1.0, 0.0]).unwrap();
+        let before = s.controls().clone();
+        let err = s.feedback(&[f64::NAN, 0.0]).unwrap_err();
+        assert_eq!(err, SolverError::NonFinite { what: "initial state", stage: 0, index: 0 });
+        assert_eq!(s.feedback(&[1.0]).unwrap_err(), SolverError::Dimension { what: "initial state", expected: 2, found: 1 });
+        assert!(matches!(s.set_reference(3, &[0.0, f64::INFINITY, 0.0]), Err(SolverError::NonFinite { stage: 3, index: 1, .. })));
+        assert!(matches!(s.set_reference(10, &[0.0; 3]), Err(SolverError::StageOutOfRange { stage: 10, horizon: 10 })));
+        assert!(matches!(s.set_weight(0, &[1.0, 2.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]), Err(SolverError::NotSymmetric { .. })));
+        assert!(matches!(s.set_state_bounds(&[-0.5, f64::NEG_INFINITY], &[-1.0, f64::INFINITY]), Err(SolverError::Bound { .. })));
+        assert!(matches!(s.set_control_bounds(&[f64::NEG_INFINITY], &[1.0]), Err(SolverError::Bound { .. })));
+        assert_eq!(s.controls(), &before, "{form:?}/{kind:?}: refused input changed the solution");
+        // The next step works.
+        let r = s.feedback(&[1.0, 0.0]).unwrap();
+        assert!(r.step_taken && r.qp_status.is_usable(), "{r:?}");
+    }
+}
+
+#[test]
+fn an_infeasible_qp_reports_and_falls_back_then_recovers() {
+    for (form, kind) in paths() {
+        let mut s = RtiSolver::<Bounded>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
+        s.feedback(&[1.0, 0.5]).unwrap();
+        s.shift();
+        let fallback = s.control().to_vec();
+        // From p = -3 no admissible control brings p above -0.5 at the next stage.
+        let r = s.feedback(&[-3.0, 0.0]).unwrap();
+        assert!(!r.step_taken, "{form:?}/{kind:?}: {r:?}");
+        assert!(matches!(r.qp_status, QpStatus::Infeasible | QpStatus::Failed | QpStatus::MaxIterations), "{r:?}");
+        assert_eq!(s.control(), &fallback[..], "the fallback is the shifted previous plan");
+        // A feasible state next: the solver works again.
+        let r = s.feedback(&[1.0, 0.5]).unwrap();
+        assert!(r.step_taken, "{form:?}/{kind:?} after the infeasible step: {r:?}");
+        assert!(s.control()[0].abs() <= 1.0 + 1e-9);
+    }
+}
+
+#[test]
+fn settings_that_would_be_ignored_are_refused() {
+    let bad = SolverSettings::default().qp_form(QpForm::Condensed).qp_solver(QpSolverKind::RiccatiIpm);
+    assert!(matches!(RtiSolver::<Bounded>::new(bad), Err(SolverError::Settings(_))));
+    let bad = SolverSettings::default().qp_solver(QpSolverKind::Clarabel).free_initial_state(true);
+    assert!(matches!(RtiSolver::<Bounded>::new(bad), Err(SolverError::Settings(_))));
+    assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().kkt_tolerance(f64::NAN)), Err(SolverError::Settings(_))));
+    assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().horizon(0)), Err(SolverError::Settings(_))));
+}
