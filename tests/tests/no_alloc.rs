@@ -145,3 +145,43 @@ fn solve_with_line_search_allocates_nothing() {
     });
     assert_eq!((n, bytes), (0, 0));
 }
+
+#[test]
+fn mhe_and_ekf_updates_allocate_nothing() {
+    use generated_examples::models::relative::{input_weights, measurement_weights, INPUT_STD};
+    use generated_examples::models::RelativeMhe30;
+    use generated_examples::scenarios::chapter6::{measure, plant_step};
+    use ocp_runtime::{Ekf, Mhe, MheSettings};
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut mhe = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    let mut ekf = Ekf::<RelativeMhe30>::new(&INPUT_STD, &[0.0167, 0.0175, 0.0175]).unwrap();
+    let mut x = [4.0, 1.0, 0.5, 0.3];
+    let o = [0.1, 0.0, 0.0, 0.0];
+    let u = [0.3, 0.0, 0.1];
+    let odo = [0.3, 0.0, 0.1, 0.1, 0.0, 0.0];
+    let mut a0 = [0.0; 16];
+    for i in 0..4 {
+        a0[i * 5] = 1.0;
+    }
+    mhe.initialize(&[3.9, 1.1, 0.5, 0.0], &a0).unwrap();
+    ekf.initialize(&[3.9, 1.1, 0.5, 0.0], &a0).unwrap();
+    mhe.update(Some(&measure(&x)), None).unwrap();
+    // Fill the window (so the arrival-cost update runs too), then count.
+    for _ in 0..35 {
+        plant_step(&mut x, &u, &o, 0.1);
+        mhe.update(Some(&measure(&x)), Some(&odo)).unwrap();
+    }
+    let mut y = measure(&x);
+    let (n, bytes) = count(|| {
+        for k in 0..5 {
+            plant_step(&mut x, &u, &o, 0.1);
+            y = measure(&x);
+            // A lost packet among them.
+            let yk = if k == 2 { None } else { Some(&y[..]) };
+            mhe.update(yk, Some(&odo)).unwrap();
+            ekf.predict(&odo).unwrap();
+            ekf.correct(&y).unwrap();
+        }
+    });
+    assert_eq!((n, bytes), (0, 0), "MHE and EKF updates allocated");
+}
