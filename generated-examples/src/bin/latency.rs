@@ -1,0 +1,60 @@
+//! Closed-loop latency of the S1/S2 MPC in the anchors' setting (true-state
+//! feedback, Euler plant): per phase median, p99 and maximum, with the
+//! machine it ran on, and the closed-loop cost.
+
+use clap::Parser;
+use generated_examples::scenarios::latency::{percentiles, run};
+use ocp_runtime::QpSolverKind;
+
+#[derive(Parser)]
+#[command(about = "RTI latency of the S1/S2 MPC, true-state feedback and Euler plant (issue 8's setting)")]
+struct Args {
+    /// S2 instead of S1.
+    #[arg(long)]
+    s2: bool,
+    /// Case 1 or 2.
+    #[arg(long, default_value_t = 1)]
+    case: usize,
+    /// Steps (default 375 for S1, 750 for S2).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Use clarabel (the reference back end) instead of the Riccati IPM.
+    #[arg(long)]
+    clarabel: bool,
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0);
+    format!("{cpu}, {cores} cores")
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let a = Args::parse();
+    let solver = if a.clarabel { QpSolverKind::Clarabel } else { QpSolverKind::RiccatiIpm };
+    let r = run(a.s2, a.case, a.steps, solver)?;
+    println!(
+        "{} case {}, {} steps, {:?} on {}",
+        if a.s2 { "S2" } else { "S1" },
+        a.case,
+        r.step.len(),
+        solver,
+        machine()
+    );
+    println!("{:<14} {:>12} {:>12} {:>12}", "phase", "median [us]", "p99 [us]", "max [us]");
+    for (name, v) in [("preparation", &r.preparation), ("feedback", &r.feedback), ("whole step", &r.step)] {
+        let (m, p, x) = percentiles(v);
+        println!("{:<14} {:>12.1} {:>12.1} {:>12.1}", name, 1e6 * m, 1e6 * p, 1e6 * x);
+    }
+    let its: Vec<f64> = r.qp_iterations.iter().map(|&i| i as f64).collect();
+    let (m, _, x) = percentiles(&its);
+    println!("QP iterations: median {m}, max {x}; failed steps {}", r.failures);
+    println!(
+        "closed-loop cost {:.1}; min pairwise distance {:.4} (>= 0.45), min distance to the observer {:.4} (>= 0.525)",
+        r.closed_loop_cost, r.min_pair_distance, r.min_observer_distance
+    );
+    Ok(())
+}
