@@ -39,6 +39,9 @@ struct Args {
     /// iterated to a KKT value of 1e-4, at most 10).
     #[arg(long, default_value_t = 1)]
     mpc_iterations: usize,
+    /// Feed the MPC the true states (the MHEs still run and are reported).
+    #[arg(long)]
+    true_state: bool,
     /// Output folder.
     #[arg(long, default_value = "results/chapter6")]
     out: PathBuf,
@@ -204,7 +207,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     };
     let name = format!("{scenario:?}{}", if scenario == Scenario::S3 { String::new() } else { format!(" case {}", args.case) });
     println!("Chapter 6 loop, {name}, seed {}: MHE per robot (6 estimated inputs, vy and vyo dropped) + centralized MPC (RTI, Riccati IPM)", args.seed);
-    let cfg = LoopConfig { scenario, case: args.case, seed: args.seed, steps: args.steps, margin: args.margin, mpc_iterations: args.mpc_iterations };
+    let cfg = LoopConfig { scenario, case: args.case, seed: args.seed, steps: args.steps, margin: args.margin, mpc_iterations: args.mpc_iterations, true_state_feedback: args.true_state };
     let bar = progress(1, &name);
     let (samples, summary) = run(&cfg, |step, steps| {
         bar.set_length(steps as u64 + 1);

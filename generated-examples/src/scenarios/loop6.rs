@@ -37,6 +37,9 @@ pub struct LoopConfig {
     /// MPC Gauss-Newton iterations per sample: 1 is RTI; more iterate to
     /// the thesis's KKT tolerance 1e-4 (6.4.3), at most this many.
     pub mpc_iterations: usize,
+    /// Feed the MPC the true states instead of the estimates (the MHEs still
+    /// run): separates estimation from control in the figures.
+    pub true_state_feedback: bool,
 }
 
 /// One sample of the loop, per robot where it says so.
@@ -281,7 +284,7 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         // 2. The MPC from the stacked estimates.
         for (kc, &c) in est_comps.iter().enumerate() {
             for i in 0..m {
-                x0[kc * m + i] = s.estimate[i][c];
+                x0[kc * m + i] = if cfg.true_state_feedback { truth[i][c] } else { s.estimate[i][c] };
             }
         }
         let p = [observer_reading[0], observer_reading[1], observer_reading[2], observer_reading[3], cfg.margin];
