@@ -453,6 +453,11 @@ impl<M: OcpModel> Mhe<M> {
         self.solver.state(self.n)
     }
 
+    /// The estimated inputs of interval `k` of the window (`N_E - 1` is the newest).
+    pub fn input_estimate(&self, k: usize) -> &[f64] {
+        self.solver.control_at(k)
+    }
+
     /// The covariance of the estimate (in the units of the weights).
     pub fn covariance(&self) -> &DMatrix<f64> {
         &self.covariance

@@ -6,7 +6,7 @@ use generated_examples::scenarios::loop6::{run, LoopConfig, Scenario};
 
 #[test]
 fn short_s1_case_1_loop_tracks_and_keeps_its_distances() {
-    let cfg = LoopConfig { scenario: Scenario::S1, case: 1, seed: 6, steps: Some(100), margin: 0.1, mpc_iterations: 1, true_state_feedback: false };
+    let cfg = LoopConfig { scenario: Scenario::S1, case: 1, seed: 6, steps: Some(100), margin: 0.1, mpc_iterations: 1, true_state_feedback: false, raw_observer_odometry: false };
     let (samples, s) = run(&cfg, |_, _| {}).unwrap();
     assert_eq!(samples.len(), 101);
     assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);

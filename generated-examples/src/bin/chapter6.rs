@@ -42,6 +42,10 @@ struct Args {
     /// Feed the MPC the true states (the MHEs still run and are reported).
     #[arg(long)]
     true_state: bool,
+    /// Give the MPC the observer's raw odometry as parameters (the thesis's
+    /// choice) instead of the MHEs' estimate of the observer's speeds.
+    #[arg(long)]
+    raw_observer_odometry: bool,
     /// Output folder.
     #[arg(long, default_value = "results/chapter6")]
     out: PathBuf,
@@ -207,7 +211,11 @@ fn main() -> Result<(), Box<dyn Error>> {
     };
     let name = format!("{scenario:?}{}", if scenario == Scenario::S3 { String::new() } else { format!(" case {}", args.case) });
     println!("Chapter 6 loop, {name}, seed {}: MHE per robot (6 estimated inputs, vy and vyo dropped) + centralized MPC (RTI, Riccati IPM)", args.seed);
-    let cfg = LoopConfig { scenario, case: args.case, seed: args.seed, steps: args.steps, margin: args.margin, mpc_iterations: args.mpc_iterations, true_state_feedback: args.true_state };
+    println!(
+        "MPC parameters: the observer's speeds {}",
+        if args.raw_observer_odometry { "from its raw odometry reading" } else { "as estimated by the MHEs (newest interval, mean over robots)" }
+    );
+    let cfg = LoopConfig { scenario, case: args.case, seed: args.seed, steps: args.steps, margin: args.margin, mpc_iterations: args.mpc_iterations, true_state_feedback: args.true_state, raw_observer_odometry: args.raw_observer_odometry };
     let bar = progress(1, &name);
     let (samples, summary) = run(&cfg, |step, steps| {
         bar.set_length(steps as u64 + 1);

@@ -40,6 +40,11 @@ pub struct LoopConfig {
     /// Feed the MPC the true states instead of the estimates (the MHEs still
     /// run): separates estimation from control in the figures.
     pub true_state_feedback: bool,
+    /// Give the MPC the observer's raw odometry reading as its parameters
+    /// (the thesis's choice) instead of the MHEs' estimate of the observer's
+    /// speeds. The raw reading's yaw-rate noise (0.0873 rad/s) rotates the
+    /// predicted relative frame by about 0.4 m/s at 5 m.
+    pub raw_observer_odometry: bool,
 }
 
 /// One sample of the loop, per robot where it says so.
@@ -287,7 +292,21 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
                 x0[kc * m + i] = if cfg.true_state_feedback { truth[i][c] } else { s.estimate[i][c] };
             }
         }
-        let p = [observer_reading[0], observer_reading[1], observer_reading[2], observer_reading[3], cfg.margin];
+        // The observer's speeds, fixed over the horizon (6.7): by default the
+        // MHEs' estimates (every MHE estimates them), averaged over the
+        // window's intervals that hold data and over the robots.
+        let mut obs = observer_reading;
+        if !cfg.raw_observer_odometry && step > 0 {
+            let (ivxo, ivzo, iwzo) = if lay.aerial { (3, Some(4), 5) } else { (2, None, 3) };
+            let window = mhes[0].window();
+            let first = window.saturating_sub(step);
+            let mean = |i: usize| {
+                let total: f64 = mhes.iter().map(|h| (first..window).map(|k| h.input_estimate(k)[i]).sum::<f64>()).sum();
+                total / (m * (window - first)) as f64
+            };
+            obs = [mean(ivxo), 0.0, ivzo.map_or(0.0, mean), mean(iwzo)];
+        }
+        let p = [obs[0], obs[1], obs[2], obs[3], cfg.margin];
         mpc.set_parameters_all(&p)?;
         for k in 0..=n {
             let tk = t + k as f64 * delta;
