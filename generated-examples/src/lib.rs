@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! The thesis's problems declared with `ocp!`, and the code that runs its
 //! scenarios (see `../shared/SCENARIOS.md`).
 

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! The runtime of generated optimal-control solvers: the [`OcpModel`] trait
 //! that `ocp!` implements, and the real-time iteration solver that drives it.
 //!

@@ -6,13 +6,16 @@ use std::path::Path;
 
 /// One curve.
 pub struct Series {
+    /// Legend entry.
     pub label: String,
+    /// Points `(x, y)`.
     pub points: Vec<(f64, f64)>,
 }
 
 /// How the axes are scaled.
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub enum Scale {
+    /// Linear axes.
     Linear,
     /// Logarithmic y axis; values at or below zero are drawn at the floor.
     LogY,

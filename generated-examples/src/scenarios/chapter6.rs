@@ -13,10 +13,15 @@ use std::f64::consts::PI;
 /// A circle `x = cx + a sin(w t)`, `y = cy + a cos(w t)`, `z = zr`.
 #[derive(Clone, Copy, Debug)]
 pub struct Circle {
+    /// Centre x.
     pub cx: f64,
+    /// Centre y.
     pub cy: f64,
+    /// Radius.
     pub a: f64,
+    /// Angular rate [rad/s].
     pub w: f64,
+    /// Altitude.
     pub z: f64,
 }
 

@@ -12,13 +12,21 @@ use std::time::Instant;
 /// Per-step times in seconds and the run's figures.
 #[derive(Clone, Debug, Default)]
 pub struct LatencyRun {
+    /// Preparation time per step [s].
     pub preparation: Vec<f64>,
+    /// Feedback time per step [s].
     pub feedback: Vec<f64>,
+    /// Whole step (preparation + feedback) [s].
     pub step: Vec<f64>,
+    /// QP iterations per step.
     pub qp_iterations: Vec<u32>,
+    /// `sum ||x_n - xr(t_n)||^2_Q + ||u_n - ur(t_n)||^2_R`.
     pub closed_loop_cost: f64,
+    /// Smallest distance between two robots.
     pub min_pair_distance: f64,
+    /// Smallest distance to the observing robot.
     pub min_observer_distance: f64,
+    /// Steps whose QP failed.
     pub failures: usize,
 }
 

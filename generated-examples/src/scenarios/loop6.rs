@@ -16,17 +16,22 @@ use std::time::Instant;
 /// Which scenario of SCENARIOS.md.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Scenario {
+    /// Three aerial robots at 5 Hz, `N_C = N_E = 20`.
     S1,
+    /// The same at 10 Hz, `N_C = N_E = 30`.
     S2,
+    /// Two ground robots at 10 Hz.
     S3,
 }
 
 /// A run's settings.
 #[derive(Clone, Debug)]
 pub struct LoopConfig {
+    /// Which scenario.
     pub scenario: Scenario,
     /// S1/S2 case (1 or 2); ignored by S3.
     pub case: usize,
+    /// Seed of every random draw.
     pub seed: u64,
     /// Samples to run; `None` for the scenario's duration.
     pub steps: Option<usize>,
@@ -50,31 +55,43 @@ pub struct LoopConfig {
 /// One sample of the loop, per robot where it says so.
 #[derive(Clone, Debug, Default)]
 pub struct Sample {
+    /// Time [s].
     pub t: f64,
     /// True relative states `(x, y, z, theta)` (z = 0 for ground robots).
     pub truth: Vec<[f64; 4]>,
+    /// The MHEs' estimates.
     pub estimate: Vec<[f64; 4]>,
     /// Standard deviations from the estimator's covariance.
     pub estimate_std: Vec<[f64; 4]>,
+    /// The references.
     pub reference: Vec<[f64; 4]>,
     /// Applied `(vx, vz, wz)`.
     pub control: Vec<[f64; 3]>,
+    /// Seconds per MHE update.
     pub mhe_seconds: Vec<f64>,
+    /// Seconds of the MPC preparation.
     pub mpc_preparation: f64,
+    /// Seconds of the MPC feedback (with any further iterations).
     pub mpc_feedback: f64,
+    /// The MPC QP's outcome.
     pub qp_status: Option<QpStatus>,
+    /// The MPC QP's iterations.
     pub qp_iterations: u32,
+    /// The largest slack of a soft constraint.
     pub max_slack: f64,
 }
 
 /// Mean and maximum of a series.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Stat {
+    /// Mean.
     pub mean: f64,
+    /// Maximum.
     pub max: f64,
 }
 
 impl Stat {
+    /// Mean and maximum of `v`.
     pub fn of(v: impl IntoIterator<Item = f64>) -> Stat {
         let (mut s, mut m, mut n) = (0.0, f64::NEG_INFINITY, 0usize);
         for x in v {
@@ -89,30 +106,51 @@ impl Stat {
 /// What the summary tables report.
 #[derive(Clone, Debug, Default)]
 pub struct Summary {
+    /// Observed robots.
     pub robots: usize,
+    /// Sample time [s].
     pub delta: f64,
+    /// MPC horizon.
     pub horizon: usize,
+    /// MHE window.
     pub window: usize,
     /// Per robot: estimation RMSE and worst error after the first second (position, orientation).
     pub est_rmse: Vec<(f64, f64)>,
+    /// Per robot: worst estimation error after the first second (position, orientation).
     pub est_worst: Vec<(f64, f64)>,
     /// Per robot: tracking RMSE and worst error over the second half of the run.
     pub track_rmse: Vec<(f64, f64)>,
+    /// Per robot: worst tracking error over the second half (position, orientation).
     pub track_worst: Vec<(f64, f64)>,
+    /// Smallest true distance between two robots.
     pub min_pair_distance: f64,
+    /// Its limit `2 rc`.
     pub pair_limit: f64,
+    /// The safety margin the MPC added.
     pub margin: f64,
+    /// Smallest true distance to the observer.
     pub min_observer_distance: f64,
+    /// Its limit `rc + rp`.
     pub observer_limit: f64,
+    /// Largest violation of the control bounds (6.12).
     pub worst_control_violation: f64,
+    /// Steps with a softened soft constraint.
     pub softened_steps: usize,
+    /// Steps whose QP failed, with the status.
     pub qp_failures: Vec<(usize, QpStatus)>,
+    /// Steps longer than the sample time.
     pub deadline_overruns: usize,
+    /// Per robot: MHE time per update.
     pub mhe_time: Vec<Stat>,
+    /// MPC preparation time.
     pub mpc_preparation: Stat,
+    /// MPC feedback time.
     pub mpc_feedback: Stat,
+    /// MPC time.
     pub mpc_total: Stat,
+    /// Whole step time.
     pub total: Stat,
+    /// MPC QP iterations.
     pub qp_iterations: Stat,
 }
 

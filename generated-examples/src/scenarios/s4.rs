@@ -19,17 +19,23 @@ pub const PRIOR_STD: [f64; 4] = [0.2, 0.2, 0.2, 1.0];
 /// One noise case's Monte-Carlo result: RMSE over all robot runs, per step.
 #[derive(Clone, Debug, Default)]
 pub struct CaseResult {
+    /// Noise case of Table 6.1.
     pub case: usize,
+    /// MHE position RMSE per step.
     pub mhe_position: Vec<f64>,
+    /// MHE orientation RMSE per step.
     pub mhe_orientation: Vec<f64>,
     /// The EKF tuned as the MHE (covariances the inverses of its weights).
     pub ekf_position: Vec<f64>,
+    /// Its orientation RMSE per step.
     pub ekf_orientation: Vec<f64>,
     /// The EKF with the true noise variances.
     pub ekf_true_position: Vec<f64>,
+    /// Its orientation RMSE per step.
     pub ekf_true_orientation: Vec<f64>,
     /// Seconds per MHE update: mean and maximum.
     pub mhe_time_mean: f64,
+    /// Seconds of the slowest MHE update.
     pub mhe_time_max: f64,
     /// Updates whose QP failed (the estimator kept its previous solution).
     pub mhe_failures: usize,

@@ -26,12 +26,19 @@ pub enum StepMode {
 /// One closed-loop run.
 #[derive(Clone, Debug)]
 pub struct S5Config {
+    /// Running cost.
     pub cost: Cost,
+    /// Horizon `N`.
     pub horizon: usize,
+    /// Initial state.
     pub x0: [f64; 3],
+    /// Closed-loop steps.
     pub steps: usize,
+    /// How each step is solved.
     pub mode: StepMode,
+    /// KKT tolerance of a converged step.
     pub kkt_tolerance: f64,
+    /// Iteration bound of a converged step.
     pub max_iterations: usize,
 }
 
@@ -55,6 +62,7 @@ impl S5Config {
 pub struct S5Result {
     /// `x(n)`, including the final state (`steps + 1` entries).
     pub states: Vec<[f64; 3]>,
+    /// `u(n)`.
     pub controls: Vec<[f64; 2]>,
     /// `V_N(x(n))`: the optimal value at each step.
     pub values: Vec<f64>,

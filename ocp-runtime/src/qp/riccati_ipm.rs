@@ -39,9 +39,11 @@ impl Default for IpmSettings {
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum IpmStatus {
+    /// Converged to the tolerance.
     Solved,
     /// Converged to a reduced accuracy before rounding stopped progress.
     AlmostSolved,
+    /// The iteration bound was reached first.
     MaxIterations,
     /// The multipliers diverged: the (hard) constraints have no common point.
     Infeasible,
@@ -49,6 +51,7 @@ pub enum IpmStatus {
     Failed,
 }
 
+/// The solver: every buffer for one problem's dimensions and rows.
 pub struct RiccatiIpm {
     nx: usize,
     nu: usize,
@@ -74,8 +77,11 @@ pub struct RiccatiIpm {
     slack_l1: Vec<f64>,
     slack_l2: Vec<f64>,
     // Iterates: the step z = (x, u, s) with x_0 fixed, the row slacks t and multipliers lambda.
+    /// The solution's state step, one column per stage.
     pub x: DMatrix<f64>,
+    /// The solution's control step, one column per stage.
     pub u: DMatrix<f64>,
+    /// The soft constraints' slacks.
     pub s: DVector<f64>,
     t: DVector<f64>,
     lam: DVector<f64>,
@@ -132,6 +138,8 @@ pub struct RiccatiIpm {
 }
 
 impl RiccatiIpm {
+    /// A solver for `n` stages of `nx` states and `nu` controls with the
+    /// given row catalog and per-row sparsity (`Rows::nonzeros`).
     pub fn new(
         nx: usize,
         nu: usize,

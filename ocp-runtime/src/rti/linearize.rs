@@ -24,12 +24,17 @@ pub fn col_mut(m: &mut DMatrix<f64>, k: usize) -> &mut [f64] {
 /// `1/2 [dx; du]' [Q S; S' R] [dx; du] + [q; s]' [dx; du]`, and the
 /// constraint linearizations `g + Gx dx + Gu du`.
 pub struct Linearization {
+    /// `A_k = dF/dx` per stage.
     pub a: Vec<DMatrix<f64>>,
+    /// `B_k = dF/du` per stage.
     pub b: Vec<DMatrix<f64>>,
     /// Defects `F(x_k, u_k) - x_{k+1}`, one column per stage.
     pub d: DMatrix<f64>,
+    /// `Q_k = Jx' W Jx` per stage `0..=N` (with the arrival cost at 0).
     pub q_xx: Vec<DMatrix<f64>>,
+    /// `S_k = Jx' W Ju` per stage.
     pub s_xu: Vec<DMatrix<f64>>,
+    /// `R_k = Ju' W Ju` per stage.
     pub r_uu: Vec<DMatrix<f64>>,
     /// Gradient in x, one column per stage `0..=N`.
     pub q_x: DMatrix<f64>,
@@ -37,10 +42,13 @@ pub struct Linearization {
     pub r_u: DMatrix<f64>,
     /// Path constraint values, one column per stage.
     pub g: DMatrix<f64>,
+    /// `dg/dx` of the path constraints per stage.
     pub g_x: Vec<DMatrix<f64>>,
+    /// `dg/du` of the path constraints per stage.
     pub g_u: Vec<DMatrix<f64>>,
     /// Terminal constraint values and Jacobian.
     pub g_n: DVector<f64>,
+    /// `dg_N/dx` of the terminal constraints.
     pub g_n_x: DMatrix<f64>,
     /// The cost at the linearization point.
     pub cost: f64,
@@ -61,7 +69,9 @@ pub struct Linearization {
 
 /// `||x_0 - x_hat||^2_A` on a free initial state.
 pub struct ArrivalCost<'a> {
+    /// `x_hat`.
     pub x_hat: &'a DVector<f64>,
+    /// `A`.
     pub weight: &'a DMatrix<f64>,
 }
 
@@ -93,6 +103,7 @@ pub struct Point<'a> {
 }
 
 impl Linearization {
+    /// Buffers for `n` stages of `M`.
     pub fn new<M: OcpModel>(n: usize) -> Self {
         let (nx, nu, ny, nyn, ng, ngn) = (M::NX, M::NU, M::NY, M::NYN, M::NG, M::NGN);
         let mats = |r: usize, c: usize, k: usize| (0..k).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();

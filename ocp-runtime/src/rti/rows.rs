@@ -9,20 +9,44 @@ use crate::model::{OcpModel, SoftPenalty};
 #[derive(Clone, Copy, Debug)]
 pub enum RowKind {
     /// Control `i` of stage `k`.
-    Control { k: usize, i: usize },
+    Control {
+        /// Stage.
+        k: usize,
+        /// Component.
+        i: usize,
+    },
     /// State `i` of stage `k` (`1..=N`, and 0 when the initial state is free).
-    State { k: usize, i: usize },
+    State {
+        /// Stage.
+        k: usize,
+        /// Component.
+        i: usize,
+    },
     /// Path constraint `i` of stage `k` (`0..N`).
-    Path { k: usize, i: usize },
+    Path {
+        /// Stage.
+        k: usize,
+        /// Constraint row.
+        i: usize,
+    },
     /// Terminal constraint `i`.
-    Terminal { i: usize },
+    Terminal {
+        /// Constraint row.
+        i: usize,
+    },
     /// `s_j >= 0`.
-    Slack { j: usize },
+    Slack {
+        /// Slack index.
+        j: usize,
+    },
 }
 
+/// One inequality row of the QP.
 #[derive(Clone, Copy, Debug)]
 pub struct Row {
+    /// What it constrains.
     pub kind: RowKind,
+    /// `expr <= hi` (true) or `-expr <= -lo` (false).
     pub upper: bool,
     /// The slack that relaxes this row, for soft constraints.
     pub slack: Option<usize>,
@@ -31,11 +55,15 @@ pub struct Row {
 /// One slack variable: which constraint it softens and its penalty.
 #[derive(Clone, Copy, Debug)]
 pub struct Slack {
+    /// Its penalty.
     pub penalty: SoftPenalty,
 }
 
+/// The catalog of a problem's inequality rows and slacks.
 pub struct Rows {
+    /// The rows, stage by stage.
     pub rows: Vec<Row>,
+    /// The slacks of the soft rows.
     pub slacks: Vec<Slack>,
     /// `stage_start[k]..stage_start[k + 1]`: the rows of stage `k`
     /// (controls, then states, then path constraints); stage `N` holds the
@@ -45,6 +73,7 @@ pub struct Rows {
 
 impl Rows {
     /// `free_x0`: the initial state is a variable (estimation), so its bounds are rows too.
+    /// The rows of `M` over `n` stages.
     pub fn new<M: OcpModel>(n: usize, free_x0: bool) -> Self {
         let mut rows = Vec::new();
         let mut slacks = Vec::new();
@@ -98,6 +127,7 @@ impl Rows {
         Rows { rows, slacks, stage_start }
     }
 
+    /// Number of rows.
     pub fn len(&self) -> usize {
         self.rows.len()
     }
