@@ -10,17 +10,26 @@
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, UnicycleQuartic};
 use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
+// Only allocations on the measuring thread count: the test harness and the
+// other tests' threads allocate at any time.
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 static BYTES: AtomicUsize = AtomicUsize::new(0);
 
+fn counting() -> bool {
+    COUNTING.try_with(|c| c.get()).unwrap_or(false)
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
             BYTES.fetch_add(layout.size(), Ordering::Relaxed);
         }
@@ -30,7 +39,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
             BYTES.fetch_add(new_size, Ordering::Relaxed);
         }
@@ -49,9 +58,9 @@ static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 fn count(f: impl FnOnce()) -> (usize, usize) {
     ALLOCATIONS.store(0, Ordering::SeqCst);
     BYTES.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
     f();
-    COUNTING.store(false, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
     (ALLOCATIONS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst))
 }
 
@@ -84,6 +93,8 @@ fn loop_allocations<M: OcpModel>(settings: SolverSettings, x0: &[f64], p: &[f64]
 /// clarabel's own per-solve allocation: at most one, 404 bytes, per step.
 fn assert_only_clarabel_timers(what: &str, (n, bytes): (usize, usize), steps: usize) {
     assert!(n <= steps && bytes <= 404 * steps, "{what}: {n} allocations ({bytes} bytes) in {steps} steps");
+    // ... and the counter does see allocations on this thread: clarabel's own.
+    assert!(n >= 1, "{what}: no allocation seen at all, so the counter is not counting");
 }
 
 const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
