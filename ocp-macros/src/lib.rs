@@ -98,7 +98,7 @@ mod tests {
     use super::*;
 
     /// The S1 model of `generated-examples` (three aerial robots).
-    const S1: &str = r#"
+    pub(super) const S1: &str = r#"
         pub struct S1;
         horizon = 20;
         const delta = 0.2, rc = 0.225, rp = 0.3, robots = 3;
@@ -172,5 +172,179 @@ mod tests {
             g.dag_ops(&croots),
             g.tree_ops(&croots)
         );
+    }
+}
+
+#[cfg(test)]
+mod fuzz {
+    //! Mutation fuzzing of the whole pipeline outside the proc-macro
+    //! boundary: token-level mutations of the shipped declarations must
+    //! never panic, and every rejection must be a spanned compile error.
+
+    use super::*;
+    use proc_macro2::{TokenStream, TokenTree};
+    use std::str::FromStr;
+
+    /// The S5 declaration of `generated-examples` (quartic residuals).
+    const S5: &str = r#"
+        pub struct U;
+        horizon = 37;
+        const delta = 0.25;
+        state x, y, theta;
+        control v, w;
+        dynamics discrete(dt = delta) {
+            let small = 1e-3;
+            next(x) = x + if abs(w) < small { v * delta * cos(theta) } else { v / w * (sin(theta + delta * w) - sin(theta)) };
+            next(y) = y + if abs(w) < small { v * delta * sin(theta) } else { v / w * (cos(theta) - cos(theta + delta * w)) };
+            next(theta) = theta + delta * w;
+        }
+        stage_residual { sq(x); y; sq(theta); sq(v); sq(w); }
+        bounds { -2.0 <= x <= 2.0; -0.6 <= v <= 0.6; -PI / 4.0 <= w <= PI / 4.0; }
+        path_constraints(with_terminal) { soft(l1 = 10.0, l2 = 1.0) sq(x) + sq(y) >= 0.01; }
+    "#;
+
+    const MHE: &str = r#"
+        pub struct E;
+        window = 30;
+        const delta = 0.1;
+        state x, y, theta;
+        input v, w, vo, wo;
+        dynamics ode(euler, dt = delta) {
+            der(x) = v * cos(theta) - vo + y * wo;
+            der(y) = v * sin(theta) - x * wo;
+            der(theta) = w - wo;
+        }
+        measurement { sqrt(sq(x) + sq(y)); angle atan2(y, x); }
+        bounds { -0.25 <= v <= 0.6; }
+    "#;
+
+    /// A small deterministic generator (xorshift), to keep the crate free of dependencies.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n.max(1) as u64) as usize
+        }
+    }
+
+    fn flatten(ts: TokenStream, out: &mut Vec<TokenTree>) {
+        for tt in ts {
+            out.push(tt);
+        }
+    }
+
+    /// One random mutation of a token list, recursing into groups.
+    fn mutate(tokens: &mut Vec<TokenTree>, pool: &[TokenTree], rng: &mut Rng) {
+        if tokens.is_empty() {
+            tokens.push(pool[rng.below(pool.len())].clone());
+            return;
+        }
+        let i = rng.below(tokens.len());
+        match rng.below(6) {
+            0 => {
+                tokens.remove(i);
+            }
+            1 => {
+                let t = tokens[i].clone();
+                tokens.insert(i, t);
+            }
+            2 => {
+                let j = rng.below(tokens.len());
+                tokens.swap(i, j);
+            }
+            3 | 4 => tokens[i] = pool[rng.below(pool.len())].clone(),
+            _ => {
+                if let TokenTree::Group(g) = &tokens[i] {
+                    let mut inner = Vec::new();
+                    flatten(g.stream(), &mut inner);
+                    mutate(&mut inner, pool, rng);
+                    let mut ng = proc_macro2::Group::new(g.delimiter(), inner.into_iter().collect());
+                    ng.set_span(g.span());
+                    tokens[i] = TokenTree::Group(ng);
+                } else {
+                    tokens.insert(i, pool[rng.below(pool.len())].clone());
+                }
+            }
+        }
+    }
+
+    /// Every token of the sources, at every depth: the mutations' alphabet.
+    fn pool_of(sources: &[&str]) -> Vec<TokenTree> {
+        fn walk(ts: TokenStream, out: &mut Vec<TokenTree>) {
+            for tt in ts {
+                if let TokenTree::Group(g) = &tt {
+                    walk(g.stream(), out);
+                }
+                out.push(tt);
+            }
+        }
+        let mut pool = Vec::new();
+        for s in sources {
+            walk(TokenStream::from_str(s).unwrap(), &mut pool);
+        }
+        for extra in ["0", "-1", "1e400", "0.0", "x", "for", "in", "..", "<=", "==", "^", ";", "soft", "angle", "der", "next", "[", "]"] {
+            if let Ok(ts) = TokenStream::from_str(extra) {
+                pool.extend(ts);
+            }
+        }
+        pool
+    }
+
+    /// The pipeline on one token stream: Ok(true) if it compiled, Ok(false)
+    /// if it was rejected with errors, Err if anything panicked.
+    fn run(ts: TokenStream, mhe: bool) -> std::thread::Result<bool> {
+        std::panic::catch_unwind(move || {
+            let parsed = if mhe { syn::parse::Parser::parse2(parse::parse_mhe, ts) } else { syn::parse2::<ast::Problem>(ts) };
+            match parsed {
+                Err(e) => {
+                    assert!(!e.to_compile_error().is_empty());
+                    false
+                }
+                Ok(problem) => match lower::lower(&problem) {
+                    Ok(model) => {
+                        let _ = emit::emit(&problem, &model);
+                        true
+                    }
+                    Err(e) => {
+                        assert!(!e.to_compile_error().is_empty());
+                        false
+                    }
+                },
+            }
+        })
+    }
+
+    #[test]
+    fn mutated_declarations_never_panic() {
+        let sources: [(&str, bool); 3] = [(S5, false), (MHE, true), (tests::S1, false)];
+        let pool = pool_of(&sources.map(|s| s.0));
+        // FUZZ_RUNS and FUZZ_SEED run longer campaigns by hand.
+        let seed = std::env::var("FUZZ_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(0x9e3779b97f4a7c15u64);
+        let mut rng = Rng(seed.max(1));
+        let (mut accepted, mut rejected) = (0, 0);
+        let runs: usize = std::env::var("FUZZ_RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(5000);
+        for k in 0..runs {
+            let (src, mhe) = sources[k % sources.len()];
+            let mut tokens = Vec::new();
+            flatten(TokenStream::from_str(src).unwrap(), &mut tokens);
+            for _ in 0..1 + rng.below(4) {
+                mutate(&mut tokens, &pool, &mut rng);
+            }
+            let ts: TokenStream = tokens.into_iter().collect();
+            let text = ts.to_string();
+            match run(ts, mhe) {
+                Ok(true) => accepted += 1,
+                Ok(false) => rejected += 1,
+                Err(_) => panic!("the pipeline panicked on mutation {k}:\n{text}"),
+            }
+        }
+        // The mutations must exercise both outcomes, or the test proves little.
+        assert!(accepted >= 10 && rejected > 1000, "accepted {accepted}, rejected {rejected}");
+        eprintln!("fuzz: {runs} mutated declarations, {accepted} accepted, {rejected} rejected with spanned errors, no panic");
     }
 }
