@@ -14,8 +14,10 @@
 //! arrival cost on `x_0` is a prior on the state at the first measurement.
 //! The arrival cost is updated only once the window is full.
 //!
-//! A lost packet (`None` for the measurement or the input reading) is a
-//! sample with zero weight. A NaN or infinite reading is refused with
+//! A lost measurement (`None`) is a sample with zero weight. A lost input
+//! reading holds the previous reading at a quarter of the weight: with zero
+//! weight the input would be free within its bounds, and the orientation
+//! drifts (measured in the fault table of the Chapter 6 loop). A NaN or infinite reading is refused with
 //! [`SolverError::NonFinite`] and changes nothing.
 
 use crate::error::{check_input, SolverError};
@@ -27,6 +29,9 @@ use nalgebra::{DMatrix, DVector};
 
 /// Weight that holds padded inputs at zero during start-up.
 const PADDING_WEIGHT: f64 = 1e6;
+
+/// Share of the input weight kept by a held reading (a lost packet).
+const HELD_WEIGHT: f64 = 0.25;
 
 /// Settings of an estimator.
 #[derive(Clone, Debug)]
@@ -62,6 +67,8 @@ pub struct Mhe<M: OcpModel> {
     y_ok: Vec<bool>,
     u: DMatrix<f64>,
     u_ok: Vec<bool>,
+    /// Intervals whose reading was lost and holds the previous one.
+    u_held: Vec<bool>,
     samples: usize,
     meas_weight: DVector<f64>,
     input_weight: DVector<f64>,
@@ -125,6 +132,7 @@ impl<M: OcpModel> Mhe<M> {
             y_ok: vec![false; n + 1],
             u: DMatrix::zeros(nu, n),
             u_ok: vec![false; n],
+            u_held: vec![false; n],
             samples: 0,
             meas_weight: DVector::from_column_slice(meas_weight),
             input_weight: DVector::from_column_slice(input_weight),
@@ -185,6 +193,7 @@ impl<M: OcpModel> Mhe<M> {
         self.samples = 0;
         self.y_ok.iter_mut().for_each(|v| *v = false);
         self.u_ok.iter_mut().for_each(|v| *v = false);
+        self.u_held.iter_mut().for_each(|v| *v = false);
         self.covariance.copy_from(&self.a);
         let ok = spd_inverse_in_place(&mut self.covariance, &mut self.work);
         if !ok {
@@ -213,6 +222,7 @@ impl<M: OcpModel> Mhe<M> {
             if n > 1 {
                 self.u.as_mut_slice().copy_within(M::NU.., 0);
                 self.u_ok.copy_within(1.., 0);
+                self.u_held.copy_within(1.., 0);
             }
             self.solver.shift();
             let u_new = self.u.column_mut(n - 1);
@@ -221,6 +231,7 @@ impl<M: OcpModel> Mhe<M> {
                     let mut u_new = u_new;
                     u_new.copy_from_slice(u);
                     self.u_ok[n - 1] = true;
+                    self.u_held[n - 1] = false;
                     // The new interval's guess: the reading, clamped into the bounds.
                     let mut guess = [0.0; 64];
                     for i in 0..M::NU {
@@ -234,7 +245,18 @@ impl<M: OcpModel> Mhe<M> {
                         self.solver.set_state_guess(n, &next[..M::NX])?;
                     }
                 }
-                None => self.u_ok[n - 1] = false,
+                None => {
+                    // A lost odometry packet: the previous reading, held at a
+                    // quarter of the weight (a zero weight would leave the
+                    // input free within its bounds).
+                    let held = n > 1 && (self.u_ok[n - 2] || self.u_held[n - 2]);
+                    self.u_ok[n - 1] = false;
+                    self.u_held[n - 1] = held;
+                    if held {
+                        let (prev, mut last) = self.u.columns_range_pair_mut(n - 2, n - 1);
+                        last.copy_from(&prev);
+                    }
+                }
             }
         }
         match y {
@@ -285,6 +307,8 @@ impl<M: OcpModel> Mhe<M> {
                     (0.0, PADDING_WEIGHT)
                 } else if self.u_ok[k] {
                     (self.u[(i, k)], self.input_weight[i])
+                } else if self.u_held[k] {
+                    (self.u[(i, k)], HELD_WEIGHT * self.input_weight[i])
                 } else {
                     (0.0, 0.0)
                 };

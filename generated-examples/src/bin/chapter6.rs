@@ -6,7 +6,7 @@
 use clap::{Parser, ValueEnum};
 use generated_examples::report::plot::{line_plot, Scale, Series};
 use generated_examples::report::{progress, write_csv};
-use generated_examples::scenarios::loop6::{run, LoopConfig, Sample, Scenario, Summary};
+use generated_examples::scenarios::loop6::{run, Faults, LoopConfig, Sample, Scenario, Summary};
 use std::error::Error;
 use std::path::{Path, PathBuf};
 
@@ -46,9 +46,87 @@ struct Args {
     /// choice) instead of the MHEs' estimate of the observer's speeds.
     #[arg(long)]
     raw_observer_odometry: bool,
+    /// Fault: probability that a range/bearing reading is lost.
+    #[arg(long, default_value_t = 0.0)]
+    measurement_loss: f64,
+    /// Fault: probability that an odometry packet is lost.
+    #[arg(long, default_value_t = 0.0)]
+    odometry_loss: f64,
+    /// Fault: every packet lost for `START:SECONDS`.
+    #[arg(long)]
+    burst: Option<String>,
+    /// Fault: probability that a reading is replaced by a wrong one.
+    #[arg(long, default_value_t = 0.0)]
+    outliers: f64,
+    /// Fault: bias on every linear-speed odometry channel [m/s].
+    #[arg(long, default_value_t = 0.0)]
+    odometry_bias: f64,
+    /// Fault: the observer's speed reading frozen from this time [s].
+    #[arg(long)]
+    freeze_observer_at: Option<f64>,
+    /// Fault: estimators start far from the truth.
+    #[arg(long)]
+    far_initial: bool,
+    /// Seed of the fault draws.
+    #[arg(long, default_value_t = 7)]
+    fault_seed: u64,
+    /// Run the fault table instead: the fault-free run and each fault in turn.
+    #[arg(long)]
+    fault_table: bool,
     /// Output folder.
     #[arg(long, default_value = "results/chapter6")]
     out: PathBuf,
+}
+
+fn parse_burst(s: &str) -> Result<(f64, f64), Box<dyn Error>> {
+    let (a, b) = s.split_once(':').ok_or("--burst takes START:SECONDS")?;
+    Ok((a.trim().parse()?, b.trim().parse()?))
+}
+
+/// Prints one row per fault: the loop's figures next to the fault-free run.
+fn fault_table(base: &LoopConfig, seed: u64) -> Result<(), Box<dyn Error>> {
+    let cases: Vec<(&str, Faults)> = vec![
+        ("none", Faults::default()),
+        ("10% loss", Faults { measurement_loss: 0.1, odometry_loss: 0.1, ..Faults::default() }),
+        ("30% loss", Faults { measurement_loss: 0.3, odometry_loss: 0.3, ..Faults::default() }),
+        ("50% loss", Faults { measurement_loss: 0.5, odometry_loss: 0.5, ..Faults::default() }),
+        ("5% outliers", Faults { outlier_rate: 0.05, ..Faults::default() }),
+        ("2 s burst at 30 s", Faults { burst: Some((30.0, 2.0)), ..Faults::default() }),
+        ("odometry bias 0.02", Faults { odometry_bias: 0.02, ..Faults::default() }),
+        ("observer frozen at 20 s", Faults { freeze_observer_at: Some(20.0), ..Faults::default() }),
+        ("far initial estimate", Faults { far_initial_estimate: true, ..Faults::default() }),
+    ];
+    println!(
+        "\n{:<24} {:>15} {:>15} {:>11} {:>9} {:>9} {:>8} {:>8} {:>7}",
+        "fault", "MHE est m|rad", "EKF est m|rad", "track m", "min pair", "min obs", "softened", "overruns", "QP fail"
+    );
+    for (name, f) in cases {
+        let cfg = LoopConfig { faults: Faults { seed, ..f }, ..base.clone() };
+        let (_, s) = run(&cfg, |_, _| {})?;
+        let mean = |v: &[(f64, f64)]| {
+            let n = v.len().max(1) as f64;
+            (v.iter().map(|e| e.0).sum::<f64>() / n, v.iter().map(|e| e.1).sum::<f64>() / n)
+        };
+        let (ep, ea) = mean(&s.est_rmse);
+        let (kp, ka) = mean(&s.ekf_rmse);
+        let (tp, _) = mean(&s.track_rmse);
+        println!(
+            "{:<24} {:>6.3} | {:>6.3} {:>6.3} | {:>6.3} {:>11.3} {:>9.3} {:>9.3} {:>8} {:>8} {:>7}",
+            name,
+            ep,
+            ea,
+            kp,
+            ka,
+            tp,
+            s.min_pair_distance,
+            s.min_observer_distance,
+            s.softened_steps,
+            s.deadline_overruns,
+            s.qp_failures.len()
+        );
+    }
+    println!("(estimation RMSE mean over robots after the first second; EKF tuned as the MHE, on the same readings, not used by the MPC)");
+    Ok(())
 }
 
 fn ms(s: f64) -> f64 {
@@ -102,6 +180,15 @@ fn print_tables(name: &str, s: &Summary) {
     println!("  (true states; the MPC keeps its estimates a margin of {:.2} m further apart)", s.margin);
     println!("worst control bound violation {:.2e}", s.worst_control_violation.max(0.0));
     println!("steps with a softened collision constraint: {}", s.softened_steps);
+    if s.lost_measurements + s.lost_odometry + s.outliers > 0 {
+        println!(
+            "faults: {} measurements and {} odometry packets lost, {} outliers; EKF beside the MHE: RMSE {}",
+            s.lost_measurements,
+            s.lost_odometry,
+            s.outliers,
+            s.ekf_rmse.iter().map(|e| format!("{:.3} m|{:.3} rad", e.0, e.1)).collect::<Vec<_>>().join(", ")
+        );
+    }
     if s.qp_failures.is_empty() {
         println!("QP failures: none");
     } else {
@@ -215,7 +302,31 @@ fn main() -> Result<(), Box<dyn Error>> {
         "MPC parameters: the observer's speeds {}",
         if args.raw_observer_odometry { "from its raw odometry reading" } else { "as estimated by the MHEs (newest interval, mean over robots)" }
     );
-    let cfg = LoopConfig { scenario, case: args.case, seed: args.seed, steps: args.steps, margin: args.margin, mpc_iterations: args.mpc_iterations, true_state_feedback: args.true_state, raw_observer_odometry: args.raw_observer_odometry };
+    let faults = Faults {
+        measurement_loss: args.measurement_loss,
+        odometry_loss: args.odometry_loss,
+        burst: args.burst.as_deref().map(parse_burst).transpose()?,
+        outlier_rate: args.outliers,
+        odometry_bias: args.odometry_bias,
+        freeze_observer_at: args.freeze_observer_at,
+        far_initial_estimate: args.far_initial,
+        seed: args.fault_seed,
+    };
+    let cfg = LoopConfig {
+        scenario,
+        case: args.case,
+        seed: args.seed,
+        steps: args.steps,
+        margin: args.margin,
+        mpc_iterations: args.mpc_iterations,
+        true_state_feedback: args.true_state,
+        raw_observer_odometry: args.raw_observer_odometry,
+        faults,
+    };
+    if args.fault_table {
+        println!("Fault table for {name}, seed {}, fault seed {}", args.seed, args.fault_seed);
+        return fault_table(&cfg, args.fault_seed);
+    }
     let bar = progress(1, &name);
     let (samples, summary) = run(&cfg, |step, steps| {
         bar.set_length(steps as u64 + 1);

@@ -8,7 +8,7 @@ use super::chapter6::{plant_step, s1_observer, s1_references, Circle, Noise, Obs
 use crate::models::relative::{initial_guess, input_weights, measurement_weights, NOISE_CASES};
 use crate::models::{AerialMpcS1, AerialMpcS2, GroundMhe30, GroundMpcS3, RelativeMhe20, RelativeMhe30};
 use ocp_runtime::rti::wrap_angle;
-use ocp_runtime::{Mhe, MheSettings, OcpModel, QpStatus, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Ekf, Mhe, MheSettings, OcpModel, QpStatus, RtiSolver, SolverError, SolverSettings};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use std::time::Instant;
@@ -22,6 +22,42 @@ pub enum Scenario {
     S2,
     /// Two ground robots at 10 Hz.
     S3,
+}
+
+/// Faults injected into a run (issue 7), each drawn from its own seeded
+/// generator so the fault-free noise stays the same.
+#[derive(Clone, Debug, Default)]
+pub struct Faults {
+    /// Probability that a range/bearing reading is lost.
+    pub measurement_loss: f64,
+    /// Probability that an odometry packet is lost.
+    pub odometry_loss: f64,
+    /// `(start, duration)` in seconds during which every packet is lost.
+    pub burst: Option<(f64, f64)>,
+    /// Probability that a reading is replaced by a wrong one (range uniform
+    /// in [0.5, 6] m, angles uniform on the circle).
+    pub outlier_rate: f64,
+    /// Bias added to every linear-speed odometry channel [m/s].
+    pub odometry_bias: f64,
+    /// From this time on, the observer's speed reading stays frozen [s].
+    pub freeze_observer_at: Option<f64>,
+    /// Start every estimator 1 m off in x and y, 0.3 m in z, pi/2 in heading.
+    pub far_initial_estimate: bool,
+    /// Seed of the fault draws.
+    pub seed: u64,
+}
+
+impl Faults {
+    /// Whether any fault is set.
+    pub fn any(&self) -> bool {
+        self.measurement_loss > 0.0
+            || self.odometry_loss > 0.0
+            || self.burst.is_some()
+            || self.outlier_rate > 0.0
+            || self.odometry_bias != 0.0
+            || self.freeze_observer_at.is_some()
+            || self.far_initial_estimate
+    }
 }
 
 /// A run's settings.
@@ -50,6 +86,8 @@ pub struct LoopConfig {
     /// speeds. The raw reading's yaw-rate noise (0.0873 rad/s) rotates the
     /// predicted relative frame by about 0.4 m/s at 5 m.
     pub raw_observer_odometry: bool,
+    /// Faults to inject.
+    pub faults: Faults,
 }
 
 /// One sample of the loop, per robot where it says so.
@@ -63,6 +101,8 @@ pub struct Sample {
     pub estimate: Vec<[f64; 4]>,
     /// Standard deviations from the estimator's covariance.
     pub estimate_std: Vec<[f64; 4]>,
+    /// An EKF's estimates on the same readings (tuned as the MHE; not used by the MPC).
+    pub ekf_estimate: Vec<[f64; 4]>,
     /// The references.
     pub reference: Vec<[f64; 4]>,
     /// Applied `(vx, vz, wz)`.
@@ -116,6 +156,14 @@ pub struct Summary {
     pub window: usize,
     /// Per robot: estimation RMSE and worst error after the first second (position, orientation).
     pub est_rmse: Vec<(f64, f64)>,
+    /// Per robot: the side-by-side EKF's estimation RMSE after the first second.
+    pub ekf_rmse: Vec<(f64, f64)>,
+    /// Readings lost (measurements, odometry packets) and replaced by outliers.
+    pub lost_measurements: usize,
+    /// Odometry packets lost.
+    pub lost_odometry: usize,
+    /// Readings replaced by outliers.
+    pub outliers: usize,
     /// Per robot: worst estimation error after the first second (position, orientation).
     pub est_worst: Vec<(f64, f64)>,
     /// Per robot: tracking RMSE and worst error over the second half of the run.
@@ -258,6 +306,9 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
     let (sigma_r, sigma_a) = NOISE_CASES[1];
     let noise = Noise::new(sigma_r, sigma_a);
     let mut rng = StdRng::seed_from_u64(cfg.seed);
+    let mut fault_rng = StdRng::seed_from_u64(cfg.faults.seed ^ 0x5eed_fa17);
+    let f = &cfg.faults;
+    let (mut lost_y, mut lost_u, mut outliers) = (0usize, 0usize, 0usize);
 
     // One MHE per observed robot: its measurement and input weights.
     let nm = Est::NMEAS;
@@ -266,9 +317,16 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
     let in_idx: &[usize] = if lay.aerial { &[0, 1, 2, 3, 4, 5] } else { &[0, 2, 3, 5] };
     let in_w: Vec<f64> = in_idx.iter().map(|&i| in_w_all[i]).collect();
     let mut mhes = Vec::new();
+    let mut ekfs = Vec::new();
+    // The EKF tuned as the MHE: covariances the inverses of its weights.
+    let ekf_in: Vec<f64> = in_w.iter().map(|w| (1.0 / w).sqrt()).collect();
+    let ekf_meas: Vec<f64> = meas_w.iter().map(|w| (1.0 / w).sqrt()).collect();
     for _ in 0..m {
         mhes.push(Mhe::<Est>::new(MheSettings::default(), meas_w, &in_w)?);
+        ekfs.push(Ekf::<Est>::new(&ekf_in, &ekf_meas)?);
     }
+    let mut last_u: Vec<Vec<f64>> = vec![vec![0.0; in_idx.len()]; m];
+    let mut frozen_observer: Option<[f64; 6]> = None;
     let prior_std = [0.2, 0.2, 0.2, 1.0];
     let est_comps = lay.state_comps();
     let nxe = Est::NX;
@@ -300,20 +358,55 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         let t = step as f64 * delta;
         let mut s = Sample { t, truth: truth.clone(), ..Sample::default() };
         // 1. The estimators.
+        let in_burst = f.burst.is_some_and(|(b, d)| t >= b && t < b + d);
         for i in 0..m {
-            let y4 = noise.measurement(&truth[i], &mut rng);
+            let mut y4 = noise.measurement(&truth[i], &mut rng);
+            use rand::Rng;
+            if f.outlier_rate > 0.0 && fault_rng.gen::<f64>() < f.outlier_rate {
+                y4 = [fault_rng.gen_range(0.5..6.0), fault_rng.gen_range(-3.14..3.14), fault_rng.gen_range(-1.5..1.5)];
+                outliers += 1;
+            }
+            let y_lost = step > 0 && (in_burst || (f.measurement_loss > 0.0 && fault_rng.gen::<f64>() < f.measurement_loss));
+            let u_lost = step > 0 && (in_burst || (f.odometry_loss > 0.0 && fault_rng.gen::<f64>() < f.odometry_loss));
+            lost_y += y_lost as usize;
+            lost_u += u_lost as usize;
             // Ground robots (z = 0) read range and azimuth only.
             let y = &y4[..nm];
             let t0 = Instant::now();
             if step == 0 {
-                let g = if lay.aerial { initial_guess(y).to_vec() } else { vec![y[0] * y[1].cos(), y[0] * y[1].sin(), 0.0] };
+                let mut g = if lay.aerial { initial_guess(y).to_vec() } else { vec![y[0] * y[1].cos(), y[0] * y[1].sin(), 0.0] };
+                if f.far_initial_estimate {
+                    let offsets: &[f64] = if lay.aerial { &[1.0, 1.0, 0.3, 1.5708] } else { &[1.0, 1.0, 1.5708] };
+                    for (v, o) in g.iter_mut().zip(offsets) {
+                        *v += o;
+                    }
+                }
                 mhes[i].initialize(&g, &a0)?;
                 mhes[i].update(Some(y), None)?;
+                let mut p0 = a0.clone();
+                for k in 0..nxe {
+                    p0[k * (nxe + 1)] = 1.0 / a0[k * (nxe + 1)];
+                }
+                ekfs[i].initialize(&g, &p0)?;
+                ekfs[i].correct(y)?;
             } else {
                 let u: Vec<f64> = in_idx.iter().map(|&k| odometry[i][k]).collect();
-                mhes[i].update(Some(y), Some(&u))?;
+                mhes[i].update(if y_lost { None } else { Some(y) }, if u_lost { None } else { Some(&u) })?;
+                // The EKF holds its last input reading through a lost packet.
+                if !u_lost {
+                    last_u[i].copy_from_slice(&u);
+                }
+                ekfs[i].predict(&last_u[i])?;
+                if !y_lost {
+                    ekfs[i].correct(y)?;
+                }
             }
             s.mhe_seconds.push(t0.elapsed().as_secs_f64());
+            let mut ek = [0.0; 4];
+            for (k, &c) in est_comps.iter().enumerate() {
+                ek[c] = ekfs[i].estimate()[k];
+            }
+            s.ekf_estimate.push(ek);
             let e = mhes[i].estimate();
             let cov = mhes[i].covariance();
             let (mut est, mut sd) = ([0.0; 4], [0.0; 4]);
@@ -414,6 +507,12 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
             }
             s.control.push(ui);
             odometry[i] = noise.odometry(&ui, &sc.observer, &mut rng);
+            for k in [0, 1, 3, 4] {
+                odometry[i][k] += f.odometry_bias;
+            }
+            if let Some(frozen) = frozen_observer {
+                odometry[i][3..6].copy_from_slice(&frozen[3..6]);
+            }
             plant_step(&mut truth[i], &ui, &sc.observer, delta);
             if !lay.aerial {
                 truth[i][2] = 0.0;
@@ -421,12 +520,17 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         }
         let o = noise.odometry(&[0.0; 3], &sc.observer, &mut rng);
         observer_reading = [o[3], 0.0, if lay.aerial { o[4] } else { 0.0 }, o[5]];
+        if f.freeze_observer_at.is_some_and(|tf| t >= tf) {
+            let frozen = *frozen_observer.get_or_insert(odometry[0]);
+            observer_reading = [frozen[3], 0.0, frozen[4], frozen[5]];
+        }
         mpc.shift();
         samples.push(s);
         progress(step, steps);
     }
     let mut summary = summarize(&samples, &lay, &sc, n, mhes[0].window());
     summary.margin = cfg.margin;
+    (summary.lost_measurements, summary.lost_odometry, summary.outliers) = (lost_y, lost_u, outliers);
     Ok((samples, summary))
 }
 
@@ -462,6 +566,12 @@ fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: usize, wind
         };
         let worst = |v: &[(f64, f64)]| (v.iter().map(|e| e.0).fold(0.0, f64::max), v.iter().map(|e| e.1).fold(0.0, f64::max));
         sum.est_rmse.push(rms(&est));
+        let ekf: Vec<(f64, f64)> = samples
+            .iter()
+            .filter(|s| s.t >= 1.0)
+            .map(|s| (pos_err(&s.ekf_estimate[i], &s.truth[i]), wrap_angle(s.ekf_estimate[i][3] - s.truth[i][3]).abs()))
+            .collect();
+        sum.ekf_rmse.push(rms(&ekf));
         sum.est_worst.push(worst(&est));
         sum.track_rmse.push(rms(&track));
         sum.track_worst.push(worst(&track));
