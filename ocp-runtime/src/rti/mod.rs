@@ -140,6 +140,26 @@ pub struct RtiSolver<M: OcpModel> {
     _model: PhantomData<M>,
 }
 
+/// Checks `v` (length `len`, finite) for stage `stage` of at most `max`,
+/// then writes it into column `stage` of `target`.
+fn write_stage(
+    target: &mut DMatrix<f64>,
+    what: &'static str,
+    stage: usize,
+    max: usize,
+    horizon: usize,
+    len: usize,
+    v: &[f64],
+) -> Result<(), SolverError> {
+    if stage > max {
+        return Err(SolverError::StageOutOfRange { stage, horizon });
+    }
+    check_len(what, len, v)?;
+    check_finite(what, stage, v)?;
+    col_mut(target, stage).copy_from_slice(v);
+    Ok(())
+}
+
 /// The arrival cost of a free initial state, or none.
 fn arrival<'a>(free: bool, x_hat: &'a DVector<f64>, weight: &'a DMatrix<f64>) -> Option<ArrivalCost<'a>> {
     free.then_some(ArrivalCost { x_hat, weight })
@@ -235,10 +255,7 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Sets the reference `yref_k` of the stage residual (`k < N`).
     pub fn set_reference(&mut self, stage: usize, yref: &[f64]) -> Result<(), SolverError> {
-        self.check_stage(stage, self.n.saturating_sub(1))?;
-        check_len("reference", M::NY, yref)?;
-        check_finite("reference", stage, yref)?;
-        col_mut(&mut self.yref, stage).copy_from_slice(yref);
+        write_stage(&mut self.yref, "reference", stage, self.n.saturating_sub(1), self.n, M::NY, yref)?;
         self.prepared = false;
         Ok(())
     }
@@ -321,10 +338,7 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Sets the online parameters of stage `k` (`0..=N`).
     pub fn set_parameters(&mut self, stage: usize, p: &[f64]) -> Result<(), SolverError> {
-        self.check_stage(stage, self.n)?;
-        check_len("parameters", M::NP, p)?;
-        check_finite("parameters", stage, p)?;
-        col_mut(&mut self.p, stage).copy_from_slice(p);
+        write_stage(&mut self.p, "parameters", stage, self.n, self.n, M::NP, p)?;
         self.prepared = false;
         Ok(())
     }
@@ -388,20 +402,14 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Sets the guess of the state at stage `k` (`0..=N`).
     pub fn set_state_guess(&mut self, stage: usize, x: &[f64]) -> Result<(), SolverError> {
-        self.check_stage(stage, self.n)?;
-        check_len("state guess", M::NX, x)?;
-        check_finite("state guess", stage, x)?;
-        col_mut(&mut self.x, stage).copy_from_slice(x);
+        write_stage(&mut self.x, "state guess", stage, self.n, self.n, M::NX, x)?;
         self.prepared = false;
         Ok(())
     }
 
     /// Sets the guess of the control at stage `k` (`0..N`).
     pub fn set_control_guess(&mut self, stage: usize, u: &[f64]) -> Result<(), SolverError> {
-        self.check_stage(stage, self.n.saturating_sub(1))?;
-        check_len("control guess", M::NU, u)?;
-        check_finite("control guess", stage, u)?;
-        col_mut(&mut self.u, stage).copy_from_slice(u);
+        write_stage(&mut self.u, "control guess", stage, self.n.saturating_sub(1), self.n, M::NU, u)?;
         self.prepared = false;
         Ok(())
     }
