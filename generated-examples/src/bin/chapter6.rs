@@ -300,7 +300,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     println!("Chapter 6 loop, {name}, seed {}: MHE per robot (6 estimated inputs, vy and vyo dropped) + centralized MPC (RTI, Riccati IPM)", args.seed);
     println!(
         "MPC parameters: the observer's speeds {}",
-        if args.raw_observer_odometry { "from its raw odometry reading" } else { "as estimated by the MHEs (newest interval, mean over robots)" }
+        if args.raw_observer_odometry { "from its raw odometry reading" } else { "as estimated by the MHEs (mean over the window and the robots)" }
     );
     let faults = Faults {
         measurement_loss: args.measurement_loss,
