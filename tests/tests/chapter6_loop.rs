@@ -6,17 +6,7 @@ use generated_examples::scenarios::loop6::{run, LoopConfig, Scenario};
 
 #[test]
 fn short_s1_case_1_loop_tracks_and_keeps_its_distances() {
-    let cfg = LoopConfig {
-        scenario: Scenario::S1,
-        case: 1,
-        seed: 6,
-        steps: Some(100),
-        margin: 0.1,
-        mpc_iterations: 1,
-        true_state_feedback: false,
-        raw_observer_odometry: false,
-        faults: Default::default(),
-    };
+    let cfg = LoopConfig { steps: Some(100), ..LoopConfig::new(Scenario::S1) };
     let (samples, s) = run(&cfg, |_, _| {}).unwrap();
     assert_eq!(samples.len(), 101);
     assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
@@ -39,17 +29,7 @@ fn short_s1_case_1_loop_tracks_and_keeps_its_distances() {
 fn short_s1_loop_survives_packet_loss_and_a_burst() {
     use generated_examples::scenarios::loop6::Faults;
     let faults = Faults { measurement_loss: 0.3, odometry_loss: 0.3, burst: Some((8.0, 2.0)), seed: 3, ..Faults::default() };
-    let cfg = LoopConfig {
-        scenario: Scenario::S1,
-        case: 1,
-        seed: 6,
-        steps: Some(100),
-        margin: 0.1,
-        mpc_iterations: 1,
-        true_state_feedback: false,
-        raw_observer_odometry: false,
-        faults,
-    };
+    let cfg = LoopConfig { steps: Some(100), faults, ..LoopConfig::new(Scenario::S1) };
     let (_, s) = run(&cfg, |_, _| {}).unwrap();
     assert!(s.lost_measurements > 60 && s.lost_odometry > 60, "{} / {} lost", s.lost_measurements, s.lost_odometry);
     assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);

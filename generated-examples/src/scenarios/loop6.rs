@@ -47,6 +47,24 @@ pub struct Faults {
     pub seed: u64,
 }
 
+impl LoopConfig {
+    /// A scenario with the defaults of the `chapter6` binary: case 1, seed 6,
+    /// its full duration, a 0.1 m margin, RTI, the MHEs' observer speeds, no fault.
+    pub fn new(scenario: Scenario) -> Self {
+        LoopConfig {
+            scenario,
+            case: 1,
+            seed: 6,
+            steps: None,
+            margin: 0.1,
+            mpc_iterations: 1,
+            true_state_feedback: false,
+            raw_observer_odometry: false,
+            faults: Faults::default(),
+        }
+    }
+}
+
 impl Faults {
     /// Whether any fault is set.
     pub fn any(&self) -> bool {

@@ -798,11 +798,4 @@ impl<M: OcpModel> RtiSolver<M> {
             ),
         }
     }
-
-    /// The number of inequality rows that bound state `i` (for tests).
-    #[doc(hidden)]
-    pub fn count_rows(&self, pred: impl Fn(RowKind) -> bool) -> usize {
-        self.rows.rows.iter().filter(|r| pred(r.kind)).count()
-    }
 }
-
