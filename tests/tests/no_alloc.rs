@@ -7,7 +7,7 @@
 //! turns that off. The clarabel tests therefore allow exactly that one
 //! allocation per step and fail on anything our own code adds.
 
-use generated_examples::models::{AerialMpcS1, AerialMpcS2, UnicycleQuartic};
+use generated_examples::models::{AerialMpcS1, AerialMpcS2, PathFollowing, UnicycleQuartic};
 use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -135,6 +135,8 @@ fn riccati_ipm_allocates_nothing() {
     assert_eq!((n, bytes), (0, 0), "S2");
     let (n, bytes) = loop_allocations::<UnicycleQuartic>(riccati(), &[0.0, 0.1, 0.0], &[]);
     assert_eq!((n, bytes), (0, 0), "unicycle");
+    let (n, bytes) = loop_allocations::<PathFollowing>(riccati(), &[-4.0, -0.7, 0.0, -4.0], &[]);
+    assert_eq!((n, bytes), (0, 0), "path following");
 }
 
 #[test]

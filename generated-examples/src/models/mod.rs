@@ -2,10 +2,12 @@
 
 pub mod aerial;
 pub mod ground;
+pub mod path_following;
 pub mod relative;
 pub mod unicycle;
 
 pub use aerial::{AerialMpcS1, AerialMpcS2};
 pub use ground::{GroundMhe30, GroundMpcS3};
+pub use path_following::PathFollowing;
 pub use relative::{RelativeMhe20, RelativeMhe30};
 pub use unicycle::{UnicycleQuadratic, UnicycleQuartic};

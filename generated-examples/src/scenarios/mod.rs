@@ -5,3 +5,13 @@ pub mod latency;
 pub mod loop6;
 pub mod s4;
 pub mod s5;
+pub mod s6;
+
+/// How each closed-loop MPC step is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepMode {
+    /// Gauss-Newton iterated to the KKT tolerance (at most `max_iterations`).
+    Converged,
+    /// One real-time iteration per step.
+    Rti,
+}

@@ -14,14 +14,7 @@ pub enum Cost {
     Quadratic,
 }
 
-/// How each MPC step is solved.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StepMode {
-    /// Gauss-Newton iterated to the KKT tolerance (at most `max_iterations`).
-    Converged,
-    /// One real-time iteration per step.
-    Rti,
-}
+pub use super::StepMode;
 
 /// One closed-loop run.
 #[derive(Clone, Debug)]
