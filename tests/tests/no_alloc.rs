@@ -7,7 +7,8 @@
 //! turns that off. The clarabel tests therefore allow exactly that one
 //! allocation per step and fail on anything our own code adds.
 
-use generated_examples::models::{AerialMpcS1, AerialMpcS2, PathFollowing, UnicycleQuartic};
+use generated_examples::models::grid_robot::stage_parameters;
+use generated_examples::models::{AerialMpcS1, AerialMpcS2, GridRobot, PathFollowing, UnicycleQuartic};
 use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -137,6 +138,9 @@ fn riccati_ipm_allocates_nothing() {
     assert_eq!((n, bytes), (0, 0), "unicycle");
     let (n, bytes) = loop_allocations::<PathFollowing>(riccati(), &[-4.0, -0.7, 0.0, -4.0], &[]);
     assert_eq!((n, bytes), (0, 0), "path following");
+    let p = stage_parameters(&[-4.5, -4.5, 3.0], 1.85, &[[-1.0, 4.0], [3.0, 3.0], [4.0, -4.0]]);
+    let (n, bytes) = loop_allocations::<GridRobot>(riccati(), &[4.5, 4.5, -2.36], &p);
+    assert_eq!((n, bytes), (0, 0), "grid robot");
 }
 
 #[test]

@@ -1,12 +1,14 @@
 //! The thesis's problems, declared with `ocp!`.
 
 pub mod aerial;
+pub mod grid_robot;
 pub mod ground;
 pub mod path_following;
 pub mod relative;
 pub mod unicycle;
 
 pub use aerial::{AerialMpcS1, AerialMpcS2};
+pub use grid_robot::GridRobot;
 pub use ground::{GroundMhe30, GroundMpcS3};
 pub use path_following::PathFollowing;
 pub use relative::{RelativeMhe20, RelativeMhe30};

@@ -6,6 +6,7 @@ pub mod loop6;
 pub mod s4;
 pub mod s5;
 pub mod s6;
+pub mod s7;
 
 /// How each closed-loop MPC step is solved.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

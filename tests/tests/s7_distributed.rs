@@ -1,0 +1,37 @@
+//! S7 (Chapter 5) against the thesis: four robots with their own solvers,
+//! coupled only through the occupancy grids they broadcast, all reach their
+//! references (5.9) without coming closer than d_min, and differential
+//! communication loses nothing while cutting the tuples sent (Table 5.2).
+
+use generated_examples::scenarios::s7::{run, S7Config, D_MIN, ROBOTS};
+
+#[test]
+fn finest_and_coarsest_grids_reach_the_references_without_collision() {
+    // Table 5.2: 40 and 51 iterations, 72.4 % and 85 % less communication.
+    for (cell, thesis_iterations, thesis_reduction) in [(0.5, 40, 72.4), (2.0, 51, 85.0)] {
+        let diff = run(&S7Config::new(cell)).unwrap();
+        assert!(diff.reached, "c = {cell}: final errors {:?}", diff.final_errors());
+        assert!(diff.final_errors().iter().all(|&e| e <= 0.01));
+        assert!(diff.min_pair_distance() >= D_MIN, "c = {cell}: robots {} apart", diff.min_pair_distance());
+        assert!(diff.iterations() <= thesis_iterations + 5, "c = {cell}: n_# = {}", diff.iterations());
+        for u in diff.controls.iter().flatten() {
+            assert!(u[0].abs() <= 1.0 + 1e-9 && u[1].abs() <= 1.0 + 1e-9, "{u:?} outside U");
+        }
+        for x in diff.states.iter().flatten() {
+            assert!(x[0].abs() <= 6.0 + 1e-6 && x[1].abs() <= 6.0 + 1e-6, "{x:?} outside X");
+        }
+
+        let mut c = S7Config::new(cell);
+        c.differential = false;
+        let full = run(&c).unwrap();
+        assert_eq!(diff.states, full.states, "differential updates must assemble the same predictions");
+        assert_eq!(full.communication(), diff.iterations() * ROBOTS * (c.horizon + 1));
+        let reduction = 100.0 * (1.0 - diff.communication() as f64 / full.communication() as f64);
+        assert!(reduction >= thesis_reduction - 2.0, "c = {cell}: {reduction:.1} % less communication");
+    }
+}
+
+#[test]
+fn a_cell_width_that_does_not_divide_the_region_is_an_error() {
+    assert!(run(&S7Config::new(0.7)).is_err());
+}
