@@ -113,8 +113,16 @@ pub enum Stmt {
     /// `der(target) = value;` or `next(target) = value;`
     Equation { op: Ident, target: Expr, value: Expr },
     /// A residual row `expr;` (`angle expr;` for an angle, whose residual
-    /// is wrapped), a bound or a constraint `lo <= expr <= hi;`.
-    Row { row: Row, soft: Option<Soft>, angle: Option<Ident>, span: Span },
+    /// is wrapped; `huber(k)` before a measurement row for a robust
+    /// penalty), a bound or a constraint `lo <= expr <= hi;`.
+    Row { row: Row, soft: Option<Soft>, angle: Option<Ident>, huber: Option<Huber>, span: Span },
+}
+
+/// `huber(k)` on a measurement row: beyond `|r| = k` (in the row's units)
+/// the residual is penalized linearly instead of quadratically.
+pub struct Huber {
+    pub keyword: Ident,
+    pub threshold: Expr,
 }
 
 /// A row: a plain expression, or a chain of comparisons.

@@ -339,6 +339,7 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
     let pc_soft = soft(&m.path);
     let (stage_angles, terminal_angles, nmeas) = (&m.stage_angles, &m.terminal_angles, m.nmeas);
     let tc_soft = soft(&m.terminal);
+    let meas_huber = floats(m.measurement_huber.iter().copied());
 
     quote! {
         #(#attrs)*
@@ -367,6 +368,7 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
             const STAGE_RESIDUAL_ANGLES: &'static [bool] = &[#(#stage_angles),*];
             const TERMINAL_RESIDUAL_ANGLES: &'static [bool] = &[#(#terminal_angles),*];
             const NMEAS: usize = #nmeas;
+            const MEASUREMENT_HUBER: &'static [f64] = #meas_huber;
             const PATH_LOWER: &'static [f64] = #pc_lo;
             const PATH_UPPER: &'static [f64] = #pc_hi;
             const PATH_SOFT: &'static [Option<::ocp_runtime::SoftPenalty>] = #pc_soft;

@@ -64,7 +64,7 @@ pub fn ocp(input: TokenStream) -> TokenStream {
 ///         der(y) = v * sin(theta) - x * wo;
 ///         der(theta) = w - wo;
 ///     }
-///     measurement { sqrt(sq(x) + sq(y)); angle atan2(y, x); }
+///     measurement { huber(0.05) sqrt(sq(x) + sq(y)); angle atan2(y, x); }
 ///     bounds { -0.25 <= v <= 0.6; }
 /// }
 /// ```
@@ -72,6 +72,10 @@ pub fn ocp(input: TokenStream) -> TokenStream {
 /// The model is an `OcpModel` whose controls are the inputs: the stage
 /// residual is the measurement rows then the inputs, the terminal residual
 /// the measurement rows (`NMEAS` of them); rows marked `angle` are wrapped.
+/// A row marked `huber(k)` has the Huber penalty instead of the square:
+/// linear beyond a residual of `k` (in the row's units), so that an outlier
+/// pulls the estimate by a bounded amount (`MEASUREMENT_HUBER`; the
+/// estimator reweights the row at every Gauss-Newton iteration).
 /// `ocp_runtime::Mhe` runs it with an arrival cost.
 #[proc_macro]
 pub fn mhe(input: TokenStream) -> TokenStream {
@@ -287,7 +291,7 @@ mod fuzz {
         for s in sources {
             walk(TokenStream::from_str(s).unwrap(), &mut pool);
         }
-        for extra in ["0", "-1", "1e400", "0.0", "x", "for", "in", "..", "<=", "==", "^", ";", "soft", "angle", "der", "next", "[", "]"] {
+        for extra in ["0", "-1", "1e400", "0.0", "x", "for", "in", "..", "<=", "==", "^", ";", "soft", "angle", "huber", "der", "next", "[", "]"] {
             if let Ok(ts) = TokenStream::from_str(extra) {
                 pool.extend(ts);
             }

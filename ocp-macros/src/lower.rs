@@ -73,6 +73,8 @@ pub struct Model {
     pub terminal_angles: Vec<bool>,
     /// Rows of the measurement function (`mhe!`), 0 for `ocp!`.
     pub nmeas: usize,
+    /// Huber threshold of each measurement row (infinite: plain least squares).
+    pub measurement_huber: Vec<f64>,
 }
 
 impl Model {
@@ -225,6 +227,7 @@ impl Lowerer {
         let mut term_angles = Vec::new();
         let mut meas = Vec::new();
         let mut meas_angles = Vec::new();
+        let mut meas_huber = Vec::new();
         let mut path = Vec::new();
         let mut terminal = Vec::new();
         let mut x_bounds: Vec<Option<(f64, f64)>> = vec![None; nx];
@@ -261,13 +264,13 @@ impl Lowerer {
                     }
                     match kind {
                         BlockKind::StageResidual => self.rows(body, Ctx::Stage("stage_residual"), &mut |l, stmt| {
-                            l.residual_row(stmt, Ctx::Stage("stage_residual"), &mut stage_res, &mut stage_angles)
+                            l.residual_row(stmt, Ctx::Stage("stage_residual"), &mut stage_res, &mut stage_angles, None)
                         }),
                         BlockKind::TerminalResidual => self.rows(body, Ctx::Terminal("terminal_residual"), &mut |l, stmt| {
-                            l.residual_row(stmt, Ctx::Terminal("terminal_residual"), &mut term_res, &mut term_angles)
+                            l.residual_row(stmt, Ctx::Terminal("terminal_residual"), &mut term_res, &mut term_angles, None)
                         }),
                         BlockKind::Measurement => self.rows(body, Ctx::Terminal("measurement"), &mut |l, stmt| {
-                            l.residual_row(stmt, Ctx::Terminal("measurement"), &mut meas, &mut meas_angles)
+                            l.residual_row(stmt, Ctx::Terminal("measurement"), &mut meas, &mut meas_angles, Some(&mut meas_huber))
                         }),
                         BlockKind::PathConstraints => self.rows(body, Ctx::Stage("path_constraints"), &mut |l, stmt| {
                             l.constraint_row(stmt, Ctx::Stage("path_constraints"), &mut path)
@@ -359,6 +362,7 @@ impl Lowerer {
             stage_angles,
             terminal_angles: term_angles,
             nmeas,
+            measurement_huber: meas_huber,
         })
     }
 
@@ -491,12 +495,32 @@ impl Lowerer {
         self.scopes.pop();
     }
 
-    fn residual_row(&mut self, stmt: &Stmt, ctx: Ctx, out: &mut Vec<Id>, angles: &mut Vec<bool>) {
+    /// `huber`: the thresholds of the measurement rows (`None` where
+    /// `huber(k)` is not allowed).
+    fn residual_row(&mut self, stmt: &Stmt, ctx: Ctx, out: &mut Vec<Id>, angles: &mut Vec<bool>, huber: Option<&mut Vec<f64>>) {
         match stmt {
-            Stmt::Row { row, soft: None, angle, .. } if row.parts.len() == 1 => {
+            Stmt::Row { row, soft: None, angle, huber: h, .. } if row.parts.len() == 1 => {
+                let threshold = match (h, &huber) {
+                    (None, _) => Some(f64::INFINITY),
+                    (Some(h), Some(_)) => match self.const_value(&h.threshold, "a Huber threshold") {
+                        Some(k) if k > 0.0 => Some(k),
+                        Some(k) => {
+                            self.errors.push(h.threshold.span(), format!("a Huber threshold must be positive, this is {k}"));
+                            None
+                        }
+                        None => None,
+                    },
+                    (Some(h), None) => {
+                        self.errors.push(h.keyword.span(), "`huber(k)` marks `mhe!` measurement rows, where the estimator reweights them");
+                        None
+                    }
+                };
                 if let Some(id) = self.expr(&row.parts[0], ctx) {
                     out.push(id);
                     angles.push(angle.is_some());
+                    if let Some(hs) = huber {
+                        hs.push(threshold.unwrap_or(f64::INFINITY));
+                    }
                 }
             }
             Stmt::Row { soft: Some(s), .. } => {
@@ -517,6 +541,10 @@ impl Lowerer {
         let (row, soft, span) = match stmt {
             Stmt::Row { angle: Some(a), .. } => {
                 self.errors.push(a.span(), "`angle` marks residual and measurement rows, not constraints");
+                return;
+            }
+            Stmt::Row { huber: Some(h), .. } => {
+                self.errors.push(h.keyword.span(), "`huber(k)` marks `mhe!` measurement rows, not constraints");
                 return;
             }
             Stmt::Row { row, soft, span, .. } => (row, soft, *span),
@@ -620,6 +648,10 @@ impl Lowerer {
 
     fn bound_row(&mut self, stmt: &Stmt, xb: &mut [Option<(f64, f64)>], ub: &mut [Option<(f64, f64)>]) {
         let (row, span) = match stmt {
+            Stmt::Row { huber: Some(h), .. } => {
+                self.errors.push(h.keyword.span(), "`huber(k)` marks `mhe!` measurement rows, not bounds");
+                return;
+            }
             Stmt::Row { angle: Some(a), .. } => {
                 self.errors.push(a.span(), "`angle` marks residual and measurement rows, not bounds");
                 return;

@@ -265,11 +265,27 @@ fn parse_stmt(input: ParseStream) -> syn::Result<Stmt> {
             input.parse::<Token![;]>()?;
             return Ok(Stmt::Equation { op, target, value });
         }
+        if op_s == "huber" && fork.peek(syn::token::Paren) {
+            input.parse::<Ident>()?;
+            let content;
+            parenthesized!(content in input);
+            let threshold: Expr = content.parse()?;
+            if !content.is_empty() {
+                return Err(content.error("expected `huber(k)` with one threshold"));
+            }
+            // The rest is a row, possibly `angle ..`.
+            return match parse_stmt(input)? {
+                Stmt::Row { row, soft: None, angle, huber: None, span } => {
+                    Ok(Stmt::Row { row, soft: None, angle, huber: Some(Huber { keyword: op, threshold }), span })
+                }
+                _ => Err(syn::Error::new(op.span(), "`huber(k)` goes before a measurement row: `huber(0.1) r;`")),
+            };
+        }
         if op_s == "soft" && fork.peek(syn::token::Paren) {
             input.parse::<Ident>()?;
             let soft = parse_soft(input, op)?;
             let (row, span) = parse_row(input)?;
-            return Ok(Stmt::Row { row, soft: Some(soft), angle: None, span });
+            return Ok(Stmt::Row { row, soft: Some(soft), angle: None, huber: None, span });
         }
         // `angle expr;`: an identifier followed by more than `;` or an operator.
         if op_s == "angle" && !fork.peek(Token![;]) && !fork.peek(syn::token::Paren) && !fork.peek(syn::token::Bracket)
@@ -278,11 +294,11 @@ fn parse_stmt(input: ParseStream) -> syn::Result<Stmt> {
         {
             input.parse::<Ident>()?;
             let (row, span) = parse_row(input)?;
-            return Ok(Stmt::Row { row, soft: None, angle: Some(op), span });
+            return Ok(Stmt::Row { row, soft: None, angle: Some(op), huber: None, span });
         }
     }
     let (row, span) = parse_row(input)?;
-    Ok(Stmt::Row { row, soft: None, angle: None, span })
+    Ok(Stmt::Row { row, soft: None, angle: None, huber: None, span })
 }
 
 fn parse_soft(input: ParseStream, keyword: Ident) -> syn::Result<Soft> {

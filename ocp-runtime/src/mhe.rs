@@ -20,7 +20,7 @@
 //! drifts (measured in the fault table of the Chapter 6 loop). A NaN or infinite reading is refused with
 //! [`SolverError::NonFinite`] and changes nothing.
 
-use crate::error::{check_input, SolverError};
+use crate::error::{check_input, check_len, SolverError};
 use crate::linalg::{gemm, gemm_nt, householder_qr_in_place, spd_inverse_in_place};
 use crate::model::OcpModel;
 use crate::rti::{wrap_angle, RtiSolver, StepReport};
@@ -72,6 +72,11 @@ pub struct Mhe<M: OcpModel> {
     samples: usize,
     meas_weight: DVector<f64>,
     input_weight: DVector<f64>,
+    /// Huber threshold of each measurement row (infinite: least squares).
+    huber: DVector<f64>,
+    /// The Huber weight factor `min(1, k / |r|)` of each measurement in the
+    /// window, from the latest iterate (1 for least-squares rows).
+    huber_scale: DMatrix<f64>,
     /// The arrival cost (x_hat, A).
     x_hat: DVector<f64>,
     a: DMatrix<f64>,
@@ -136,6 +141,8 @@ impl<M: OcpModel> Mhe<M> {
             samples: 0,
             meas_weight: DVector::from_column_slice(meas_weight),
             input_weight: DVector::from_column_slice(input_weight),
+            huber: DVector::from_fn(nm, |i, _| M::MEASUREMENT_HUBER.get(i).copied().unwrap_or(f64::INFINITY)),
+            huber_scale: DMatrix::from_element(nm, n + 1, 1.0),
             x_hat: DVector::zeros(nx),
             a: DMatrix::identity(nx, nx),
             covariance: DMatrix::identity(nx, nx),
@@ -168,6 +175,29 @@ impl<M: OcpModel> Mhe<M> {
     /// The window `N_E`.
     pub fn window(&self) -> usize {
         self.n
+    }
+
+    /// Overrides the Huber thresholds declared with `huber(k)`, one per
+    /// measurement row in the row's units; `f64::INFINITY` makes a row plain
+    /// least squares. Takes effect at the next update.
+    pub fn set_huber_thresholds(&mut self, k: &[f64]) -> Result<(), SolverError> {
+        check_len("Huber thresholds", M::NMEAS, k)?;
+        if k.iter().any(|&v| !(v > 0.0)) {
+            return Err(SolverError::Settings("a Huber threshold must be positive (or infinite)"));
+        }
+        self.huber.copy_from_slice(k);
+        Ok(())
+    }
+
+    /// The Huber thresholds in use.
+    pub fn huber_thresholds(&self) -> &[f64] {
+        self.huber.as_slice()
+    }
+
+    /// Measurements in the window that the Huber penalty currently treats
+    /// as outliers (residual beyond its threshold).
+    pub fn downweighted_measurements(&self) -> usize {
+        self.huber_scale.iter().filter(|&&s| s < 1.0).count()
     }
 
     /// Sets the online parameters of every stage.
@@ -219,6 +249,7 @@ impl<M: OcpModel> Mhe<M> {
             // Shift the window by one sample.
             self.y.as_mut_slice().copy_within(M::NMEAS.., 0);
             self.y_ok.copy_within(1.., 0);
+            self.huber_scale.as_mut_slice().copy_within(M::NMEAS.., 0);
             if n > 1 {
                 self.u.as_mut_slice().copy_within(M::NU.., 0);
                 self.u_ok.copy_within(1.., 0);
@@ -266,10 +297,22 @@ impl<M: OcpModel> Mhe<M> {
             }
             None => self.y_ok[n] = false,
         }
+        self.huber_scale.column_mut(n).fill(1.0);
         self.samples += 1;
-        self.write_window()?;
+        let robust = self.huber.iter().any(|k| k.is_finite());
+        if !robust {
+            self.huber_scale.fill(1.0);
+            self.write_window()?;
+        }
         let mut step = None;
         for _ in 0..self.settings.iterations {
+            // Huber by iteratively reweighted least squares: each Gauss-Newton
+            // iteration weighs a row by min(1, k / |r|) at the current iterate,
+            // which gives the Huber gradient exactly and its Gauss-Newton Hessian.
+            if robust {
+                self.reweight()?;
+                self.write_window()?;
+            }
             self.solver.prepare()?;
             let r = self.solver.feedback_estimation()?;
             step = Some(r);
@@ -281,6 +324,31 @@ impl<M: OcpModel> Mhe<M> {
         Ok(MheReport { step: step.expect("at least one iteration"), samples: self.samples.min(n + 1) })
     }
 
+    /// The Huber factors of every valid measurement at the current iterate.
+    fn reweight(&mut self) -> Result<(), SolverError> {
+        let (n, nm) = (self.n, M::NMEAS);
+        for k in 0..=n {
+            if !self.y_ok[k] {
+                continue;
+            }
+            let (x, p) = (self.solver.state(k), self.solver.parameters(k));
+            if k < n {
+                M::stage_residual(x, self.solver.control_at(k), p, self.r.as_mut_slice())?;
+            } else {
+                M::terminal_residual(x, p, &mut self.r.as_mut_slice()[..nm])?;
+            }
+            for i in 0..nm {
+                let mut r = self.r[i] - self.y[(i, k)];
+                if M::STAGE_RESIDUAL_ANGLES[i] {
+                    r = wrap_angle(r);
+                }
+                let k_i = self.huber[i];
+                self.huber_scale[(i, k)] = if r.abs() > k_i { k_i / r.abs() } else { 1.0 };
+            }
+        }
+        Ok(())
+    }
+
     /// References and weights of every stage from the window's samples.
     fn write_window(&mut self) -> Result<(), SolverError> {
         let (n, nm, nu) = (self.n, M::NMEAS, M::NU);
@@ -289,7 +357,7 @@ impl<M: OcpModel> Mhe<M> {
             let padded = k < first_real;
             for i in 0..nm {
                 self.yref[i] = self.y[(i, k)];
-                self.wdiag[i] = if self.y_ok[k] && !padded { self.meas_weight[i] } else { 0.0 };
+                self.wdiag[i] = if self.y_ok[k] && !padded { self.meas_weight[i] * self.huber_scale[(i, k)] } else { 0.0 };
             }
             if k == n {
                 self.wn.fill(0.0);
@@ -364,7 +432,7 @@ impl<M: OcpModel> Mhe<M> {
         }
         let angles = M::STAGE_RESIDUAL_ANGLES;
         for i in 0..nm {
-            let w = if self.y_ok[0] { self.meas_weight[i] } else { 0.0 };
+            let w = if self.y_ok[0] { self.meas_weight[i] * self.huber_scale[(i, 0)] } else { 0.0 };
             let v = w.sqrt();
             for j in 0..nx {
                 self.qr[(nx + i, j)] = v * self.jx[(i, j)];

@@ -123,6 +123,9 @@ pub trait OcpModel {
     /// (the first rows of the stage residual and all of the terminal one);
     /// 0 for `ocp!`.
     const NMEAS: usize;
+    /// Huber threshold of each measurement row (`huber(k)` in `mhe!`), in
+    /// the row's units; infinite for plain least squares. Empty for `ocp!`.
+    const MEASUREMENT_HUBER: &'static [f64] = &[];
 
     /// Lower ends of the path constraints.
     const PATH_LOWER: &'static [f64];

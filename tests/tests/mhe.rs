@@ -81,3 +81,65 @@ fn bad_readings_are_refused_and_lost_ones_are_skipped() {
     let pos_err = ((e[0] - xs[40][0]).powi(2) + (e[1] - xs[40][1]).powi(2) + (e[2] - xs[40][2]).powi(2)).sqrt();
     assert!(pos_err < 1e-3, "position error {pos_err} with lost packets");
 }
+
+/// Final position error after the exact run with one wild range reading
+/// (5 m too long) at sample `at`, for the MHE model `M`.
+fn error_after_outlier<M: OcpModel>(at: usize, iterations: usize) -> (f64, usize) {
+    let (xs, ys, us) = exact_run(at + 1);
+    let settings = MheSettings { iterations, ..MheSettings::default() };
+    let mut mhe = Mhe::<M>::new(settings, &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
+    for n in 0..ys.len() {
+        let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
+        let mut y = ys[n];
+        if n == at {
+            y[0] += 5.0;
+        }
+        mhe.update(Some(&y), u).unwrap();
+    }
+    let e = mhe.estimate();
+    let x = xs[at];
+    (((e[0] - x[0]).powi(2) + (e[1] - x[1]).powi(2) + (e[2] - x[2]).powi(2)).sqrt(), mhe.downweighted_measurements())
+}
+
+#[test]
+fn huber_rows_bound_the_pull_of_an_outlier() {
+    use generated_examples::models::RelativeMhe30Robust;
+    for iterations in [1, 5] {
+        let (plain, plain_down) = error_after_outlier::<RelativeMhe30>(35, iterations);
+        let (robust, robust_down) = error_after_outlier::<RelativeMhe30Robust>(35, iterations);
+        assert_eq!(plain_down, 0, "least-squares rows are never downweighted");
+        assert_eq!(robust_down, 1, "exactly the wild reading is downweighted");
+        // Least squares follows the 5 m error in proportion to its weight;
+        // the Huber penalty's pull is bounded by its threshold.
+        assert!(plain > 0.3, "least squares: {plain} m");
+        eprintln!("{iterations} iteration(s): position error {plain:.4} m (least squares), {robust:.4} m (Huber)");
+        assert!(robust < 0.05 && robust < plain / 10.0, "Huber: {robust} m against least squares {plain} m ({iterations} iterations)");
+    }
+}
+
+#[test]
+fn huber_thresholds_are_checked_and_infinite_ones_give_least_squares() {
+    use generated_examples::models::RelativeMhe30Robust;
+    let mut mhe = Mhe::<RelativeMhe30Robust>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    assert_eq!(mhe.huber_thresholds(), RelativeMhe30Robust::MEASUREMENT_HUBER);
+    assert!(matches!(mhe.set_huber_thresholds(&[0.1, 0.1]), Err(SolverError::Dimension { .. })));
+    assert!(matches!(mhe.set_huber_thresholds(&[0.1, -1.0, 0.1]), Err(SolverError::Settings(_))));
+    assert!(matches!(mhe.set_huber_thresholds(&[0.1, f64::NAN, 0.1]), Err(SolverError::Settings(_))));
+    mhe.set_huber_thresholds(&[f64::INFINITY; 3]).unwrap();
+    // With infinite thresholds the robust model is the plain one, to the bit.
+    let (_, ys, us) = exact_run(12);
+    let mut plain = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    run_with_range_errors(&mut plain, &ys, &us);
+    run_with_range_errors(&mut mhe, &ys, &us);
+    assert_eq!(plain.estimate(), mhe.estimate());
+}
+
+/// The exact readings with range errors of 0, 0.3 and 0.6 m in turn.
+fn run_with_range_errors<M: OcpModel>(mhe: &mut Mhe<M>, ys: &[[f64; 3]], us: &[[f64; 6]]) {
+    mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
+    for n in 0..ys.len() {
+        let y = [ys[n][0] + 0.3 * (n % 3) as f64, ys[n][1], ys[n][2]];
+        mhe.update(Some(&y), if n > 0 { Some(&us[n - 1][..]) } else { None }).unwrap();
+    }
+}

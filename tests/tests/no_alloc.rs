@@ -202,3 +202,38 @@ fn mhe_and_ekf_updates_allocate_nothing() {
     });
     assert_eq!((n, bytes), (0, 0), "MHE and EKF updates allocated");
 }
+
+#[test]
+fn huber_mhe_updates_allocate_nothing() {
+    use generated_examples::models::relative::{input_weights, measurement_weights};
+    use generated_examples::models::RelativeMhe30Robust;
+    use generated_examples::scenarios::chapter6::{measure, plant_step};
+    use ocp_runtime::{Mhe, MheSettings};
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let settings = MheSettings { iterations: 2, ..MheSettings::default() };
+    let mut mhe = Mhe::<RelativeMhe30Robust>::new(settings, &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    let (mut x, o, u, odo) = ([4.0, 1.0, 0.5, 0.3], [0.1, 0.0, 0.0, 0.0], [0.3, 0.0, 0.1], [0.3, 0.0, 0.1, 0.1, 0.0, 0.0]);
+    let mut a0 = [0.0; 16];
+    for i in 0..4 {
+        a0[i * 5] = 1.0;
+    }
+    mhe.initialize(&[3.9, 1.1, 0.5, 0.0], &a0).unwrap();
+    for _ in 0..35 {
+        plant_step(&mut x, &u, &o, 0.1);
+        mhe.update(Some(&measure(&x)), Some(&odo)).unwrap();
+    }
+    let mut y = measure(&x);
+    let (n, bytes) = count(|| {
+        for k in 0..5 {
+            plant_step(&mut x, &u, &o, 0.1);
+            y = measure(&x);
+            // An outlier among them, so that a row is reweighted.
+            if k == 2 {
+                y[0] += 3.0;
+            }
+            mhe.update(Some(&y), Some(&odo)).unwrap();
+        }
+    });
+    assert!(mhe.downweighted_measurements() > 0);
+    assert_eq!((n, bytes), (0, 0), "Huber MHE updates allocated");
+}

@@ -70,6 +70,9 @@ struct Args {
     /// Seed of the fault draws.
     #[arg(long, default_value_t = 7)]
     fault_seed: u64,
+    /// Huber measurement rows in the MHEs (3 sigma thresholds), against outliers (S1, S2).
+    #[arg(long)]
+    robust_mhe: bool,
     /// Run the fault table instead: the fault-free run and each fault in turn.
     #[arg(long)]
     fault_table: bool,
@@ -85,23 +88,30 @@ fn parse_burst(s: &str) -> Result<(f64, f64), Box<dyn Error>> {
 
 /// Prints one row per fault: the loop's figures next to the fault-free run.
 fn fault_table(base: &LoopConfig, seed: u64) -> Result<(), Box<dyn Error>> {
-    let cases: Vec<(&str, Faults)> = vec![
-        ("none", Faults::default()),
-        ("10% loss", Faults { measurement_loss: 0.1, odometry_loss: 0.1, ..Faults::default() }),
-        ("30% loss", Faults { measurement_loss: 0.3, odometry_loss: 0.3, ..Faults::default() }),
-        ("50% loss", Faults { measurement_loss: 0.5, odometry_loss: 0.5, ..Faults::default() }),
-        ("5% outliers", Faults { outlier_rate: 0.05, ..Faults::default() }),
-        ("2 s burst at 30 s", Faults { burst: Some((30.0, 2.0)), ..Faults::default() }),
-        ("odometry bias 0.02", Faults { odometry_bias: 0.02, ..Faults::default() }),
-        ("observer frozen at 20 s", Faults { freeze_observer_at: Some(20.0), ..Faults::default() }),
-        ("far initial estimate", Faults { far_initial_estimate: true, ..Faults::default() }),
+    let outliers = |rate| Faults { outlier_rate: rate, ..Faults::default() };
+    // (name, faults, Huber MHE)
+    let cases: Vec<(&str, Faults, bool)> = vec![
+        ("none", Faults::default(), false),
+        ("10% loss", Faults { measurement_loss: 0.1, odometry_loss: 0.1, ..Faults::default() }, false),
+        ("30% loss", Faults { measurement_loss: 0.3, odometry_loss: 0.3, ..Faults::default() }, false),
+        ("50% loss", Faults { measurement_loss: 0.5, odometry_loss: 0.5, ..Faults::default() }, false),
+        ("5% outliers", outliers(0.05), false),
+        ("10% outliers", outliers(0.1), false),
+        ("2 s burst at 30 s", Faults { burst: Some((30.0, 2.0)), ..Faults::default() }, false),
+        ("odometry bias 0.02", Faults { odometry_bias: 0.02, ..Faults::default() }, false),
+        ("observer frozen at 20 s", Faults { freeze_observer_at: Some(20.0), ..Faults::default() }, false),
+        ("far initial estimate", Faults { far_initial_estimate: true, ..Faults::default() }, false),
+        ("none, Huber MHE", Faults::default(), true),
+        ("5% outliers, Huber MHE", outliers(0.05), true),
+        ("10% outliers, Huber MHE", outliers(0.1), true),
+        ("30% loss, Huber MHE", Faults { measurement_loss: 0.3, odometry_loss: 0.3, ..Faults::default() }, true),
     ];
     println!(
         "\n{:<24} {:>15} {:>15} {:>11} {:>9} {:>9} {:>8} {:>8} {:>7}",
         "fault", "MHE est m|rad", "EKF est m|rad", "track m", "min pair", "min obs", "softened", "overruns", "QP fail"
     );
-    for (name, f) in cases {
-        let cfg = LoopConfig { faults: Faults { seed, ..f }, ..base.clone() };
+    for (name, f, robust_mhe) in cases {
+        let cfg = LoopConfig { faults: Faults { seed, ..f }, robust_mhe, ..base.clone() };
         let (_, s) = run(&cfg, |_, _| {})?;
         let mean = |v: &[(f64, f64)]| {
             let n = v.len().max(1) as f64;
@@ -125,7 +135,8 @@ fn fault_table(base: &LoopConfig, seed: u64) -> Result<(), Box<dyn Error>> {
             s.qp_failures.len()
         );
     }
-    println!("(estimation RMSE mean over robots after the first second; EKF tuned as the MHE, on the same readings, not used by the MPC)");
+    println!("(estimation RMSE mean over robots after the first second; EKF tuned as the MHE, on the same readings, not used by the MPC;");
+    println!(" Huber MHE: measurement rows penalized linearly beyond 3 sigma, --robust-mhe)");
     Ok(())
 }
 
@@ -321,6 +332,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         mpc_iterations: args.mpc_iterations,
         true_state_feedback: args.true_state,
         raw_observer_odometry: args.raw_observer_odometry,
+        robust_mhe: args.robust_mhe,
         faults,
     };
     if args.fault_table {

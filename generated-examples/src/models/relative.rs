@@ -25,7 +25,7 @@ pub fn input_weights() -> [f64; 6] {
 pub const NOISE_CASES: [(f64, f64); 3] = [(0.0068, 0.0036), (0.0167, 0.0175), (0.1466, 0.1)];
 
 macro_rules! relative_mhe {
-    ($(#[$doc:meta])* $name:ident, dt = $dt:tt, window = $n:tt) => {
+    ($(#[$doc:meta])* $name:ident, dt = $dt:tt, window = $n:tt $(, huber = [$kr:tt, $ka:tt])?) => {
         mhe! {
             $(#[$doc])*
             pub struct $name;
@@ -40,9 +40,9 @@ macro_rules! relative_mhe {
                 der(theta) = wz - wzo;
             }
             measurement {
-                sqrt(sq(x) + sq(y) + sq(z));
-                angle atan2(y, x);
-                angle atan2(z, sqrt(sq(x) + sq(y)));
+                $(huber($kr))? sqrt(sq(x) + sq(y) + sq(z));
+                $(huber($ka))? angle atan2(y, x);
+                $(huber($ka))? angle atan2(z, sqrt(sq(x) + sq(y)));
             }
             // (6.12): X on the states, U and W on the inputs.
             bounds {
@@ -68,6 +68,23 @@ relative_mhe!(
     /// S2, S3, S4: `delta = 0.1`, `N_E = 30`.
     RelativeMhe30, dt = 0.1, window = 30
 );
+relative_mhe!(
+    /// S1 with Huber measurement rows: thresholds of 3 sigma of the
+    /// Chapter 6 loop's noise (Table 6.1 case 2) by default; set others with
+    /// `Mhe::set_huber_thresholds`.
+    RelativeMhe20Robust, dt = 0.2, window = 20, huber = [0.05, 0.0525]
+);
+relative_mhe!(
+    /// S2 with Huber measurement rows: thresholds of 3 sigma of the
+    /// Chapter 6 loop's noise (Table 6.1 case 2) by default; set others with
+    /// `Mhe::set_huber_thresholds`.
+    RelativeMhe30Robust, dt = 0.1, window = 30, huber = [0.05, 0.0525]
+);
+
+/// Huber thresholds of `k` standard deviations for a noise case of Table 6.1.
+pub fn huber_thresholds(sigma_r: f64, sigma_angle: f64, k: f64) -> [f64; 3] {
+    [k * sigma_r, k * sigma_angle, k * sigma_angle]
+}
 
 /// The initial guess (6.14) from the first measurement `(r, phi, alpha)`:
 /// position in spherical coordinates, orientation 0.

@@ -5,8 +5,8 @@
 //! simulated plant. Scenarios S1, S2 (aerial) and S3 (ground).
 
 use super::chapter6::{plant_step, s1_observer, s1_references, Circle, Noise, Observer};
-use crate::models::relative::{initial_guess, input_weights, measurement_weights, NOISE_CASES};
-use crate::models::{AerialMpcS1, AerialMpcS2, GroundMhe30, GroundMpcS3, RelativeMhe20, RelativeMhe30};
+use crate::models::relative::{huber_thresholds, initial_guess, input_weights, measurement_weights, NOISE_CASES};
+use crate::models::{AerialMpcS1, AerialMpcS2, GroundMhe30, GroundMpcS3, RelativeMhe20, RelativeMhe20Robust, RelativeMhe30, RelativeMhe30Robust};
 use ocp_runtime::rti::wrap_angle;
 use ocp_runtime::{Ekf, Mhe, MheSettings, OcpModel, QpStatus, RtiSolver, SolverError, SolverSettings};
 use rand::rngs::StdRng;
@@ -60,6 +60,7 @@ impl LoopConfig {
             mpc_iterations: 1,
             true_state_feedback: false,
             raw_observer_odometry: false,
+            robust_mhe: false,
             faults: Faults::default(),
         }
     }
@@ -104,6 +105,9 @@ pub struct LoopConfig {
     /// speeds. The raw reading's yaw-rate noise (0.0873 rad/s) rotates the
     /// predicted relative frame by about 0.4 m/s at 5 m.
     pub raw_observer_odometry: bool,
+    /// Huber measurement rows in the MHEs (thresholds 3 sigma), against
+    /// outliers; S1 and S2 only (S3 stays least squares).
+    pub robust_mhe: bool,
     /// Faults to inject.
     pub faults: Faults,
 }
@@ -285,6 +289,8 @@ fn scenario_data(cfg: &LoopConfig) -> ScenarioData {
 /// Runs one scenario to the end; `progress` is called after every sample.
 pub fn run(cfg: &LoopConfig, progress: impl FnMut(usize, usize)) -> Result<(Vec<Sample>, Summary), SolverError> {
     match cfg.scenario {
+        Scenario::S1 if cfg.robust_mhe => run_with::<AerialMpcS1, RelativeMhe20Robust>(cfg, progress),
+        Scenario::S2 if cfg.robust_mhe => run_with::<AerialMpcS2, RelativeMhe30Robust>(cfg, progress),
         Scenario::S1 => run_with::<AerialMpcS1, RelativeMhe20>(cfg, progress),
         Scenario::S2 => run_with::<AerialMpcS2, RelativeMhe30>(cfg, progress),
         Scenario::S3 => run_with::<GroundMpcS3, GroundMhe30>(cfg, progress),
@@ -340,7 +346,11 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
     let ekf_in: Vec<f64> = in_w.iter().map(|w| (1.0 / w).sqrt()).collect();
     let ekf_meas: Vec<f64> = meas_w.iter().map(|w| (1.0 / w).sqrt()).collect();
     for _ in 0..m {
-        mhes.push(Mhe::<Est>::new(MheSettings::default(), meas_w, &in_w)?);
+        let mut mhe = Mhe::<Est>::new(MheSettings::default(), meas_w, &in_w)?;
+        if Est::MEASUREMENT_HUBER.iter().any(|k| k.is_finite()) {
+            mhe.set_huber_thresholds(&huber_thresholds(sigma_r, sigma_a, 3.0)[..nm])?;
+        }
+        mhes.push(mhe);
         ekfs.push(Ekf::<Est>::new(&ekf_in, &ekf_meas)?);
     }
     let mut last_u: Vec<Vec<f64>> = vec![vec![0.0; in_idx.len()]; m];
