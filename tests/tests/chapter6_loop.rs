@@ -38,3 +38,19 @@ fn short_s1_loop_survives_packet_loss_and_a_burst() {
     }
     assert!(s.min_pair_distance > s.pair_limit - 1e-3 && s.min_observer_distance > s.observer_limit - 1e-3);
 }
+
+#[test]
+fn huber_mhe_keeps_s1_estimates_through_outliers() {
+    use generated_examples::scenarios::loop6::Faults;
+    let faults = Faults { outlier_rate: 0.1, seed: 3, ..Faults::default() };
+    let plain = LoopConfig { steps: Some(100), faults: faults.clone(), ..LoopConfig::new(Scenario::S1) };
+    let robust = LoopConfig { robust_mhe: true, ..plain.clone() };
+    let (_, p) = run(&plain, |_, _| {}).unwrap();
+    let (_, r) = run(&robust, |_, _| {}).unwrap();
+    assert!(r.outliers > 10, "{} outliers", r.outliers);
+    let worst = |s: &generated_examples::scenarios::loop6::Summary| s.est_rmse.iter().map(|e| e.0).fold(0.0, f64::max);
+    eprintln!("S1, 100 steps, 10% outliers: worst estimation RMSE {:.3} m (least squares) against {:.3} m (Huber)", worst(&p), worst(&r));
+    assert!(worst(&r) < 0.12, "Huber MHE: worst estimation RMSE {} m under 10% outliers", worst(&r));
+    assert!(worst(&r) < 0.5 * worst(&p), "Huber {} m against least squares {} m", worst(&r), worst(&p));
+    assert!(r.min_pair_distance > r.pair_limit - 1e-3 && r.min_observer_distance > r.observer_limit - 1e-3);
+}
