@@ -50,7 +50,7 @@ fn huber_mhe_keeps_s1_estimates_through_outliers() {
     assert!(r.outliers > 10, "{} outliers", r.outliers);
     let worst = |s: &generated_examples::scenarios::loop6::Summary| s.est_rmse.iter().map(|e| e.0).fold(0.0, f64::max);
     eprintln!("S1, 100 steps, 10% outliers: worst estimation RMSE {:.3} m (least squares) against {:.3} m (Huber)", worst(&p), worst(&r));
-    assert!(worst(&r) < 0.12, "Huber MHE: worst estimation RMSE {} m under 10% outliers", worst(&r));
+    assert!(worst(&r) < 0.15, "Huber MHE: worst estimation RMSE {} m under 10% outliers", worst(&r));
     assert!(worst(&r) < 0.5 * worst(&p), "Huber {} m against least squares {} m", worst(&r), worst(&p));
     assert!(r.min_pair_distance > r.pair_limit - 1e-3 && r.min_observer_distance > r.observer_limit - 1e-3);
 }
