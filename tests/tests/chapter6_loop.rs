@@ -54,3 +54,28 @@ fn huber_mhe_keeps_s1_estimates_through_outliers() {
     assert!(worst(&r) < 0.5 * worst(&p), "Huber {} m against least squares {} m", worst(&r), worst(&p));
     assert!(r.min_pair_distance > r.pair_limit - 1e-3 && r.min_observer_distance > r.observer_limit - 1e-3);
 }
+
+#[test]
+fn infeasible_starts_and_crossing_references_keep_the_loop_running() {
+    use generated_examples::scenarios::loop6::Faults;
+    // Robot 2 starts 0.25 m from robot 1 (limit 0.45 m), robot 3 0.4 m from
+    // the observer (limit 0.525 m): the first QPs are infeasible as hard
+    // problems; softened, they give controls that separate the robots.
+    let faults = Faults { colliding_start: true, seed: 3, ..Faults::default() };
+    let cfg = LoopConfig { steps: Some(60), faults, ..LoopConfig::new(Scenario::S1) };
+    let (samples, s) = run(&cfg, |_, _| {}).unwrap();
+    assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
+    assert!(s.softened_steps > 0, "the status must say that constraints were softened");
+    assert!(samples[0].max_slack > 0.0, "the first step is softened");
+    assert!(s.min_pair_distance > 0.25 - 1e-3, "robots 1 and 2 came closer than they started: {} m", s.min_pair_distance);
+    let last = samples.last().unwrap();
+    let d12 = (0..3).map(|c| (last.truth[0][c] - last.truth[1][c]).powi(2)).sum::<f64>().sqrt();
+    assert!(d12 > s.pair_limit, "still {d12} m apart at the end");
+
+    // Robot 2 asked to fly robot 1's circle: the two stay apart all along.
+    let faults = Faults { crossing_references: true, seed: 3, ..Faults::default() };
+    let cfg = LoopConfig { steps: Some(100), faults, ..LoopConfig::new(Scenario::S2) };
+    let (_, s) = run(&cfg, |_, _| {}).unwrap();
+    assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
+    assert!(s.min_pair_distance > s.pair_limit - 0.05, "crossing references: {} m", s.min_pair_distance);
+}

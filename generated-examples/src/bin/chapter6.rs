@@ -67,6 +67,12 @@ struct Args {
     /// Fault: estimators start far from the truth.
     #[arg(long)]
     far_initial: bool,
+    /// Infeasible start: robot 2 inside 2 rc of robot 1, robot 3 inside rc + rp of the observer.
+    #[arg(long)]
+    colliding_start: bool,
+    /// Robot 2 gets robot 1's reference: the references force them through each other.
+    #[arg(long)]
+    crossing_references: bool,
     /// Seed of the fault draws.
     #[arg(long, default_value_t = 7)]
     fault_seed: u64,
@@ -101,14 +107,16 @@ fn fault_table(base: &LoopConfig, seed: u64) -> Result<(), Box<dyn Error>> {
         ("odometry bias 0.02", Faults { odometry_bias: 0.02, ..Faults::default() }, false),
         ("observer frozen at 20 s", Faults { freeze_observer_at: Some(20.0), ..Faults::default() }, false),
         ("far initial estimate", Faults { far_initial_estimate: true, ..Faults::default() }, false),
+        ("colliding start", Faults { colliding_start: true, ..Faults::default() }, false),
+        ("crossing references", Faults { crossing_references: true, ..Faults::default() }, false),
         ("none, Huber MHE", Faults::default(), true),
         ("5% outliers, Huber MHE", outliers(0.05), true),
         ("10% outliers, Huber MHE", outliers(0.1), true),
         ("30% loss, Huber MHE", Faults { measurement_loss: 0.3, odometry_loss: 0.3, ..Faults::default() }, true),
     ];
     println!(
-        "\n{:<24} {:>15} {:>15} {:>11} {:>9} {:>9} {:>8} {:>8} {:>7}",
-        "fault", "MHE est m|rad", "EKF est m|rad", "track m", "min pair", "min obs", "softened", "overruns", "QP fail"
+        "\n{:<24} {:>15} {:>15} {:>11} {:>9} {:>9} {:>8} {:>8} {:>7} {:>10}",
+        "fault", "MHE est m|rad", "EKF est m|rad", "track m", "min pair", "min obs", "softened", "overruns", "QP fail", "worst viol"
     );
     for (name, f, robust_mhe) in cases {
         let cfg = LoopConfig { faults: Faults { seed, ..f }, robust_mhe, ..base.clone() };
@@ -121,7 +129,7 @@ fn fault_table(base: &LoopConfig, seed: u64) -> Result<(), Box<dyn Error>> {
         let (kp, ka) = mean(&s.ekf_rmse);
         let (tp, _) = mean(&s.track_rmse);
         println!(
-            "{:<24} {:>6.3} | {:>6.3} {:>6.3} | {:>6.3} {:>11.3} {:>9.3} {:>9.3} {:>8} {:>8} {:>7}",
+            "{:<24} {:>6.3} | {:>6.3} {:>6.3} | {:>6.3} {:>11.3} {:>9.3} {:>9.3} {:>8} {:>8} {:>7} {:>10.3}",
             name,
             ep,
             ea,
@@ -132,11 +140,13 @@ fn fault_table(base: &LoopConfig, seed: u64) -> Result<(), Box<dyn Error>> {
             s.min_observer_distance,
             s.softened_steps,
             s.deadline_overruns,
-            s.qp_failures.len()
+            s.qp_failures.len(),
+            (s.pair_limit - s.min_pair_distance).max(s.observer_limit - s.min_observer_distance).max(0.0)
         );
     }
     println!("(estimation RMSE mean over robots after the first second; EKF tuned as the MHE, on the same readings, not used by the MPC;");
-    println!(" Huber MHE: measurement rows penalized linearly beyond 3 sigma, --robust-mhe)");
+    println!(" Huber MHE: measurement rows penalized linearly beyond 3 sigma, --robust-mhe;");
+    println!(" worst viol: how far the true distances came inside 2 rc or rc + rp, in m; softened: MPC steps whose solution had a positive collision slack)");
     Ok(())
 }
 
@@ -321,6 +331,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         odometry_bias: args.odometry_bias,
         freeze_observer_at: args.freeze_observer_at,
         far_initial_estimate: args.far_initial,
+        colliding_start: args.colliding_start,
+        crossing_references: args.crossing_references,
         seed: args.fault_seed,
     };
     let cfg = LoopConfig {

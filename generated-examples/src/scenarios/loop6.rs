@@ -43,6 +43,13 @@ pub struct Faults {
     pub freeze_observer_at: Option<f64>,
     /// Start every estimator 1 m off in x and y, 0.3 m in z, pi/2 in heading.
     pub far_initial_estimate: bool,
+    /// Infeasible start: robot 2 starts 0.25 m from robot 1 (inside `2 rc`)
+    /// and robot 3, where there is one, 0.4 m from the observer (inside
+    /// `rc + rp`).
+    pub colliding_start: bool,
+    /// Robot 2 is given robot 1's reference: the references force the two
+    /// through each other for the whole run.
+    pub crossing_references: bool,
     /// Seed of the fault draws.
     pub seed: u64,
 }
@@ -76,6 +83,8 @@ impl Faults {
             || self.odometry_bias != 0.0
             || self.freeze_observer_at.is_some()
             || self.far_initial_estimate
+            || self.colliding_start
+            || self.crossing_references
     }
 }
 
@@ -318,11 +327,28 @@ pub fn stacked_weights(robots: usize, aerial: bool) -> (Vec<f64>, Vec<f64>) {
     (w, wn)
 }
 
+/// The infeasibility faults: starts inside the collision limits, and
+/// references that ask two robots to be at the same place.
+fn apply_infeasibility(sc: &mut ScenarioData, f: &Faults) {
+    if f.colliding_start && sc.x0.len() > 1 {
+        let mut x = sc.x0[0];
+        x[1] += 0.25;
+        sc.x0[1] = x;
+        if sc.x0.len() > 2 {
+            sc.x0[2] = [0.4, 0.0, sc.x0[2][2].min(0.1), sc.x0[2][3]];
+        }
+    }
+    if f.crossing_references && sc.refs.len() > 1 {
+        sc.refs[1] = sc.refs[0];
+    }
+}
+
 fn run_with<Mpc: OcpModel, Est: OcpModel>(
     cfg: &LoopConfig,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<(Vec<Sample>, Summary), SolverError> {
-    let sc = scenario_data(cfg);
+    let mut sc = scenario_data(cfg);
+    apply_infeasibility(&mut sc, &cfg.faults);
     let lay = Layout { robots: sc.refs.len(), aerial: cfg.scenario != Scenario::S3 };
     let m = lay.robots;
     let delta = sc.delta;
@@ -487,8 +513,13 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
                     if k == n {
                         yref_n[kc * m + i] = v;
                     }
+                    // The first guess holds the initial state: linearized
+                    // there, the collision rows push robots that start too
+                    // close apart. (Linearized along the references, which
+                    // are far apart, they are inactive, and the first step
+                    // drove two robots through each other.)
                     if step == 0 && k <= n {
-                        guess_x[kc * m + i] = v;
+                        guess_x[kc * m + i] = x0[kc * m + i];
                     }
                 }
                 for (kc, &c) in lay.control_comps().iter().enumerate() {
