@@ -35,7 +35,9 @@ where
     }
 }
 
-/// `c = alpha a' b + beta c`.
+/// `c = alpha a' b + beta c`. Zero entries of `a` are skipped: with `a` a
+/// Jacobian (`A' P A`, `B' P B` in the Riccati recursion) most of the work
+/// would otherwise multiply structural zeros.
 pub fn gemm_tn<SA, SB, SC>(alpha: f64, a: &M<SA>, b: &M<SB>, beta: f64, c: &mut M<SC>)
 where
     SA: RawStorage<f64, Dyn, Dyn>,
@@ -44,12 +46,24 @@ where
 {
     debug_assert_eq!(a.nrows(), b.nrows());
     debug_assert_eq!((a.ncols(), b.ncols()), c.shape());
-    for j in 0..b.ncols() {
-        let bj = b.column(j);
-        for i in 0..a.ncols() {
-            let d = alpha * a.column(i).dot(&bj);
-            let cij = &mut c[(i, j)];
-            *cij = if beta == 0.0 { d } else { d + beta * *cij };
+    if beta != 1.0 {
+        for j in 0..c.ncols() {
+            for i in 0..c.nrows() {
+                let v = &mut c[(i, j)];
+                *v = if beta == 0.0 { 0.0 } else { beta * *v };
+            }
+        }
+    }
+    for i in 0..a.ncols() {
+        let ai = a.column(i);
+        for r in 0..a.nrows() {
+            let ari = alpha * ai[r];
+            if ari != 0.0 {
+                // Row i of c gets ari times row r of b.
+                for j in 0..b.ncols() {
+                    c[(i, j)] += ari * b[(r, j)];
+                }
+            }
         }
     }
 }
