@@ -218,7 +218,7 @@ mod fuzz {
             der(y) = v * sin(theta) - x * wo;
             der(theta) = w - wo;
         }
-        measurement { sqrt(sq(x) + sq(y)); angle atan2(y, x); }
+        measurement { huber(0.05) sqrt(sq(x) + sq(y)); huber(0.02) angle atan2(y, x); }
         bounds { -0.25 <= v <= 0.6; }
     "#;
 
