@@ -85,8 +85,12 @@ fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolver
     }
     let mut run = LatencyRun { min_pair_distance: f64::INFINITY, min_observer_distance: f64::INFINITY, ..Default::default() };
     let mut yref = vec![0.0; 21];
+    // The first guess holds the initial state and takes the reference
+    // controls: linearized along the references instead (far from the start),
+    // the first steps are worse (closed-loop cost 2714.9 against 2613.4 for
+    // S1 case 1) and the collision rows are inactive where they matter.
     for k in 0..=n {
-        mpc.set_state_guess(k, &xr[k])?;
+        mpc.set_state_guess(k, &x)?;
         if k < n {
             mpc.set_control_guess(k, &ur[k])?;
         }
