@@ -5,6 +5,7 @@ use generated_examples::models::unicycle::s5_weights;
 use generated_examples::scenarios::loop6::stacked_weights;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, UnicycleQuartic};
 use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
+use std::f64::consts::FRAC_PI_2;
 
 /// The QP paths: (label, form, solver).
 pub const PATHS: [(&str, QpForm, QpSolverKind); 3] = [
@@ -14,7 +15,7 @@ pub const PATHS: [(&str, QpForm, QpSolverKind); 3] = [
 ];
 
 /// S1/S2 initial state (x[0..3], y[0..3], z[0..3], theta[0..3]).
-pub const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.5708, 0.0, -1.5708];
+pub const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, FRAC_PI_2, 0.0, -FRAC_PI_2];
 /// The observing robot's speeds in S1 case 1.
 pub const S1_P: [f64; 5] = [0.1, 0.0, 0.0, 0.0, 0.0];
 

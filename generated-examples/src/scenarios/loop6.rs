@@ -5,6 +5,7 @@
 //! simulated plant. Scenarios S1, S2 (aerial) and S3 (ground).
 
 use super::chapter6::{plant_step, s1_observer, s1_references, Circle, Noise, Observer};
+use std::f64::consts::{FRAC_PI_2, PI};
 use crate::models::relative::{huber_thresholds, initial_guess, input_weights, measurement_weights, NOISE_CASES};
 use crate::models::{AerialMpcS1, AerialMpcS2, GroundMhe30, GroundMpcS3, RelativeMhe20, RelativeMhe20Robust, RelativeMhe30, RelativeMhe30Robust};
 use ocp_runtime::rti::wrap_angle;
@@ -417,7 +418,7 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
             let mut y4 = noise.measurement(&truth[i], &mut rng);
             use rand::Rng;
             if f.outlier_rate > 0.0 && fault_rng.gen::<f64>() < f.outlier_rate {
-                y4 = [fault_rng.gen_range(0.5..6.0), fault_rng.gen_range(-3.14..3.14), fault_rng.gen_range(-1.5..1.5)];
+                y4 = [fault_rng.gen_range(0.5..6.0), fault_rng.gen_range(-PI..PI), fault_rng.gen_range(-1.5..1.5)];
                 outliers += 1;
             }
             let y_lost = step > 0 && (in_burst || (f.measurement_loss > 0.0 && fault_rng.gen::<f64>() < f.measurement_loss));
@@ -430,7 +431,7 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
             if step == 0 {
                 let mut g = if lay.aerial { initial_guess(y).to_vec() } else { vec![y[0] * y[1].cos(), y[0] * y[1].sin(), 0.0] };
                 if f.far_initial_estimate {
-                    let offsets: &[f64] = if lay.aerial { &[1.0, 1.0, 0.3, 1.5708] } else { &[1.0, 1.0, 1.5708] };
+                    let offsets: &[f64] = if lay.aerial { &[1.0, 1.0, 0.3, FRAC_PI_2] } else { &[1.0, 1.0, FRAC_PI_2] };
                     for (v, o) in g.iter_mut().zip(offsets) {
                         *v += o;
                     }
