@@ -217,6 +217,172 @@ where
     }
 }
 
+/// Solves `L x = b` in place (forward substitution), `L` the lower
+/// triangle of `l` from [`cholesky_in_place`].
+pub fn solve_lower(l: &DMatrix<f64>, x: &mut [f64]) {
+    let n = l.nrows();
+    let ls = l.as_slice();
+    for j in 0..n {
+        let xj = x[j] / ls[j + j * n];
+        x[j] = xj;
+        if xj != 0.0 {
+            // Column j below the diagonal: contiguous.
+            for (xi, lij) in x[j + 1..n].iter_mut().zip(&ls[j * n + j + 1..(j + 1) * n]) {
+                *xi -= lij * xj;
+            }
+        }
+    }
+}
+
+/// Solves `L' x = b` in place (back substitution), `L` as in [`solve_lower`].
+pub fn solve_lower_t(l: &DMatrix<f64>, x: &mut [f64]) {
+    let n = l.nrows();
+    let ls = l.as_slice();
+    for i in (0..n).rev() {
+        let col = &ls[i * n + i + 1..(i + 1) * n];
+        let v = x[i] - dot(col, &x[i + 1..n]);
+        x[i] = v / ls[i + i * n];
+    }
+}
+
+/// `x' y` of two equal-length slices.
+#[inline]
+pub fn dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+/// `y += alpha x`.
+#[inline]
+pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+/// `y += A x` for a column-major `A` with `rows` rows (`a.len() / rows` columns).
+#[inline]
+pub fn gemv_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    for (col, &xj) in a.chunks_exact(rows).zip(x) {
+        if xj != 0.0 {
+            axpy(xj, col, y);
+        }
+    }
+}
+
+/// `y += A' x` for a column-major `A` with `rows` rows.
+#[inline]
+pub fn gemv_t_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    for (col, yj) in a.chunks_exact(rows).zip(y.iter_mut()) {
+        *yj += dot(col, x);
+    }
+}
+
+/// A matrix by its nonzero entries, column by column, rebuilt from a dense
+/// one without allocating (the buffers hold every entry). The Riccati
+/// recursion multiplies by the dynamics Jacobians `A_k`, `B_k` through it:
+/// in S1 they are 80-90% structural zeros.
+#[derive(Clone, Debug)]
+pub struct SparseCols {
+    nrows: usize,
+    ncols: usize,
+    col_ptr: Vec<usize>,
+    row: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl SparseCols {
+    /// Buffers for an `nrows x ncols` matrix.
+    pub fn new(nrows: usize, ncols: usize) -> Self {
+        SparseCols {
+            nrows,
+            ncols,
+            col_ptr: vec![0; ncols + 1],
+            row: Vec::with_capacity(nrows * ncols),
+            val: Vec::with_capacity(nrows * ncols),
+        }
+    }
+
+    /// Takes the nonzeros of `m` (same shape).
+    pub fn gather(&mut self, m: &DMatrix<f64>) {
+        debug_assert_eq!(m.shape(), (self.nrows, self.ncols));
+        self.row.clear();
+        self.val.clear();
+        for (j, col) in m.as_slice().chunks_exact(self.nrows).enumerate() {
+            self.col_ptr[j] = self.row.len();
+            for (i, &v) in col.iter().enumerate() {
+                if v != 0.0 {
+                    self.row.push(i);
+                    self.val.push(v);
+                }
+            }
+        }
+        self.col_ptr[self.ncols] = self.row.len();
+    }
+
+    #[inline]
+    fn col(&self, j: usize) -> (&[usize], &[f64]) {
+        let r = self.col_ptr[j]..self.col_ptr[j + 1];
+        (&self.row[r.clone()], &self.val[r])
+    }
+
+    /// `out = D S` for a dense column-major `D` with `rows` rows and
+    /// `self.nrows` columns; `out` has `rows` rows and `self.ncols` columns.
+    pub fn left_mul_into(&self, d: &[f64], rows: usize, out: &mut [f64]) {
+        for (j, oc) in out.chunks_exact_mut(rows).enumerate().take(self.ncols) {
+            oc.fill(0.0);
+            let (ri, vi) = self.col(j);
+            for (&l, &v) in ri.iter().zip(vi) {
+                axpy(v, &d[l * rows..(l + 1) * rows], oc);
+            }
+        }
+    }
+
+    /// `out += S' D` for a dense column-major `D` with `self.nrows` rows and
+    /// `cols` columns; `out` is column-major with leading dimension `ld`
+    /// (`self.ncols` rows of it are written, at row offset 0).
+    pub fn tr_mul_add(&self, d: &[f64], cols: usize, out: &mut [f64], ld: usize) {
+        let nr = self.nrows;
+        for c in 0..cols {
+            let dc = &d[c * nr..(c + 1) * nr];
+            let oc = &mut out[c * ld..c * ld + self.ncols];
+            for (i, o) in oc.iter_mut().enumerate() {
+                let (ri, vi) = self.col(i);
+                let mut acc = 0.0;
+                for (&l, &v) in ri.iter().zip(vi) {
+                    acc += v * dc[l];
+                }
+                *o += acc;
+            }
+        }
+    }
+
+    /// `y += S x`.
+    #[inline]
+    pub fn mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
+        for (j, &xj) in x.iter().enumerate().take(self.ncols) {
+            if xj != 0.0 {
+                let (ri, vi) = self.col(j);
+                for (&l, &v) in ri.iter().zip(vi) {
+                    y[l] += v * xj;
+                }
+            }
+        }
+    }
+
+    /// `y += S' x`.
+    #[inline]
+    pub fn tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate().take(self.ncols) {
+            let (ri, vi) = self.col(i);
+            let mut acc = 0.0;
+            for (&l, &v) in ri.iter().zip(vi) {
+                acc += v * x[l];
+            }
+            *yi += acc;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -255,5 +421,44 @@ mod tests {
         gemm_tn(-1.0, &a, &b2, 1.0, &mut c2);
         let want2 = -a.transpose() * &b2 + DMatrix::from_element(9, 4, 2.0);
         assert!((c2 - want2).amax() < 1e-12);
+    }
+
+    #[test]
+    fn sparse_and_triangular_kernels_match_nalgebra() {
+        let s = DMatrix::from_fn(6, 4, |i, j| if (i + 2 * j) % 3 == 0 { (i + j) as f64 - 2.5 } else { 0.0 });
+        let mut sp = SparseCols::new(6, 4);
+        sp.gather(&s);
+        let d = DMatrix::from_fn(5, 6, |i, j| (i * 2 + j) as f64 * 0.3 - 1.0);
+        let mut out = DMatrix::zeros(5, 4);
+        sp.left_mul_into(d.as_slice(), 5, out.as_mut_slice());
+        assert!((&out - &d * &s).amax() < 1e-12);
+        let e = DMatrix::from_fn(6, 3, |i, j| (i + 3 * j) as f64 * 0.1);
+        let mut acc = DMatrix::from_element(4, 3, 1.0);
+        sp.tr_mul_add(e.as_slice(), 3, acc.as_mut_slice(), 4);
+        assert!((&acc - (s.transpose() * &e + DMatrix::from_element(4, 3, 1.0))).amax() < 1e-12);
+        let x = nalgebra::DVector::from_fn(4, |i, _| i as f64 - 1.0);
+        let mut y = nalgebra::DVector::from_element(6, 0.5);
+        sp.mul_vec_add(x.as_slice(), y.as_mut_slice());
+        assert!((&y - (&s * &x + nalgebra::DVector::from_element(6, 0.5))).amax() < 1e-12);
+        let mut z = nalgebra::DVector::zeros(4);
+        sp.tr_mul_vec_add(y.as_slice(), z.as_mut_slice());
+        assert!((&z - s.transpose() * &y).amax() < 1e-12);
+        let b = DMatrix::from_fn(4, 4, |i, j| ((i * 5 + j * 3) % 4) as f64 + if i == j { 4.0 } else { 0.0 });
+        let spd = b.transpose() * &b;
+        let mut l = spd.clone();
+        assert!(cholesky_in_place(&mut l));
+        let rhs = [1.0, -2.0, 0.5, 3.0];
+        let mut v = rhs;
+        solve_lower(&l, &mut v);
+        solve_lower_t(&l, &mut v);
+        let want = spd.clone().cholesky().unwrap().solve(&nalgebra::DVector::from_column_slice(&rhs));
+        assert!((nalgebra::DVector::from_column_slice(&v) - want).amax() < 1e-12);
+        let mut g = nalgebra::DVector::zeros(6);
+        gemv_add(d.transpose().as_slice(), 6, &[1.0, 0.0, 2.0, -1.0, 0.5], g.as_mut_slice());
+        let want_g = d.transpose() * nalgebra::DVector::from_column_slice(&[1.0, 0.0, 2.0, -1.0, 0.5]);
+        assert!((&g - want_g).amax() < 1e-12);
+        let mut h = nalgebra::DVector::zeros(5);
+        gemv_t_add(d.transpose().as_slice(), 6, g.as_slice(), h.as_mut_slice());
+        assert!((&h - &d * &g).amax() < 1e-12);
     }
 }

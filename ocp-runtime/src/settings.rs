@@ -50,6 +50,13 @@ pub struct SolverSettings {
     /// cost ([`RtiSolver::set_arrival_cost`](crate::RtiSolver::set_arrival_cost)),
     /// as in moving horizon estimation. Needs [`QpSolverKind::RiccatiIpm`].
     pub free_initial_state: bool,
+    /// Tolerance of the Riccati interior-point method on its residuals and
+    /// mean complementarity. An RTI step needs no more than the accuracy
+    /// of its linearization; tighten it to compare QP back ends.
+    pub qp_tolerance: f64,
+    /// Warm start of the Riccati interior-point method from the previous
+    /// step's multipliers, shifted with the guess.
+    pub qp_warm_start: bool,
 }
 
 impl Default for SolverSettings {
@@ -65,6 +72,8 @@ impl Default for SolverSettings {
             levenberg_marquardt: 0.0,
             line_search: false,
             free_initial_state: false,
+            qp_tolerance: 1e-6,
+            qp_warm_start: true,
         }
     }
 }
@@ -114,6 +123,18 @@ impl SolverSettings {
         self
     }
 
+    /// Sets the Riccati interior-point method's tolerance.
+    pub fn qp_tolerance(mut self, tol: f64) -> Self {
+        self.qp_tolerance = tol;
+        self
+    }
+
+    /// Turns the Riccati interior-point method's warm start on or off.
+    pub fn qp_warm_start(mut self, on: bool) -> Self {
+        self.qp_warm_start = on;
+        self
+    }
+
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SolverError> {
         if self.horizon == Some(0) {
@@ -127,6 +148,9 @@ impl SolverSettings {
         }
         if self.free_initial_state && self.qp_solver != QpSolverKind::RiccatiIpm {
             return Err(SolverError::Settings("a free initial state needs QpSolverKind::RiccatiIpm"));
+        }
+        if !(self.qp_tolerance.is_finite() && self.qp_tolerance > 0.0) {
+            return Err(SolverError::Settings("qp_tolerance must be positive and finite"));
         }
         if !(self.levenberg_marquardt.is_finite() && self.levenberg_marquardt >= 0.0) {
             return Err(SolverError::Settings("levenberg_marquardt must be finite and not negative"));

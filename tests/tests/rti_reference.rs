@@ -101,7 +101,7 @@ fn unconstrained_rti_equals_lqr() {
     let n = Linear::HORIZON;
     let (xs, us) = lqr_controls(n);
     for form in all_paths() {
-        let mut s = RtiSolver::<Linear>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1)).unwrap();
+        let mut s = RtiSolver::<Linear>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1).qp_tolerance(1e-11)).unwrap();
         configure(&mut s);
         // A linear-quadratic problem is solved by one Gauss-Newton step, from any guess.
         s.set_control_guess(3, &[0.7, -0.2]).unwrap();
@@ -228,7 +228,7 @@ fn active_bounds_condensed_equals_sparse_equals_dense_reference() {
     assert!(active >= 2, "the reference should have active control bounds, has {active}");
     let mut sols = Vec::new();
     for form in all_paths() {
-        let mut s = RtiSolver::<LinearBounded>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1)).unwrap();
+        let mut s = RtiSolver::<LinearBounded>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1).qp_tolerance(1e-11)).unwrap();
         configure(&mut s);
         let rep = s.solve(&X0).unwrap();
         assert!(rep.last.step_taken, "{form:?}: {rep:?}");
@@ -284,7 +284,7 @@ ocp! {
 /// the same guess and state, so each step compares them on the same QP.
 fn assert_paths_agree<M: OcpModel>(x0: &[f64], p: &[f64], setup: &dyn Fn(&mut RtiSolver<M>), tol: f64) {
     let make = |form: (QpForm, QpSolverKind)| {
-        let mut s = RtiSolver::<M>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1)).unwrap();
+        let mut s = RtiSolver::<M>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1).qp_tolerance(1e-11)).unwrap();
         s.set_parameters_all(p).unwrap();
         setup(&mut s);
         s

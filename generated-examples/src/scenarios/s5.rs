@@ -79,7 +79,11 @@ impl S5Result {
 }
 
 fn configure<M: OcpModel>(c: &S5Config) -> Result<RtiSolver<M>, SolverError> {
+    // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
+    // a cold start, as the results in the closing notes of issue 6 were.
     let settings = SolverSettings::default()
+        .qp_tolerance(1e-11)
+        .qp_warm_start(false)
         .horizon(c.horizon)
         .kkt_tolerance(c.kkt_tolerance)
         .max_iterations(c.max_iterations)

@@ -143,7 +143,11 @@ pub fn run(c: &S6Config) -> Result<S6Result, SolverError> {
 /// [`run`] for another declaration of the same problem (four states, three
 /// controls, the residual rows of (4.9)): to compare treatments of `Z_eps`.
 pub fn run_with<M: OcpModel>(c: &S6Config) -> Result<S6Result, SolverError> {
+    // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
+    // a cold start, as the results in the closing notes of issue 6 were.
     let settings = SolverSettings::default()
+        .qp_tolerance(1e-11)
+        .qp_warm_start(false)
         .horizon(HORIZON)
         .kkt_tolerance(c.kkt_tolerance)
         .max_iterations(c.max_iterations)

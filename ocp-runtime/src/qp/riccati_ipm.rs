@@ -17,8 +17,16 @@
 //! (cost `l2 s^2 / 2 + l1 s / 2` in QP units) is eliminated per stage by a
 //! rank-one Schur complement before the recursion, and recovered after it.
 
-use crate::rti::{Linearization, RowKind, Rows};
-use crate::linalg::{cholesky_in_place, solve_lower_upper};
+//!
+//! The data layout is chosen for the iterations: the rows' coefficients are
+//! gathered once per solve into one compressed-row matrix over each stage's
+//! `(x_k, u_k)`, the dynamics Jacobians into compressed columns (their
+//! structural zeros are skipped), and each stage's modified Hessian is one
+//! dense `(nx + nu)^2` block. Every loop of an iteration is then over
+//! contiguous slices.
+
+use crate::linalg::{axpy, cholesky_in_place, gemv_add, gemv_t_add, solve_lower, solve_lower_t, SparseCols};
+use crate::rti::{Linearization, Row, RowKind, Rows};
 use nalgebra::{DMatrix, DVector};
 
 /// Settings of the interior-point iterations.
@@ -28,13 +36,24 @@ pub struct IpmSettings {
     pub max_iterations: usize,
     /// Tolerance on residuals and on the mean complementarity.
     pub tolerance: f64,
+    /// Start from the last solve's multipliers (shifted by
+    /// [`RiccatiIpm::shift_multipliers`]) instead of all ones, after a
+    /// usable solve; slacks and multipliers are kept at least
+    /// [`WARM_START_FLOOR`] from the boundary.
+    pub warm_start: bool,
 }
 
 impl Default for IpmSettings {
     fn default() -> Self {
-        IpmSettings { max_iterations: 60, tolerance: 1e-11 }
+        IpmSettings { max_iterations: 60, tolerance: 1e-11, warm_start: false }
     }
 }
+
+/// How far from zero a warm start keeps every row slack and multiplier: an
+/// interior point needs room to move, and a multiplier at 0 could not grow
+/// back in a few iterations. Chosen on S1 (`latency`): 1e-3 took median 3
+/// iterations at tolerance 1e-6, 1 took 4, a cold start 12.
+pub const WARM_START_FLOOR: f64 = 1e-3;
 
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,6 +70,96 @@ pub enum IpmStatus {
     Failed,
 }
 
+/// No slack relaxes the row.
+const NO_SLACK: usize = usize::MAX;
+
+/// Where a row's coefficients come from.
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    /// A bound: coefficient 1 on one variable.
+    Unit,
+    /// Path constraint `i` of stage `k`.
+    Path { k: usize, i: usize },
+    /// Terminal constraint `i`.
+    Terminal { i: usize },
+    /// A slack's own row `-s <= 0`: no stage variable.
+    Nothing,
+}
+
+/// The rows `C` over the stage variables, in compressed rows. Row `r` has
+/// its entries `ptr[r]..ptr[r + 1]`, those on `x_k` first (up to `mid[r]`),
+/// each with its column in `(x_k, u_k)`, its offset into the column-major
+/// storage of `x` (`nx x (N + 1)`) or `u` (`nu x N`), and its value, the
+/// row's sign (`-1` for a lower side) included. A row's slack enters as `-s_j`.
+struct RowMatrix {
+    ptr: Vec<usize>,
+    mid: Vec<usize>,
+    col: Vec<usize>,
+    off: Vec<usize>,
+    val: Vec<f64>,
+    stage: Vec<usize>,
+    slack: Vec<usize>,
+    sign: Vec<f64>,
+    source: Vec<Source>,
+}
+
+impl RowMatrix {
+    /// `C_r z` for `z` given by its `x` and `u` storage, the slack apart.
+    #[inline]
+    fn dot(&self, r: usize, xs: &[f64], us: &[f64]) -> f64 {
+        let (a, m, b) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
+        let mut acc = 0.0;
+        for e in a..m {
+            acc += self.val[e] * xs[self.off[e]];
+        }
+        for e in m..b {
+            acc += self.val[e] * us[self.off[e]];
+        }
+        acc
+    }
+
+    /// `g += w C_r'` into the storage of `gx` (like `x`) and `gu` (like `u`).
+    #[inline]
+    fn add_to(&self, r: usize, w: f64, gx: &mut [f64], gu: &mut [f64]) {
+        let (a, m, b) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
+        for e in a..m {
+            gx[self.off[e]] += w * self.val[e];
+        }
+        for e in m..b {
+            gu[self.off[e]] += w * self.val[e];
+        }
+    }
+
+    /// `H += alpha C_r' C_r` on a stage's column-major `nz x nz` block.
+    #[inline]
+    fn add_outer(&self, r: usize, alpha: f64, h: &mut [f64], nz: usize) {
+        let range = self.ptr[r]..self.ptr[r + 1];
+        for e1 in range.clone() {
+            let (c1, v1) = (self.col[e1], alpha * self.val[e1]);
+            for e2 in range.clone() {
+                h[self.col[e2] + c1 * nz] += v1 * self.val[e2];
+            }
+        }
+    }
+
+    /// Takes the coefficients of the linearization.
+    fn gather(&mut self, lin: &Linearization, nx: usize) {
+        for r in 0..self.stage.len() {
+            let sg = self.sign[r];
+            for e in self.ptr[r]..self.ptr[r + 1] {
+                let j = self.col[e];
+                self.val[e] = sg * match self.source[r] {
+                    Source::Unit => 1.0,
+                    Source::Path { k, i } if j < nx => lin.g_x[k][(i, j)],
+                    Source::Path { k, i } => lin.g_u[k][(i, j - nx)],
+                    Source::Terminal { i } => lin.g_n_x[(i, j)],
+                    Source::Nothing => 0.0,
+                };
+            }
+        }
+    }
+}
+
 /// The solver: every buffer for one problem's dimensions and rows.
 pub struct RiccatiIpm {
     nx: usize,
@@ -61,12 +170,9 @@ pub struct RiccatiIpm {
     /// Cholesky factor of `P_0` when the initial state is free.
     chol0: DMatrix<f64>,
     settings: IpmSettings,
-    /// Stage of each row.
-    row_stage: Vec<usize>,
-    /// Per row, the entries of `(x_k, u_k)` it depends on (compile-time sparsity).
-    row_nz: Vec<Vec<usize>>,
-    /// Rows of each stage (including slack rows of that stage's slacks).
-    stage_rows: Vec<Vec<usize>>,
+    c: RowMatrix,
+    /// Per stage, the rows without a slack (the soft ones enter with their slack).
+    stage_plain_rows: Vec<Vec<usize>>,
     /// Slacks of each stage.
     stage_slacks: Vec<Vec<usize>>,
     /// The upper (`g - s <= hi`) and lower (`-g - s <= -lo`) rows each slack
@@ -74,6 +180,9 @@ pub struct RiccatiIpm {
     slack_upper: Vec<Option<usize>>,
     slack_lower: Vec<Option<usize>>,
     slack_row: Vec<usize>,
+    /// The row whose coefficients are the constraint's `g` (times `slack_ref_sign`).
+    slack_ref: Vec<usize>,
+    slack_ref_sign: Vec<f64>,
     slack_l1: Vec<f64>,
     slack_l2: Vec<f64>,
     // Iterates: the step z = (x, u, s) with x_0 fixed, the row slacks t and multipliers lambda.
@@ -109,31 +218,36 @@ pub struct RiccatiIpm {
     g0x: DMatrix<f64>,
     g0u: DMatrix<f64>,
     g0s: DVector<f64>,
-    // Modified blocks and the Riccati recursion.
-    qt: Vec<DMatrix<f64>>,
-    st: Vec<DMatrix<f64>>,
-    rt: Vec<DMatrix<f64>>,
+    /// The dynamics Jacobians without their zeros, per stage.
+    a_sp: Vec<SparseCols>,
+    b_sp: Vec<SparseCols>,
+    /// Per stage, the Hessian with the rows' `C' Sigma C` and the slacks
+    /// eliminated, `[Q S; S' R]` in one `nz x nz` block.
+    hess: Vec<DMatrix<f64>>,
     gx: DMatrix<f64>,
     gu: DMatrix<f64>,
+    // The Riccati recursion: P_k, p_k, the Cholesky factor L_k of
+    // R + B'PB, Y_k' = (S + A'PB) L_k^-T (`nx x nu`), and the feedforward
+    // of the last vector pass.
     p: Vec<DMatrix<f64>>,
     pv: DMatrix<f64>,
     chol: Vec<DMatrix<f64>>,
-    gain: Vec<DMatrix<f64>>,
+    ylt: Vec<DMatrix<f64>>,
     kff: DMatrix<f64>,
     slack_d: DVector<f64>,
-    /// Per slack: the constraint's coefficients `g` on `(x_k, u_k)`.
-    slack_v: DMatrix<f64>,
-    /// Per slack: `w_u + w_l + w_s - l1 / 2`.
+    /// Per slack: `g_s = g0_s - w_u - w_l - w_s`.
     slack_omega: DVector<f64>,
     pa: DMatrix<f64>,
     pb: DMatrix<f64>,
-    se: Vec<DMatrix<f64>>,
     h: DVector<f64>,
     ru: DVector<f64>,
-    cvec: DVector<f64>,
+    /// Per row, the row one stage later in the same place (itself where the
+    /// stages differ): the warm start shifts the multipliers by it, as the
+    /// RTI solver shifts its guess.
+    shift_src: Vec<usize>,
     /// Iterations of the last solve.
     pub iterations: u32,
-    /// The last solve's multipliers, one per row.
+    /// How the last solve ended.
     pub status: IpmStatus,
 }
 
@@ -151,39 +265,83 @@ impl RiccatiIpm {
     ) -> Self {
         let m = rows.len();
         let ns = rows.slacks.len();
+        let nz = nx + nu;
         let mut row_stage = vec![0; m];
-        let mut stage_rows = vec![Vec::new(); n + 1];
         let mut slack_stage = vec![0; ns];
         let mut slack_upper = vec![None; ns];
         let mut slack_lower = vec![None; ns];
         let mut slack_row = vec![0; ns];
+        let mut stage_plain_rows = vec![Vec::new(); n + 1];
+        let mut stage_slacks = vec![Vec::new(); n + 1];
+        let mut source = vec![Source::Nothing; m];
         for (r, row) in rows.rows.iter().enumerate() {
             let k = match row.kind {
-                RowKind::Control { k, .. } | RowKind::State { k, .. } | RowKind::Path { k, .. } => k,
-                RowKind::Terminal { .. } => n,
+                RowKind::Control { k, .. } | RowKind::State { k, .. } => {
+                    source[r] = Source::Unit;
+                    k
+                }
+                RowKind::Path { k, i } => {
+                    source[r] = Source::Path { k, i };
+                    k
+                }
+                RowKind::Terminal { i } => {
+                    source[r] = Source::Terminal { i };
+                    n
+                }
                 RowKind::Slack { .. } => continue,
             };
             row_stage[r] = k;
-            stage_rows[k].push(r);
-            if let Some(j) = row.slack {
-                slack_stage[j] = k;
-                if row.upper {
-                    slack_upper[j] = Some(r);
-                } else {
-                    slack_lower[j] = Some(r);
+            match row.slack {
+                Some(j) => {
+                    slack_stage[j] = k;
+                    if row.upper {
+                        slack_upper[j] = Some(r);
+                    } else {
+                        slack_lower[j] = Some(r);
+                    }
                 }
+                None => stage_plain_rows[k].push(r),
             }
         }
-        let mut stage_slacks = vec![Vec::new(); n + 1];
         for (r, row) in rows.rows.iter().enumerate() {
             if let RowKind::Slack { j } = row.kind {
-                let k = slack_stage[j];
-                row_stage[r] = k;
-                stage_rows[k].push(r);
+                row_stage[r] = slack_stage[j];
                 slack_row[j] = r;
-                stage_slacks[k].push(j);
+                stage_slacks[slack_stage[j]].push(j);
             }
         }
+        // Compressed rows; a slack's defining row is its upper one if it has both.
+        let (mut ptr, mut mid, mut col, mut off) = (vec![0], Vec::with_capacity(m), Vec::new(), Vec::new());
+        for (r, nzs) in row_nz.iter().enumerate() {
+            let k = row_stage[r];
+            let mut sorted = nzs.clone();
+            sorted.sort_unstable();
+            let mut first_u = None;
+            for &j in &sorted {
+                if j >= nx && first_u.is_none() {
+                    first_u = Some(col.len());
+                }
+                col.push(j);
+                off.push(if j < nx { j + k * nx } else { j - nx + k * nu });
+            }
+            mid.push(first_u.unwrap_or(col.len()));
+            ptr.push(col.len());
+        }
+        let slack_ref: Vec<usize> = (0..ns).map(|j| slack_upper[j].or(slack_lower[j]).unwrap_or(slack_row[j])).collect();
+        let slack_ref_sign = (0..ns).map(|j| if slack_upper[j].is_some() { 1.0 } else { -1.0 }).collect();
+        let shift_src = shift_map(rows, n);
+        let nnz = col.len();
+        let c = RowMatrix {
+            ptr,
+            mid,
+            col,
+            off,
+            val: vec![0.0; nnz],
+            stage: row_stage,
+            slack: rows.rows.iter().map(|row| row.slack.unwrap_or(NO_SLACK)).collect(),
+            sign: rows.rows.iter().map(|row| if row.upper { 1.0 } else { -1.0 }).collect(),
+            source,
+        };
         let mats = |r: usize, c: usize, count: usize| (0..count).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
         RiccatiIpm {
             nx,
@@ -192,13 +350,14 @@ impl RiccatiIpm {
             free_x0,
             chol0: DMatrix::zeros(nx, nx),
             settings,
-            row_stage,
-            row_nz,
-            stage_rows,
+            c,
+            stage_plain_rows,
             stage_slacks,
             slack_upper,
             slack_lower,
             slack_row,
+            slack_ref,
+            slack_ref_sign,
             slack_l1: rows.slacks.iter().map(|s| s.penalty.l1).collect(),
             slack_l2: rows.slacks.iter().map(|s| s.penalty.l2.max(1e-8)).collect(),
             x: DMatrix::zeros(nx, n + 1),
@@ -223,84 +382,36 @@ impl RiccatiIpm {
             g0x: DMatrix::zeros(nx, n + 1),
             g0u: DMatrix::zeros(nu, n),
             g0s: DVector::zeros(ns),
-            qt: mats(nx, nx, n + 1),
-            st: mats(nx, nu, n),
-            rt: mats(nu, nu, n),
+            a_sp: (0..n).map(|_| SparseCols::new(nx, nx)).collect(),
+            b_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
+            hess: mats(nz, nz, n + 1),
             gx: DMatrix::zeros(nx, n + 1),
             gu: DMatrix::zeros(nu, n),
             p: mats(nx, nx, n + 1),
             pv: DMatrix::zeros(nx, n + 1),
             chol: mats(nu, nu, n),
-            gain: mats(nu, nx, n),
+            ylt: mats(nx, nu, n),
             kff: DMatrix::zeros(nu, n),
             slack_d: DVector::zeros(ns),
-            slack_v: DMatrix::zeros(nx + nu, ns),
             slack_omega: DVector::zeros(ns),
             pa: DMatrix::zeros(nx, nx),
             pb: DMatrix::zeros(nx, nu),
-            se: mats(nu, nx, n),
             h: DVector::zeros(nx),
             ru: DVector::zeros(nu),
-            cvec: DVector::zeros(nx + nu),
+            shift_src,
             iterations: 0,
             status: IpmStatus::Failed,
         }
     }
 
-    /// Writes row `r`'s coefficients on `(x_k, u_k)` into `c` at the row's
-    /// nonzeros (`row_nz[r]`), apart from its slack; the other entries of `c`
-    /// are left as they are, and every reader reads only those nonzeros.
-    /// Returns false for slack rows.
-    #[inline]
-    fn coef(&self, r: usize, rows: &Rows, lin: &Linearization, c: &mut DVector<f64>) -> bool {
-        let nx = self.nx;
-        let row = rows.rows[r];
-        let sg = if row.upper { 1.0 } else { -1.0 };
-        match row.kind {
-            RowKind::Control { i, .. } => c[nx + i] = sg,
-            RowKind::State { i, .. } => c[i] = sg,
-            RowKind::Path { k, i } => {
-                for &j in &self.row_nz[r] {
-                    c[j] = sg * if j < nx { lin.g_x[k][(i, j)] } else { lin.g_u[k][(i, j - nx)] };
-                }
-            }
-            RowKind::Terminal { i } => {
-                for &j in &self.row_nz[r] {
-                    c[j] = sg * lin.g_n_x[(i, j)];
-                }
-            }
-            RowKind::Slack { .. } => return false,
-        }
-        true
-    }
-
-    /// `C z` for the iterate `(x, u, s)` given as arguments.
-    fn apply_c(&mut self, rows: &Rows, lin: &Linearization, which_plus: bool) {
-        let (nx, n) = (self.nx, self.n);
-        for r in 0..rows.len() {
-            let row = rows.rows[r];
-            let sg = if row.upper { 1.0 } else { -1.0 };
-            let (x, u, s) = if which_plus { (&self.xp, &self.up, &self.sp) } else { (&self.x, &self.u, &self.s) };
-            let mut v = match row.kind {
-                RowKind::Control { k, i } => sg * u[(i, k)],
-                RowKind::State { k, i } => sg * x[(i, k)],
-                RowKind::Path { k, i } => {
-                    let mut acc = 0.0;
-                    for &j in &self.row_nz[r] {
-                        acc += if j < nx { lin.g_x[k][(i, j)] * x[(j, k)] } else { lin.g_u[k][(i, j - nx)] * u[(j - nx, k)] };
-                    }
-                    sg * acc
-                }
-                RowKind::Terminal { i } => {
-                    let mut acc = 0.0;
-                    for &j in &self.row_nz[r] {
-                        acc += lin.g_n_x[(i, j)] * x[(j, n)];
-                    }
-                    sg * acc
-                }
-                RowKind::Slack { .. } => 0.0,
-            };
-            if let Some(j) = row.slack {
+    /// `C z - s` for the iterate (`plus`: the Newton step `(xp, up, sp)`).
+    fn apply_c(&mut self, plus: bool) {
+        let (x, u, s) = if plus { (&self.xp, &self.up, &self.sp) } else { (&self.x, &self.u, &self.s) };
+        let (xs, us) = (x.as_slice(), u.as_slice());
+        for r in 0..self.cz.len() {
+            let mut v = self.c.dot(r, xs, us);
+            let j = self.c.slack[r];
+            if j != NO_SLACK {
                 v -= s[j];
             }
             self.cz[r] = v;
@@ -310,83 +421,81 @@ impl RiccatiIpm {
     /// The modified Hessian blocks for the current `sigma`, with the slacks
     /// eliminated, then the Riccati factorization. Returns false if a
     /// factor is not positive definite.
-    fn factorize(&mut self, rows: &Rows, lin: &Linearization) -> bool {
-        let (nx, _nu, n) = (self.nx, self.nu, self.n);
-        let mut c = std::mem::replace(&mut self.cvec, DVector::zeros(0));
+    fn factorize(&mut self, lin: &Linearization) -> bool {
+        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let nz = nx + nu;
         for k in 0..=n {
-            self.qt[k].copy_from(&lin.q_xx[k]);
+            let h = &mut self.hess[k];
+            h.view_mut((0, 0), (nx, nx)).copy_from(&lin.q_xx[k]);
             if k < n {
-                self.st[k].copy_from(&lin.s_xu[k]);
-                self.rt[k].copy_from(&lin.r_uu[k]);
+                h.view_mut((0, nx), (nx, nu)).copy_from(&lin.s_xu[k]);
+                h.view_mut((nx, 0), (nu, nx)).tr_copy_from(&lin.s_xu[k]);
+                h.view_mut((nx, nx), (nu, nu)).copy_from(&lin.r_uu[k]);
             }
-            for idx in 0..self.stage_rows[k].len() {
-                let r = self.stage_rows[k][idx];
-                let sr = self.sigma[r];
-                if rows.rows[r].slack.is_some() {
-                    continue; // soft rows and slack rows: with their slack below
-                }
-                match rows.rows[r].kind {
-                    // Unit rows add to the diagonal.
-                    RowKind::Control { i, .. } if rows.rows[r].slack.is_none() => self.rt[k][(i, i)] += sr,
-                    RowKind::State { i, .. } if rows.rows[r].slack.is_none() => self.qt[k][(i, i)] += sr,
-                    RowKind::Slack { .. } => {}
-                    _ => {
-                        self.coef(r, rows, lin, &mut c);
-                        self.add_outer(k, r, &c, sr);
-                    }
-                }
+            let hs = h.as_mut_slice();
+            for &r in &self.stage_plain_rows[k] {
+                self.c.add_outer(r, self.sigma[r], hs, nz);
             }
             // Soft rows with their slack eliminated: for the constraint row
             // `g' y` with upper multiplier ratio a and lower b, the Schur
             // complement `sum sigma c c' - v v' / D` equals
             // `((a + b)(l2 + sigma_s) + 4 a b) / D  g g'`, a form without the
             // cancellation of the former once a or b is huge.
-            for idx in 0..self.stage_slacks[k].len() {
-                let j = self.stage_slacks[k][idx];
-                let (a, b) = self.slack_sigmas(j);
+            for &j in &self.stage_slacks[k] {
+                let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
                 let base = self.slack_l2[j] + self.sigma[self.slack_row[j]];
                 let d = base + a + b;
                 self.slack_d[j] = d;
-                self.slack_g(j, rows, lin, &mut c);
-                self.slack_v.column_mut(j).copy_from(&c);
-                let r = self.slack_any_row(j);
-                self.add_outer(k, r, &c, ((a + b) * base + 4.0 * a * b) / d);
+                self.c.add_outer(self.slack_ref[j], ((a + b) * base + 4.0 * a * b) / d, hs, nz);
             }
         }
-        self.cvec = c;
 
-        // Riccati: P_N = Q_N; for k = N-1..0: Re = R + B'PB, Se = S' + B'PA,
-        // K = -Re^-1 Se, P_k = Q + A'PA + Se'K.
-        self.p[n].copy_from(&self.qt[n]);
+        // Riccati: P_N = Q_N; for k = N-1..0: L L' = R + B'PB,
+        // Y' = (S + A'PB) L^-T, P_k = Q + A'PA - Y'Y. The gain
+        // K = -L^-T Y is never formed: the forward sweep applies it.
+        self.p[n].copy_from(&self.hess[n].view((0, 0), (nx, nx)));
         for k in (0..n).rev() {
             let (head, tail) = self.p.split_at_mut(k + 1);
-            let pn = &tail[0];
-            crate::linalg::gemm(1.0, pn, &lin.b[k], 0.0, &mut self.pb);
-            crate::linalg::gemm(1.0, pn, &lin.a[k], 0.0, &mut self.pa);
+            let pn = tail[0].as_slice();
+            self.b_sp[k].left_mul_into(pn, nx, self.pb.as_mut_slice());
+            let h = &self.hess[k];
             let re = &mut self.chol[k];
-            re.copy_from(&self.rt[k]);
-            crate::linalg::gemm_tn(1.0, &lin.b[k], &self.pb, 1.0, re);
-            let se = &mut self.se[k];
-            se.tr_copy_from(&self.st[k]);
-            crate::linalg::gemm_tn(1.0, &lin.b[k], &self.pa, 1.0, se);
+            re.copy_from(&h.view((nx, nx), (nu, nu)));
+            self.b_sp[k].tr_mul_add(self.pb.as_slice(), nu, re.as_mut_slice(), nu);
             if !cholesky_in_place(re) {
                 return false;
             }
-            let g = &mut self.gain[k];
-            g.copy_from(&self.se[k]);
-            cholesky_solve_in_place(re, g);
-            g.neg_mut();
+            let yt = &mut self.ylt[k];
+            yt.copy_from(&h.view((0, nx), (nx, nu)));
+            self.a_sp[k].tr_mul_add(self.pb.as_slice(), nu, yt.as_mut_slice(), nx);
+            // Y' L' = Se': column c of Y' from the columns before it.
+            let (ls, ys) = (re.as_slice(), yt.as_mut_slice());
+            for c in 0..nu {
+                let (done, rest) = ys.split_at_mut(c * nx);
+                let yc = &mut rest[..nx];
+                for (i, yi) in done.chunks_exact(nx).enumerate() {
+                    axpy(-ls[c + i * nu], yi, yc);
+                }
+                let d = 1.0 / ls[c + c * nu];
+                yc.iter_mut().for_each(|v| *v *= d);
+            }
             if k > 0 || self.free_x0 {
+                self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
                 let pk = &mut head[k];
-                pk.copy_from(&self.qt[k]);
-                crate::linalg::gemm_tn(1.0, &lin.a[k], &self.pa, 1.0, pk);
-                crate::linalg::gemm_tn(1.0, &self.se[k], g, 1.0, pk);
-                // Keep it exactly symmetric.
-                for i in 0..nx {
-                    for j in 0..i {
-                        let v = 0.5 * (pk[(i, j)] + pk[(j, i)]);
-                        pk[(i, j)] = v;
-                        pk[(j, i)] = v;
+                pk.copy_from(&h.view((0, 0), (nx, nx)));
+                self.a_sp[k].tr_mul_add(self.pa.as_slice(), nx, pk.as_mut_slice(), nx);
+                let ps = pk.as_mut_slice();
+                for yc in yt.as_slice().chunks_exact(nx) {
+                    for (j, pj) in ps.chunks_exact_mut(nx).enumerate() {
+                        axpy(-yc[j], yc, pj);
+                    }
+                }
+                // A'PA is symmetric only up to rounding: average the pairs.
+                for j in 0..nx {
+                    for i in 0..j {
+                        let v = 0.5 * (ps[i + j * nx] + ps[j + i * nx]);
+                        ps[i + j * nx] = v;
+                        ps[j + i * nx] = v;
                     }
                 }
             }
@@ -400,131 +509,98 @@ impl RiccatiIpm {
         true
     }
 
-    /// `H += alpha c c'` on stage `k`'s `(x, u)` block, `c` the coefficients
-    /// of row `r` (nonzero only at its compile-time sparsity).
-    fn add_outer(&mut self, k: usize, r: usize, c: &DVector<f64>, alpha: f64) {
-        let nx = self.nx;
-        let nz = std::mem::take(&mut self.row_nz[r]);
-        for &j in &nz {
-            let cj = alpha * c[j];
-            for &i in &nz {
-                let v = c[i] * cj;
-                match (i < nx, j < nx) {
-                    (true, true) => self.qt[k][(i, j)] += v,
-                    (true, false) if k < self.n => self.st[k][(i, j - nx)] += v,
-                    (false, false) if k < self.n => self.rt[k][(i - nx, j - nx)] += v,
-                    _ => {} // (false, true) is the transpose of (true, false)
-                }
-            }
-        }
-        self.row_nz[r] = nz;
-    }
-
-    /// A soft row of slack `j` (its upper one if it has both).
-    fn slack_any_row(&self, j: usize) -> usize {
-        self.slack_upper[j].or(self.slack_lower[j]).unwrap_or(self.slack_row[j])
-    }
-
-    /// `g[:, k] += w c` over row `r`'s nonzeros.
-    fn add_row_gradient(&mut self, r: usize, k: usize, c: &DVector<f64>, w: f64) {
-        let nx = self.nx;
-        for idx in 0..self.row_nz[r].len() {
-            let i = self.row_nz[r][idx];
-            if i < nx {
-                self.gx[(i, k)] += c[i] * w;
-            } else if k < self.n {
-                self.gu[(i - nx, k)] += c[i] * w;
-            }
-        }
-    }
-
     /// The Newton step as an LQ problem in `(dx, du)`: gradient
     /// `g0 + C' w` with the slacks eliminated, Riccati vector pass with the
     /// dynamics residuals as defects, forward sweep from `dx_0 = 0`. The step
     /// goes into `xp, up, sp`, the multiplier step into `dnu`.
-    fn solve_lq(&mut self, rows: &Rows, lin: &Linearization) {
-        let (nx, _nu, n) = (self.nx, self.nu, self.n);
-        let mut c = std::mem::replace(&mut self.cvec, DVector::zeros(0));
+    fn solve_lq(&mut self) {
+        let (nx, nu, n) = (self.nx, self.nu, self.n);
         self.gx.copy_from(&self.g0x);
         self.gu.copy_from(&self.g0u);
-        for r in 0..rows.len() {
-            let k = self.row_stage[r];
+        let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
+        for r in 0..self.w.len() {
             let wr = self.w[r];
-            if wr == 0.0 || !self.coef(r, rows, lin, &mut c) {
-                continue;
+            if wr != 0.0 {
+                self.c.add_to(r, wr, gx, gu);
             }
-            self.add_row_gradient(r, k, &c, wr);
         }
-        self.cvec = c;
         // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains (a - b) g g_s / D.
         for j in 0..self.slack_d.len() {
-            let k = self.stage_of_slack(j);
-            let (a, b) = self.slack_sigmas(j);
-            let (wu, wl) = self.slack_ws(j);
+            let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
+            let (wu, wl) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.w);
             let gs = self.g0s[j] - wu - wl - self.w[self.slack_row[j]];
             self.slack_omega[j] = gs;
             let f = (a - b) * gs / self.slack_d[j];
-            let r = self.slack_any_row(j);
-            for idx in 0..self.row_nz[r].len() {
-                let i = self.row_nz[r][idx];
-                if i < nx {
-                    self.gx[(i, k)] += self.slack_v[(i, j)] * f;
-                } else if k < n {
-                    self.gu[(i - nx, k)] += self.slack_v[(i, j)] * f;
-                }
-            }
+            self.c.add_to(self.slack_ref[j], f * self.slack_ref_sign[j], gx, gu);
         }
 
-        // Vector pass.
+        // Vector pass: h = p_{k+1} + P_{k+1} d_k, r = L^-1 (g_u + B'h),
+        // kff = -L^-T r, p_k = g_x + A'h - Y'r.
         self.pv.column_mut(n).copy_from(&self.gx.column(n));
         for k in (0..n).rev() {
-            self.h.copy_from(&self.pv.column(k + 1));
-            self.h.gemv(1.0, &self.p[k + 1], &self.re.column(k), 1.0);
-            self.ru.copy_from(&self.gu.column(k));
-            self.ru.gemv_tr(1.0, &lin.b[k], &self.h, 1.0);
-            cholesky_solve_vec_in_place(&self.chol[k], &mut self.ru);
-            self.kff.column_mut(k).copy_from(&self.ru);
-            self.kff.column_mut(k).neg_mut();
-            if k > 0 || self.free_x0 {
-                let mut col = self.pv.column_mut(k);
-                col.copy_from(&self.gx.column(k));
-                col.gemv_tr(1.0, &lin.a[k], &self.h, 1.0);
-                col.gemv_tr(1.0, &self.se[k], &self.kff.column(k), 1.0);
+            let h = self.h.as_mut_slice();
+            h.copy_from_slice(&self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx]);
+            gemv_add(self.p[k + 1].as_slice(), nx, &self.re.as_slice()[k * nx..(k + 1) * nx], h);
+            let ru = self.ru.as_mut_slice();
+            ru.copy_from_slice(&self.gu.as_slice()[k * nu..(k + 1) * nu]);
+            self.b_sp[k].tr_mul_vec_add(h, ru);
+            solve_lower(&self.chol[k], ru);
+            let kff = &mut self.kff.as_mut_slice()[k * nu..(k + 1) * nu];
+            for (f, r) in kff.iter_mut().zip(ru.iter()) {
+                *f = -r;
             }
+            if k > 0 || self.free_x0 {
+                let pvk = &mut self.pv.as_mut_slice()[k * nx..(k + 1) * nx];
+                pvk.copy_from_slice(&self.gx.as_slice()[k * nx..(k + 1) * nx]);
+                self.a_sp[k].tr_mul_vec_add(h, pvk);
+                // -Y'r: r is no longer needed after it, so it is negated in place.
+                for v in ru.iter_mut() {
+                    *v = -*v;
+                }
+                gemv_add(self.ylt[k].as_slice(), nx, ru, pvk);
+            }
+            solve_lower_t(&self.chol[k], kff);
         }
         // Forward sweep, and the multiplier step dnu_k = P_{k+1} dx_{k+1} + p_{k+1}.
-        if self.free_x0 {
-            // The free initial state minimizes 1/2 dx' P_0 dx + p_0' dx.
-            let mut x0 = self.xp.column_mut(0);
-            x0.copy_from(&self.pv.column(0));
-            x0.neg_mut();
-            solve_lower_upper(&self.chol0, x0.as_mut_slice());
-        } else {
-            self.xp.column_mut(0).fill(0.0);
+        {
+            let x0 = &mut self.xp.as_mut_slice()[..nx];
+            if self.free_x0 {
+                // The free initial state minimizes 1/2 dx' P_0 dx + p_0' dx.
+                for (v, p) in x0.iter_mut().zip(&self.pv.as_slice()[..nx]) {
+                    *v = -p;
+                }
+                solve_lower(&self.chol0, x0);
+                solve_lower_t(&self.chol0, x0);
+            } else {
+                x0.fill(0.0);
+            }
         }
         for k in 0..n {
-            let (xk, mut xn) = self.xp.columns_range_pair_mut(k, k + 1);
-            let mut uk = self.up.column_mut(k);
-            uk.copy_from(&self.kff.column(k));
-            uk.gemv(1.0, &self.gain[k], &xk, 1.0);
-            xn.copy_from(&self.re.column(k));
-            xn.gemv(1.0, &lin.a[k], &xk, 1.0);
-            xn.gemv(1.0, &lin.b[k], &uk, 1.0);
-        }
-        for k in 0..n {
-            let mut dn = self.dnu.column_mut(k);
-            dn.copy_from(&self.pv.column(k + 1));
-            dn.gemv(1.0, &self.p[k + 1], &self.xp.column(k + 1), 1.0);
+            let (xs, us) = (self.xp.as_mut_slice(), self.up.as_mut_slice());
+            let (before, after) = xs.split_at_mut((k + 1) * nx);
+            let xk = &before[k * nx..];
+            let xn = &mut after[..nx];
+            let uk = &mut us[k * nu..(k + 1) * nu];
+            // u_k = kff_k + K_k x_k with K_k x_k = -L^-T (Y x_k).
+            let yx = self.ru.as_mut_slice();
+            yx.fill(0.0);
+            gemv_t_add(self.ylt[k].as_slice(), nx, xk, yx);
+            solve_lower_t(&self.chol[k], yx);
+            for ((u, f), v) in uk.iter_mut().zip(&self.kff.as_slice()[k * nu..(k + 1) * nu]).zip(yx.iter()) {
+                *u = f - v;
+            }
+            xn.copy_from_slice(&self.re.as_slice()[k * nx..(k + 1) * nx]);
+            self.a_sp[k].mul_vec_add(xk, xn);
+            self.b_sp[k].mul_vec_add(uk, xn);
+            let dn = &mut self.dnu.as_mut_slice()[k * nx..(k + 1) * nx];
+            dn.copy_from_slice(&self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx]);
+            gemv_add(self.p[k + 1].as_slice(), nx, xn, dn);
         }
         // Slacks: ds = ((a - b) g' dy - g_s) / D.
+        let (xs, us) = (self.xp.as_slice(), self.up.as_slice());
         for j in 0..self.slack_d.len() {
-            let k = self.stage_of_slack(j);
-            let (a, b) = self.slack_sigmas(j);
-            let mut gy = 0.0;
-            let r = self.slack_any_row(j);
-            for &i in &self.row_nz[r] {
-                gy += self.slack_v[(i, j)] * if i < nx { self.xp[(i, k)] } else { self.up[(i - nx, k)] };
-            }
+            let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
+            let gy = self.slack_ref_sign[j] * self.c.dot(self.slack_ref[j], xs, us);
             self.sp[j] = ((a - b) * gy - self.slack_omega[j]) / self.slack_d[j];
         }
     }
@@ -533,68 +609,67 @@ impl RiccatiIpm {
     /// `g0x, g0u, g0s`), the dynamics residuals `re`, the row residuals `rp`.
     /// Returns the infinity norms of stationarity (with `C' lambda`), of the
     /// dynamics and of the rows.
-    fn residuals(&mut self, rows: &Rows, lin: &Linearization, b: &DVector<f64>) -> (f64, f64, f64) {
-        let n = self.n;
+    fn residuals(&mut self, lin: &Linearization, b: &DVector<f64>) -> (f64, f64, f64) {
+        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let (xs, us, nus) = (self.x.as_slice(), self.u.as_slice(), self.nu_mult.as_slice());
         for k in 0..n {
-            let mut re = self.re.column_mut(k);
-            re.copy_from(&lin.d.column(k));
-            re.gemv(1.0, &lin.a[k], &self.x.column(k), 1.0);
-            re.gemv(1.0, &lin.b[k], &self.u.column(k), 1.0);
-            re -= &self.x.column(k + 1);
+            let re = &mut self.re.as_mut_slice()[k * nx..(k + 1) * nx];
+            let xk = &xs[k * nx..(k + 1) * nx];
+            for ((r, d), xn) in re.iter_mut().zip(&lin.d.as_slice()[k * nx..(k + 1) * nx]).zip(&xs[(k + 1) * nx..(k + 2) * nx]) {
+                *r = d - xn;
+            }
+            self.a_sp[k].mul_vec_add(xk, re);
+            self.b_sp[k].mul_vec_add(&us[k * nu..(k + 1) * nu], re);
         }
         for k in 0..=n {
-            let mut gx = self.g0x.column_mut(k);
-            gx.copy_from(&lin.q_x.column(k));
-            gx.gemv(1.0, &lin.q_xx[k], &self.x.column(k), 1.0);
+            let xk = &xs[k * nx..(k + 1) * nx];
+            let gx = &mut self.g0x.as_mut_slice()[k * nx..(k + 1) * nx];
+            gx.copy_from_slice(&lin.q_x.as_slice()[k * nx..(k + 1) * nx]);
+            gemv_add(lin.q_xx[k].as_slice(), nx, xk, gx);
             if k < n {
-                gx.gemv(1.0, &lin.s_xu[k], &self.u.column(k), 1.0);
-                gx.gemv_tr(1.0, &lin.a[k], &self.nu_mult.column(k), 1.0);
+                let uk = &us[k * nu..(k + 1) * nu];
+                let nuk = &nus[k * nx..(k + 1) * nx];
+                gemv_add(lin.s_xu[k].as_slice(), nx, uk, gx);
+                self.a_sp[k].tr_mul_vec_add(nuk, gx);
+                let gu = &mut self.g0u.as_mut_slice()[k * nu..(k + 1) * nu];
+                gu.copy_from_slice(&lin.r_u.as_slice()[k * nu..(k + 1) * nu]);
+                gemv_add(lin.r_uu[k].as_slice(), nu, uk, gu);
+                gemv_t_add(lin.s_xu[k].as_slice(), nx, xk, gu);
+                self.b_sp[k].tr_mul_vec_add(nuk, gu);
             }
             if k > 0 {
-                gx -= &self.nu_mult.column(k - 1);
-            }
-            if k < n {
-                let mut gu = self.g0u.column_mut(k);
-                gu.copy_from(&lin.r_u.column(k));
-                gu.gemv(1.0, &lin.r_uu[k], &self.u.column(k), 1.0);
-                gu.gemv_tr(1.0, &lin.s_xu[k], &self.x.column(k), 1.0);
-                gu.gemv_tr(1.0, &lin.b[k], &self.nu_mult.column(k), 1.0);
+                for (g, v) in gx.iter_mut().zip(&nus[(k - 1) * nx..k * nx]) {
+                    *g -= v;
+                }
             }
         }
         for j in 0..self.g0s.len() {
             self.g0s[j] = self.slack_l2[j] * self.s[j] + 0.5 * self.slack_l1[j];
         }
-        self.apply_c(rows, lin, false);
+        self.apply_c(false);
         let mut rp: f64 = 0.0;
-        for r in 0..rows.len() {
+        for r in 0..self.rp.len() {
             self.rp[r] = self.cz[r] + self.t[r] - b[r];
             rp = rp.max(self.rp[r].abs());
         }
         // Stationarity with the rows: g0 + C' lambda (x_0 is not a variable).
-        let mut c = std::mem::replace(&mut self.cvec, DVector::zeros(0));
         self.gx.copy_from(&self.g0x);
         self.gu.copy_from(&self.g0u);
         self.sp.copy_from(&self.g0s);
-        for r in 0..rows.len() {
-            let k = self.row_stage[r];
+        let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
+        for r in 0..self.lam.len() {
             let l = self.lam[r];
-            if let Some(j) = rows.rows[r].slack {
+            let j = self.c.slack[r];
+            if j != NO_SLACK {
                 self.sp[j] -= l;
             }
-            if l == 0.0 || !self.coef(r, rows, lin, &mut c) {
-                continue;
+            if l != 0.0 {
+                self.c.add_to(r, l, gx, gu);
             }
-            self.add_row_gradient(r, k, &c, l);
         }
-        self.cvec = c;
         let first = if self.free_x0 { 0 } else { 1 };
-        let stat = self
-            .gx
-            .columns(first, n + 1 - first)
-            .amax()
-            .max(self.gu.amax())
-            .max(if self.sp.is_empty() { 0.0 } else { self.sp.amax() });
-        (stat, self.re.amax(), rp)
+        let stat = amax(&gx[first * nx..]).max(amax(gu)).max(amax(self.sp.as_slice()));
+        (stat, amax(self.re.as_slice()), rp)
     }
 
     /// The row parts of a Newton direction from `CΔz`: `dt = -r_p - C dz`,
@@ -614,54 +689,37 @@ impl RiccatiIpm {
         }
     }
 
-    /// `sigma` of the upper and lower soft rows of slack `j` (0 where absent).
-    fn slack_sigmas(&self, j: usize) -> (f64, f64) {
-        (self.slack_upper[j].map_or(0.0, |r| self.sigma[r]), self.slack_lower[j].map_or(0.0, |r| self.sigma[r]))
-    }
-
-    /// `w` of the upper and lower soft rows of slack `j`.
-    fn slack_ws(&self, j: usize) -> (f64, f64) {
-        (self.slack_upper[j].map_or(0.0, |r| self.w[r]), self.slack_lower[j].map_or(0.0, |r| self.w[r]))
-    }
-
-    /// The constraint's coefficients `g` (those of the upper row; the lower row has `-g`).
-    fn slack_g(&self, j: usize, rows: &Rows, lin: &Linearization, c: &mut DVector<f64>) {
-        match (self.slack_upper[j], self.slack_lower[j]) {
-            (Some(r), _) => {
-                self.coef(r, rows, lin, c);
-            }
-            (None, Some(r)) => {
-                self.coef(r, rows, lin, c);
-                c.neg_mut();
-            }
-            (None, None) => c.fill(0.0),
-        }
-    }
-
-    fn stage_of_slack(&self, j: usize) -> usize {
-        self.row_stage[self.slack_row[j]]
-    }
-
     /// Solves the QP around `lin` with right-hand sides `b` and initial step
     /// `dx0`; the solution is in `x, u, s`.
-    pub fn solve(&mut self, rows: &Rows, lin: &Linearization, b: &DVector<f64>, dx0: &DVector<f64>) -> IpmStatus {
-        let m = rows.len();
+    pub fn solve(&mut self, lin: &Linearization, b: &DVector<f64>, dx0: &DVector<f64>) -> IpmStatus {
+        let m = self.t.len();
         let tol = self.settings.tolerance;
+        self.c.gather(lin, self.nx);
+        for k in 0..self.n {
+            self.a_sp[k].gather(&lin.a[k]);
+            self.b_sp[k].gather(&lin.b[k]);
+        }
         // Start: the linearization point (x_0 = dx0), t = max(b - C z, 1), lambda = 1.
         self.x.fill(0.0);
         self.x.column_mut(0).copy_from(dx0);
         self.u.fill(0.0);
         self.s.fill(0.0);
         self.nu_mult.fill(0.0);
-        self.apply_c(rows, lin, false);
+        self.apply_c(false);
+        let warm = self.settings.warm_start && matches!(self.status, IpmStatus::Solved | IpmStatus::AlmostSolved);
         for r in 0..m {
-            self.t[r] = (b[r] - self.cz[r]).max(1.0);
-            self.lam[r] = 1.0;
+            if warm {
+                self.t[r] = (b[r] - self.cz[r]).max(WARM_START_FLOOR);
+                self.lam[r] = self.lam[r].max(WARM_START_FLOOR);
+            } else {
+                self.t[r] = (b[r] - self.cz[r]).max(1.0);
+                self.lam[r] = 1.0;
+            }
         }
         self.status = IpmStatus::MaxIterations;
         for it in 0..self.settings.max_iterations {
             self.iterations = it as u32;
-            let (stat, rdyn, rprim) = self.residuals(rows, lin, b);
+            let (stat, rdyn, rprim) = self.residuals(lin, b);
             let mu = if m > 0 { self.t.dot(&self.lam) / m as f64 } else { 0.0 };
             let scale = 1.0 + lin.q_x.amax().max(lin.r_u.amax());
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
@@ -686,7 +744,7 @@ impl RiccatiIpm {
             for r in 0..m {
                 self.sigma[r] = self.lam[r] / self.t[r];
             }
-            if !self.factorize(rows, lin) {
+            if !self.factorize(lin) {
                 self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::Failed };
                 return self.status;
             }
@@ -694,12 +752,12 @@ impl RiccatiIpm {
             for r in 0..m {
                 self.w[r] = self.sigma[r] * self.rp[r];
             }
-            self.solve_lq(rows, lin);
+            self.solve_lq();
             if m == 0 {
                 self.take(1.0, 1.0);
                 continue;
             }
-            self.apply_c(rows, lin, true);
+            self.apply_c(true);
             self.row_directions(0.0, false, true);
             let a_aff = max_step(&self.t, &self.dt_aff).min(max_step(&self.lam, &self.dl_aff)).min(1.0);
             let mut mu_aff = 0.0;
@@ -713,8 +771,8 @@ impl RiccatiIpm {
                 let corr = self.dt_aff[r] * self.dl_aff[r];
                 self.w[r] = (mu_t - corr) / self.t[r] + self.sigma[r] * self.rp[r];
             }
-            self.solve_lq(rows, lin);
-            self.apply_c(rows, lin, true);
+            self.solve_lq();
+            self.apply_c(true);
             self.row_directions(mu_t, true, false);
             // Separate primal and dual step lengths: the residuals are
             // recomputed from the iterate, so nothing assumes a common one.
@@ -729,40 +787,94 @@ impl RiccatiIpm {
     /// Takes the primal step `ap` along `(xp, up, sp, dt)` and the dual
     /// step `ad` along `(dnu, dl)`.
     fn take(&mut self, ap: f64, ad: f64) {
-        self.x.zip_apply(&self.xp, |v, d| *v += ap * d);
-        self.u.zip_apply(&self.up, |v, d| *v += ap * d);
-        self.s.axpy(ap, &self.sp, 1.0);
-        self.t.axpy(ap, &self.dt, 1.0);
-        self.nu_mult.zip_apply(&self.dnu, |v, d| *v += ad * d);
-        self.lam.axpy(ad, &self.dl, 1.0);
+        crate::linalg::axpy(ap, self.xp.as_slice(), self.x.as_mut_slice());
+        crate::linalg::axpy(ap, self.up.as_slice(), self.u.as_mut_slice());
+        crate::linalg::axpy(ap, self.sp.as_slice(), self.s.as_mut_slice());
+        crate::linalg::axpy(ap, self.dt.as_slice(), self.t.as_mut_slice());
+        crate::linalg::axpy(ad, self.dnu.as_slice(), self.nu_mult.as_mut_slice());
+        crate::linalg::axpy(ad, self.dl.as_slice(), self.lam.as_mut_slice());
     }
 
-    /// The multipliers of the rows.
+    /// The last solve's multipliers, one per row.
     pub fn multipliers(&self) -> &DVector<f64> {
         &self.lam
     }
+
+    /// Moves the multipliers one stage forward, as the RTI solver's shift
+    /// moves its guess, for the next warm start.
+    pub fn shift_multipliers(&mut self) {
+        self.dl.copy_from(&self.lam);
+        for (l, &src) in self.lam.iter_mut().zip(&self.shift_src) {
+            *l = self.dl[src];
+        }
+    }
+
+    /// The next solve starts cold (after the guess was replaced).
+    pub fn forget_warm_start(&mut self) {
+        self.status = IpmStatus::Failed;
+    }
+}
+
+/// Per row, the same row one stage later where stages `k` and `k + 1` have
+/// the same rows (as every stage between the first and the last does);
+/// slack rows follow their constraint's row. Other rows map to themselves.
+fn shift_map(rows: &Rows, n: usize) -> Vec<usize> {
+    let m = rows.len();
+    let mut src: Vec<usize> = (0..m).collect();
+    let same = |a: &Row, b: &Row| {
+        let kind = |r: &Row| match r.kind {
+            RowKind::Control { i, .. } => (0, i),
+            RowKind::State { i, .. } => (1, i),
+            RowKind::Path { i, .. } => (2, i),
+            RowKind::Terminal { i } => (3, i),
+            RowKind::Slack { .. } => (4, 0),
+        };
+        kind(a) == kind(b) && a.upper == b.upper && a.slack.is_some() == b.slack.is_some()
+    };
+    let mut slack_src: Vec<usize> = (0..rows.slacks.len()).collect();
+    for k in 0..n {
+        let (a0, a1) = (rows.stage_start[k], rows.stage_start[k + 1]);
+        let (b0, b1) = (rows.stage_start[k + 1], rows.stage_start[k + 2]);
+        if a1 - a0 != b1 - b0 || (0..a1 - a0).any(|p| !same(&rows.rows[a0 + p], &rows.rows[b0 + p])) {
+            continue;
+        }
+        for p in 0..a1 - a0 {
+            src[a0 + p] = b0 + p;
+            if let (Some(j), Some(jn)) = (rows.rows[a0 + p].slack, rows.rows[b0 + p].slack) {
+                slack_src[j] = jn;
+            }
+        }
+    }
+    for r in 0..m {
+        if let RowKind::Slack { j } = rows.rows[r].kind {
+            let jn = slack_src[j];
+            if let Some(rn) = rows.rows.iter().position(|row| matches!(row.kind, RowKind::Slack { j } if j == jn)) {
+                src[r] = rn;
+            }
+        }
+    }
+    src
+}
+
+/// The values of `v` at the upper and lower soft rows of slack `j` (0 where absent).
+#[inline]
+fn slack_pair(upper: &[Option<usize>], lower: &[Option<usize>], j: usize, v: &DVector<f64>) -> (f64, f64) {
+    (upper[j].map_or(0.0, |r| v[r]), lower[j].map_or(0.0, |r| v[r]))
+}
+
+/// Largest absolute entry (0 for none).
+#[inline]
+fn amax(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
 
 /// Largest `a` in (0, 1e12] with `v + a dv >= 0`.
 fn max_step(v: &DVector<f64>, dv: &DVector<f64>) -> f64 {
     let mut a = 1e12f64;
-    for (x, d) in v.iter().zip(dv.iter()) {
+    for (x, d) in v.as_slice().iter().zip(dv.as_slice()) {
         if *d < 0.0 {
             a = a.min(-x / d);
         }
     }
     a
 }
-
-/// Solves `L L' X = B` in place for every column of `b`.
-fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
-    for c in 0..b.ncols() {
-        let mut col = b.column_mut(c);
-        solve_lower_upper(l, col.as_mut_slice());
-    }
-}
-
-fn cholesky_solve_vec_in_place(l: &DMatrix<f64>, b: &mut DVector<f64>) {
-    solve_lower_upper(l, b.as_mut_slice());
-}
-

@@ -9,7 +9,7 @@ pub(crate) mod rows;
 mod sparse;
 
 pub use linearize::{col, col_mut, wrap_angle, Linearization};
-pub use rows::{RowKind, Rows};
+pub use rows::{Row, RowKind, Rows};
 
 use crate::error::{check_finite, check_len, SolverError};
 use crate::model::OcpModel;
@@ -191,7 +191,11 @@ impl<M: OcpModel> RtiSolver<M> {
                     n,
                     &rows,
                     rows.nonzeros::<M>(),
-                    IpmSettings::default(),
+                    IpmSettings {
+                        tolerance: settings.qp_tolerance,
+                        warm_start: settings.qp_warm_start,
+                        ..IpmSettings::default()
+                    },
                     settings.free_initial_state,
                 )),
                 b: DVector::zeros(rows.len()),
@@ -427,6 +431,9 @@ impl<M: OcpModel> RtiSolver<M> {
             M::dynamics(col(&self.x, k), u, col(&self.p, k), self.sim.as_mut_slice())?;
             col_mut(&mut self.x, k + 1).copy_from_slice(self.sim.as_slice());
         }
+        if let Engine::Riccati { ipm, .. } = &mut self.engine {
+            ipm.forget_warm_start();
+        }
         self.prepared = false;
         Ok(())
     }
@@ -576,7 +583,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 (status, backend.iterations(), backend.primal().iter().all(|v| v.is_finite()))
             }
             Engine::Riccati { ipm, b } => {
-                let status = match ipm.solve(&self.rows, &self.lin, b, &self.dx0) {
+                let status = match ipm.solve(&self.lin, b, &self.dx0) {
                     IpmStatus::Solved => QpStatus::Solved,
                     IpmStatus::AlmostSolved => QpStatus::AlmostSolved,
                     IpmStatus::MaxIterations => QpStatus::MaxIterations,
@@ -727,6 +734,9 @@ impl<M: OcpModel> RtiSolver<M> {
         let ok = M::dynamics(col(&self.x, n - 1), col(&self.u, n - 1), col(&self.p, n - 1), self.sim.as_mut_slice());
         if ok.is_ok() && self.sim.iter().all(|v| v.is_finite()) {
             col_mut(&mut self.x, n).copy_from_slice(self.sim.as_slice());
+        }
+        if let Engine::Riccati { ipm, .. } = &mut self.engine {
+            ipm.shift_multipliers();
         }
         self.prepared = false;
     }

@@ -187,7 +187,11 @@ fn occupancy(s: &RtiSolver<GridRobot>, grid: &Grid, n: u32) -> Vec<Tuple> {
 pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
     let grid = Grid::new(HALF_SIDE, c.cell).map_err(|_| SolverError::Settings("the cell width must divide 12"))?;
     let psi = inflated_side(c.cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON);
+    // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
+    // a cold start, as the results in the closing notes of issue 6 were.
     let settings = SolverSettings::default()
+        .qp_tolerance(1e-11)
+        .qp_warm_start(false)
         .horizon(c.horizon)
         .kkt_tolerance(1e-8)
         .max_iterations(c.max_iterations)
