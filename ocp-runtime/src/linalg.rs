@@ -277,63 +277,57 @@ pub fn gemv_t_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// A matrix by its nonzero entries, column by column, rebuilt from a dense
+/// A matrix by its nonzero entries (column by column), rebuilt from a dense
 /// one without allocating (the buffers hold every entry). The Riccati
 /// recursion multiplies by the dynamics Jacobians `A_k`, `B_k` through it:
-/// in S1 they are 80-90% structural zeros.
+/// in S1 they are 80-90% structural zeros. Each product is one flat loop
+/// over the entries: with one to three entries per column, a loop per
+/// column would cost more in its set-up than in its arithmetic.
 #[derive(Clone, Debug)]
 pub struct SparseCols {
     nrows: usize,
     ncols: usize,
-    col_ptr: Vec<usize>,
     row: Vec<usize>,
+    col: Vec<usize>,
     val: Vec<f64>,
 }
 
 impl SparseCols {
     /// Buffers for an `nrows x ncols` matrix.
     pub fn new(nrows: usize, ncols: usize) -> Self {
-        SparseCols {
-            nrows,
-            ncols,
-            col_ptr: vec![0; ncols + 1],
-            row: Vec::with_capacity(nrows * ncols),
-            val: Vec::with_capacity(nrows * ncols),
-        }
+        let cap = nrows * ncols;
+        SparseCols { nrows, ncols, row: Vec::with_capacity(cap), col: Vec::with_capacity(cap), val: Vec::with_capacity(cap) }
     }
 
     /// Takes the nonzeros of `m` (same shape).
     pub fn gather(&mut self, m: &DMatrix<f64>) {
-        debug_assert_eq!(m.shape(), (self.nrows, self.ncols));
+        assert_eq!(m.shape(), (self.nrows, self.ncols));
         self.row.clear();
+        self.col.clear();
         self.val.clear();
         for (j, col) in m.as_slice().chunks_exact(self.nrows).enumerate() {
-            self.col_ptr[j] = self.row.len();
             for (i, &v) in col.iter().enumerate() {
                 if v != 0.0 {
                     self.row.push(i);
+                    self.col.push(j);
                     self.val.push(v);
                 }
             }
         }
-        self.col_ptr[self.ncols] = self.row.len();
     }
 
     #[inline]
-    fn col(&self, j: usize) -> (&[usize], &[f64]) {
-        let r = self.col_ptr[j]..self.col_ptr[j + 1];
-        (&self.row[r.clone()], &self.val[r])
+    fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        self.row.iter().zip(&self.col).zip(&self.val).map(|((&i, &j), &v)| (i, j, v))
     }
 
     /// `out = D S` for a dense column-major `D` with `rows` rows and
     /// `self.nrows` columns; `out` has `rows` rows and `self.ncols` columns.
     pub fn left_mul_into(&self, d: &[f64], rows: usize, out: &mut [f64]) {
-        for (j, oc) in out.chunks_exact_mut(rows).enumerate().take(self.ncols) {
-            oc.fill(0.0);
-            let (ri, vi) = self.col(j);
-            for (&l, &v) in ri.iter().zip(vi) {
-                axpy(v, &d[l * rows..(l + 1) * rows], oc);
-            }
+        assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
+        out[..rows * self.ncols].fill(0.0);
+        for (l, j, v) in self.entries() {
+            axpy(v, &d[l * rows..(l + 1) * rows], &mut out[j * rows..(j + 1) * rows]);
         }
     }
 
@@ -342,16 +336,14 @@ impl SparseCols {
     /// (`self.ncols` rows of it are written, at row offset 0).
     pub fn tr_mul_add(&self, d: &[f64], cols: usize, out: &mut [f64], ld: usize) {
         let nr = self.nrows;
+        assert!(ld >= self.ncols && cols > 0 && d.len() >= nr * cols && out.len() >= ld * (cols - 1) + self.ncols);
         for c in 0..cols {
             let dc = &d[c * nr..(c + 1) * nr];
             let oc = &mut out[c * ld..c * ld + self.ncols];
-            for (i, o) in oc.iter_mut().enumerate() {
-                let (ri, vi) = self.col(i);
-                let mut acc = 0.0;
-                for (&l, &v) in ri.iter().zip(vi) {
-                    acc += v * dc[l];
-                }
-                *o += acc;
+            for (l, i, v) in self.entries() {
+                // SAFETY: `gather` stores rows below `nrows` (the length of
+                // `dc`) and columns below `ncols` (the length of `oc`).
+                unsafe { *oc.get_unchecked_mut(i) += v * dc.get_unchecked(l) };
             }
         }
     }
@@ -359,26 +351,20 @@ impl SparseCols {
     /// `y += S x`.
     #[inline]
     pub fn mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
-        for (j, &xj) in x.iter().enumerate().take(self.ncols) {
-            if xj != 0.0 {
-                let (ri, vi) = self.col(j);
-                for (&l, &v) in ri.iter().zip(vi) {
-                    y[l] += v * xj;
-                }
-            }
+        assert!(x.len() >= self.ncols && y.len() >= self.nrows);
+        for (l, j, v) in self.entries() {
+            // SAFETY: as in `tr_mul_add`, with the lengths asserted above.
+            unsafe { *y.get_unchecked_mut(l) += v * x.get_unchecked(j) };
         }
     }
 
     /// `y += S' x`.
     #[inline]
     pub fn tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate().take(self.ncols) {
-            let (ri, vi) = self.col(i);
-            let mut acc = 0.0;
-            for (&l, &v) in ri.iter().zip(vi) {
-                acc += v * x[l];
-            }
-            *yi += acc;
+        assert!(x.len() >= self.nrows && y.len() >= self.ncols);
+        for (l, i, v) in self.entries() {
+            // SAFETY: as in `mul_vec_add`.
+            unsafe { *y.get_unchecked_mut(i) += v * x.get_unchecked(l) };
         }
     }
 }

@@ -70,9 +70,6 @@ pub enum IpmStatus {
     Failed,
 }
 
-/// No slack relaxes the row.
-const NO_SLACK: usize = usize::MAX;
-
 /// Where a row's coefficients come from.
 #[derive(Clone, Copy, Debug)]
 enum Source {
@@ -90,54 +87,125 @@ enum Source {
 /// its entries `ptr[r]..ptr[r + 1]`, those on `x_k` first (up to `mid[r]`),
 /// each with its column in `(x_k, u_k)`, its offset into the column-major
 /// storage of `x` (`nx x (N + 1)`) or `u` (`nu x N`), and its value, the
-/// row's sign (`-1` for a lower side) included. A row's slack enters as `-s_j`.
+/// row's sign (`-1` for a lower side) included. A row's slack enters as `-s_j`
+/// (`soft`).
 struct RowMatrix {
+    /// Every entry on an `x`, then every entry on a `u`, as flat lists of
+    /// (row, storage offset, value), for the passes over all rows at once.
+    flat_x: Flat,
+    flat_u: Flat,
+    /// The rows with a slack, and the slack.
+    soft: Vec<(usize, usize)>,
     ptr: Vec<usize>,
     mid: Vec<usize>,
     col: Vec<usize>,
     off: Vec<usize>,
     val: Vec<f64>,
     stage: Vec<usize>,
-    slack: Vec<usize>,
     sign: Vec<f64>,
     source: Vec<Source>,
+    /// Storage lengths of `x` and `u`, which the offsets index.
+    x_len: usize,
+    u_len: usize,
+}
+
+/// Entries of the rows as flat lists (see [`RowMatrix`]).
+#[derive(Default)]
+struct Flat {
+    row: Vec<usize>,
+    off: Vec<usize>,
+    /// Index into `RowMatrix::val`, for the gather.
+    entry: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl Flat {
+    /// `out[row] += val * z[off]` over the entries.
+    #[inline]
+    fn mul_add(&self, z: &[f64], out: &mut [f64]) {
+        for ((&r, &o), &v) in self.row.iter().zip(&self.off).zip(&self.val) {
+            // SAFETY: `RiccatiIpm::new` checks rows below the row count (the
+            // length of every per-row buffer) and offsets below the storage
+            // length of `x` or `u`, the only slices passed here.
+            unsafe { *out.get_unchecked_mut(r) += v * z.get_unchecked(o) };
+        }
+    }
+
+    /// `g[off] += w[row] * val` over the entries.
+    #[inline]
+    fn tr_mul_add(&self, w: &[f64], g: &mut [f64]) {
+        for ((&r, &o), &v) in self.row.iter().zip(&self.off).zip(&self.val) {
+            // SAFETY: as in `mul_add`.
+            unsafe { *g.get_unchecked_mut(o) += v * w.get_unchecked(r) };
+        }
+    }
 }
 
 impl RowMatrix {
+    /// `cz = C z - s` over every row.
+    fn apply(&self, xs: &[f64], us: &[f64], s: &[f64], cz: &mut [f64]) {
+        assert!(cz.len() == self.stage.len() && xs.len() >= self.x_len && us.len() >= self.u_len);
+        cz.fill(0.0);
+        self.flat_x.mul_add(xs, cz);
+        self.flat_u.mul_add(us, cz);
+        for &(r, j) in &self.soft {
+            cz[r] -= s[j];
+        }
+    }
+
+    /// `g += C' w` over every row (the slack parts apart).
+    fn apply_tr(&self, w: &[f64], gx: &mut [f64], gu: &mut [f64]) {
+        assert!(w.len() == self.stage.len() && gx.len() >= self.x_len && gu.len() >= self.u_len);
+        self.flat_x.tr_mul_add(w, gx);
+        self.flat_u.tr_mul_add(w, gu);
+    }
+
     /// `C_r z` for `z` given by its `x` and `u` storage, the slack apart.
-    #[inline]
+    #[inline(always)]
     fn dot(&self, r: usize, xs: &[f64], us: &[f64]) -> f64 {
         let (a, m, b) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
+        let (vx, vu) = self.val[a..b].split_at(m - a);
+        let (ox, ou) = self.off[a..b].split_at(m - a);
         let mut acc = 0.0;
-        for e in a..m {
-            acc += self.val[e] * xs[self.off[e]];
+        for (v, &o) in vx.iter().zip(ox) {
+            // SAFETY: `new` checks every offset against the storage length
+            // of `x` (entries before `mid`) or `u` (after), and the solver
+            // passes only storage of those shapes.
+            acc += v * unsafe { xs.get_unchecked(o) };
         }
-        for e in m..b {
-            acc += self.val[e] * us[self.off[e]];
+        for (v, &o) in vu.iter().zip(ou) {
+            // SAFETY: as above.
+            acc += v * unsafe { us.get_unchecked(o) };
         }
         acc
     }
 
     /// `g += w C_r'` into the storage of `gx` (like `x`) and `gu` (like `u`).
-    #[inline]
+    #[inline(always)]
     fn add_to(&self, r: usize, w: f64, gx: &mut [f64], gu: &mut [f64]) {
         let (a, m, b) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
-        for e in a..m {
-            gx[self.off[e]] += w * self.val[e];
+        let (vx, vu) = self.val[a..b].split_at(m - a);
+        let (ox, ou) = self.off[a..b].split_at(m - a);
+        for (v, &o) in vx.iter().zip(ox) {
+            // SAFETY: as in `dot`.
+            unsafe { *gx.get_unchecked_mut(o) += w * v };
         }
-        for e in m..b {
-            gu[self.off[e]] += w * self.val[e];
+        for (v, &o) in vu.iter().zip(ou) {
+            // SAFETY: as in `dot`.
+            unsafe { *gu.get_unchecked_mut(o) += w * v };
         }
     }
 
     /// `H += alpha C_r' C_r` on a stage's column-major `nz x nz` block.
-    #[inline]
+    #[inline(always)]
     fn add_outer(&self, r: usize, alpha: f64, h: &mut [f64], nz: usize) {
         let range = self.ptr[r]..self.ptr[r + 1];
-        for e1 in range.clone() {
-            let (c1, v1) = (self.col[e1], alpha * self.val[e1]);
-            for e2 in range.clone() {
-                h[self.col[e2] + c1 * nz] += v1 * self.val[e2];
+        let (cols, vals) = (&self.col[range.clone()], &self.val[range]);
+        for (&c1, &v1) in cols.iter().zip(vals) {
+            let v1 = alpha * v1;
+            let hc = &mut h[c1 * nz..(c1 + 1) * nz];
+            for (&c2, &v2) in cols.iter().zip(vals) {
+                hc[c2] += v1 * v2;
             }
         }
     }
@@ -155,6 +223,11 @@ impl RowMatrix {
                     Source::Terminal { i } => lin.g_n_x[(i, j)],
                     Source::Nothing => 0.0,
                 };
+            }
+        }
+        for flat in [&mut self.flat_x, &mut self.flat_u] {
+            for (v, &e) in flat.val.iter_mut().zip(&flat.entry) {
+                *v = self.val[e];
             }
         }
     }
@@ -191,24 +264,24 @@ pub struct RiccatiIpm {
     /// The solution's control step, one column per stage.
     pub u: DMatrix<f64>,
     /// The soft constraints' slacks.
-    pub s: DVector<f64>,
-    t: DVector<f64>,
-    lam: DVector<f64>,
+    pub s: Vec<f64>,
+    t: Vec<f64>,
+    lam: Vec<f64>,
     // The LQ solution of one Newton step.
     xp: DMatrix<f64>,
     up: DMatrix<f64>,
-    sp: DVector<f64>,
+    sp: Vec<f64>,
     // Directions of the predictor.
-    dt_aff: DVector<f64>,
-    dl_aff: DVector<f64>,
-    dt: DVector<f64>,
-    dl: DVector<f64>,
-    cz: DVector<f64>,
-    sigma: DVector<f64>,
+    dt_aff: Vec<f64>,
+    dl_aff: Vec<f64>,
+    dt: Vec<f64>,
+    dl: Vec<f64>,
+    cz: Vec<f64>,
+    sigma: Vec<f64>,
     /// Per row, the right-hand side term `(mu_t - corr) / t + sigma r_p` of the Newton step.
-    w: DVector<f64>,
+    w: Vec<f64>,
     /// Per row, `C z + t - b`.
-    rp: DVector<f64>,
+    rp: Vec<f64>,
     /// Multipliers of the dynamics `A x_k + B u_k + d_k - x_{k+1} = 0`, and their step.
     nu_mult: DMatrix<f64>,
     dnu: DMatrix<f64>,
@@ -217,7 +290,7 @@ pub struct RiccatiIpm {
     /// `H z + g + E' nu` (stationarity without the rows), per stage, and per slack.
     g0x: DMatrix<f64>,
     g0u: DMatrix<f64>,
-    g0s: DVector<f64>,
+    g0s: Vec<f64>,
     /// The dynamics Jacobians without their zeros, per stage.
     a_sp: Vec<SparseCols>,
     b_sp: Vec<SparseCols>,
@@ -234,9 +307,9 @@ pub struct RiccatiIpm {
     chol: Vec<DMatrix<f64>>,
     ylt: Vec<DMatrix<f64>>,
     kff: DMatrix<f64>,
-    slack_d: DVector<f64>,
+    slack_d: Vec<f64>,
     /// Per slack: `g_s = g0_s - w_u - w_l - w_s`.
-    slack_omega: DVector<f64>,
+    slack_omega: Vec<f64>,
     pa: DMatrix<f64>,
     pb: DMatrix<f64>,
     h: DVector<f64>,
@@ -245,6 +318,11 @@ pub struct RiccatiIpm {
     /// stages differ): the warm start shifts the multipliers by it, as the
     /// RTI solver shifts its guess.
     shift_src: Vec<usize>,
+    /// Some row has an entry on `x_0` (a free initial state): the start
+    /// point needs `dx0`, so `prepare` cannot factorize ahead.
+    rows_see_x0: bool,
+    /// `prepare` left the factorization of the next solve's first iteration.
+    prefactored: bool,
     /// Iterations of the last solve.
     pub iterations: u32,
     /// How the last solve ended.
@@ -329,16 +407,38 @@ impl RiccatiIpm {
         }
         let slack_ref: Vec<usize> = (0..ns).map(|j| slack_upper[j].or(slack_lower[j]).unwrap_or(slack_row[j])).collect();
         let slack_ref_sign = (0..ns).map(|j| if slack_upper[j].is_some() { 1.0 } else { -1.0 }).collect();
+        // What `RowMatrix::dot` and `add_to` rely on to index without checks.
+        for r in 0..m {
+            assert!(mid[r] >= ptr[r] && mid[r] <= ptr[r + 1]);
+            assert!(off[ptr[r]..mid[r]].iter().all(|&o| o < nx * (n + 1)));
+            assert!(off[mid[r]..ptr[r + 1]].iter().all(|&o| o < nu * n));
+        }
         let shift_src = shift_map(rows, n);
+        let rows_see_x0 = (0..m).any(|r| off[ptr[r]..mid[r]].iter().any(|&o| o < nx));
         let nnz = col.len();
+        let (mut flat_x, mut flat_u) = (Flat::default(), Flat::default());
+        for r in 0..m {
+            for e in ptr[r]..ptr[r + 1] {
+                let flat = if e < mid[r] { &mut flat_x } else { &mut flat_u };
+                flat.row.push(r);
+                flat.off.push(off[e]);
+                flat.entry.push(e);
+                flat.val.push(0.0);
+            }
+        }
+        let soft = rows.rows.iter().enumerate().filter_map(|(r, row)| row.slack.map(|j| (r, j))).collect();
         let c = RowMatrix {
+            flat_x,
+            flat_u,
+            soft,
+            x_len: nx * (n + 1),
+            u_len: nu * n,
             ptr,
             mid,
             col,
             off,
             val: vec![0.0; nnz],
             stage: row_stage,
-            slack: rows.rows.iter().map(|row| row.slack.unwrap_or(NO_SLACK)).collect(),
             sign: rows.rows.iter().map(|row| if row.upper { 1.0 } else { -1.0 }).collect(),
             source,
         };
@@ -362,26 +462,26 @@ impl RiccatiIpm {
             slack_l2: rows.slacks.iter().map(|s| s.penalty.l2.max(1e-8)).collect(),
             x: DMatrix::zeros(nx, n + 1),
             u: DMatrix::zeros(nu, n),
-            s: DVector::zeros(ns),
-            t: DVector::zeros(m),
-            lam: DVector::zeros(m),
+            s: vec![0.0; ns],
+            t: vec![0.0; m],
+            lam: vec![0.0; m],
             xp: DMatrix::zeros(nx, n + 1),
             up: DMatrix::zeros(nu, n),
-            sp: DVector::zeros(ns),
-            dt_aff: DVector::zeros(m),
-            dl_aff: DVector::zeros(m),
-            dt: DVector::zeros(m),
-            dl: DVector::zeros(m),
-            cz: DVector::zeros(m),
-            sigma: DVector::zeros(m),
-            w: DVector::zeros(m),
-            rp: DVector::zeros(m),
+            sp: vec![0.0; ns],
+            dt_aff: vec![0.0; m],
+            dl_aff: vec![0.0; m],
+            dt: vec![0.0; m],
+            dl: vec![0.0; m],
+            cz: vec![0.0; m],
+            sigma: vec![0.0; m],
+            w: vec![0.0; m],
+            rp: vec![0.0; m],
             nu_mult: DMatrix::zeros(nx, n),
             dnu: DMatrix::zeros(nx, n),
             re: DMatrix::zeros(nx, n),
             g0x: DMatrix::zeros(nx, n + 1),
             g0u: DMatrix::zeros(nu, n),
-            g0s: DVector::zeros(ns),
+            g0s: vec![0.0; ns],
             a_sp: (0..n).map(|_| SparseCols::new(nx, nx)).collect(),
             b_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
             hess: mats(nz, nz, n + 1),
@@ -392,13 +492,15 @@ impl RiccatiIpm {
             chol: mats(nu, nu, n),
             ylt: mats(nx, nu, n),
             kff: DMatrix::zeros(nu, n),
-            slack_d: DVector::zeros(ns),
-            slack_omega: DVector::zeros(ns),
+            slack_d: vec![0.0; ns],
+            slack_omega: vec![0.0; ns],
             pa: DMatrix::zeros(nx, nx),
             pb: DMatrix::zeros(nx, nu),
             h: DVector::zeros(nx),
             ru: DVector::zeros(nu),
             shift_src,
+            rows_see_x0,
+            prefactored: false,
             iterations: 0,
             status: IpmStatus::Failed,
         }
@@ -407,15 +509,7 @@ impl RiccatiIpm {
     /// `C z - s` for the iterate (`plus`: the Newton step `(xp, up, sp)`).
     fn apply_c(&mut self, plus: bool) {
         let (x, u, s) = if plus { (&self.xp, &self.up, &self.sp) } else { (&self.x, &self.u, &self.s) };
-        let (xs, us) = (x.as_slice(), u.as_slice());
-        for r in 0..self.cz.len() {
-            let mut v = self.c.dot(r, xs, us);
-            let j = self.c.slack[r];
-            if j != NO_SLACK {
-                v -= s[j];
-            }
-            self.cz[r] = v;
-        }
+        self.c.apply(x.as_slice(), u.as_slice(), s, &mut self.cz);
     }
 
     /// The modified Hessian blocks for the current `sigma`, with the slacks
@@ -518,12 +612,7 @@ impl RiccatiIpm {
         self.gx.copy_from(&self.g0x);
         self.gu.copy_from(&self.g0u);
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
-        for r in 0..self.w.len() {
-            let wr = self.w[r];
-            if wr != 0.0 {
-                self.c.add_to(r, wr, gx, gu);
-            }
-        }
+        self.c.apply_tr(&self.w, gx, gu);
         // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains (a - b) g g_s / D.
         for j in 0..self.slack_d.len() {
             let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
@@ -655,20 +744,14 @@ impl RiccatiIpm {
         // Stationarity with the rows: g0 + C' lambda (x_0 is not a variable).
         self.gx.copy_from(&self.g0x);
         self.gu.copy_from(&self.g0u);
-        self.sp.copy_from(&self.g0s);
+        self.sp.copy_from_slice(&self.g0s);
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
-        for r in 0..self.lam.len() {
-            let l = self.lam[r];
-            let j = self.c.slack[r];
-            if j != NO_SLACK {
-                self.sp[j] -= l;
-            }
-            if l != 0.0 {
-                self.c.add_to(r, l, gx, gu);
-            }
+        for &(r, j) in &self.c.soft {
+            self.sp[j] -= self.lam[r];
         }
+        self.c.apply_tr(&self.lam, gx, gu);
         let first = if self.free_x0 { 0 } else { 1 };
-        let stat = amax(&gx[first * nx..]).max(amax(gu)).max(amax(self.sp.as_slice()));
+        let stat = amax(&gx[first * nx..]).max(amax(gu)).max(amax(&self.sp));
         (stat, amax(self.re.as_slice()), rp)
     }
 
@@ -689,38 +772,67 @@ impl RiccatiIpm {
         }
     }
 
-    /// Solves the QP around `lin` with right-hand sides `b` and initial step
-    /// `dx0`; the solution is in `x, u, s`.
-    pub fn solve(&mut self, lin: &Linearization, b: &DVector<f64>, dx0: &DVector<f64>) -> IpmStatus {
-        let m = self.t.len();
-        let tol = self.settings.tolerance;
+    /// Everything of a solve that does not need the initial state, for the
+    /// RTI preparation phase: takes the coefficients of `lin`, sets the
+    /// starting point (warm or cold) and factorizes its Newton system.
+    /// [`RiccatiIpm::solve`] then starts from that factorization when no row
+    /// depends on the initial state (the fixed `x_0` of MPC: the rows of
+    /// stage 0 are on `u_0` alone), and from scratch otherwise.
+    pub fn prepare(&mut self, lin: &Linearization, b: &DVector<f64>) {
+        self.gather(lin);
+        self.x.fill(0.0);
+        self.start_point(b);
+        self.prefactored = !self.rows_see_x0 && self.factorize(lin);
+    }
+
+    fn gather(&mut self, lin: &Linearization) {
         self.c.gather(lin, self.nx);
         for k in 0..self.n {
             self.a_sp[k].gather(&lin.a[k]);
             self.b_sp[k].gather(&lin.b[k]);
         }
-        // Start: the linearization point (x_0 = dx0), t = max(b - C z, 1), lambda = 1.
-        self.x.fill(0.0);
-        self.x.column_mut(0).copy_from(dx0);
+    }
+
+    /// The starting point for the primal point in `x` (`u`, `s` and the
+    /// dynamics multipliers zero): row slacks `t = b - C z` and multipliers
+    /// as the last usable solve left them (shifted by the caller), both at
+    /// least [`WARM_START_FLOOR`]; or, cold, `t = max(b - C z, 1)` and
+    /// `lambda = 1`. Sets `sigma` for them.
+    fn start_point(&mut self, b: &DVector<f64>) {
         self.u.fill(0.0);
         self.s.fill(0.0);
         self.nu_mult.fill(0.0);
         self.apply_c(false);
         let warm = self.settings.warm_start && matches!(self.status, IpmStatus::Solved | IpmStatus::AlmostSolved);
-        for r in 0..m {
-            if warm {
-                self.t[r] = (b[r] - self.cz[r]).max(WARM_START_FLOOR);
-                self.lam[r] = self.lam[r].max(WARM_START_FLOOR);
-            } else {
-                self.t[r] = (b[r] - self.cz[r]).max(1.0);
-                self.lam[r] = 1.0;
-            }
+        let (floor, cold) = if warm { (WARM_START_FLOOR, false) } else { (1.0, true) };
+        for r in 0..self.t.len() {
+            self.t[r] = (b[r] - self.cz[r]).max(floor);
+            self.lam[r] = if cold { 1.0 } else { self.lam[r].max(floor) };
+            self.sigma[r] = self.lam[r] / self.t[r];
+        }
+    }
+
+    /// Solves the QP around `lin` with right-hand sides `b` and initial step
+    /// `dx0`; the solution is in `x, u, s`. After [`RiccatiIpm::prepare`]
+    /// with the same `lin` and `b`, its first factorization is reused.
+    pub fn solve(&mut self, lin: &Linearization, b: &DVector<f64>, dx0: &DVector<f64>) -> IpmStatus {
+        let m = self.t.len();
+        let tol = self.settings.tolerance;
+        let mut factorized = std::mem::take(&mut self.prefactored);
+        if !factorized {
+            self.gather(lin);
+        }
+        // Start: the linearization point (x_0 = dx0).
+        self.x.fill(0.0);
+        self.x.column_mut(0).copy_from(dx0);
+        if !factorized {
+            self.start_point(b);
         }
         self.status = IpmStatus::MaxIterations;
         for it in 0..self.settings.max_iterations {
             self.iterations = it as u32;
             let (stat, rdyn, rprim) = self.residuals(lin, b);
-            let mu = if m > 0 { self.t.dot(&self.lam) / m as f64 } else { 0.0 };
+            let mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
             let scale = 1.0 + lin.q_x.amax().max(lin.r_u.amax());
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
             // ask it for less than the complementarity.
@@ -737,20 +849,23 @@ impl RiccatiIpm {
                 self.status = IpmStatus::Failed;
                 return self.status;
             }
-            if m > 0 && self.lam.amax() > 1e14 {
+            if m > 0 && amax(&self.lam) > 1e14 {
                 self.status = IpmStatus::Infeasible;
                 return self.status;
             }
-            for r in 0..m {
-                self.sigma[r] = self.lam[r] / self.t[r];
+            if !factorized {
+                for ((sg, l), t) in self.sigma.iter_mut().zip(&self.lam).zip(&self.t) {
+                    *sg = l / t;
+                }
+                if !self.factorize(lin) {
+                    self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::Failed };
+                    return self.status;
+                }
             }
-            if !self.factorize(lin) {
-                self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::Failed };
-                return self.status;
-            }
+            factorized = false;
             // Predictor (affine scaling): mu_t = 0.
-            for r in 0..m {
-                self.w[r] = self.sigma[r] * self.rp[r];
+            for ((w, sg), rp) in self.w.iter_mut().zip(&self.sigma).zip(&self.rp) {
+                *w = sg * rp;
             }
             self.solve_lq();
             if m == 0 {
@@ -761,8 +876,8 @@ impl RiccatiIpm {
             self.row_directions(0.0, false, true);
             let a_aff = max_step(&self.t, &self.dt_aff).min(max_step(&self.lam, &self.dl_aff)).min(1.0);
             let mut mu_aff = 0.0;
-            for r in 0..m {
-                mu_aff += (self.t[r] + a_aff * self.dt_aff[r]) * (self.lam[r] + a_aff * self.dl_aff[r]);
+            for (((t, dt), l), dl) in self.t.iter().zip(&self.dt_aff).zip(&self.lam).zip(&self.dl_aff) {
+                mu_aff += (t + a_aff * dt) * (l + a_aff * dl);
             }
             mu_aff /= m as f64;
             let mu_t = (mu_aff / mu).powi(3).min(1.0) * mu;
@@ -789,21 +904,21 @@ impl RiccatiIpm {
     fn take(&mut self, ap: f64, ad: f64) {
         crate::linalg::axpy(ap, self.xp.as_slice(), self.x.as_mut_slice());
         crate::linalg::axpy(ap, self.up.as_slice(), self.u.as_mut_slice());
-        crate::linalg::axpy(ap, self.sp.as_slice(), self.s.as_mut_slice());
-        crate::linalg::axpy(ap, self.dt.as_slice(), self.t.as_mut_slice());
+        crate::linalg::axpy(ap, &self.sp, &mut self.s);
+        crate::linalg::axpy(ap, &self.dt, &mut self.t);
         crate::linalg::axpy(ad, self.dnu.as_slice(), self.nu_mult.as_mut_slice());
-        crate::linalg::axpy(ad, self.dl.as_slice(), self.lam.as_mut_slice());
+        crate::linalg::axpy(ad, &self.dl, &mut self.lam);
     }
 
     /// The last solve's multipliers, one per row.
-    pub fn multipliers(&self) -> &DVector<f64> {
+    pub fn multipliers(&self) -> &[f64] {
         &self.lam
     }
 
     /// Moves the multipliers one stage forward, as the RTI solver's shift
     /// moves its guess, for the next warm start.
     pub fn shift_multipliers(&mut self) {
-        self.dl.copy_from(&self.lam);
+        self.dl.copy_from_slice(&self.lam);
         for (l, &src) in self.lam.iter_mut().zip(&self.shift_src) {
             *l = self.dl[src];
         }
@@ -858,7 +973,7 @@ fn shift_map(rows: &Rows, n: usize) -> Vec<usize> {
 
 /// The values of `v` at the upper and lower soft rows of slack `j` (0 where absent).
 #[inline]
-fn slack_pair(upper: &[Option<usize>], lower: &[Option<usize>], j: usize, v: &DVector<f64>) -> (f64, f64) {
+fn slack_pair(upper: &[Option<usize>], lower: &[Option<usize>], j: usize, v: &[f64]) -> (f64, f64) {
     (upper[j].map_or(0.0, |r| v[r]), lower[j].map_or(0.0, |r| v[r]))
 }
 
@@ -869,9 +984,9 @@ fn amax(v: &[f64]) -> f64 {
 }
 
 /// Largest `a` in (0, 1e12] with `v + a dv >= 0`.
-fn max_step(v: &DVector<f64>, dv: &DVector<f64>) -> f64 {
+fn max_step(v: &[f64], dv: &[f64]) -> f64 {
     let mut a = 1e12f64;
-    for (x, d) in v.as_slice().iter().zip(dv.as_slice()) {
+    for (x, d) in v.iter().zip(dv) {
         if *d < 0.0 {
             a = a.min(-x / d);
         }

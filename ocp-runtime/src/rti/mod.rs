@@ -517,7 +517,10 @@ impl<M: OcpModel> RtiSolver<M> {
                     }
                     backend.update_matrices(&builder.out().qp);
                 }
-                Engine::Riccati { b, .. } => qp_form::row_rhs_into(&self.rows, &self.lin, &at, b),
+                Engine::Riccati { ipm, b } => {
+                    qp_form::row_rhs_into(&self.rows, &self.lin, &at, b);
+                    ipm.prepare(&self.lin, b);
+                }
             }
         }
         let t2 = Instant::now();
