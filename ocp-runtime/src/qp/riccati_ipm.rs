@@ -507,6 +507,8 @@ impl RiccatiIpm {
     }
 
     /// `C z - s` for the iterate (`plus`: the Newton step `(xp, up, sp)`).
+    // Not inlined: one symbol per phase in a profile.
+    #[inline(never)]
     fn apply_c(&mut self, plus: bool) {
         let (x, u, s) = if plus { (&self.xp, &self.up, &self.sp) } else { (&self.x, &self.u, &self.s) };
         self.c.apply(x.as_slice(), u.as_slice(), s, &mut self.cz);
@@ -515,6 +517,8 @@ impl RiccatiIpm {
     /// The modified Hessian blocks for the current `sigma`, with the slacks
     /// eliminated, then the Riccati factorization. Returns false if a
     /// factor is not positive definite.
+    // Not inlined: one symbol per phase in a profile.
+    #[inline(never)]
     fn factorize(&mut self, lin: &Linearization) -> bool {
         let (nx, nu, n) = (self.nx, self.nu, self.n);
         let nz = nx + nu;
@@ -544,6 +548,14 @@ impl RiccatiIpm {
             }
         }
 
+        self.riccati()
+    }
+
+    /// The Riccati factorization of the modified blocks; false if a factor
+    /// is not positive definite.
+    #[inline(never)]
+    fn riccati(&mut self) -> bool {
+        let (nx, nu, n) = (self.nx, self.nu, self.n);
         // Riccati: P_N = Q_N; for k = N-1..0: L L' = R + B'PB,
         // Y' = (S + A'PB) L^-T, P_k = Q + A'PA - Y'Y. The gain
         // K = -L^-T Y is never formed: the forward sweep applies it.
@@ -607,8 +619,9 @@ impl RiccatiIpm {
     /// `g0 + C' w` with the slacks eliminated, Riccati vector pass with the
     /// dynamics residuals as defects, forward sweep from `dx_0 = 0`. The step
     /// goes into `xp, up, sp`, the multiplier step into `dnu`.
+    // Not inlined: one symbol per phase in a profile.
+    #[inline(never)]
     fn solve_lq(&mut self) {
-        let (nx, nu, n) = (self.nx, self.nu, self.n);
         self.gx.copy_from(&self.g0x);
         self.gu.copy_from(&self.g0u);
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
@@ -623,6 +636,14 @@ impl RiccatiIpm {
             self.c.add_to(self.slack_ref[j], f * self.slack_ref_sign[j], gx, gu);
         }
 
+        self.vector_pass();
+    }
+
+    /// The Riccati vector pass and forward sweep for the gradient in
+    /// `gx, gu` and the slack data of `solve_lq`.
+    #[inline(never)]
+    fn vector_pass(&mut self) {
+        let (nx, nu, n) = (self.nx, self.nu, self.n);
         // Vector pass: h = p_{k+1} + P_{k+1} d_k, r = L^-1 (g_u + B'h),
         // kff = -L^-T r, p_k = g_x + A'h - Y'r.
         self.pv.column_mut(n).copy_from(&self.gx.column(n));
@@ -698,6 +719,8 @@ impl RiccatiIpm {
     /// `g0x, g0u, g0s`), the dynamics residuals `re`, the row residuals `rp`.
     /// Returns the infinity norms of stationarity (with `C' lambda`), of the
     /// dynamics and of the rows.
+    // Not inlined: one symbol per phase in a profile.
+    #[inline(never)]
     fn residuals(&mut self, lin: &Linearization, b: &DVector<f64>) -> (f64, f64, f64) {
         let (nx, nu, n) = (self.nx, self.nu, self.n);
         let (xs, us, nus) = (self.x.as_slice(), self.u.as_slice(), self.nu_mult.as_slice());
@@ -757,6 +780,8 @@ impl RiccatiIpm {
 
     /// The row parts of a Newton direction from `CΔz`: `dt = -r_p - C dz`,
     /// `dl = sigma (C dz + r_p) - lambda + (mu_t - corr) / t`.
+    // Not inlined: one symbol per phase in a profile.
+    #[inline(never)]
     fn row_directions(&mut self, mu_t: f64, with_corr: bool, predictor: bool) {
         for r in 0..self.t.len() {
             let corr = if with_corr { self.dt_aff[r] * self.dl_aff[r] } else { 0.0 };
@@ -901,6 +926,8 @@ impl RiccatiIpm {
 
     /// Takes the primal step `ap` along `(xp, up, sp, dt)` and the dual
     /// step `ad` along `(dnu, dl)`.
+    // Not inlined: one symbol per phase in a profile.
+    #[inline(never)]
     fn take(&mut self, ap: f64, ad: f64) {
         crate::linalg::axpy(ap, self.xp.as_slice(), self.x.as_mut_slice());
         crate::linalg::axpy(ap, self.up.as_slice(), self.u.as_mut_slice());

@@ -251,13 +251,15 @@ impl Linearization {
 
     /// Whether every number the QP is built from is finite.
     pub fn is_finite(&self) -> bool {
-        let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| m.iter().all(|v| v.is_finite()));
+        // A branch-free fold over each slice: this runs in every preparation.
+        let finite = |s: &[f64]| s.iter().fold(true, |ok, v| ok & v.is_finite());
+        let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| finite(m.as_slice()));
         self.cost.is_finite()
-            && self.d.iter().all(|v| v.is_finite())
-            && self.q_x.iter().all(|v| v.is_finite())
-            && self.r_u.iter().all(|v| v.is_finite())
-            && self.g.iter().all(|v| v.is_finite())
-            && self.g_n.iter().all(|v| v.is_finite())
+            && finite(self.d.as_slice())
+            && finite(self.q_x.as_slice())
+            && finite(self.r_u.as_slice())
+            && finite(self.g.as_slice())
+            && finite(self.g_n.as_slice())
             && all(&self.a)
             && all(&self.b)
             && all(&self.q_xx)
@@ -265,7 +267,7 @@ impl Linearization {
             && all(&self.r_uu)
             && all(&self.g_x)
             && all(&self.g_u)
-            && self.g_n_x.iter().all(|v| v.is_finite())
+            && finite(self.g_n_x.as_slice())
     }
 }
 
