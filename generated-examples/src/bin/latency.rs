@@ -51,7 +51,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let its: Vec<f64> = r.qp_iterations.iter().map(|&i| i as f64).collect();
     let (m, _, x) = percentiles(&its);
-    println!("QP iterations: median {m}, max {x}; failed steps {}", r.failures);
+    let (_, p99, _) = percentiles(&its);
+    println!("QP iterations: median {m}, p99 {p99}, max {x}, total {}; failed steps {}", r.qp_iterations.iter().sum::<u32>(), r.failures);
     println!(
         "closed-loop cost {:.1}; min pairwise distance {:.4} (>= 0.45), min distance to the observer {:.4} (>= 0.525)",
         r.closed_loop_cost, r.min_pair_distance, r.min_observer_distance

@@ -39,7 +39,8 @@ pub struct IpmSettings {
     /// Start from the last solve's multipliers (shifted by
     /// [`RiccatiIpm::shift_multipliers`]) instead of all ones, after a
     /// usable solve; slacks and multipliers are kept at least
-    /// [`WARM_START_FLOOR`] from the boundary.
+    /// [`WARM_START_FLOOR`] from the boundary, and their products at least
+    /// [`WARM_START_CENTRALITY`].
     pub warm_start: bool,
 }
 
@@ -54,6 +55,13 @@ impl Default for IpmSettings {
 /// back in a few iterations. Chosen on S1 (`latency`): 1e-3 took median 3
 /// iterations at tolerance 1e-6, 1 took 4, a cold start 12.
 pub const WARM_START_FLOOR: f64 = 1e-3;
+
+/// The least complementarity `t_r lambda_r` of a row in a warm start: a row
+/// much closer to its corner than the others blocks the first steps (S1:
+/// the primal residual fell 0.18 -> 0.14 in four iterations). Chosen on S1
+/// and S2 (`latency`): 1e-2 cut the iterations of a run by 15%, the 99th
+/// percentile from 12 to 9 (S2: 11 to 7), and left the median at 3.
+pub const WARM_START_CENTRALITY: f64 = 1e-2;
 
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -821,7 +829,8 @@ impl RiccatiIpm {
     /// The starting point for the primal point in `x` (`u`, `s` and the
     /// dynamics multipliers zero): row slacks `t = b - C z` and multipliers
     /// as the last usable solve left them (shifted by the caller), both at
-    /// least [`WARM_START_FLOOR`]; or, cold, `t = max(b - C z, 1)` and
+    /// least [`WARM_START_FLOOR`] and with products at least
+    /// [`WARM_START_CENTRALITY`]; or, cold, `t = max(b - C z, 1)` and
     /// `lambda = 1`. Sets `sigma` for them.
     fn start_point(&mut self, b: &DVector<f64>) {
         self.u.fill(0.0);
@@ -833,6 +842,13 @@ impl RiccatiIpm {
         for r in 0..self.t.len() {
             self.t[r] = (b[r] - self.cz[r]).max(floor);
             self.lam[r] = if cold { 1.0 } else { self.lam[r].max(floor) };
+            if !cold && self.t[r] * self.lam[r] < WARM_START_CENTRALITY {
+                // Both scaled by the same factor: their ratio, which the
+                // previous solve's active set shows in, is kept.
+                let f = (WARM_START_CENTRALITY / (self.t[r] * self.lam[r])).sqrt();
+                self.t[r] *= f;
+                self.lam[r] *= f;
+            }
             self.sigma[r] = self.lam[r] / self.t[r];
         }
     }
