@@ -12,7 +12,7 @@ chmod -R u+w "$work/open-s1"
 (cd "$here" && cargo build --release --quiet -p generated-examples --bin latency)
 for scen in S1 S2; do
   flag=""; [ "$scen" = S2 ] && flag="--s2"
-  ours=$("$here/target/release/latency" $flag)
+  ours=$("$here/target/release/latency" $flag --repeats 3)
   peer=$("$work/open-s1/target/release/openpeer" --scen=$scen --mode=alm --reps=3)
   ours_median=$(echo "$ours" | awk '/^whole step/ {print $3}')
   peer_median=$(echo "$peer" | awk -F'median=' '/per-step min over 3 reps/ {split($2, a, " "); print a[1]}')

@@ -1,9 +1,12 @@
-//! Per-phase RTI latency: preparation (linearization and QP assembly or
-//! condensing) and feedback (insert the state, solve the QP, take the step)
-//! for S5, S1 and S2 on every QP path. `cargo bench -p ocp-benches`.
+//! Per-phase RTI latency: preparation (linearization, QP assembly or
+//! condensing, and for the Riccati IPM its start point and first
+//! factorization), feedback (insert the state, solve the QP, take the step)
+//! and shift, for S5, S1, S2 and S3 on every QP path; and one update of the
+//! relative-localization MHEs (N_E = 20 and 30). `cargo bench -p ocp-benches`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use ocp_benches::{s1, s2, s5, PATHS};
+use generated_examples::models::{RelativeMhe20, RelativeMhe30};
+use ocp_benches::{mhe, s1, s2, s3, s5, PATHS};
 use ocp_runtime::{OcpModel, RtiSolver};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -27,6 +30,16 @@ fn phases<M: OcpModel>(c: &mut Criterion, name: &str, path: &str, make: impl Fn(
             total
         })
     });
+    let (mut s, _) = make();
+    g.bench_function("shift", |b| b.iter(|| s.shift()));
+    g.finish();
+}
+
+fn mhe_update<M: OcpModel>(c: &mut Criterion, name: &str) {
+    let mut g = c.benchmark_group(name);
+    g.sample_size(30).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    let (mut m, y, u) = mhe::<M>(40);
+    g.bench_function("update", |b| b.iter(|| black_box(m.update(Some(&y), Some(&u)).unwrap())));
     g.finish();
 }
 
@@ -35,7 +48,10 @@ fn bench(c: &mut Criterion) {
         phases(c, "s5", label, || s5(form, kind));
         phases(c, "s1", label, || s1(form, kind));
         phases(c, "s2", label, || s2(form, kind));
+        phases(c, "s3", label, || s3(form, kind));
     }
+    mhe_update::<RelativeMhe20>(c, "mhe-s1");
+    mhe_update::<RelativeMhe30>(c, "mhe-s2");
 }
 
 criterion_group!(benches, bench);

@@ -3,8 +3,9 @@
 
 use generated_examples::models::unicycle::s5_weights;
 use generated_examples::scenarios::loop6::stacked_weights;
-use generated_examples::models::{AerialMpcS1, AerialMpcS2, UnicycleQuartic};
-use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
+use generated_examples::models::relative::{input_weights, measurement_weights, NOISE_CASES};
+use generated_examples::models::{AerialMpcS1, AerialMpcS2, GroundMpcS3, UnicycleQuartic};
+use ocp_runtime::{Mhe, MheSettings, OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
 use std::f64::consts::FRAC_PI_2;
 
 /// The QP paths: (label, form, solver).
@@ -66,6 +67,52 @@ pub fn s1(form: QpForm, kind: QpSolverKind) -> (RtiSolver<AerialMpcS1>, Vec<f64>
 /// S2's MPC (N = 30) after 10 closed-loop steps.
 pub fn s2(form: QpForm, kind: QpSolverKind) -> (RtiSolver<AerialMpcS2>, Vec<f64>) {
     warmed::<AerialMpcS2>(form, kind, &S1_X0, &S1_P, aerial_weights, 10)
+}
+
+/// S3 initial state (x[0..2], y[0..2], theta[0..2]) of the two ground robots.
+pub const S3_X0: [f64; 6] = [2.0, 2.0, 1.5, -1.5, 0.0, 0.0];
+
+fn ground_weights(s: &mut RtiSolver<GroundMpcS3>) {
+    let (w, wn) = stacked_weights(2, false);
+    s.set_weights_diagonal(&w).unwrap();
+    s.set_terminal_weight_diagonal(&wn).unwrap();
+    let mut y = vec![4.0, 4.0, 1.0, -1.0, 0.0, 0.0];
+    y.extend([0.0; 4]);
+    for k in 0..s.horizon() {
+        s.set_reference(k, &y).unwrap();
+    }
+    s.set_terminal_reference(&y[..6]).unwrap();
+}
+
+/// S3's MPC (two ground robots, N = 30) after 10 closed-loop steps.
+pub fn s3(form: QpForm, kind: QpSolverKind) -> (RtiSolver<GroundMpcS3>, Vec<f64>) {
+    warmed::<GroundMpcS3>(form, kind, &S3_X0, &S1_P, ground_weights, 10)
+}
+
+/// The range, bearing and elevation of a relative position.
+pub fn relative_reading(x: &[f64]) -> [f64; 3] {
+    let rho = (x[0] * x[0] + x[1] * x[1]).sqrt();
+    [(rho * rho + x[2] * x[2]).sqrt(), x[1].atan2(x[0]), x[2].atan2(rho)]
+}
+
+/// A relative-localization MHE (`mhe!` model `M` with the Chapter 6
+/// weights of noise case 2) after `warm` updates on a robot hovering at
+/// (3, 0.5, 0.5) before a resting observer; returns it with the reading and
+/// odometry of one more update.
+pub fn mhe<M: OcpModel>(warm: usize) -> (Mhe<M>, [f64; 3], [f64; 6]) {
+    let (sr, sa) = NOISE_CASES[1];
+    let mut m = Mhe::<M>::new(MheSettings::default(), &measurement_weights(sr, sa), &input_weights()).unwrap();
+    let x = [3.0, 0.5, 0.5, 0.0];
+    let mut a0 = [0.0; 16];
+    for i in 0..4 {
+        a0[i * 5] = 1.0;
+    }
+    m.initialize(&[2.8, 0.6, 0.4, 0.1], &a0).unwrap();
+    let (y, u) = (relative_reading(&x), [0.0; 6]);
+    for _ in 0..warm {
+        m.update(Some(&y), Some(&u)).unwrap();
+    }
+    (m, y, u)
 }
 
 /// S5's quartic MPC (N = 37) after 10 closed-loop steps from (0, 0.1, 0).

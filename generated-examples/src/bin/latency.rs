@@ -21,6 +21,11 @@ struct Args {
     /// Use clarabel (the reference back end) instead of the Riccati IPM.
     #[arg(long)]
     clarabel: bool,
+    /// Run the (deterministic) closed loop this many times and keep each
+    /// step's fastest time per phase, as the OpEn peer reports: what is
+    /// left is the solver's own time, less the machine's noise.
+    #[arg(long, default_value_t = 1)]
+    repeats: usize,
 }
 
 fn machine() -> String {
@@ -35,14 +40,21 @@ fn machine() -> String {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a = Args::parse();
     let solver = if a.clarabel { QpSolverKind::Clarabel } else { QpSolverKind::RiccatiIpm };
-    let r = run(a.s2, a.case, a.steps, solver)?;
+    let mut r = run(a.s2, a.case, a.steps, solver)?;
+    for _ in 1..a.repeats.max(1) {
+        let again = run(a.s2, a.case, a.steps, solver)?;
+        for (mine, other) in [(&mut r.preparation, &again.preparation), (&mut r.feedback, &again.feedback), (&mut r.step, &again.step)] {
+            mine.iter_mut().zip(other).for_each(|(m, o)| *m = m.min(*o));
+        }
+    }
     println!(
-        "{} case {}, {} steps, {:?} on {}",
+        "{} case {}, {} steps, {:?} on {}{}",
         if a.s2 { "S2" } else { "S1" },
         a.case,
         r.step.len(),
         solver,
-        machine()
+        machine(),
+        if a.repeats > 1 { format!("; per-step min over {} repeats", a.repeats) } else { String::new() }
     );
     println!("{:<14} {:>12} {:>12} {:>12}", "phase", "median [us]", "p99 [us]", "max [us]");
     for (name, v) in [("preparation", &r.preparation), ("feedback", &r.feedback), ("whole step", &r.step)] {
