@@ -331,6 +331,8 @@ pub struct RiccatiIpm {
     rows_see_x0: bool,
     /// `prepare` left the factorization of the next solve's first iteration.
     prefactored: bool,
+    /// The current start point is a warm one.
+    started_warm: bool,
     /// Iterations of the last solve.
     pub iterations: u32,
     /// How the last solve ended.
@@ -509,6 +511,7 @@ impl RiccatiIpm {
             shift_src,
             rows_see_x0,
             prefactored: false,
+            started_warm: false,
             iterations: 0,
             status: IpmStatus::Failed,
         }
@@ -838,6 +841,7 @@ impl RiccatiIpm {
         self.nu_mult.fill(0.0);
         self.apply_c(false);
         let warm = self.settings.warm_start && matches!(self.status, IpmStatus::Solved | IpmStatus::AlmostSolved);
+        self.started_warm = warm;
         let (floor, cold) = if warm { (WARM_START_FLOOR, false) } else { (1.0, true) };
         for r in 0..self.t.len() {
             self.t[r] = (b[r] - self.cz[r]).max(floor);
@@ -857,9 +861,7 @@ impl RiccatiIpm {
     /// `dx0`; the solution is in `x, u, s`. After [`RiccatiIpm::prepare`]
     /// with the same `lin` and `b`, its first factorization is reused.
     pub fn solve(&mut self, lin: &Linearization, b: &DVector<f64>, dx0: &DVector<f64>) -> IpmStatus {
-        let m = self.t.len();
-        let tol = self.settings.tolerance;
-        let mut factorized = std::mem::take(&mut self.prefactored);
+        let factorized = std::mem::take(&mut self.prefactored);
         if !factorized {
             self.gather(lin);
         }
@@ -869,6 +871,27 @@ impl RiccatiIpm {
         if !factorized {
             self.start_point(b);
         }
+        let status = self.iterate(lin, b, factorized);
+        if self.started_warm && !matches!(status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
+            // A warm start can leave the iterates where they stall; the
+            // cold start is the robust one. The iterations count both.
+            let first = self.iterations;
+            self.status = IpmStatus::Failed;
+            self.x.fill(0.0);
+            self.x.column_mut(0).copy_from(dx0);
+            self.start_point(b);
+            let status = self.iterate(lin, b, false);
+            self.iterations += first;
+            return status;
+        }
+        status
+    }
+
+    /// The interior-point iterations from the start point in place
+    /// (`factorized`: its Newton system is factorized already).
+    fn iterate(&mut self, lin: &Linearization, b: &DVector<f64>, mut factorized: bool) -> IpmStatus {
+        let m = self.t.len();
+        let tol = self.settings.tolerance;
         self.status = IpmStatus::MaxIterations;
         for it in 0..self.settings.max_iterations {
             self.iterations = it as u32;
