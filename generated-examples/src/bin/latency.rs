@@ -3,7 +3,7 @@
 //! machine it ran on, and the closed-loop cost.
 
 use clap::Parser;
-use generated_examples::scenarios::latency::{percentiles, run};
+use generated_examples::scenarios::latency::{mean, percentiles, run};
 use ocp_runtime::QpSolverKind;
 
 #[derive(Parser)]
@@ -43,7 +43,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut r = run(a.s2, a.case, a.steps, solver)?;
     for _ in 1..a.repeats.max(1) {
         let again = run(a.s2, a.case, a.steps, solver)?;
-        for (mine, other) in [(&mut r.preparation, &again.preparation), (&mut r.feedback, &again.feedback), (&mut r.step, &again.step)] {
+        for (mine, other) in [
+            (&mut r.preparation, &again.preparation),
+            (&mut r.feedback, &again.feedback),
+            (&mut r.step, &again.step),
+            (&mut r.linearize, &again.linearize),
+            (&mut r.qp, &again.qp),
+            (&mut r.shift, &again.shift),
+        ] {
             mine.iter_mut().zip(other).for_each(|(m, o)| *m = m.min(*o));
         }
     }
@@ -56,10 +63,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         machine(),
         if a.repeats > 1 { format!("; per-step min over {} repeats", a.repeats) } else { String::new() }
     );
-    println!("{:<14} {:>12} {:>12} {:>12}", "phase", "median [us]", "p99 [us]", "max [us]");
-    for (name, v) in [("preparation", &r.preparation), ("feedback", &r.feedback), ("whole step", &r.step)] {
+    println!("{:<16} {:>12} {:>12} {:>12} {:>12}", "phase", "median [us]", "mean [us]", "p99 [us]", "max [us]");
+    for (name, v) in [
+        ("preparation", &r.preparation),
+        ("  linearization", &r.linearize),
+        ("feedback", &r.feedback),
+        ("  QP solve", &r.qp),
+        ("whole step", &r.step),
+        ("shift", &r.shift),
+    ] {
         let (m, p, x) = percentiles(v);
-        println!("{:<14} {:>12.1} {:>12.1} {:>12.1}", name, 1e6 * m, 1e6 * p, 1e6 * x);
+        println!("{:<16} {:>12.1} {:>12.1} {:>12.1} {:>12.1}", name, 1e6 * m, 1e6 * mean(v), 1e6 * p, 1e6 * x);
     }
     let its: Vec<f64> = r.qp_iterations.iter().map(|&i| i as f64).collect();
     let (m, _, x) = percentiles(&its);

@@ -18,6 +18,12 @@ pub struct LatencyRun {
     pub feedback: Vec<f64>,
     /// Whole step (preparation + feedback) [s].
     pub step: Vec<f64>,
+    /// Linearization (model and Jacobians over the horizon) inside the preparation [s].
+    pub linearize: Vec<f64>,
+    /// The QP solve inside the feedback [s].
+    pub qp: Vec<f64>,
+    /// The shift after the step [s].
+    pub shift: Vec<f64>,
     /// QP iterations per step.
     pub qp_iterations: Vec<u32>,
     /// `sum ||x_n - xr(t_n)||^2_Q + ||u_n - ur(t_n)||^2_R`.
@@ -28,6 +34,11 @@ pub struct LatencyRun {
     pub min_observer_distance: f64,
     /// Steps whose QP failed.
     pub failures: usize,
+}
+
+/// Mean of a series.
+pub fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
 /// Median, 99th percentile and maximum of a series.
@@ -112,6 +123,9 @@ fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolver
         run.preparation.push((t1 - t0).as_secs_f64());
         run.feedback.push((t2 - t1).as_secs_f64());
         run.step.push((t2 - t0).as_secs_f64());
+        let tm = mpc.timings();
+        run.linearize.push(tm.linearize.as_secs_f64());
+        run.qp.push(tm.qp.as_secs_f64());
         run.qp_iterations.push(r.qp_iterations);
         run.failures += (!r.step_taken) as usize;
         let u = mpc.control();
@@ -132,7 +146,9 @@ fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolver
                 run.min_pair_distance = run.min_pair_distance.min(d);
             }
         }
+        let t3 = Instant::now();
         mpc.shift();
+        run.shift.push(t3.elapsed().as_secs_f64());
     }
     Ok(run)
 }

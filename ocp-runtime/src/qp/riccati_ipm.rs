@@ -308,8 +308,8 @@ pub struct RiccatiIpm {
     gx: DMatrix<f64>,
     gu: DMatrix<f64>,
     // The Riccati recursion: P_k, p_k, the Cholesky factor L_k of
-    // R + B'PB, Y_k' = (S + A'PB) L_k^-T (`nx x nu`), and the feedforward
-    // of the last vector pass.
+    // R + B'PB, Y_k' = (S + A'PB) L_k^-T (`nx x nu`), and the last vector
+    // pass's `r_k = L_k^-1 (g_u + B'h)` (the feedforward is `-L_k^-T r_k`).
     p: Vec<DMatrix<f64>>,
     pv: DMatrix<f64>,
     chol: Vec<DMatrix<f64>>,
@@ -655,8 +655,8 @@ impl RiccatiIpm {
     #[inline(never)]
     fn vector_pass(&mut self) {
         let (nx, nu, n) = (self.nx, self.nu, self.n);
-        // Vector pass: h = p_{k+1} + P_{k+1} d_k, r = L^-1 (g_u + B'h),
-        // kff = -L^-T r, p_k = g_x + A'h - Y'r.
+        // Vector pass: h = p_{k+1} + P_{k+1} d_k, r = L^-1 (g_u + B'h)
+        // (kept in `kff`: the feedforward is -L^-T r), p_k = g_x + A'h - Y'r.
         self.pv.column_mut(n).copy_from(&self.gx.column(n));
         for k in (0..n).rev() {
             let h = self.h.as_mut_slice();
@@ -666,10 +666,7 @@ impl RiccatiIpm {
             ru.copy_from_slice(&self.gu.as_slice()[k * nu..(k + 1) * nu]);
             self.b_sp[k].tr_mul_vec_add(h, ru);
             solve_lower(&self.chol[k], ru);
-            let kff = &mut self.kff.as_mut_slice()[k * nu..(k + 1) * nu];
-            for (f, r) in kff.iter_mut().zip(ru.iter()) {
-                *f = -r;
-            }
+            self.kff.as_mut_slice()[k * nu..(k + 1) * nu].copy_from_slice(ru);
             if k > 0 || self.free_x0 {
                 let pvk = &mut self.pv.as_mut_slice()[k * nx..(k + 1) * nx];
                 pvk.copy_from_slice(&self.gx.as_slice()[k * nx..(k + 1) * nx]);
@@ -680,7 +677,6 @@ impl RiccatiIpm {
                 }
                 gemv_add(self.ylt[k].as_slice(), nx, ru, pvk);
             }
-            solve_lower_t(&self.chol[k], kff);
         }
         // Forward sweep, and the multiplier step dnu_k = P_{k+1} dx_{k+1} + p_{k+1}.
         {
@@ -702,14 +698,11 @@ impl RiccatiIpm {
             let xk = &before[k * nx..];
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
-            // u_k = kff_k + K_k x_k with K_k x_k = -L^-T (Y x_k).
-            let yx = self.ru.as_mut_slice();
-            yx.fill(0.0);
-            gemv_t_add(self.ylt[k].as_slice(), nx, xk, yx);
-            solve_lower_t(&self.chol[k], yx);
-            for ((u, f), v) in uk.iter_mut().zip(&self.kff.as_slice()[k * nu..(k + 1) * nu]).zip(yx.iter()) {
-                *u = f - v;
-            }
+            // u_k = kff_k + K_k x_k = -L^-T (r_k + Y x_k): one back substitution.
+            uk.copy_from_slice(&self.kff.as_slice()[k * nu..(k + 1) * nu]);
+            gemv_t_add(self.ylt[k].as_slice(), nx, xk, uk);
+            solve_lower_t(&self.chol[k], uk);
+            uk.iter_mut().for_each(|v| *v = -*v);
             xn.copy_from_slice(&self.re.as_slice()[k * nx..(k + 1) * nx]);
             self.a_sp[k].mul_vec_add(xk, xn);
             self.b_sp[k].mul_vec_add(uk, xn);
