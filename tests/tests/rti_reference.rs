@@ -355,3 +355,74 @@ fn paths_agree_on_s1_with_collision_constraints() {
     // condition these QPs: clarabel's two forms alone differ by 1.3e-5.
     assert_paths_agree::<AerialMpcS1>(&x0, &[0.1, 0.0, 0.0, 0.0, 0.0], &setup, 3e-5);
 }
+
+/// The defaults of the Riccati IPM (warm start from the shifted multipliers,
+/// tolerance 1e-6, first factorization in the preparation) against clarabel
+/// along clarabel's closed loop of 30 steps on S1 with the collision rows
+/// active. Each step the IPM solvers shift (their multipliers with them) and
+/// then take clarabel's guess, so all three solve the same QP: the controls
+/// agree to what the tolerances allow, and the warm start does what it is
+/// for, fewer iterations than a cold start, with no stalled step.
+#[test]
+fn warm_started_ipm_follows_the_reference_closed_loop() {
+    use generated_examples::models::AerialMpcS1;
+    let x0 = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
+    let p = [0.1, 0.0, 0.0, 0.0, 0.0];
+    let make = |settings: SolverSettings| {
+        let mut s = RtiSolver::<AerialMpcS1>::new(settings).unwrap();
+        let (w, wn) = generated_examples::scenarios::loop6::stacked_weights(3, true);
+        s.set_weights_diagonal(&w).unwrap();
+        s.set_terminal_weight_diagonal(&wn).unwrap();
+        // A reference through the other robots' starts forces the collision rows active.
+        let mut y = vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0];
+        y.extend([0.0; 9]);
+        for k in 0..s.horizon() {
+            s.set_reference(k, &y).unwrap();
+        }
+        s.set_terminal_reference(&y[..12]).unwrap();
+        s.set_parameters_all(&p).unwrap();
+        s.initialize_by_simulation(&x0, &[0.0; 9]).unwrap();
+        s
+    };
+    let mut lead = make(SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel));
+    let mut warm = make(SolverSettings::default());
+    let mut cold = make(SolverSettings::default().qp_warm_start(false));
+    let mut x = x0.to_vec();
+    let (mut worst, mut its_warm, mut its_cold, mut worst_step) = (0.0f64, 0, 0, 0);
+    let mut next = vec![0.0; 12];
+    for step in 0..30 {
+        for s in [&mut warm, &mut cold] {
+            for k in 0..=lead.horizon() {
+                s.set_state_guess(k, lead.state(k)).unwrap();
+            }
+            for k in 0..lead.horizon() {
+                s.set_control_guess(k, lead.control_at(k)).unwrap();
+            }
+        }
+        let r = lead.feedback(&x).unwrap();
+        assert!(r.step_taken);
+        for (name, s, its) in [("warm", &mut warm, &mut its_warm), ("cold", &mut cold, &mut its_cold)] {
+            let rs = s.feedback(&x).unwrap();
+            assert!(rs.step_taken, "step {step}, {name}: {rs:?}");
+            *its += rs.qp_iterations;
+            if name == "warm" {
+                worst_step = worst_step.max(rs.qp_iterations);
+            }
+            let diff = (lead.controls() - s.controls()).amax();
+            worst = worst.max(diff);
+            // clarabel's own two forms differ by 1.3e-5 on these QPs (above).
+            assert!(diff < 3e-5, "step {step}, {name}: the IPM's controls differ from clarabel's by {diff:e}");
+        }
+        AerialMpcS1::dynamics(&x, lead.control(), &p, &mut next).unwrap();
+        x.copy_from_slice(&next);
+        for s in [&mut lead, &mut warm, &mut cold] {
+            s.shift();
+        }
+    }
+    eprintln!(
+        "IPM at its defaults against clarabel: largest control difference {worst:e}; iterations warm {its_warm} \
+         (worst step {worst_step}), cold {its_cold}"
+    );
+    assert!(its_warm * 5 < its_cold * 4, "the warm start saved too little: {its_warm} against {its_cold} iterations");
+    assert!(worst_step < 40, "a warm-started step took {worst_step} iterations");
+}

@@ -63,6 +63,17 @@ pub const WARM_START_FLOOR: f64 = 1e-3;
 /// percentile from 12 to 9 (S2: 11 to 7), and left the median at 3.
 pub const WARM_START_CENTRALITY: f64 = 1e-2;
 
+/// A warm-started solve whose steps are all shorter than
+/// [`WARM_START_SHORT_STEP`] for [`WARM_START_PATIENCE`] iterations in a row
+/// is abandoned for a cold start: on S1 with references through the other
+/// robots a warm start crept along at 5% steps for 60 iterations (then 23
+/// cold) where the cold start alone took 27. With this rule its worst step
+/// took 33 and its 30 steps 287 iterations (cold: 388); the latency runs of
+/// S1 and S2 are unchanged.
+pub const WARM_START_PATIENCE: usize = 3;
+/// See [`WARM_START_PATIENCE`].
+pub const WARM_START_SHORT_STEP: f64 = 0.2;
+
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum IpmStatus {
@@ -886,18 +897,30 @@ impl RiccatiIpm {
         let m = self.t.len();
         let tol = self.settings.tolerance;
         self.status = IpmStatus::MaxIterations;
+        let mut short_steps = 0;
         for it in 0..self.settings.max_iterations {
             self.iterations = it as u32;
             let (stat, rdyn, rprim) = self.residuals(lin, b);
             let mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
             let scale = 1.0 + lin.q_x.amax().max(lin.r_u.amax());
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
-            // ask it for less than the complementarity.
-            if stat < 1e3 * tol * scale && rdyn < tol && rprim < tol && mu < tol {
+            // at tight tolerances ask it for less than the rest, but never
+            // for less than 1e-6 relative (at 1e-6 a looser stationarity
+            // left S1's controls 2e-3 from clarabel's).
+            let stat_tol = (1e3 * tol).min(tol.max(1e-6)) * scale;
+            // The largest complementarity too, not only the mean: over S1's
+            // 1,140 rows a mean below 1e-6 let single rows near their corner
+            // keep the controls 2e-3 from clarabel's; the largest below 1e-6
+            // brings them within 1.3e-5 for 4% more iterations. At tight
+            // tolerances the mean bounds it already (below 1e-8 for up to
+            // 1,000 rows at 1e-11), and the results of S5-S7 stand as they were.
+            let mu_max = self.t.iter().zip(&self.lam).fold(0.0f64, |a, (t, l)| a.max(t * l));
+            let comp_ok = mu < tol && mu_max < tol.max(1e-8);
+            if stat < stat_tol && rdyn < tol && rprim < tol && comp_ok {
                 self.status = IpmStatus::Solved;
                 return self.status;
             }
-            let almost = stat < 1e6 * tol * scale && rdyn < 1e3 * tol && rprim < 1e3 * tol && mu < 1e3 * tol;
+            let almost = stat < 1e3 * stat_tol && rdyn < 1e3 * tol && rprim < 1e3 * tol && mu < 1e3 * tol;
             if it + 1 == self.settings.max_iterations {
                 self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::MaxIterations };
                 return self.status;
@@ -951,6 +974,13 @@ impl RiccatiIpm {
             let alpha_p = (0.995 * max_step(&self.t, &self.dt)).min(1.0);
             let alpha_d = (0.995 * max_step(&self.lam, &self.dl)).min(1.0);
             self.take(alpha_p, alpha_d);
+            short_steps = if alpha_p.min(alpha_d) < WARM_START_SHORT_STEP { short_steps + 1 } else { 0 };
+            if self.started_warm && short_steps >= WARM_START_PATIENCE {
+                // Stalled: `solve` starts over cold.
+                self.iterations = it as u32 + 1;
+                self.status = IpmStatus::MaxIterations;
+                return self.status;
+            }
         }
         self.iterations = self.settings.max_iterations as u32;
         self.status
