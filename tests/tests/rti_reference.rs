@@ -335,22 +335,25 @@ fn paths_agree_with_soft_constraints() {
     assert_paths_agree::<SoftObstacle>(&[0.0, 0.05, 0.0], &[1.0, 0.0], &setup, 1e-5);
 }
 
+/// S1's weights, and a reference through the other robots' starts, which
+/// forces the collision rows active.
+fn s1_through_the_others(s: &mut RtiSolver<generated_examples::models::AerialMpcS1>) {
+    let (w, wn) = generated_examples::scenarios::loop6::stacked_weights(3, true);
+    s.set_weights_diagonal(&w).unwrap();
+    s.set_terminal_weight_diagonal(&wn).unwrap();
+    let mut y = vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0];
+    y.extend([0.0; 9]);
+    for k in 0..s.horizon() {
+        s.set_reference(k, &y).unwrap();
+    }
+    s.set_terminal_reference(&y[..12]).unwrap();
+}
+
 #[test]
 fn paths_agree_on_s1_with_collision_constraints() {
     use generated_examples::models::AerialMpcS1;
     let x0 = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
-    let setup = |s: &mut RtiSolver<AerialMpcS1>| {
-        let (w, wn) = generated_examples::scenarios::loop6::stacked_weights(3, true);
-        s.set_weights_diagonal(&w).unwrap();
-        s.set_terminal_weight_diagonal(&wn).unwrap();
-        // A reference through the other robots' starts forces the collision rows active.
-        let mut y = vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0];
-        y.extend([0.0; 9]);
-        for k in 0..s.horizon() {
-            s.set_reference(k, &y).unwrap();
-        }
-        s.set_terminal_reference(&y[..12]).unwrap();
-    };
+    let setup = s1_through_the_others;
     // The soft collision rows (exact penalty 1e4 on a cost near 1.6e4)
     // condition these QPs: clarabel's two forms alone differ by 1.3e-5.
     assert_paths_agree::<AerialMpcS1>(&x0, &[0.1, 0.0, 0.0, 0.0, 0.0], &setup, 3e-5);
@@ -370,16 +373,7 @@ fn warm_started_ipm_follows_the_reference_closed_loop() {
     let p = [0.1, 0.0, 0.0, 0.0, 0.0];
     let make = |settings: SolverSettings| {
         let mut s = RtiSolver::<AerialMpcS1>::new(settings).unwrap();
-        let (w, wn) = generated_examples::scenarios::loop6::stacked_weights(3, true);
-        s.set_weights_diagonal(&w).unwrap();
-        s.set_terminal_weight_diagonal(&wn).unwrap();
-        // A reference through the other robots' starts forces the collision rows active.
-        let mut y = vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0];
-        y.extend([0.0; 9]);
-        for k in 0..s.horizon() {
-            s.set_reference(k, &y).unwrap();
-        }
-        s.set_terminal_reference(&y[..12]).unwrap();
+        s1_through_the_others(&mut s);
         s.set_parameters_all(&p).unwrap();
         s.initialize_by_simulation(&x0, &[0.0; 9]).unwrap();
         s
