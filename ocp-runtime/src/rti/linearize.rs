@@ -65,6 +65,13 @@ pub struct Linearization {
     w_jx_n: DMatrix<f64>,
     w_res_n: DVector<f64>,
     f: DVector<f64>,
+    /// The nonzero columns of one residual row (capacity NX, NU: no allocation).
+    nz_x: Vec<usize>,
+    nz_u: Vec<usize>,
+    /// Empty stand-ins for the terminal stage's missing `u` blocks.
+    no_u: DMatrix<f64>,
+    no_s: DMatrix<f64>,
+    no_uu: DMatrix<f64>,
 }
 
 /// `||x_0 - x_hat||^2_A` on a free initial state.
@@ -133,6 +140,11 @@ impl Linearization {
             w_jx_n: DMatrix::zeros(nyn, nx),
             w_res_n: DVector::zeros(nyn),
             f: DVector::zeros(nx),
+            nz_x: Vec::with_capacity(nx),
+            nz_u: Vec::with_capacity(nu),
+            no_u: DMatrix::zeros(nyn, 0),
+            no_s: DMatrix::zeros(nx, 0),
+            no_uu: DMatrix::zeros(0, 0),
         }
     }
 
@@ -159,13 +171,18 @@ impl Linearization {
             )?;
             residual_minus_reference(self.res.as_mut_slice(), col(pt.yref, k), M::STAGE_RESIDUAL_ANGLES);
             let w = &pt.w[k];
-            gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
-            gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
             self.w_res.gemv(1.0, w, &self.res, 0.0);
             cost += self.res.dot(&self.w_res);
-            gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.q_xx[k]);
-            gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.s_xu[k]);
-            gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.r_uu[k]);
+            if is_diagonal(w) {
+                let blocks = (&mut self.q_xx[k], &mut self.s_xu[k], &mut self.r_uu[k]);
+                gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, &mut self.nz_x, &mut self.nz_u);
+            } else {
+                gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
+                gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
+                gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.q_xx[k]);
+                gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.s_xu[k]);
+                gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.r_uu[k]);
+            }
             if lm > 0.0 {
                 for i in 0..self.q_xx[k].nrows() {
                     self.q_xx[k][(i, i)] += lm;
@@ -191,10 +208,15 @@ impl Linearization {
         let (xn, pn) = (col(pt.x, n), col(pt.p, n));
         M::terminal_residual_jac(xn, pn, self.res_n.as_mut_slice(), self.jac_x_n.as_mut_slice())?;
         residual_minus_reference(self.res_n.as_mut_slice(), pt.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
-        gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
         self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
         cost += self.res_n.dot(&self.w_res_n);
-        gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.q_xx[n]);
+        if is_diagonal(pt.w_n) {
+            let blocks = (&mut self.q_xx[n], &mut self.no_s, &mut self.no_uu);
+            gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, &mut self.nz_x, &mut self.nz_u);
+        } else {
+            gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
+            gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.q_xx[n]);
+        }
         for i in 0..self.q_xx[n].nrows() {
             self.q_xx[n][(i, i)] += lm;
         }
@@ -268,6 +290,60 @@ impl Linearization {
             && all(&self.g_x)
             && all(&self.g_u)
             && finite(self.g_n_x.as_slice())
+    }
+}
+
+/// Whether a square matrix has no nonzero entry off its diagonal.
+fn is_diagonal(w: &DMatrix<f64>) -> bool {
+    let n = w.nrows();
+    w.as_slice().iter().enumerate().all(|(e, &v)| v == 0.0 || e % (n + 1) == 0)
+}
+
+/// The Gauss-Newton blocks `Jx' W Jx`, `Jx' W Ju`, `Ju' W Ju` for a diagonal
+/// `W`, as sums over the residual rows of their few nonzeros (one, for a
+/// state or control tracked directly), where the dense products multiply
+/// mostly zeros. Every term is rounded as in `gemm_tn(J, gemm(W, J))`, in the
+/// same order, so the blocks are the same to the bit.
+fn gauss_newton_diagonal(
+    w: &DMatrix<f64>,
+    jx: &DMatrix<f64>,
+    ju: &DMatrix<f64>,
+    (q, s, r): (&mut DMatrix<f64>, &mut DMatrix<f64>, &mut DMatrix<f64>),
+    nz_x: &mut Vec<usize>,
+    nz_u: &mut Vec<usize>,
+) {
+    q.fill(0.0);
+    s.fill(0.0);
+    r.fill(0.0);
+    for i in 0..w.nrows() {
+        let wi = w[(i, i)];
+        nz_x.clear();
+        nz_u.clear();
+        for j in 0..jx.ncols() {
+            if jx[(i, j)] != 0.0 {
+                nz_x.push(j);
+            }
+        }
+        for j in 0..ju.ncols() {
+            if ju[(i, j)] != 0.0 {
+                nz_u.push(j);
+            }
+        }
+        for &a in nz_x.iter() {
+            let ja = jx[(i, a)];
+            for &b in nz_x.iter() {
+                q[(a, b)] += ja * (wi * jx[(i, b)]);
+            }
+            for &b in nz_u.iter() {
+                s[(a, b)] += ja * (wi * ju[(i, b)]);
+            }
+        }
+        for &a in nz_u.iter() {
+            let ja = ju[(i, a)];
+            for &b in nz_u.iter() {
+                r[(a, b)] += ja * (wi * ju[(i, b)]);
+            }
+        }
     }
 }
 
