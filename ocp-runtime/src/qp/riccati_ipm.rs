@@ -16,14 +16,19 @@
 //! modified Hessian keeps the stage structure. A soft row's slack `s_j`
 //! (cost `l2 s^2 / 2 + l1 s / 2` in QP units) is eliminated per stage by a
 //! rank-one Schur complement before the recursion, and recovered after it.
-
 //!
 //! The data layout is chosen for the iterations: the rows' coefficients are
 //! gathered once per solve into one compressed-row matrix over each stage's
-//! `(x_k, u_k)`, the dynamics Jacobians into compressed columns (their
-//! structural zeros are skipped), and each stage's modified Hessian is one
-//! dense `(nx + nu)^2` block. Every loop of an iteration is then over
-//! contiguous slices.
+//! `(x_k, u_k)` (and flat entry lists for the passes over all rows), the
+//! dynamics Jacobians by their nonzeros (their structural zeros are
+//! skipped), and each stage's modified Hessian is one dense `(nx + nu)^2`
+//! block. Every loop of an iteration is then over contiguous slices.
+//!
+//! In real-time iterations the solver starts from the previous step's
+//! multipliers, shifted with the guess (see [`IpmSettings::warm_start`] and
+//! the constants below for how it keeps a warm start robust), and
+//! [`RiccatiIpm::prepare`] factorizes the first Newton system before the
+//! initial state arrives.
 
 use crate::linalg::{axpy, cholesky_in_place, gemv_add, gemv_t_add, solve_lower, solve_lower_t, SparseCols};
 use crate::rti::{Linearization, Row, RowKind, Rows};
