@@ -1,7 +1,7 @@
 //! Per-phase RTI latency: preparation (linearization, QP assembly or
 //! condensing, and for the Riccati IPM its start point and first
-//! factorization), feedback (insert the state, solve the QP, take the step)
-//! and shift, for S5, S1, S2 and S3 on every QP path; and one update of the
+//! factorization), feedback (insert the state, solve the QP, take the step),
+//! the linearization, assembly and QP solve inside them, and shift, for S5, S1, S2 and S3 on every QP path; and one update of the
 //! relative-localization MHEs (N_E = 20 and 30). `cargo bench -p ocp-benches`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -30,6 +30,26 @@ fn phases<M: OcpModel>(c: &mut Criterion, name: &str, path: &str, make: impl Fn(
             total
         })
     });
+    // The phases inside those two, from the solver's own timers: the model
+    // and its Jacobians, the QP's assembly (condensing, or the IPM's start
+    // point and first factorization), and the QP solve.
+    let (mut s, x3) = make();
+    let mut inner = |name: &str, pick: fn(&ocp_runtime::Timings) -> Duration| {
+        g.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    s.prepare().unwrap();
+                    black_box(s.feedback(&x3).unwrap());
+                    total += pick(&s.timings());
+                }
+                total
+            })
+        });
+    };
+    inner("linearize", |t| t.linearize);
+    inner("assemble", |t| t.condense);
+    inner("qp", |t| t.qp);
     let (mut s, _) = make();
     g.bench_function("shift", |b| b.iter(|| s.shift()));
     g.finish();
