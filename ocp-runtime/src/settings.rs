@@ -51,8 +51,9 @@ pub struct SolverSettings {
     /// as in moving horizon estimation. Needs [`QpSolverKind::RiccatiIpm`].
     pub free_initial_state: bool,
     /// Tolerance of the Riccati interior-point method on its residuals and
-    /// mean complementarity. An RTI step needs no more than the accuracy
-    /// of its linearization; tighten it to compare QP back ends.
+    /// complementarity (the mean, and above 1e-8 also the largest). An RTI
+    /// step needs no more than the accuracy of its linearization; tighten it
+    /// to compare QP back ends.
     pub qp_tolerance: f64,
     /// Warm start of the Riccati interior-point method from the previous
     /// step's multipliers, shifted with the guess.
