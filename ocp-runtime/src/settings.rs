@@ -51,7 +51,8 @@ pub struct SolverSettings {
     /// as in moving horizon estimation. Needs [`QpSolverKind::RiccatiIpm`].
     pub free_initial_state: bool,
     /// Tolerance of the Riccati interior-point method on its residuals and
-    /// complementarity (the mean below it, the largest below it or 1e-8). An RTI
+    /// complementarity (the mean below it, the largest below the larger of
+    /// it and 1e-8). An RTI
     /// step needs no more than the accuracy of its linearization; tighten it
     /// to compare QP back ends.
     pub qp_tolerance: f64,
