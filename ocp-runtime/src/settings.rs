@@ -52,9 +52,8 @@ pub struct SolverSettings {
     pub free_initial_state: bool,
     /// Tolerance of the Riccati interior-point method on its residuals and
     /// complementarity (the mean below it, the largest below the larger of
-    /// it and 1e-8). An RTI
-    /// step needs no more than the accuracy of its linearization; tighten it
-    /// to compare QP back ends.
+    /// it and 1e-8). An RTI step needs no more than the accuracy of its
+    /// linearization; tighten it to compare QP back ends.
     pub qp_tolerance: f64,
     /// Warm start of the Riccati interior-point method from the previous
     /// step's multipliers, shifted with the guess.
