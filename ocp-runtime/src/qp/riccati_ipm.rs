@@ -125,7 +125,6 @@ struct RowMatrix {
     col: Vec<usize>,
     off: Vec<usize>,
     val: Vec<f64>,
-    stage: Vec<usize>,
     sign: Vec<f64>,
     source: Vec<Source>,
     /// Storage lengths of `x` and `u`, which the offsets index.
@@ -168,7 +167,7 @@ impl Flat {
 impl RowMatrix {
     /// `cz = C z - s` over every row.
     fn apply(&self, xs: &[f64], us: &[f64], s: &[f64], cz: &mut [f64]) {
-        assert!(cz.len() == self.stage.len() && xs.len() >= self.x_len && us.len() >= self.u_len);
+        assert!(cz.len() == self.sign.len() && xs.len() >= self.x_len && us.len() >= self.u_len);
         cz.fill(0.0);
         self.flat_x.mul_add(xs, cz);
         self.flat_u.mul_add(us, cz);
@@ -179,7 +178,7 @@ impl RowMatrix {
 
     /// `g += C' w` over every row (the slack parts apart).
     fn apply_tr(&self, w: &[f64], gx: &mut [f64], gu: &mut [f64]) {
-        assert!(w.len() == self.stage.len() && gx.len() >= self.x_len && gu.len() >= self.u_len);
+        assert!(w.len() == self.sign.len() && gx.len() >= self.x_len && gu.len() >= self.u_len);
         self.flat_x.tr_mul_add(w, gx);
         self.flat_u.tr_mul_add(w, gu);
     }
@@ -236,7 +235,7 @@ impl RowMatrix {
 
     /// Takes the coefficients of the linearization.
     fn gather(&mut self, lin: &Linearization, nx: usize) {
-        for r in 0..self.stage.len() {
+        for r in 0..self.sign.len() {
             let sg = self.sign[r];
             for e in self.ptr[r]..self.ptr[r + 1] {
                 let j = self.col[e];
@@ -464,7 +463,6 @@ impl RiccatiIpm {
             col,
             off,
             val: vec![0.0; nnz],
-            stage: row_stage,
             sign: rows.rows.iter().map(|row| if row.upper { 1.0 } else { -1.0 }).collect(),
             source,
         };
