@@ -120,21 +120,8 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
 
 /// Solves `L L' x = b` in place, `L` from [`cholesky_in_place`].
 pub fn solve_lower_upper(l: &DMatrix<f64>, x: &mut [f64]) {
-    let n = l.nrows();
-    for i in 0..n {
-        let mut v = x[i];
-        for k in 0..i {
-            v -= l[(i, k)] * x[k];
-        }
-        x[i] = v / l[(i, i)];
-    }
-    for i in (0..n).rev() {
-        let mut v = x[i];
-        for k in i + 1..n {
-            v -= l[(k, i)] * x[k];
-        }
-        x[i] = v / l[(i, i)];
-    }
+    solve_lower(l, x);
+    solve_lower_t(l, x);
 }
 
 /// Inverts a symmetric positive definite `a` in place, with `work` (same
