@@ -4,6 +4,7 @@
 //! `N_E = 30`; Monte-Carlo runs per noise case of Table 6.1.
 
 use super::chapter6::{plant_step, s1_observer, s1_references, Noise};
+use super::latency::mean;
 use crate::models::relative::{initial_guess, input_weights, measurement_weights, INPUT_STD, NOISE_CASES};
 use crate::models::RelativeMhe30;
 use ocp_runtime::rti::wrap_angle;
@@ -39,10 +40,6 @@ pub struct CaseResult {
     pub mhe_time_max: f64,
     /// Updates whose QP failed (the estimator kept its previous solution).
     pub mhe_failures: usize,
-}
-
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
 impl CaseResult {
