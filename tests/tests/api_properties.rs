@@ -56,7 +56,7 @@ fn stage(rng: &mut StdRng, n: usize) -> usize {
 fn random_call<M: OcpModel>(s: &mut RtiSolver<M>, rng: &mut StdRng, sane_params: &[f64]) -> String {
     let n = s.horizon();
     let wild = rng.gen_bool(0.5);
-    match rng.gen_range(0..12) {
+    match rng.gen_range(0..13) {
         0 => {
             let (k, y) = (stage(rng, n), vector(rng, M::NY, !wild));
             let _ = s.set_reference(k, &y);
@@ -98,6 +98,13 @@ fn random_call<M: OcpModel>(s: &mut RtiSolver<M>, rng: &mut StdRng, sane_params:
             let w = vector(rng, M::NY * M::NY, !wild);
             let _ = s.set_weight(stage(rng, n), &w);
             format!("set_weight(.., {} values)", w.len())
+        }
+        9 => {
+            // Refused on the clarabel path; on the Riccati path the next
+            // feedback takes the tangent step.
+            let x = vector(rng, M::NX, !wild);
+            let _ = s.prepare_advanced(&x);
+            format!("prepare_advanced({x:?})")
         }
         _ => {
             let x0 = vector(rng, M::NX, !wild);

@@ -67,6 +67,12 @@ fn count(f: impl FnOnce()) -> (usize, usize) {
 
 /// Runs a few closed-loop steps, then counts the allocations of more.
 fn loop_allocations<M: OcpModel>(settings: SolverSettings, x0: &[f64], p: &[f64]) -> (usize, usize) {
+    loop_allocations_split::<M>(settings, x0, p, false)
+}
+
+/// As [`loop_allocations`]; `advanced`: each step an advanced-step
+/// preparation at a prediction 1e-4 off the state, then the tangent feedback.
+fn loop_allocations_split<M: OcpModel>(settings: SolverSettings, x0: &[f64], p: &[f64], advanced: bool) -> (usize, usize) {
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
     let mut s = RtiSolver::<M>::new(settings).unwrap();
     s.set_parameters_all(p).unwrap();
@@ -74,7 +80,12 @@ fn loop_allocations<M: OcpModel>(settings: SolverSettings, x0: &[f64], p: &[f64]
     let mut x = x0.to_vec();
     let mut xn = vec![0.0; M::NX];
     let step = |s: &mut RtiSolver<M>, x: &mut Vec<f64>, xn: &mut Vec<f64>| {
-        s.prepare().unwrap();
+        if advanced {
+            xn.iter_mut().zip(x.iter()).for_each(|(p, v)| *p = v + 1e-4);
+            s.prepare_advanced(xn).unwrap();
+        } else {
+            s.prepare().unwrap();
+        }
         let r = s.feedback(x).unwrap();
         assert!(r.step_taken, "{r:?}");
         M::dynamics(x, s.control(), p, xn).unwrap();
@@ -141,6 +152,17 @@ fn riccati_ipm_allocates_nothing() {
     let p = stage_parameters(&[-4.5, -4.5, 3.0], 1.85, &[[-1.0, 4.0], [3.0, 3.0], [4.0, -4.0]]);
     let (n, bytes) = loop_allocations::<GridRobot>(riccati(), &[4.5, 4.5, -2.36], &p);
     assert_eq!((n, bytes), (0, 0), "grid robot");
+}
+
+#[test]
+fn advanced_step_allocates_nothing() {
+    let riccati = || SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::RiccatiIpm);
+    let (n, bytes) = loop_allocations_split::<AerialMpcS1>(riccati(), &S1_X0, &S1_P, true);
+    assert_eq!((n, bytes), (0, 0), "S1");
+    let (n, bytes) = loop_allocations_split::<AerialMpcS2>(riccati(), &S1_X0, &S1_P, true);
+    assert_eq!((n, bytes), (0, 0), "S2");
+    let (n, bytes) = loop_allocations_split::<UnicycleQuartic>(riccati(), &[0.0, 0.1, 0.0], &[], true);
+    assert_eq!((n, bytes), (0, 0), "unicycle");
 }
 
 #[test]

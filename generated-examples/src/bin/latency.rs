@@ -3,7 +3,7 @@
 //! machine it ran on, and the closed-loop cost.
 
 use clap::Parser;
-use generated_examples::scenarios::latency::{mean, percentiles, run};
+use generated_examples::scenarios::latency::{mean, percentiles, run, StepSplit};
 use ocp_runtime::QpSolverKind;
 
 #[derive(Parser)]
@@ -26,6 +26,10 @@ struct Args {
     /// left is the solver's own time, less the machine's noise.
     #[arg(long, default_value_t = 1)]
     repeats: usize,
+    /// Advanced step: the QP is solved in the preparation at the predicted
+    /// state, the feedback is its tangent step to the measured one.
+    #[arg(long)]
+    advanced_step: bool,
 }
 
 fn machine() -> String {
@@ -40,9 +44,10 @@ fn machine() -> String {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a = Args::parse();
     let solver = if a.clarabel { QpSolverKind::Clarabel } else { QpSolverKind::RiccatiIpm };
-    let mut r = run(a.s2, a.case, a.steps, solver)?;
+    let split = if a.advanced_step { StepSplit::AdvancedStep } else { StepSplit::Rti };
+    let mut r = run(a.s2, a.case, a.steps, solver, split)?;
     for _ in 1..a.repeats.max(1) {
-        let again = run(a.s2, a.case, a.steps, solver)?;
+        let again = run(a.s2, a.case, a.steps, solver, split)?;
         for (mine, other) in [
             (&mut r.preparation, &again.preparation),
             (&mut r.feedback, &again.feedback),
@@ -55,11 +60,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!(
-        "{} case {}, {} steps, {:?} on {}{}",
+        "{} case {}, {} steps, {:?}{} on {}{}",
         if a.s2 { "S2" } else { "S1" },
         a.case,
         r.step.len(),
         solver,
+        if a.advanced_step { ", advanced step (QP in the preparation)" } else { "" },
         machine(),
         if a.repeats > 1 { format!("; per-step min over {} repeats", a.repeats) } else { String::new() }
     );
@@ -68,7 +74,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("preparation", &r.preparation),
         ("  linearization", &r.linearize),
         ("feedback", &r.feedback),
-        ("  QP solve", &r.qp),
+        (if a.advanced_step { "  QP (in prep.)" } else { "  QP solve" }, &r.qp),
         ("whole step", &r.step),
         ("shift", &r.shift),
     ] {

@@ -49,16 +49,26 @@ pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
     (at(0.5), at(0.99), *s.last().unwrap_or(&f64::NAN))
 }
 
+/// How each step splits its work.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepSplit {
+    /// [`RtiSolver::prepare`], then a QP solve in [`RtiSolver::feedback`].
+    Rti,
+    /// [`RtiSolver::prepare_advanced`] at the state predicted by the model
+    /// from the last state and control, then a tangent step in the feedback.
+    AdvancedStep,
+}
+
 /// S1 (`s2 = false`, 375 steps) or S2 (750 steps), case `case`.
-pub fn run(s2: bool, case: usize, steps: Option<usize>, solver: QpSolverKind) -> Result<LatencyRun, SolverError> {
+pub fn run(s2: bool, case: usize, steps: Option<usize>, solver: QpSolverKind, split: StepSplit) -> Result<LatencyRun, SolverError> {
     if s2 {
-        run_with::<AerialMpcS2>(0.1, case, steps.unwrap_or(750), solver)
+        run_with::<AerialMpcS2>(0.1, case, steps.unwrap_or(750), solver, split)
     } else {
-        run_with::<AerialMpcS1>(0.2, case, steps.unwrap_or(375), solver)
+        run_with::<AerialMpcS1>(0.2, case, steps.unwrap_or(375), solver, split)
     }
 }
 
-fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolverKind) -> Result<LatencyRun, SolverError> {
+fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolverKind, split: StepSplit) -> Result<LatencyRun, SolverError> {
     let refs = s1_references(case);
     let o = s1_observer(case);
     let mut mpc = RtiSolver::<M>::new(SolverSettings::default().qp_solver(solver))?;
@@ -108,6 +118,11 @@ fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolver
     }
     let mut next = vec![0.0; 12];
     let p = [o[0], o[1], o[2], o[3], 0.0];
+    // The controller's own prediction of the next state (advanced step):
+    // the model from the last state under the control applied. The plant is
+    // the same Euler model, so here it is exact; the feedback still takes
+    // the tangent step to the state that arrives.
+    let mut predicted = x.clone();
     for step in 0..steps {
         for k in 0..n {
             yref[..12].copy_from_slice(&xr[step + k]);
@@ -116,7 +131,10 @@ fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolver
         }
         mpc.set_terminal_reference(&xr[step + n])?;
         let t0 = Instant::now();
-        mpc.prepare()?;
+        match split {
+            StepSplit::Rti => mpc.prepare()?,
+            StepSplit::AdvancedStep => mpc.prepare_advanced(&predicted)?,
+        }
         let t1 = Instant::now();
         let r = mpc.feedback(&x)?;
         let t2 = Instant::now();
@@ -136,6 +154,7 @@ fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolver
         for j in 0..9 {
             run.closed_loop_cost += 25.0 * (u[j] - ur[step][j]).powi(2);
         }
+        M::dynamics(&x, u, &p, &mut predicted)?;
         M::dynamics(&x, u, &p, &mut next)?;
         x.copy_from_slice(&next);
         for i in 0..3 {

@@ -1002,6 +1002,66 @@ impl RiccatiIpm {
         crate::linalg::axpy(ad, &self.dl, &mut self.lam);
     }
 
+    /// After a usable solve: factorizes the Newton system at the solution,
+    /// for [`RiccatiIpm::tangent_into`]. False if a factor is not positive
+    /// definite (the solution's tangent is then unknown).
+    ///
+    /// A row active at the solution has `lambda / t` of order
+    /// `lambda^2 / tolerance`, up to 1e12 and more on S1, where the
+    /// recursion's rounding (about `eps * sigma` against Hessian entries of
+    /// order `h`) made S1's tangent wander by 3%; a finite `sigma` lets
+    /// the row give by about `h / sigma`. Capping `sigma` at `h / sqrt(eps)`
+    /// balances the two at about 1e-8 relative: S1's tangent then agrees
+    /// with the QP solved at the perturbed state to 4 digits.
+    pub fn factorize_at_solution(&mut self, lin: &Linearization) -> bool {
+        // (`diagonal()` would allocate.)
+        let diag_max = |m: &DMatrix<f64>| (0..m.nrows()).fold(0.0f64, |a, i| a.max(m[(i, i)].abs()));
+        let mut h: f64 = 1.0;
+        for k in 0..=self.n {
+            h = h.max(diag_max(&lin.q_xx[k]));
+            if k < self.n {
+                h = h.max(diag_max(&lin.r_uu[k]));
+            }
+        }
+        let cap = h / f64::EPSILON.sqrt();
+        for ((sg, l), t) in self.sigma.iter_mut().zip(&self.lam).zip(&self.t) {
+            *sg = (l / t).min(cap);
+        }
+        self.factorize(lin)
+    }
+
+    /// The last solution moved to first order to the initial step
+    /// `dx0 + delta` (MPC: `x_0` fixed), into `dx` (`nx x (N + 1)`) and `du`
+    /// (`nu x N`): `x, u` plus their tangent along `delta`, from the
+    /// factorization of [`RiccatiIpm::factorize_at_solution`]. The tangent is
+    /// that of the interior point's own central path at the solution, so a
+    /// row active there stays (almost exactly) active and an inactive one
+    /// does not pull: a forward sweep `u_k = -L_k^-T Y_k x_k`,
+    /// `x_{k+1} = A_k x_k + B_k u_k` from `x_0 = delta`, O(N nx nu).
+    // Not inlined: one symbol per phase in a profile.
+    #[inline(never)]
+    pub fn tangent_into(&self, delta: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
+        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        assert!(!self.free_x0 && delta.len() == nx && dx.shape() == (nx, n + 1) && du.shape() == (nu, n));
+        let (xs, us) = (dx.as_mut_slice(), du.as_mut_slice());
+        xs[..nx].copy_from_slice(delta);
+        for k in 0..n {
+            let (before, after) = xs.split_at_mut((k + 1) * nx);
+            let xk = &before[k * nx..];
+            let xn = &mut after[..nx];
+            let uk = &mut us[k * nu..(k + 1) * nu];
+            uk.fill(0.0);
+            gemv_t_add(self.ylt[k].as_slice(), nx, xk, uk);
+            solve_lower_t(&self.chol[k], uk);
+            uk.iter_mut().for_each(|v| *v = -*v);
+            xn.fill(0.0);
+            self.a_sp[k].mul_vec_add(xk, xn);
+            self.b_sp[k].mul_vec_add(uk, xn);
+        }
+        axpy(1.0, self.x.as_slice(), xs);
+        axpy(1.0, self.u.as_slice(), us);
+    }
+
     /// The last solve's multipliers, one per row.
     pub fn multipliers(&self) -> &[f64] {
         &self.lam

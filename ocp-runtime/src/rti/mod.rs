@@ -87,6 +87,13 @@ impl StepReport {
     }
 }
 
+/// The QP an advanced-step preparation solved at the predicted state, and
+/// what the feedback reports of it.
+#[derive(Clone, Copy, Debug)]
+struct AdvancedQp {
+    report: StepReport,
+}
+
 /// What [`RtiSolver::solve`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveReport {
@@ -107,6 +114,15 @@ pub struct SolveReport {
 /// let report = solver.feedback(&x0)?;   // insert it, solve the QP
 /// apply(solver.control());
 /// solver.shift();
+/// ```
+///
+/// With the Riccati back end the QP can move into the preparation, solved
+/// at a predicted state, and the feedback becomes a first-order update (see
+/// [`RtiSolver::prepare_advanced`]):
+///
+/// ```ignore
+/// solver.prepare_advanced(&x0_predicted)?; // the QP, before the state is known
+/// let report = solver.feedback(&x0)?;      // a tangent step: microseconds
 /// ```
 pub struct RtiSolver<M: OcpModel> {
     n: usize,
@@ -129,6 +145,8 @@ pub struct RtiSolver<M: OcpModel> {
     dx: DMatrix<f64>,
     du: DMatrix<f64>,
     prepared: bool,
+    /// The preparation solved the QP at a predicted state (advanced step).
+    advanced: Option<AdvancedQp>,
     linearization_ok: bool,
     last: Option<StepReport>,
     timings: Timings,
@@ -227,6 +245,7 @@ impl<M: OcpModel> RtiSolver<M> {
             dx: DMatrix::zeros(nx, n + 1),
             du: DMatrix::zeros(nu, n),
             prepared: false,
+            advanced: None,
             linearization_ok: false,
             last: None,
             timings: Timings::default(),
@@ -482,6 +501,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// Preparation: linearize around the current guess and build the QP,
     /// everything that does not need the new initial state.
     pub fn prepare(&mut self) -> Result<(), SolverError> {
+        self.advanced = None;
         let t0 = Instant::now();
         let pt = Point {
             x: &self.x,
@@ -531,8 +551,60 @@ impl<M: OcpModel> RtiSolver<M> {
         Ok(())
     }
 
+    /// The advanced-step preparation (MPC with the Riccati back end): puts
+    /// the predicted initial state `x0_predicted` (for instance the model
+    /// simulated from the current state under the control being applied)
+    /// into the guess, prepares around it, solves the QP there and
+    /// factorizes its Newton system at the solution. The next
+    /// [`RtiSolver::feedback`] then does no QP solve: it moves that solution
+    /// along its tangent to the measured state, a forward sweep over the
+    /// horizon, exact to first order in `x0 - x0_predicted` (the tangent of
+    /// the interior point's central path: rows active at the solution stay
+    /// active, inactive ones do not pull). When the prediction is exact the
+    /// step is the one [`RtiSolver::prepare`] and `feedback` would take at
+    /// the predicted state; a large error in the prediction can leave a
+    /// constraint violated by its second-order term until the next step.
+    /// Any change of data before the feedback (references, weights, ...)
+    /// makes the feedback prepare and solve as usual.
+    pub fn prepare_advanced(&mut self, x0_predicted: &[f64]) -> Result<(), SolverError> {
+        if self.settings.free_initial_state {
+            return Err(SolverError::Settings("an estimator's initial state is free: there is no state to predict"));
+        }
+        if !matches!(self.engine, Engine::Riccati { .. }) {
+            return Err(SolverError::Settings("prepare_advanced needs the Riccati back end (QpSolverKind::RiccatiIpm)"));
+        }
+        check_len("predicted initial state", M::NX, x0_predicted)?;
+        check_finite("predicted initial state", 0, x0_predicted)?;
+        col_mut(&mut self.x, 0).copy_from_slice(x0_predicted);
+        self.prepare()?;
+        let t0 = Instant::now();
+        self.dx0.fill(0.0);
+        let report = if self.linearization_ok {
+            let (status, iterations, finite) = self.solve_qp();
+            let tangent_ok = match &mut self.engine {
+                Engine::Riccati { ipm, .. } => status.is_usable() && finite && ipm.factorize_at_solution(&self.lin),
+                Engine::Matrix { .. } => false,
+            };
+            if tangent_ok {
+                let (kkt, max_slack) = self.kkt_and_slack();
+                StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
+            } else {
+                let status = if status.is_usable() { QpStatus::Failed } else { status };
+                StepReport { qp_status: status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+            }
+        } else {
+            StepReport { qp_status: QpStatus::Failed, qp_iterations: 0, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+        };
+        self.timings.qp = t0.elapsed();
+        self.timings.preparation += self.timings.qp;
+        self.advanced = Some(AdvancedQp { report });
+        Ok(())
+    }
+
     /// Feedback: insert the initial state `x0`, solve the QP, take the full
     /// step. Prepares first if the data changed since the last preparation.
+    /// After [`RtiSolver::prepare_advanced`] (and no change since) it takes
+    /// the prepared solution's tangent step to `x0` instead of solving.
     /// A non-finite `x0` is refused and changes nothing; a failed QP is
     /// reported in the [`StepReport`] and the guess is kept, so
     /// [`RtiSolver::control`] returns the fallback.
@@ -546,6 +618,7 @@ impl<M: OcpModel> RtiSolver<M> {
     }
 
     fn feedback_inner(&mut self, x0: &[f64], free: bool) -> Result<StepReport, SolverError> {
+        let advanced = self.advanced.take().filter(|_| self.prepared);
         if !self.prepared {
             self.prepare()?;
         }
@@ -553,7 +626,21 @@ impl<M: OcpModel> RtiSolver<M> {
         for i in 0..M::NX {
             self.dx0[i] = if free { 0.0 } else { x0[i] - self.x[(i, 0)] };
         }
-        let report = if self.linearization_ok {
+        let report = if let Some(AdvancedQp { report }) = advanced {
+            if report.step_taken {
+                if let Engine::Riccati { ipm, .. } = &self.engine {
+                    ipm.tangent_into(self.dx0.as_slice(), &mut self.dx, &mut self.du);
+                }
+            }
+            // A state far enough from the prediction can overflow the step.
+            if report.step_taken && self.dx.iter().chain(self.du.iter()).all(|v| v.is_finite()) {
+                self.apply_step();
+                report
+            } else {
+                let status = if report.qp_status.is_usable() { QpStatus::Failed } else { report.qp_status };
+                StepReport { qp_status: status, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0, ..report }
+            }
+        } else if self.linearization_ok {
             let tq = Instant::now();
             let (status, iterations, finite) = self.solve_qp();
             self.timings.qp = tq.elapsed();
@@ -600,6 +687,12 @@ impl<M: OcpModel> RtiSolver<M> {
     }
 
     fn take_step(&mut self) {
+        self.fill_step();
+        self.apply_step();
+    }
+
+    /// The QP's solution into `dx`, `du`.
+    fn fill_step(&mut self) {
         match &self.engine {
             Engine::Matrix { builder, backend } => {
                 let z = backend.primal();
@@ -613,6 +706,10 @@ impl<M: OcpModel> RtiSolver<M> {
                 self.du.copy_from(&ipm.u);
             }
         }
+    }
+
+    /// `x += dx`, `u += du`, and the first state the measured one.
+    fn apply_step(&mut self) {
         self.x += &self.dx;
         self.u += &self.du;
         if !self.settings.free_initial_state {
