@@ -39,6 +39,10 @@ struct Args {
     /// iterated to a KKT value of 1e-4, at most 10).
     #[arg(long, default_value_t = 1)]
     mpc_iterations: usize,
+    /// The MPC's advanced-step split: its QP solved in the preparation at
+    /// the state its model predicts, the feedback a tangent step.
+    #[arg(long)]
+    advanced_step: bool,
     /// Feed the MPC the true states (the MHEs still run and are reported).
     #[arg(long)]
     true_state: bool,
@@ -345,6 +349,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         true_state_feedback: args.true_state,
         raw_observer_odometry: args.raw_observer_odometry,
         robust_mhe: args.robust_mhe,
+        advanced_step: args.advanced_step,
         faults,
     };
     if args.fault_table {

@@ -69,6 +69,7 @@ impl LoopConfig {
             true_state_feedback: false,
             raw_observer_odometry: false,
             robust_mhe: false,
+            advanced_step: false,
             faults: Faults::default(),
         }
     }
@@ -118,6 +119,10 @@ pub struct LoopConfig {
     /// Huber measurement rows in the MHEs (thresholds 3 sigma), against
     /// outliers; S1 and S2 only (S3 stays least squares).
     pub robust_mhe: bool,
+    /// The MPC's advanced-step split ([`RtiSolver::prepare_advanced`]): its
+    /// QP solved at the state its model predicts from the last estimate and
+    /// control, the feedback a tangent step to the new estimate.
+    pub advanced_step: bool,
     /// Faults to inject.
     pub faults: Faults,
 }
@@ -408,6 +413,8 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
     let mut yref_n = vec![0.0; Mpc::NYN];
     let mut guess_x = vec![0.0; nx];
     let mut guess_u = vec![0.0; nu];
+    // The MPC's prediction of the next initial state (advanced step).
+    let mut predicted: Option<Vec<f64>> = None;
 
     for step in 0..=steps {
         let t = step as f64 * delta;
@@ -542,7 +549,10 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         }
         mpc.set_terminal_reference(&yref_n)?;
         let tp = Instant::now();
-        mpc.prepare()?;
+        match predicted.as_deref() {
+            Some(xp) if cfg.advanced_step => mpc.prepare_advanced(xp)?,
+            _ => mpc.prepare()?,
+        }
         s.mpc_preparation = tp.elapsed().as_secs_f64();
         let tf = Instant::now();
         let mut report = mpc.feedback(&x0)?;
@@ -560,6 +570,10 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         s.max_slack = report.max_slack;
         // 3. Apply the first controls; the plant moves; odometry reads them back.
         let u = mpc.control();
+        if cfg.advanced_step {
+            let xp = predicted.get_or_insert_with(|| vec![0.0; nx]);
+            Mpc::dynamics(&x0, u, &p, xp)?;
+        }
         for i in 0..m {
             let mut ui = [0.0; 3];
             for (kc, &c) in lay.control_comps().iter().enumerate() {

@@ -635,6 +635,7 @@ impl<M: OcpModel> RtiSolver<M> {
             // A state far enough from the prediction can overflow the step.
             if report.step_taken && self.dx.iter().chain(self.du.iter()).all(|v| v.is_finite()) {
                 self.apply_step();
+                self.clip_controls();
                 report
             } else {
                 let status = if report.qp_status.is_usable() { QpStatus::Failed } else { report.qp_status };
@@ -716,6 +717,18 @@ impl<M: OcpModel> RtiSolver<M> {
             // The first state is the measured one, exactly.
             for i in 0..M::NX {
                 self.x[(i, 0)] = self.x[(i, 0)] - self.dx[(i, 0)] + self.dx0[i];
+            }
+        }
+    }
+
+    /// Every control into its bounds: the tangent of a step does not see a
+    /// bound inactive at the solution (Chapter 6 with estimates: a control
+    /// 0.39 beyond its bound without this).
+    fn clip_controls(&mut self) {
+        for k in 0..self.n {
+            for i in 0..M::NU {
+                let v = &mut self.u[(i, k)];
+                *v = v.max(self.u_lower[i]).min(self.u_upper[i]);
             }
         }
     }
