@@ -346,6 +346,9 @@ pub struct RiccatiIpm {
     rows_see_x0: bool,
     /// `prepare` left the factorization of the next solve's first iteration.
     prefactored: bool,
+    /// The Riccati factors hold a complete factorization of this solve's
+    /// Newton system (the last one the iterations made).
+    factored: bool,
     /// The current start point is a warm one.
     started_warm: bool,
     /// Iterations of the last solve.
@@ -525,6 +528,7 @@ impl RiccatiIpm {
             shift_src,
             rows_see_x0,
             prefactored: false,
+            factored: false,
             started_warm: false,
             iterations: 0,
             status: IpmStatus::Failed,
@@ -573,7 +577,8 @@ impl RiccatiIpm {
             }
         }
 
-        self.riccati()
+        self.factored = self.riccati();
+        self.factored
     }
 
     /// The Riccati factorization of the modified blocks; false if a factor
@@ -869,6 +874,7 @@ impl RiccatiIpm {
     /// with the same `lin` and `b`, its first factorization is reused.
     pub fn solve(&mut self, lin: &Linearization, b: &DVector<f64>, dx0: &DVector<f64>) -> IpmStatus {
         let factorized = std::mem::take(&mut self.prefactored);
+        self.factored &= factorized;
         if !factorized {
             self.gather(lin);
         }
@@ -1002,47 +1008,32 @@ impl RiccatiIpm {
         crate::linalg::axpy(ad, &self.dl, &mut self.lam);
     }
 
-    /// After a usable solve: factorizes the Newton system at the solution,
-    /// for [`RiccatiIpm::tangent_into`]. False if a factor is not positive
-    /// definite (the solution's tangent is then unknown).
-    ///
-    /// A row active at the solution has `lambda / t` of order
-    /// `lambda^2 / tolerance`, up to 1e12 and more on S1, where the
-    /// recursion's rounding (about `eps * sigma` against Hessian entries of
-    /// order `h`) made S1's tangent wander by 3%; a finite `sigma` lets
-    /// the row give by about `h / sigma`. Capping `sigma` at `h / sqrt(eps)`
-    /// balances the two at about 1e-8 relative: S1's tangent then agrees
-    /// with the QP solved at the perturbed state to 4 digits.
-    pub fn factorize_at_solution(&mut self, lin: &Linearization) -> bool {
-        // (`diagonal()` would allocate.)
-        let diag_max = |m: &DMatrix<f64>| (0..m.nrows()).fold(0.0f64, |a, i| a.max(m[(i, i)].abs()));
-        let mut h: f64 = 1.0;
-        for k in 0..=self.n {
-            h = h.max(diag_max(&lin.q_xx[k]));
-            if k < self.n {
-                h = h.max(diag_max(&lin.r_uu[k]));
-            }
-        }
-        let cap = h / f64::EPSILON.sqrt();
-        for ((sg, l), t) in self.sigma.iter_mut().zip(&self.lam).zip(&self.t) {
-            *sg = (l / t).min(cap);
-        }
-        self.factorize(lin)
+    /// Whether [`RiccatiIpm::tangent_into`] can run: the last solve left a
+    /// complete factorization, that of its last iteration (its Newton system
+    /// one step before the solution). On S1 at the default tolerance 1e-6
+    /// that one serves as well as a factorization at the solution (the
+    /// tangent step within 2.4e-8 of the QP solved at a state 1e-3 away,
+    /// against 2.7e-7) and costs nothing, where the solution's own would add
+    /// 30 us to each step. (At the solution, an active row's `lambda / t`
+    /// reaches 1e12 and the recursion's rounding moved S1's tangent by 3%
+    /// unless capped.)
+    pub fn tangent_ready(&self) -> bool {
+        self.factored && !self.free_x0
     }
 
     /// The last solution moved to first order to the initial step
     /// `dx0 + delta` (MPC: `x_0` fixed), into `dx` (`nx x (N + 1)`) and `du`
     /// (`nu x N`): `x, u` plus their tangent along `delta`, from the
-    /// factorization of [`RiccatiIpm::factorize_at_solution`]. The tangent is
-    /// that of the interior point's own central path at the solution, so a
-    /// row active there stays (almost exactly) active and an inactive one
+    /// factorization [`RiccatiIpm::tangent_ready`] tells of. The tangent is
+    /// that of the interior point's own central path near the solution, so
+    /// a row active there stays (almost exactly) active and an inactive one
     /// does not pull: a forward sweep `u_k = -L_k^-T Y_k x_k`,
     /// `x_{k+1} = A_k x_k + B_k u_k` from `x_0 = delta`, O(N nx nu).
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
     pub fn tangent_into(&self, delta: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
         let (nx, nu, n) = (self.nx, self.nu, self.n);
-        assert!(!self.free_x0 && delta.len() == nx && dx.shape() == (nx, n + 1) && du.shape() == (nu, n));
+        assert!(self.tangent_ready() && delta.len() == nx && dx.shape() == (nx, n + 1) && du.shape() == (nu, n));
         let (xs, us) = (dx.as_mut_slice(), du.as_mut_slice());
         xs[..nx].copy_from_slice(delta);
         for k in 0..n {

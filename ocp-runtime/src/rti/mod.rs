@@ -554,13 +554,14 @@ impl<M: OcpModel> RtiSolver<M> {
     /// The advanced-step preparation (MPC with the Riccati back end): puts
     /// the predicted initial state `x0_predicted` (for instance the model
     /// simulated from the current state under the control being applied)
-    /// into the guess, prepares around it, solves the QP there and
-    /// factorizes its Newton system at the solution. The next
+    /// into the guess, prepares around it and solves the QP there, keeping
+    /// the factorization of the solver's last iteration. The next
     /// [`RtiSolver::feedback`] then does no QP solve: it moves that solution
     /// along its tangent to the measured state, a forward sweep over the
     /// horizon, exact to first order in `x0 - x0_predicted` (the tangent of
     /// the interior point's central path: rows active at the solution stay
-    /// active, inactive ones do not pull). When the prediction is exact the
+    /// active, inactive ones do not pull; the controls are then clipped
+    /// into their bounds). When the prediction is exact the
     /// step is the one [`RtiSolver::prepare`] and `feedback` would take at
     /// the predicted state; a large error in the prediction can leave a
     /// constraint violated by its second-order term until the next step.
@@ -581,8 +582,8 @@ impl<M: OcpModel> RtiSolver<M> {
         self.dx0.fill(0.0);
         let report = if self.linearization_ok {
             let (status, iterations, finite) = self.solve_qp();
-            let tangent_ok = match &mut self.engine {
-                Engine::Riccati { ipm, .. } => status.is_usable() && finite && ipm.factorize_at_solution(&self.lin),
+            let tangent_ok = match &self.engine {
+                Engine::Riccati { ipm, .. } => status.is_usable() && finite && ipm.tangent_ready(),
                 Engine::Matrix { .. } => false,
             };
             if tangent_ok {
