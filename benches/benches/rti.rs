@@ -1,8 +1,11 @@
 //! Per-phase RTI latency: preparation (linearization, QP assembly or
 //! condensing, and for the Riccati IPM its start point and first
 //! factorization), feedback (insert the state, solve the QP, take the step),
-//! the linearization, assembly and QP solve inside them, and shift, for S5, S1, S2 and S3 on every QP path; and one update of the
-//! relative-localization MHEs (N_E = 20 and 30). `cargo bench -p ocp-benches`.
+//! the linearization, assembly and QP solve inside them, and shift, for S5,
+//! S1, S2 and S3 on every QP path; with the Riccati IPM also the
+//! advanced-step split (`prepare-advanced`, `feedback-advanced`); and one
+//! update of the relative-localization MHEs (N_E = 20 and 30).
+//! `cargo bench -p ocp-benches`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use generated_examples::models::{RelativeMhe20, RelativeMhe30};
@@ -52,6 +55,27 @@ fn phases<M: OcpModel>(c: &mut Criterion, name: &str, path: &str, make: impl Fn(
     inner("qp", |t| t.qp);
     let (mut s, _) = make();
     g.bench_function("shift", |b| b.iter(|| s.shift()));
+    // The advanced-step split (Riccati IPM only): the preparation with the
+    // QP solved at a predicted state, and the feedback's tangent step to a
+    // state 1e-3 away from it.
+    let (mut s, x4) = make();
+    if s.prepare_advanced(&x4).is_ok() {
+        g.bench_function("prepare-advanced", |b| b.iter(|| s.prepare_advanced(&x4).unwrap()));
+        let measured: Vec<f64> = x4.iter().map(|v| v + 1e-3).collect();
+        let (mut s, _) = make();
+        g.bench_function("feedback-advanced", |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    s.prepare_advanced(&x4).unwrap();
+                    let t = Instant::now();
+                    black_box(s.feedback(&measured).unwrap());
+                    total += t.elapsed();
+                }
+                total
+            })
+        });
+    }
     g.finish();
 }
 
