@@ -71,8 +71,7 @@ pub fn run(s2: bool, case: usize, steps: Option<usize>, solver: QpSolverKind, sp
 fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolverKind, split: StepSplit) -> Result<LatencyRun, SolverError> {
     let refs = s1_references(case);
     let o = s1_observer(case);
-    let tol: f64 = std::env::var("QPTOL").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-6);
-    let mut mpc = RtiSolver::<M>::new(SolverSettings::default().qp_solver(solver).qp_tolerance(tol))?;
+    let mut mpc = RtiSolver::<M>::new(SolverSettings::default().qp_solver(solver))?;
     let (w, wn) = stacked_weights(3, true);
     mpc.set_weights_diagonal(&w)?;
     mpc.set_terminal_weight_diagonal(&wn)?;
