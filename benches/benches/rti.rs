@@ -4,7 +4,8 @@
 //! the linearization, assembly and QP solve inside them, and shift, for S5,
 //! S1, S2 and S3 on every QP path; with the Riccati IPM also the
 //! advanced-step split (`prepare-advanced`, `feedback-advanced`); and one
-//! update of the relative-localization MHEs (N_E = 20 and 30).
+//! update of the relative-localization MHEs (N_E = 20 and 30), whole and
+//! split (`prepare-update` is both halves, `finish-update` the second).
 //! `cargo bench -p ocp-benches`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -84,6 +85,30 @@ fn mhe_update<M: OcpModel>(c: &mut Criterion, name: &str) {
     g.sample_size(30).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
     let (mut m, y, u) = mhe::<M>(40);
     g.bench_function("update", |b| b.iter(|| black_box(m.update(Some(&y), Some(&u)).unwrap())));
+    // The split update: its first half with the input reading, and its
+    // second, the tangent step to a measurement 1 cm / 0.01 rad away from
+    // the prediction.
+    let (mut m, y, u) = mhe::<M>(40);
+    g.bench_function("prepare-update", |b| {
+        b.iter(|| {
+            m.prepare_update(Some(&u)).unwrap();
+            black_box(m.finish_update(Some(&y)).unwrap())
+        })
+    });
+    let off = [y[0] + 0.01, y[1] + 0.01, y[2] - 0.01];
+    let (mut m, _, u) = mhe::<M>(40);
+    g.bench_function("finish-update", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                m.prepare_update(Some(&u)).unwrap();
+                let t = Instant::now();
+                black_box(m.finish_update(Some(&off)).unwrap());
+                total += t.elapsed();
+            }
+            total
+        })
+    });
     g.finish();
 }
 

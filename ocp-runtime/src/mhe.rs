@@ -57,9 +57,25 @@ pub struct MheReport {
     pub samples: usize,
 }
 
+/// An update split by [`Mhe::prepare_update`], waiting for its measurement.
+#[derive(Clone, Copy, Debug)]
+struct PendingUpdate {
+    report: MheReport,
+}
+
 /// A moving horizon estimator for the `mhe!` model `M`.
+///
+/// One [`Mhe::update`] per sample; or the same split in two for the
+/// shortest time from measurement to estimate: [`Mhe::prepare_update`] with
+/// the input reading solves the window with the measurement the model
+/// predicts, and [`Mhe::finish_update`] moves that solution along its
+/// tangent to the measurement that arrives.
 pub struct Mhe<M: OcpModel> {
     solver: RtiSolver<M>,
+    /// The split update waiting for its measurement.
+    pending: Option<PendingUpdate>,
+    /// Its predicted measurement.
+    y_predicted: DVector<f64>,
     settings: MheSettings,
     n: usize,
     /// Measurements and input readings of the window, and whether each is valid.
@@ -131,6 +147,8 @@ impl<M: OcpModel> Mhe<M> {
         let m_qr = nx + nm + nu;
         Ok(Mhe {
             solver,
+            pending: None,
+            y_predicted: DVector::zeros(nm),
             settings,
             n,
             y: DMatrix::zeros(nm, n + 1),
@@ -202,6 +220,7 @@ impl<M: OcpModel> Mhe<M> {
 
     /// Sets the online parameters of every stage.
     pub fn set_parameters(&mut self, p: &[f64]) -> Result<(), SolverError> {
+        self.drop_pending();
         self.solver.set_parameters_all(p)
     }
 
@@ -210,6 +229,7 @@ impl<M: OcpModel> Mhe<M> {
     pub fn initialize(&mut self, x0: &[f64], a0: &[f64]) -> Result<(), SolverError> {
         check_input("initial estimate", M::NX, x0)?;
         check_input("arrival weight", M::NX * M::NX, a0)?;
+        self.pending = None;
         self.x_hat.copy_from_slice(x0);
         self.a.copy_from_slice(a0);
         self.solver.set_arrival_cost(x0, a0)?;
@@ -241,6 +261,99 @@ impl<M: OcpModel> Mhe<M> {
         if let Some(u) = u {
             check_input("input reading", M::NU, u)?;
         }
+        self.drop_pending();
+        self.append_input(u)?;
+        self.append_measurement(y);
+        self.solve_window()
+    }
+
+    /// The first half of a split update, before the measurement arrives:
+    /// appends the input reading `u` as [`Mhe::update`] does, and as the
+    /// newest measurement the one the model predicts from the window's
+    /// guess of the newest state (a zero residual), then solves the window
+    /// and computes the covariance. [`Mhe::finish_update`] then takes the
+    /// measurement. A split update left unfinished counts its measurement
+    /// as lost at the next update.
+    pub fn prepare_update(&mut self, u: Option<&[f64]>) -> Result<(), SolverError> {
+        if let Some(u) = u {
+            check_input("input reading", M::NU, u)?;
+        }
+        self.drop_pending();
+        self.append_input(u)?;
+        let n = self.n;
+        let (x, p) = (self.solver.state(n), self.solver.parameters(n));
+        M::terminal_residual(x, p, &mut self.r.as_mut_slice()[..M::NMEAS])?;
+        self.y_predicted.copy_from_slice(&self.r.as_slice()[..M::NMEAS]);
+        // A prediction the model cannot make (not finite) counts as lost.
+        self.append_measurement(None);
+        if self.y_predicted.iter().all(|v| v.is_finite()) {
+            self.y.column_mut(n).copy_from(&self.y_predicted);
+            self.y_ok[n] = true;
+        }
+        let report = self.solve_window()?;
+        self.pending = Some(PendingUpdate { report });
+        Ok(())
+    }
+
+    /// The second half of a split update: the measurement `y` (or `None`
+    /// if it was lost) moves the prepared solution along its tangent, one
+    /// Riccati vector pass on the QP's last factorization, exact to first
+    /// order in `y` minus the prediction (with a Huber row, the measurement's
+    /// residual is clipped at its threshold, the Huber gradient). A lost
+    /// measurement keeps the prepared solution, which held the predicted
+    /// one. A bad `y` is refused and the update stays pending. The estimate's
+    /// covariance is that of the prepared solution.
+    pub fn finish_update(&mut self, y: Option<&[f64]>) -> Result<MheReport, SolverError> {
+        let Some(pending) = self.pending else {
+            return Err(SolverError::Settings("finish_update needs a prepare_update before it"));
+        };
+        if let Some(y) = y {
+            check_input("measurement", M::NMEAS, y)?;
+        }
+        self.pending = None;
+        let (n, nx, nm) = (self.n, M::NX, M::NMEAS);
+        // Whether the window was solved with a predicted measurement (the
+        // model may have failed to predict one).
+        let predicted = self.y_ok[n];
+        match y {
+            None => self.y_ok[n] = false,
+            Some(y) => {
+                self.y.column_mut(n).copy_from_slice(y);
+                self.y_ok[n] = true;
+                // dq = J' W psi(h - y), h the prediction (its residual was 0),
+                // into the scratch `f`.
+                let lin = self.solver.linearization();
+                let dq = self.f.as_mut_slice();
+                dq.fill(0.0);
+                for i in 0..nm {
+                    let mut r = self.y_predicted[i] - y[i];
+                    if M::TERMINAL_RESIDUAL_ANGLES[i] {
+                        r = wrap_angle(r);
+                    }
+                    let k = self.huber[i];
+                    let wr = self.meas_weight[i] * self.huber_scale[(i, n)] * r.clamp(-k, k);
+                    for j in 0..nx {
+                        dq[j] += lin.jac_x_n[(i, j)] * wr;
+                    }
+                }
+                if predicted && pending.report.step.step_taken {
+                    self.solver.apply_gradient_tangent(n, self.f.as_slice());
+                }
+            }
+        }
+        Ok(pending.report)
+    }
+
+    /// An unfinished split update's measurement counts as lost.
+    fn drop_pending(&mut self) {
+        if self.pending.take().is_some() {
+            self.y_ok[self.n] = false;
+        }
+    }
+
+    /// Moves the window one sample on (from the second update on) and
+    /// appends the input reading of the interval that just ended.
+    fn append_input(&mut self, u: Option<&[f64]>) -> Result<(), SolverError> {
         let n = self.n;
         if self.samples > 0 {
             if self.samples > n {
@@ -290,6 +403,12 @@ impl<M: OcpModel> Mhe<M> {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The newest measurement, `None` for a lost one.
+    fn append_measurement(&mut self, y: Option<&[f64]>) {
+        let n = self.n;
         match y {
             Some(y) => {
                 self.y.column_mut(n).copy_from_slice(y);
@@ -299,6 +418,12 @@ impl<M: OcpModel> Mhe<M> {
         }
         self.huber_scale.column_mut(n).fill(1.0);
         self.samples += 1;
+    }
+
+    /// Solves the window (Huber reweighting each iteration) and computes
+    /// the covariance.
+    fn solve_window(&mut self) -> Result<MheReport, SolverError> {
+        let n = self.n;
         let robust = self.huber.iter().any(|k| k.is_finite());
         if !robust {
             self.huber_scale.fill(1.0);

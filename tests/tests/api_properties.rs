@@ -186,9 +186,21 @@ fn random_readings_into_the_mhe_never_panic_or_corrupt() {
             let wild = rng.gen_bool(0.3);
             let y: Option<Vec<f64>> = rng.gen_bool(0.9).then(|| if wild { vector(&mut rng, 3, false) } else { vec![4.0 + rng.gen_range(-0.1..0.1), 0.2, 0.1] });
             let u: Option<Vec<f64>> = rng.gen_bool(0.9).then(|| if wild { vector(&mut rng, 6, false) } else { vec![0.3, 0.0, 0.1, 0.1, 0.0, 0.0] });
-            let before = mhe.estimate().to_vec();
-            let outcome = catch_unwind(AssertUnwindSafe(|| mhe.update(y.as_deref(), u.as_deref())));
-            log.push(format!("update({y:?}, {u:?})"));
+            let mut before = mhe.estimate().to_vec();
+            // Half the time the split update; a refused second half changes
+            // nothing of what the first half left (and stays pending, which
+            // the next update drops).
+            let split = rng.gen_bool(0.5);
+            let outcome = catch_unwind(AssertUnwindSafe(|| {
+                if split {
+                    mhe.prepare_update(u.as_deref())?;
+                    before = mhe.estimate().to_vec();
+                    mhe.finish_update(y.as_deref())
+                } else {
+                    mhe.update(y.as_deref(), u.as_deref())
+                }
+            }));
+            log.push(format!("{}({y:?}, {u:?})", if split { "split update" } else { "update" }));
             match outcome {
                 Err(e) => panic!("run {run}: update panicked after {log:#?}: {e:?}"),
                 Ok(Err(_)) => assert_eq!(mhe.estimate(), &before[..], "a refused reading changed the estimate"),

@@ -80,10 +80,11 @@ fn infeasible_starts_and_crossing_references_keep_the_loop_running() {
     assert!(s.min_pair_distance > s.pair_limit - 0.05, "crossing references: {} m", s.min_pair_distance);
 }
 
-/// The MPC's advanced-step split with estimates in the loop: the state that
-/// arrives (the MHEs' estimate) differs from the model's prediction by the
-/// estimation's innovation, and the tangent step still tracks as RTI does,
-/// inside the control bounds and the distances.
+/// The advanced-step split with estimates in the loop: each MHE's update in
+/// two halves (the measurement a tangent step), and the MPC's tangent step
+/// from the state its model predicted to the MHEs' estimate (they differ by
+/// the estimation's innovation). It still estimates and tracks as the whole
+/// updates do, inside the control bounds and the distances.
 #[test]
 fn advanced_step_loop_tracks_as_rti_does() {
     let rti = LoopConfig { steps: Some(100), ..LoopConfig::new(Scenario::S1) };
@@ -94,6 +95,10 @@ fn advanced_step_loop_tracks_as_rti_does() {
     assert!(a.worst_control_violation <= 1e-9, "control bound violated by {}", a.worst_control_violation);
     assert!(a.min_pair_distance > a.pair_limit - 1e-3, "pairwise {} < {}", a.min_pair_distance, a.pair_limit);
     assert!(a.min_observer_distance > a.observer_limit - 1e-3, "observer {}", a.min_observer_distance);
+    for (i, (&(ea, _), &(er, _))) in a.est_rmse.iter().zip(&r.est_rmse).enumerate() {
+        assert!(ea < 1.05 * er + 0.002, "robot {i}: estimation RMSE {ea} m split against {er} m whole");
+    }
+    assert!(a.measurement_to_control.is_some() && a.mhe_finish_time.len() == 3);
     for (i, (&(pa, _), &(pr, _))) in a.track_rmse.iter().zip(&r.track_rmse).enumerate() {
         println!("robot {i}: tracking RMSE {pa:.4} m advanced, {pr:.4} m RTI");
         assert!(pa < 1.05 * pr + 0.005, "robot {i}: tracking RMSE {pa} m advanced against {pr} m RTI");

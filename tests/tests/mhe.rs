@@ -143,3 +143,107 @@ fn run_with_range_errors<M: OcpModel>(mhe: &mut Mhe<M>, ys: &[[f64; 3]], us: &[[
         mhe.update(Some(&y), if n > 0 { Some(&us[n - 1][..]) } else { None }).unwrap();
     }
 }
+
+/// The exact run's readings with a deterministic error of about 2 cm and
+/// 0.02 rad, so that every measurement differs from the model's prediction.
+fn noisy_run(steps: usize) -> (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 6]>) {
+    let (xs, mut ys, us) = exact_run(steps);
+    for (n, y) in ys.iter_mut().enumerate() {
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += 0.02 * ((7 * n + 3 * i) as f64).sin();
+        }
+    }
+    (xs, ys, us)
+}
+
+/// The split update (`prepare_update` with the input reading, then
+/// `finish_update` with the measurement: a tangent step) against the whole
+/// update on the same readings: the same estimates to the QP's tolerance,
+/// where keeping the prediction's solution would be off by centimetres.
+#[test]
+fn split_update_follows_the_whole_update() {
+    let (_, ys, us) = noisy_run(60);
+    let make = || {
+        let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+        m.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
+        m
+    };
+    let (mut whole, mut split) = (make(), make());
+    let (mut worst, mut worst_predicted) = (0.0f64, 0.0f64);
+    for n in 0..ys.len() {
+        let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
+        let a = whole.update(Some(&ys[n]), u).unwrap();
+        split.prepare_update(u).unwrap();
+        let predicted: Vec<f64> = split.estimate().to_vec();
+        let b = split.finish_update(Some(&ys[n])).unwrap();
+        assert!(a.step.step_taken && b.step.step_taken, "step {n}: {a:?} {b:?}");
+        if n >= whole.window() {
+            let diff = |e: &[f64]| (0..4).map(|i| (e[i] - whole.estimate()[i]).abs()).fold(0.0, f64::max);
+            worst = worst.max(diff(split.estimate()));
+            worst_predicted = worst_predicted.max(diff(&predicted));
+        }
+    }
+    println!("split against whole: {worst:.2e}; the prediction's solution: {worst_predicted:.2e}");
+    assert!(worst < 1e-5 && worst < 1e-2 * worst_predicted, "split {worst:e}, prediction {worst_predicted:e}");
+}
+
+/// The split update's second half refuses bad input and stays pending;
+/// without a first half it is refused; a lost measurement keeps the
+/// prediction's solution; an unfinished split counts its measurement lost.
+#[test]
+fn split_update_refuses_bad_input_and_handles_lost_measurements() {
+    let (xs, ys, us) = noisy_run(50);
+    let mut mhe = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
+    assert!(matches!(mhe.finish_update(Some(&ys[0])), Err(SolverError::Settings(_))));
+    for n in 0..ys.len() {
+        let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
+        mhe.prepare_update(u).unwrap();
+        if n == 20 {
+            let before = mhe.estimate().to_vec();
+            assert!(matches!(mhe.finish_update(Some(&[f64::NAN, 0.0, 0.0])), Err(SolverError::NonFinite { .. })));
+            assert!(matches!(mhe.finish_update(Some(&[1.0, 0.0])), Err(SolverError::Dimension { .. })));
+            assert_eq!(mhe.estimate(), &before[..], "a refused reading changes nothing");
+        }
+        if n % 9 == 4 {
+            // Lost: the estimate is the prediction's solution.
+            let before = mhe.estimate().to_vec();
+            mhe.finish_update(None).unwrap();
+            assert_eq!(mhe.estimate(), &before[..]);
+        } else if n % 13 == 6 {
+            // Never finished: the next update counts it lost.
+        } else {
+            mhe.finish_update(Some(&ys[n])).unwrap();
+        }
+    }
+    let e = mhe.estimate();
+    let x = xs[50];
+    let pos_err = ((e[0] - x[0]).powi(2) + (e[1] - x[1]).powi(2) + (e[2] - x[2]).powi(2)).sqrt();
+    assert!(pos_err < 0.05, "position error {pos_err} m");
+}
+
+/// With Huber rows the tangent takes the Huber gradient of the new
+/// measurement (its residual clipped at the threshold): a 5 m range
+/// outlier pulls the split update no more than the whole one.
+#[test]
+fn split_update_with_huber_rows_bounds_an_outlier() {
+    use generated_examples::models::RelativeMhe30Robust;
+    let at = 35;
+    let (xs, ys, us) = exact_run(at + 1);
+    let mut mhe = Mhe::<RelativeMhe30Robust>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
+    for n in 0..ys.len() {
+        let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
+        let mut y = ys[n];
+        if n == at {
+            y[0] += 5.0;
+        }
+        mhe.prepare_update(u).unwrap();
+        mhe.finish_update(Some(&y)).unwrap();
+    }
+    let (e, x) = (mhe.estimate(), xs[at]);
+    let err = ((e[0] - x[0]).powi(2) + (e[1] - x[1]).powi(2) + (e[2] - x[2]).powi(2)).sqrt();
+    let (whole, _) = error_after_outlier::<RelativeMhe30Robust>(at, 1);
+    println!("position error after the outlier: split {err:.4} m, whole update {whole:.4} m");
+    assert!(err < 0.05, "split Huber update: {err} m");
+}

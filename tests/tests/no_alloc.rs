@@ -218,6 +218,11 @@ fn mhe_and_ekf_updates_allocate_nothing() {
             // A lost packet among them.
             let yk = if k == 2 { None } else { Some(&y[..]) };
             mhe.update(yk, Some(&odo)).unwrap();
+            // The split update too, a lost measurement among them.
+            plant_step(&mut x, &u, &o, 0.1);
+            y = measure(&x);
+            mhe.prepare_update(Some(&odo)).unwrap();
+            mhe.finish_update(if k == 3 { None } else { Some(&y[..]) }).unwrap();
             ekf.predict(&odo).unwrap();
             ekf.correct(&y).unwrap();
         }
@@ -254,6 +259,9 @@ fn huber_mhe_updates_allocate_nothing() {
                 y[0] += 3.0;
             }
             mhe.update(Some(&y), Some(&odo)).unwrap();
+            plant_step(&mut x, &u, &o, 0.1);
+            mhe.prepare_update(Some(&odo)).unwrap();
+            mhe.finish_update(Some(&measure(&x))).unwrap();
         }
     });
     assert!(mhe.downweighted_measurements() > 0);

@@ -179,6 +179,13 @@ fn print_tables(name: &str, s: &Summary) {
         100.0 * s.total.max / s.delta,
         s.deadline_overruns
     );
+    if let Some(l) = &s.measurement_to_control {
+        println!("advanced-step split (from the second step):");
+        for (i, t) in s.mhe_finish_time.iter().enumerate() {
+            println!("{:<26} {:>10.4} {:>10.4}", format!("  measurement to estimate {}", i + 1), ms(t.mean), ms(t.max));
+        }
+        println!("{:<26} {:>10.4} {:>10.4}", "  measurements to control", ms(l.mean), ms(l.max));
+    }
     println!("\nAccuracy (estimation after the first second; tracking over the second half):");
     println!(
         "{:<8} {:>16} {:>16} {:>16} {:>16}",

@@ -119,9 +119,12 @@ pub struct LoopConfig {
     /// Huber measurement rows in the MHEs (thresholds 3 sigma), against
     /// outliers; S1 and S2 only (S3 stays least squares).
     pub robust_mhe: bool,
-    /// The MPC's advanced-step split ([`RtiSolver::prepare_advanced`]): its
-    /// QP solved at the state its model predicts from the last estimate and
-    /// control, the feedback a tangent step to the new estimate.
+    /// The advanced-step split of the estimators and the MPC: each MHE's
+    /// update in two halves ([`ocp_runtime::Mhe::prepare_update`] with the odometry,
+    /// [`ocp_runtime::Mhe::finish_update`] with the measurement, a tangent step), and the
+    /// MPC's QP solved at the state its model predicts from the last
+    /// estimate and control ([`RtiSolver::prepare_advanced`]), its feedback
+    /// a tangent step to the new estimate.
     pub advanced_step: bool,
     /// Faults to inject.
     pub faults: Faults,
@@ -144,8 +147,11 @@ pub struct Sample {
     pub reference: Vec<[f64; 4]>,
     /// Applied `(vx, vz, wz)`.
     pub control: Vec<[f64; 3]>,
-    /// Seconds per MHE update.
+    /// Seconds per MHE update (with the EKF's on the same readings).
     pub mhe_seconds: Vec<f64>,
+    /// With the advanced-step split, seconds from each measurement to its
+    /// MHE's estimate ([`ocp_runtime::Mhe::finish_update`]); empty otherwise.
+    pub mhe_finish_seconds: Vec<f64>,
     /// Seconds of the MPC preparation.
     pub mpc_preparation: f64,
     /// Seconds of the MPC feedback (with any further iterations).
@@ -227,6 +233,12 @@ pub struct Summary {
     pub deadline_overruns: usize,
     /// Per robot: MHE time per update.
     pub mhe_time: Vec<Stat>,
+    /// Per robot, with the advanced-step split: time from the measurement
+    /// to the MHE's estimate (empty without the split).
+    pub mhe_finish_time: Vec<Stat>,
+    /// With the advanced-step split: time from the measurements to the
+    /// control, the MHEs' second halves and the MPC's feedback.
+    pub measurement_to_control: Option<Stat>,
     /// MPC preparation time.
     pub mpc_preparation: Stat,
     /// MPC feedback time.
@@ -453,7 +465,15 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
                 ekfs[i].correct(y)?;
             } else {
                 let u: Vec<f64> = in_idx.iter().map(|&k| odometry[i][k]).collect();
-                mhes[i].update(if y_lost { None } else { Some(y) }, if u_lost { None } else { Some(&u) })?;
+                let (y_read, u_read) = (if y_lost { None } else { Some(y) }, if u_lost { None } else { Some(&u[..]) });
+                if cfg.advanced_step {
+                    mhes[i].prepare_update(u_read)?;
+                    let tf = Instant::now();
+                    mhes[i].finish_update(y_read)?;
+                    s.mhe_finish_seconds.push(tf.elapsed().as_secs_f64());
+                } else {
+                    mhes[i].update(y_read, u_read)?;
+                }
                 // The EKF holds its last input reading through a lost packet.
                 if !u_lost {
                     last_u[i].copy_from_slice(&u);
@@ -650,6 +670,9 @@ fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: usize, wind
         sum.track_rmse.push(rms(&track));
         sum.track_worst.push(worst(&track));
         sum.mhe_time.push(Stat::of(samples.iter().map(|s| s.mhe_seconds[i])));
+        if samples.iter().skip(1).all(|s| s.mhe_finish_seconds.len() == m) && samples.len() > 1 {
+            sum.mhe_finish_time.push(Stat::of(samples.iter().skip(1).map(|s| s.mhe_finish_seconds[i])));
+        }
     }
     let limits: [(f64, f64); 3] = [(-0.25, 0.6), (-0.25, 0.6), (-0.7, 0.7)];
     for s in samples {
@@ -683,5 +706,10 @@ fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: usize, wind
     sum.mpc_total = Stat::of(samples.iter().map(|s| s.mpc_preparation + s.mpc_feedback));
     sum.qp_iterations = Stat::of(samples.iter().map(|s| s.qp_iterations as f64));
     sum.total = Stat::of(samples.iter().map(|s| s.mhe_seconds.iter().sum::<f64>() + s.mpc_preparation + s.mpc_feedback));
+    if !sum.mhe_finish_time.is_empty() {
+        // From the second step: the first has no prediction to start from.
+        let latency = samples.iter().skip(1).map(|s| s.mhe_finish_seconds.iter().sum::<f64>() + s.mpc_feedback);
+        sum.measurement_to_control = Some(Stat::of(latency));
+    }
     sum
 }

@@ -1018,7 +1018,32 @@ impl RiccatiIpm {
     /// reaches 1e12 and the recursion's rounding moved S1's tangent by 3%
     /// unless capped.)
     pub fn tangent_ready(&self) -> bool {
-        self.factored && !self.free_x0
+        self.has_factorization() && !self.free_x0
+    }
+
+    /// The change of the last solution, to first order, when the gradient
+    /// of stage `k`'s state moves by `dq` (for an estimator: a measurement
+    /// that differs from the one the QP was solved with), into `dx`
+    /// (`nx x (N + 1)`) and `du` (`nu x N`): one Riccati vector pass and
+    /// forward sweep on the last factorization ([`RiccatiIpm::has_factorization`]).
+    /// Uses the iterations' scratch buffers, which a solve sets anew.
+    pub fn gradient_tangent_into(&mut self, k: usize, dq: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
+        let (nx, n) = (self.nx, self.n);
+        assert!(self.factored && k <= n && dq.len() == nx && dx.shape() == self.xp.shape() && du.shape() == self.up.shape());
+        self.gx.fill(0.0);
+        self.gu.fill(0.0);
+        self.re.fill(0.0);
+        self.slack_omega.fill(0.0);
+        self.gx.as_mut_slice()[k * nx..(k + 1) * nx].copy_from_slice(dq);
+        self.vector_pass();
+        dx.copy_from(&self.xp);
+        du.copy_from(&self.up);
+    }
+
+    /// Whether the factors hold a complete factorization of the last
+    /// solve's Newton system (that of its last iteration).
+    pub fn has_factorization(&self) -> bool {
+        self.factored
     }
 
     /// The last solution moved to first order to the initial step

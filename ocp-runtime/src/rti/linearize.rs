@@ -52,11 +52,14 @@ pub struct Linearization {
     pub g_n_x: DMatrix<f64>,
     /// The cost at the linearization point.
     pub cost: f64,
+    /// `dr_N/dx` of the terminal residual at the linearization point (an
+    /// estimator's newest measurement). Like the per-stage Jacobian buffers
+    /// below, written only at its structural nonzeros.
+    pub jac_x_n: DMatrix<f64>,
     // Jacobian buffers, one per stage: the generated functions write only
     // their structural nonzeros, so each buffer keeps its zeros for good.
     jac_x: Vec<DMatrix<f64>>,
     jac_u: Vec<DMatrix<f64>>,
-    jac_x_n: DMatrix<f64>,
     res: DVector<f64>,
     res_n: DVector<f64>,
     w_jx: DMatrix<f64>,

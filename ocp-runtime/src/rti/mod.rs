@@ -722,6 +722,27 @@ impl<M: OcpModel> RtiSolver<M> {
         }
     }
 
+    /// For an estimator after a taken step: moves the solution, to first
+    /// order, by the change of stage `stage`'s state gradient `dq` (a
+    /// measurement that differs from the one the QP was solved with), on the
+    /// QP's last factorization. False, changing nothing, when there is none
+    /// (another back end, a failed step) or the move is not finite.
+    pub(crate) fn apply_gradient_tangent(&mut self, stage: usize, dq: &[f64]) -> bool {
+        let Engine::Riccati { ipm, .. } = &mut self.engine else { return false };
+        if !self.last.is_some_and(|r| r.step_taken) || !ipm.has_factorization() {
+            return false;
+        }
+        ipm.gradient_tangent_into(stage, dq, &mut self.dx, &mut self.du);
+        if !self.dx.iter().chain(self.du.iter()).all(|v| v.is_finite()) {
+            return false;
+        }
+        self.x += &self.dx;
+        self.u += &self.du;
+        self.clip_controls();
+        self.prepared = false;
+        true
+    }
+
     /// Every control into its bounds: the tangent of a step does not see a
     /// bound inactive at the solution (Chapter 6 with estimates: a control
     /// 0.39 beyond its bound without this).
