@@ -21,4 +21,12 @@ for scen in S1 S2; do
   echo "OpEn (ALM, eps 1e-4), per-step min over 3 repeats: median ${peer_median} us"
   echo "$peer" | grep 'closed-loop cost sum' | sed 's/^ */OpEn: /'
   awk -v a="$ours_median" -v b="$peer_median" 'BEGIN { printf "ratio ours / OpEn (median whole step): %.1f\n", a / b }'
+  # The advanced-step split: the QP in the preparation, a tangent step in the feedback.
+  split=$("$here/target/release/latency" $flag --repeats 3 --advanced-step)
+  echo "-- ours, advanced-step split"
+  echo "$split"
+  split_whole=$(echo "$split" | awk '/^whole step/ {print $3}')
+  split_feedback=$(echo "$split" | awk '/^feedback/ {print $2}')
+  awk -v a="$split_whole" -v b="$peer_median" -v f="$split_feedback" \
+    'BEGIN { printf "advanced step: feedback %.1f us; ratio ours / OpEn (median whole step): %.1f\n", f, a / b }'
 done

@@ -30,6 +30,9 @@ struct Args {
     /// state, the feedback is its tangent step to the measured one.
     #[arg(long)]
     advanced_step: bool,
+    /// Also write every step's times and QP iterations to this CSV file.
+    #[arg(long)]
+    csv: Option<std::path::PathBuf>,
 }
 
 fn machine() -> String {
@@ -80,6 +83,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ] {
         let (m, p, x) = percentiles(v);
         println!("{:<16} {:>12.1} {:>12.1} {:>12.1} {:>12.1}", name, 1e6 * m, 1e6 * mean(v), 1e6 * p, 1e6 * x);
+    }
+    if let Some(path) = &a.csv {
+        let mut w = csv::Writer::from_path(path)?;
+        w.write_record(["step", "preparation_us", "feedback_us", "whole_step_us", "qp_us", "qp_iterations"])?;
+        for k in 0..r.step.len() {
+            let us = |v: &[f64]| format!("{:.2}", 1e6 * v[k]);
+            w.write_record([k.to_string(), us(&r.preparation), us(&r.feedback), us(&r.step), us(&r.qp), r.qp_iterations[k].to_string()])?;
+        }
+        w.flush()?;
     }
     let its: Vec<f64> = r.qp_iterations.iter().map(|&i| i as f64).collect();
     let (m, _, x) = percentiles(&its);
