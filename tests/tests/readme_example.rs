@@ -62,3 +62,36 @@ fn readme_example_runs_and_tracks() {
     assert!(dist_to_goal < 0.1, "final state {x:?}");
     assert!(clearance > 0.5 - 0.02, "came within {clearance} of the centre of a disc of radius 0.5");
 }
+
+/// The README's advanced-step lines in the same loop: the QP solved at the
+/// predicted state, the feedback a tangent step; the plant is the model, so
+/// the prediction is exact and the loop does what the plain one does.
+#[test]
+fn readme_advanced_step_runs() -> Result<(), Box<dyn std::error::Error>> {
+    let mut mpc = RtiSolver::<Unicycle>::new(SolverSettings::default())?;
+    mpc.set_weights_diagonal(&[10.0, 10.0, 0.1, 1.0, 1.0])?;
+    mpc.set_terminal_weight_diagonal(&[50.0, 50.0, 0.5])?;
+    let p = [1.0, 0.2];
+    mpc.set_parameters_all(&p)?;
+    for k in 0..mpc.horizon() {
+        mpc.set_reference(k, &[2.0, 0.0, 0.0, 0.0, 0.0])?;
+    }
+    mpc.set_terminal_reference(&[2.0, 0.0, 0.0])?;
+    let mut x = [0.0, 0.0, 0.0];
+    let mut predicted = x;
+    let mut clearance = f64::INFINITY;
+    for _ in 0..50 {
+        mpc.prepare_advanced(&predicted)?;
+        let report = mpc.feedback(&x)?;
+        assert!(report.step_taken, "{report:?}");
+        Unicycle::dynamics(&x, mpc.control(), &p, &mut predicted)?;
+        let mut next = [0.0; 3];
+        Unicycle::dynamics(&x, mpc.control(), &p, &mut next)?; // the plant
+        x = next;
+        clearance = clearance.min(((x[0] - 1.0).powi(2) + (x[1] - 0.2).powi(2)).sqrt());
+        mpc.shift();
+    }
+    assert!((x[0] - 2.0).abs() < 0.05 && x[1].abs() < 0.05, "final state {x:?}");
+    assert!(clearance > 0.5 - 0.02, "clearance {clearance}");
+    Ok(())
+}
