@@ -301,6 +301,8 @@ pub struct RiccatiIpm {
     dl: Vec<f64>,
     cz: Vec<f64>,
     sigma: Vec<f64>,
+    /// Per row, `1 / t`, with `sigma`.
+    inv_t: Vec<f64>,
     /// Per row, the right-hand side term `(mu_t - corr) / t + sigma r_p` of the Newton step.
     w: Vec<f64>,
     /// Per row, `C z + t - b`.
@@ -501,6 +503,7 @@ impl RiccatiIpm {
             dl: vec![0.0; m],
             cz: vec![0.0; m],
             sigma: vec![0.0; m],
+            inv_t: vec![0.0; m],
             w: vec![0.0; m],
             rp: vec![0.0; m],
             nu_mult: DMatrix::zeros(nx, n),
@@ -809,7 +812,8 @@ impl RiccatiIpm {
         for r in 0..self.t.len() {
             let corr = if with_corr { self.dt_aff[r] * self.dl_aff[r] } else { 0.0 };
             let dt = -self.rp[r] - self.cz[r];
-            let dl = self.sigma[r] * (self.cz[r] + self.rp[r]) - self.lam[r] + (mu_t - corr) / self.t[r];
+            let centring = if predictor { 0.0 } else { (mu_t - corr) * self.inv_t[r] };
+            let dl = self.sigma[r] * (self.cz[r] + self.rp[r]) - self.lam[r] + centring;
             if predictor {
                 self.dt_aff[r] = dt;
                 self.dl_aff[r] = dl;
@@ -865,7 +869,8 @@ impl RiccatiIpm {
                 self.t[r] *= f;
                 self.lam[r] *= f;
             }
-            self.sigma[r] = self.lam[r] / self.t[r];
+            self.inv_t[r] = 1.0 / self.t[r];
+            self.sigma[r] = self.lam[r] * self.inv_t[r];
         }
     }
 
@@ -943,8 +948,11 @@ impl RiccatiIpm {
                 return self.status;
             }
             if !factorized {
-                for ((sg, l), t) in self.sigma.iter_mut().zip(&self.lam).zip(&self.t) {
-                    *sg = l / t;
+                // One division per row per iteration: the other row loops
+                // multiply by 1 / t (divisions were a tenth of S1's time).
+                for (((sg, it), l), t) in self.sigma.iter_mut().zip(&mut self.inv_t).zip(&self.lam).zip(&self.t) {
+                    *it = 1.0 / t;
+                    *sg = l * *it;
                 }
                 if !self.factorize(lin) {
                     self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::Failed };
@@ -973,7 +981,7 @@ impl RiccatiIpm {
             // Corrector.
             for r in 0..m {
                 let corr = self.dt_aff[r] * self.dl_aff[r];
-                self.w[r] = (mu_t - corr) / self.t[r] + self.sigma[r] * self.rp[r];
+                self.w[r] = (mu_t - corr) * self.inv_t[r] + self.sigma[r] * self.rp[r];
             }
             self.solve_lq();
             self.apply_c(true);
@@ -1151,11 +1159,12 @@ fn amax(v: &[f64]) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
 
-/// Largest `a` in (0, 1e12] with `v + a dv >= 0`.
+/// Largest `a` in (0, 1e12] with `v + a dv >= 0`. Divides only where the
+/// step shrinks (`v + a dv < 0` at the current `a`), a few rows of many.
 fn max_step(v: &[f64], dv: &[f64]) -> f64 {
     let mut a = 1e12f64;
     for (x, d) in v.iter().zip(dv) {
-        if *d < 0.0 {
+        if *d < 0.0 && x + a * d < 0.0 {
             a = a.min(-x / d);
         }
     }
