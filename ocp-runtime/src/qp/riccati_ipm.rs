@@ -318,6 +318,11 @@ pub struct RiccatiIpm {
     g0s: Vec<f64>,
     /// The dynamics Jacobians without their zeros, per stage.
     a_sp: Vec<SparseCols>,
+    /// The Gauss-Newton blocks `Q_k` (`0..=N`), `S_k`, `R_k` without their
+    /// zeros, for the residuals (in S1 `Q` and `R` are diagonal, `S` zero).
+    q_sp: Vec<SparseCols>,
+    s_sp: Vec<SparseCols>,
+    r_sp: Vec<SparseCols>,
     b_sp: Vec<SparseCols>,
     /// Per stage, the Hessian with the rows' `C' Sigma C` and the slacks
     /// eliminated, `[Q S; S' R]` in one `nz x nz` block.
@@ -513,6 +518,9 @@ impl RiccatiIpm {
             g0u: DMatrix::zeros(nu, n),
             g0s: vec![0.0; ns],
             a_sp: (0..n).map(|_| SparseCols::new(nx, nx)).collect(),
+            q_sp: (0..=n).map(|_| SparseCols::new(nx, nx)).collect(),
+            s_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
+            r_sp: (0..n).map(|_| SparseCols::new(nu, nu)).collect(),
             b_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
             hess: mats(nz, nz, n + 1),
             gx: DMatrix::zeros(nx, n + 1),
@@ -763,16 +771,16 @@ impl RiccatiIpm {
             let xk = &xs[k * nx..(k + 1) * nx];
             let gx = &mut self.g0x.as_mut_slice()[k * nx..(k + 1) * nx];
             gx.copy_from_slice(&lin.q_x.as_slice()[k * nx..(k + 1) * nx]);
-            gemv_add(lin.q_xx[k].as_slice(), nx, xk, gx);
+            self.q_sp[k].mul_vec_add(xk, gx);
             if k < n {
                 let uk = &us[k * nu..(k + 1) * nu];
                 let nuk = &nus[k * nx..(k + 1) * nx];
-                gemv_add(lin.s_xu[k].as_slice(), nx, uk, gx);
+                self.s_sp[k].mul_vec_add(uk, gx);
                 self.a_sp[k].tr_mul_vec_add(nuk, gx);
                 let gu = &mut self.g0u.as_mut_slice()[k * nu..(k + 1) * nu];
                 gu.copy_from_slice(&lin.r_u.as_slice()[k * nu..(k + 1) * nu]);
-                gemv_add(lin.r_uu[k].as_slice(), nu, uk, gu);
-                gemv_t_add(lin.s_xu[k].as_slice(), nx, xk, gu);
+                self.r_sp[k].mul_vec_add(uk, gu);
+                self.s_sp[k].tr_mul_vec_add(xk, gu);
                 self.b_sp[k].tr_mul_vec_add(nuk, gu);
             }
             if k > 0 {
@@ -842,6 +850,11 @@ impl RiccatiIpm {
         for k in 0..self.n {
             self.a_sp[k].gather(&lin.a[k]);
             self.b_sp[k].gather(&lin.b[k]);
+            self.s_sp[k].gather(&lin.s_xu[k]);
+            self.r_sp[k].gather(&lin.r_uu[k]);
+        }
+        for k in 0..=self.n {
+            self.q_sp[k].gather(&lin.q_xx[k]);
         }
     }
 
