@@ -68,9 +68,13 @@ pub struct Linearization {
     w_jx_n: DMatrix<f64>,
     w_res_n: DVector<f64>,
     f: DVector<f64>,
-    /// The nonzero columns of one residual row (capacity NX, NU: no allocation).
-    nz_x: Vec<usize>,
-    nz_u: Vec<usize>,
+    /// The structural nonzero columns of each residual row, of `dr/dx` and
+    /// `dr/du` (stage) and `dr_N/dx` (terminal), from the model's patterns.
+    stage_rows_x: RowPattern,
+    stage_rows_u: RowPattern,
+    terminal_rows_x: RowPattern,
+    /// The terminal stage has no `u`.
+    no_rows_u: RowPattern,
     /// Empty stand-ins for the terminal stage's missing `u` blocks.
     no_u: DMatrix<f64>,
     no_s: DMatrix<f64>,
@@ -143,8 +147,10 @@ impl Linearization {
             w_jx_n: DMatrix::zeros(nyn, nx),
             w_res_n: DVector::zeros(nyn),
             f: DVector::zeros(nx),
-            nz_x: Vec::with_capacity(nx),
-            nz_u: Vec::with_capacity(nu),
+            stage_rows_x: RowPattern::new(ny, M::STAGE_JAC_X_NZ),
+            stage_rows_u: RowPattern::new(ny, M::STAGE_JAC_U_NZ),
+            terminal_rows_x: RowPattern::new(nyn, M::TERMINAL_JAC_X_NZ),
+            no_rows_u: RowPattern::new(nyn, &[]),
             no_u: DMatrix::zeros(nyn, 0),
             no_s: DMatrix::zeros(nx, 0),
             no_uu: DMatrix::zeros(0, 0),
@@ -178,7 +184,7 @@ impl Linearization {
             cost += self.res.dot(&self.w_res);
             if is_diagonal(w) {
                 let blocks = (&mut self.q_xx[k], &mut self.s_xu[k], &mut self.r_uu[k]);
-                gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, &mut self.nz_x, &mut self.nz_u);
+                gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, (&self.stage_rows_x, &self.stage_rows_u));
             } else {
                 gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
                 gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
@@ -215,7 +221,7 @@ impl Linearization {
         cost += self.res_n.dot(&self.w_res_n);
         if is_diagonal(pt.w_n) {
             let blocks = (&mut self.q_xx[n], &mut self.no_s, &mut self.no_uu);
-            gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, &mut self.nz_x, &mut self.nz_u);
+            gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, (&self.terminal_rows_x, &self.no_rows_u));
         } else {
             gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
             gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.q_xx[n]);
@@ -299,51 +305,68 @@ impl Linearization {
 /// Whether a square matrix has no nonzero entry off its diagonal.
 fn is_diagonal(w: &DMatrix<f64>) -> bool {
     let n = w.nrows();
-    w.as_slice().iter().enumerate().all(|(e, &v)| v == 0.0 || e % (n + 1) == 0)
+    n == 0 || w.as_slice().chunks_exact(n).enumerate().all(|(j, col)| col.iter().enumerate().all(|(i, &v)| v == 0.0 || i == j))
 }
 
-/// The Gauss-Newton blocks `Jx' W Jx`, `Jx' W Ju`, `Ju' W Ju` for a diagonal
-/// `W`, as sums over the residual rows of their few nonzeros (one, for a
-/// state or control tracked directly), where the dense products multiply
-/// mostly zeros. Every term is rounded as in `gemm_tn(J, gemm(W, J))`, in the
-/// same order, so the blocks are the same to the bit.
+/// Per row of a Jacobian, its structural nonzero columns (compressed rows),
+/// from a column-major pattern such as [`OcpModel::STAGE_JAC_X_NZ`].
+struct RowPattern {
+    ptr: Vec<usize>,
+    cols: Vec<usize>,
+}
+
+impl RowPattern {
+    fn new(rows: usize, nz: &[usize]) -> Self {
+        let mut ptr = vec![0; rows + 1];
+        for &e in nz {
+            ptr[e % rows + 1] += 1;
+        }
+        for r in 0..rows {
+            ptr[r + 1] += ptr[r];
+        }
+        let mut next = ptr.clone();
+        let mut cols = vec![0; nz.len()];
+        // Column-major order: each row's columns come out ascending.
+        for &e in nz {
+            let r = e % rows;
+            cols[next[r]] = e / rows;
+            next[r] += 1;
+        }
+        RowPattern { ptr, cols }
+    }
+
+    fn row(&self, r: usize) -> &[usize] {
+        &self.cols[self.ptr[r]..self.ptr[r + 1]]
+    }
+}
+
+/// The Gauss-Newton blocks `Jx' W Jx`, `Jx' W Ju`, `Ju' W Ju` of a diagonal
+/// `W`, row by row over each row's structural nonzeros.
 fn gauss_newton_diagonal(
     w: &DMatrix<f64>,
     jx: &DMatrix<f64>,
     ju: &DMatrix<f64>,
     (q, s, r): (&mut DMatrix<f64>, &mut DMatrix<f64>, &mut DMatrix<f64>),
-    nz_x: &mut Vec<usize>,
-    nz_u: &mut Vec<usize>,
+    (rows_x, rows_u): (&RowPattern, &RowPattern),
 ) {
     q.fill(0.0);
     s.fill(0.0);
     r.fill(0.0);
     for i in 0..w.nrows() {
         let wi = w[(i, i)];
-        nz_x.clear();
-        nz_u.clear();
-        for j in 0..jx.ncols() {
-            if jx[(i, j)] != 0.0 {
-                nz_x.push(j);
-            }
-        }
-        for j in 0..ju.ncols() {
-            if ju[(i, j)] != 0.0 {
-                nz_u.push(j);
-            }
-        }
-        for &a in nz_x.iter() {
+        let (nz_x, nz_u) = (rows_x.row(i), rows_u.row(i));
+        for &a in nz_x {
             let ja = jx[(i, a)];
-            for &b in nz_x.iter() {
+            for &b in nz_x {
                 q[(a, b)] += ja * (wi * jx[(i, b)]);
             }
-            for &b in nz_u.iter() {
+            for &b in nz_u {
                 s[(a, b)] += ja * (wi * ju[(i, b)]);
             }
         }
-        for &a in nz_u.iter() {
+        for &a in nz_u {
             let ja = ju[(i, a)];
-            for &b in nz_u.iter() {
+            for &b in nz_u {
                 r[(a, b)] += ja * (wi * ju[(i, b)]);
             }
         }
