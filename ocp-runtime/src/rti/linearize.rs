@@ -113,6 +113,9 @@ pub struct Point<'a> {
     pub yref_n: &'a DVector<f64>,
     pub w: &'a [DMatrix<f64>],
     pub w_n: &'a DMatrix<f64>,
+    /// Whether each `w[k]`, and `w_n`, is diagonal.
+    pub w_diagonal: &'a [bool],
+    pub w_n_diagonal: bool,
     pub arrival: Option<ArrivalCost<'a>>,
 }
 
@@ -182,7 +185,7 @@ impl Linearization {
             let w = &pt.w[k];
             self.w_res.gemv(1.0, w, &self.res, 0.0);
             cost += self.res.dot(&self.w_res);
-            if is_diagonal(w) {
+            if pt.w_diagonal[k] {
                 let blocks = (&mut self.q_xx[k], &mut self.s_xu[k], &mut self.r_uu[k]);
                 gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, (&self.stage_rows_x, &self.stage_rows_u));
             } else {
@@ -219,7 +222,7 @@ impl Linearization {
         residual_minus_reference(self.res_n.as_mut_slice(), pt.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
         self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
         cost += self.res_n.dot(&self.w_res_n);
-        if is_diagonal(pt.w_n) {
+        if pt.w_n_diagonal {
             let blocks = (&mut self.q_xx[n], &mut self.no_s, &mut self.no_uu);
             gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, (&self.terminal_rows_x, &self.no_rows_u));
         } else {
@@ -303,7 +306,7 @@ impl Linearization {
 }
 
 /// Whether a square matrix has no nonzero entry off its diagonal.
-fn is_diagonal(w: &DMatrix<f64>) -> bool {
+pub(crate) fn is_diagonal(w: &DMatrix<f64>) -> bool {
     let n = w.nrows();
     n == 0 || w.as_slice().chunks_exact(n).enumerate().all(|(j, col)| col.iter().enumerate().all(|(i, &v)| v == 0.0 || i == j))
 }

@@ -9,6 +9,7 @@ pub(crate) mod rows;
 mod sparse;
 
 pub use linearize::{col, col_mut, wrap_angle, Linearization};
+use linearize::is_diagonal;
 pub use rows::{Row, RowKind, Rows};
 
 use crate::error::{check_finite, check_len, SolverError};
@@ -134,6 +135,10 @@ pub struct RtiSolver<M: OcpModel> {
     yref_n: DVector<f64>,
     w: Vec<DMatrix<f64>>,
     w_n: DMatrix<f64>,
+    /// Whether each weight is diagonal, kept by the setters: the
+    /// linearization takes a cheaper path for those.
+    w_diagonal: Vec<bool>,
+    w_n_diagonal: bool,
     x_lower: DVector<f64>,
     x_upper: DVector<f64>,
     u_lower: DVector<f64>,
@@ -234,6 +239,8 @@ impl<M: OcpModel> RtiSolver<M> {
             yref_n: DVector::zeros(nyn),
             w: (0..n).map(|_| DMatrix::identity(ny, ny)).collect(),
             w_n: DMatrix::identity(nyn, nyn),
+            w_diagonal: vec![true; n],
+            w_n_diagonal: true,
             x_lower: DVector::from_column_slice(M::STATE_LOWER),
             x_upper: DVector::from_column_slice(M::STATE_UPPER),
             u_lower: DVector::from_column_slice(M::CONTROL_LOWER),
@@ -311,6 +318,7 @@ impl<M: OcpModel> RtiSolver<M> {
         self.check_stage(stage, self.n.saturating_sub(1))?;
         Self::check_weight(stage, M::NY, w)?;
         self.w[stage].copy_from_slice(w);
+        self.w_diagonal[stage] = is_diagonal(&self.w[stage]);
         self.prepared = false;
         Ok(())
     }
@@ -321,6 +329,8 @@ impl<M: OcpModel> RtiSolver<M> {
         for wk in &mut self.w {
             wk.copy_from_slice(w);
         }
+        let diagonal = is_diagonal(&self.w[0]);
+        self.w_diagonal.fill(diagonal);
         self.prepared = false;
         Ok(())
     }
@@ -335,6 +345,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 wk[(i, i)] = d;
             }
         }
+        self.w_diagonal.fill(true);
         self.prepared = false;
         Ok(())
     }
@@ -343,6 +354,7 @@ impl<M: OcpModel> RtiSolver<M> {
     pub fn set_terminal_weight(&mut self, w: &[f64]) -> Result<(), SolverError> {
         Self::check_weight(self.n, M::NYN, w)?;
         self.w_n.copy_from_slice(w);
+        self.w_n_diagonal = is_diagonal(&self.w_n);
         self.prepared = false;
         Ok(())
     }
@@ -355,6 +367,7 @@ impl<M: OcpModel> RtiSolver<M> {
         for (i, &d) in diag.iter().enumerate() {
             self.w_n[(i, i)] = d;
         }
+        self.w_n_diagonal = true;
         self.prepared = false;
         Ok(())
     }
@@ -511,6 +524,8 @@ impl<M: OcpModel> RtiSolver<M> {
             yref_n: &self.yref_n,
             w: &self.w,
             w_n: &self.w_n,
+            w_diagonal: &self.w_diagonal,
+            w_n_diagonal: self.w_n_diagonal,
             arrival: arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w),
         };
         self.lin.compute::<M>(&pt, self.settings.levenberg_marquardt)?;
@@ -827,7 +842,7 @@ impl<M: OcpModel> RtiSolver<M> {
             }
         }
         let arrival = arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w);
-        let pt = Point { x, u, p: &self.p, yref: &self.yref, yref_n: &self.yref_n, w: &self.w, w_n: &self.w_n, arrival };
+        let pt = Point { x, u, p: &self.p, yref: &self.yref, yref_n: &self.yref_n, w: &self.w, w_n: &self.w_n, w_diagonal: &self.w_diagonal, w_n_diagonal: self.w_n_diagonal, arrival };
         let cost = self.lin.cost_at::<M>(&pt)?;
         Ok(cost + 1e3 * violation)
     }
@@ -918,6 +933,8 @@ impl<M: OcpModel> RtiSolver<M> {
             yref_n: &self.yref_n,
             w: &self.w,
             w_n: &self.w_n,
+            w_diagonal: &self.w_diagonal,
+            w_n_diagonal: self.w_n_diagonal,
             arrival: arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w),
         };
         Ok(self.lin.cost_at::<M>(&pt)?)
