@@ -100,7 +100,6 @@ pub struct Mhe<M: OcpModel> {
     // Scratch.
     yref: DVector<f64>,
     wdiag: DVector<f64>,
-    wmat: DMatrix<f64>,
     wn: DMatrix<f64>,
     r: DVector<f64>,
     jx: DMatrix<f64>,
@@ -166,7 +165,6 @@ impl<M: OcpModel> Mhe<M> {
             covariance: DMatrix::identity(nx, nx),
             yref: DVector::zeros(ny),
             wdiag: DVector::zeros(ny),
-            wmat: DMatrix::zeros(ny, ny),
             wn: DMatrix::zeros(nm, nm),
             r: DVector::zeros(ny),
             jx: DMatrix::zeros(ny, nx),
@@ -508,12 +506,8 @@ impl<M: OcpModel> Mhe<M> {
                 self.yref[nm + i] = v;
                 self.wdiag[nm + i] = w;
             }
-            self.wmat.fill(0.0);
-            for i in 0..nm + nu {
-                self.wmat[(i, i)] = self.wdiag[i];
-            }
             self.solver.set_reference(k, self.yref.as_slice())?;
-            self.solver.set_weight(k, self.wmat.as_slice())?;
+            self.solver.set_weight_diagonal(k, self.wdiag.as_slice())?;
         }
         Ok(())
     }
@@ -643,9 +637,19 @@ impl<M: OcpModel> Mhe<M> {
             return;
         }
         for k in 0..n {
-            // Predict: P = X P X' + U R^-1 U'.
+            // Predict: P = X P X' + U R^-1 U'. R is diagonal for diagonal
+            // input weights (the usual case): its inverse is the reciprocals
+            // (the general inverse was a fifth of an update's time).
             self.rinv.copy_from(&lin.r_uu[k]);
-            if !spd_inverse_in_place(&mut self.rinv, &mut self.work_u) {
+            if crate::rti::is_diagonal(&self.rinv) {
+                for i in 0..self.rinv.nrows() {
+                    let d = self.rinv[(i, i)];
+                    if !(d > 0.0) {
+                        return;
+                    }
+                    self.rinv[(i, i)] = 1.0 / d;
+                }
+            } else if !spd_inverse_in_place(&mut self.rinv, &mut self.work_u) {
                 return;
             }
             gemm(1.0, &lin.a[k], &self.p, 0.0, &mut self.tmp_xx);

@@ -353,6 +353,9 @@ pub struct RiccatiIpm {
     rows_see_x0: bool,
     /// `prepare` left the factorization of the next solve's first iteration.
     prefactored: bool,
+    /// `prepare` gathered the coefficients and set the start point for
+    /// `x_0 = 0`.
+    gathered: bool,
     /// The Riccati factors hold a complete factorization of this solve's
     /// Newton system (the last one the iterations made).
     factored: bool,
@@ -539,6 +542,7 @@ impl RiccatiIpm {
             shift_src,
             rows_see_x0,
             prefactored: false,
+            gathered: false,
             factored: false,
             started_warm: false,
             iterations: 0,
@@ -843,6 +847,7 @@ impl RiccatiIpm {
         self.x.fill(0.0);
         self.start_point(b);
         self.prefactored = !self.rows_see_x0 && self.factorize(lin);
+        self.gathered = true;
     }
 
     fn gather(&mut self, lin: &Linearization) {
@@ -892,14 +897,16 @@ impl RiccatiIpm {
     /// with the same `lin` and `b`, its first factorization is reused.
     pub fn solve(&mut self, lin: &Linearization, b: &DVector<f64>, dx0: &DVector<f64>) -> IpmStatus {
         let factorized = std::mem::take(&mut self.prefactored);
+        let gathered = std::mem::take(&mut self.gathered);
         self.factored &= factorized;
-        if !factorized {
+        if !gathered {
             self.gather(lin);
         }
-        // Start: the linearization point (x_0 = dx0).
+        // Start: the linearization point (x_0 = dx0). `prepare` took the
+        // start point at x_0 = 0, which holds for an estimator's free x_0.
         self.x.fill(0.0);
         self.x.column_mut(0).copy_from(dx0);
-        if !factorized {
+        if !factorized && !(gathered && dx0.iter().all(|&v| v == 0.0)) {
             self.start_point(b);
         }
         let status = self.iterate(lin, b, factorized);

@@ -9,7 +9,7 @@ pub(crate) mod rows;
 mod sparse;
 
 pub use linearize::{col, col_mut, wrap_angle, Linearization};
-use linearize::is_diagonal;
+pub(crate) use linearize::is_diagonal;
 pub use rows::{Row, RowKind, Rows};
 
 use crate::error::{check_finite, check_len, SolverError};
@@ -319,6 +319,21 @@ impl<M: OcpModel> RtiSolver<M> {
         Self::check_weight(stage, M::NY, w)?;
         self.w[stage].copy_from_slice(w);
         self.w_diagonal[stage] = is_diagonal(&self.w[stage]);
+        self.prepared = false;
+        Ok(())
+    }
+
+    /// Sets a diagonal weight `W_k` of one stage (`k < N`).
+    pub fn set_weight_diagonal(&mut self, stage: usize, diag: &[f64]) -> Result<(), SolverError> {
+        self.check_stage(stage, self.n.saturating_sub(1))?;
+        check_len("weight diagonal", M::NY, diag)?;
+        check_finite("weight diagonal", stage, diag)?;
+        let wk = &mut self.w[stage];
+        wk.fill(0.0);
+        for (i, &d) in diag.iter().enumerate() {
+            wk[(i, i)] = d;
+        }
+        self.w_diagonal[stage] = true;
         self.prepared = false;
         Ok(())
     }
