@@ -839,9 +839,11 @@ impl RiccatiIpm {
     /// Everything of a solve that does not need the initial state, for the
     /// RTI preparation phase: takes the coefficients of `lin`, sets the
     /// starting point (warm or cold) and factorizes its Newton system.
-    /// [`RiccatiIpm::solve`] then starts from that factorization when no row
-    /// depends on the initial state (the fixed `x_0` of MPC: the rows of
-    /// stage 0 are on `u_0` alone), and from scratch otherwise.
+    /// [`RiccatiIpm::solve`] (with the same `lin` and `b`) then starts from
+    /// that factorization when no row depends on the initial state (the
+    /// fixed `x_0` of MPC: the rows of stage 0 are on `u_0` alone);
+    /// otherwise it keeps the gathered coefficients, and the start point too
+    /// when its initial step is zero (an estimator's free `x_0`).
     pub fn prepare(&mut self, lin: &Linearization, b: &DVector<f64>) {
         self.gather(lin);
         self.x.fill(0.0);
