@@ -4,7 +4,7 @@
 
 use clap::Parser;
 use generated_examples::scenarios::latency::{mean, percentiles, run, StepSplit};
-use ocp_runtime::QpSolverKind;
+use ocp_runtime::{QpSolverKind, SolverSettings};
 
 #[derive(Parser)]
 #[command(about = "RTI latency of the S1/S2 MPC, true-state feedback and Euler plant (issue 8's setting)")]
@@ -30,6 +30,9 @@ struct Args {
     /// state, the feedback is its tangent step to the measured one.
     #[arg(long)]
     advanced_step: bool,
+    /// The QP tolerance (`SolverSettings::qp_tolerance`; default 1e-6).
+    #[arg(long)]
+    qp_tolerance: Option<f64>,
     /// Also write every step's times and QP iterations to this CSV file.
     #[arg(long)]
     csv: Option<std::path::PathBuf>,
@@ -48,9 +51,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a = Args::parse();
     let solver = if a.clarabel { QpSolverKind::Clarabel } else { QpSolverKind::RiccatiIpm };
     let split = if a.advanced_step { StepSplit::AdvancedStep } else { StepSplit::Rti };
-    let mut r = run(a.s2, a.case, a.steps, solver, split)?;
+    let mut settings = SolverSettings::default().qp_solver(solver);
+    if let Some(tol) = a.qp_tolerance {
+        settings = settings.qp_tolerance(tol);
+    }
+    settings.validate()?;
+    let mut r = run(a.s2, a.case, a.steps, settings.clone(), split)?;
     for _ in 1..a.repeats.max(1) {
-        let again = run(a.s2, a.case, a.steps, solver, split)?;
+        let again = run(a.s2, a.case, a.steps, settings.clone(), split)?;
         for (mine, other) in [
             (&mut r.preparation, &again.preparation),
             (&mut r.feedback, &again.feedback),
@@ -63,11 +71,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!(
-        "{} case {}, {} steps, {:?}{} on {}{}",
+        "{} case {}, {} steps, {:?} (QP tolerance {:e}){} on {}{}",
         if a.s2 { "S2" } else { "S1" },
         a.case,
         r.step.len(),
         solver,
+        settings.qp_tolerance,
         if a.advanced_step { ", advanced step (QP in the preparation)" } else { "" },
         machine(),
         if a.repeats > 1 { format!("; per-step min over {} repeats", a.repeats) } else { String::new() }

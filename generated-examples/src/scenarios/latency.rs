@@ -6,7 +6,7 @@
 use super::chapter6::{s1_observer, s1_references};
 use super::loop6::stacked_weights;
 use crate::models::{AerialMpcS1, AerialMpcS2};
-use ocp_runtime::{OcpModel, QpSolverKind, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{OcpModel, RtiSolver, SolverError, SolverSettings};
 use std::time::Instant;
 
 /// Per-step times in seconds and the run's figures.
@@ -59,19 +59,20 @@ pub enum StepSplit {
     AdvancedStep,
 }
 
-/// S1 (`s2 = false`, 375 steps) or S2 (750 steps), case `case`.
-pub fn run(s2: bool, case: usize, steps: Option<usize>, solver: QpSolverKind, split: StepSplit) -> Result<LatencyRun, SolverError> {
+/// S1 (`s2 = false`, 375 steps) or S2 (750 steps), case `case`, with the
+/// MPC's `settings` (`SolverSettings::default()` is the shipped solver).
+pub fn run(s2: bool, case: usize, steps: Option<usize>, settings: SolverSettings, split: StepSplit) -> Result<LatencyRun, SolverError> {
     if s2 {
-        run_with::<AerialMpcS2>(0.1, case, steps.unwrap_or(750), solver, split)
+        run_with::<AerialMpcS2>(0.1, case, steps.unwrap_or(750), settings, split)
     } else {
-        run_with::<AerialMpcS1>(0.2, case, steps.unwrap_or(375), solver, split)
+        run_with::<AerialMpcS1>(0.2, case, steps.unwrap_or(375), settings, split)
     }
 }
 
-fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, solver: QpSolverKind, split: StepSplit) -> Result<LatencyRun, SolverError> {
+fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, settings: SolverSettings, split: StepSplit) -> Result<LatencyRun, SolverError> {
     let refs = s1_references(case);
     let o = s1_observer(case);
-    let mut mpc = RtiSolver::<M>::new(SolverSettings::default().qp_solver(solver))?;
+    let mut mpc = RtiSolver::<M>::new(settings)?;
     let (w, wn) = stacked_weights(3, true);
     mpc.set_weights_diagonal(&w)?;
     mpc.set_terminal_weight_diagonal(&wn)?;
