@@ -309,7 +309,7 @@ impl<M: OcpModel> Mhe<M> {
             check_input("measurement", M::NMEAS, y)?;
         }
         self.pending = None;
-        let (n, nx, nm) = (self.n, M::NX, M::NMEAS);
+        let (n, nm) = (self.n, M::NMEAS);
         // Whether the window was solved with a predicted measurement (the
         // model may have failed to predict one).
         let predicted = self.y_ok[n];
@@ -330,8 +330,8 @@ impl<M: OcpModel> Mhe<M> {
                     }
                     let k = self.huber[i];
                     let wr = self.meas_weight[i] * self.huber_scale[(i, n)] * r.clamp(-k, k);
-                    for j in 0..nx {
-                        dq[j] += lin.jac_x_n[(i, j)] * wr;
+                    for (j, dqj) in dq.iter_mut().enumerate() {
+                        *dqj += lin.jac_x_n[(i, j)] * wr;
                     }
                 }
                 if predicted && pending.report.step.step_taken {

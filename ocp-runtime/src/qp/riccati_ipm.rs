@@ -908,7 +908,8 @@ impl RiccatiIpm {
         // start point at x_0 = 0, which holds for an estimator's free x_0.
         self.x.fill(0.0);
         self.x.column_mut(0).copy_from(dx0);
-        if !factorized && !(gathered && dx0.iter().all(|&v| v == 0.0)) {
+        let start_is_set = factorized || (gathered && dx0.iter().all(|&v| v == 0.0));
+        if !start_is_set {
             self.start_point(b);
         }
         let status = self.iterate(lin, b, factorized);
