@@ -83,8 +83,9 @@ fn bad_readings_are_refused_and_lost_ones_are_skipped() {
 }
 
 /// Final position error after the exact run with one wild range reading
-/// (5 m too long) at sample `at`, for the MHE model `M`.
-fn error_after_outlier<M: OcpModel>(at: usize, iterations: usize) -> (f64, usize) {
+/// (5 m too long) at sample `at`, for the MHE model `M`, with whole
+/// updates or (`split`) with `prepare_update` and `finish_update`.
+fn error_after_outlier<M: OcpModel>(at: usize, iterations: usize, split: bool) -> (f64, usize) {
     let (xs, ys, us) = exact_run(at + 1);
     let settings = MheSettings { iterations, ..MheSettings::default() };
     let mut mhe = Mhe::<M>::new(settings, &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
@@ -95,7 +96,12 @@ fn error_after_outlier<M: OcpModel>(at: usize, iterations: usize) -> (f64, usize
         if n == at {
             y[0] += 5.0;
         }
-        mhe.update(Some(&y), u).unwrap();
+        if split {
+            mhe.prepare_update(u).unwrap();
+            mhe.finish_update(Some(&y)).unwrap();
+        } else {
+            mhe.update(Some(&y), u).unwrap();
+        }
     }
     let e = mhe.estimate();
     let x = xs[at];
@@ -106,8 +112,8 @@ fn error_after_outlier<M: OcpModel>(at: usize, iterations: usize) -> (f64, usize
 fn huber_rows_bound_the_pull_of_an_outlier() {
     use generated_examples::models::RelativeMhe30Robust;
     for iterations in [1, 5] {
-        let (plain, plain_down) = error_after_outlier::<RelativeMhe30>(35, iterations);
-        let (robust, robust_down) = error_after_outlier::<RelativeMhe30Robust>(35, iterations);
+        let (plain, plain_down) = error_after_outlier::<RelativeMhe30>(35, iterations, false);
+        let (robust, robust_down) = error_after_outlier::<RelativeMhe30Robust>(35, iterations, false);
         assert_eq!(plain_down, 0, "least-squares rows are never downweighted");
         assert_eq!(robust_down, 1, "exactly the wild reading is downweighted");
         // Least squares follows the 5 m error in proportion to its weight;
@@ -228,22 +234,9 @@ fn split_update_refuses_bad_input_and_handles_lost_measurements() {
 #[test]
 fn split_update_with_huber_rows_bounds_an_outlier() {
     use generated_examples::models::RelativeMhe30Robust;
-    let at = 35;
-    let (xs, ys, us) = exact_run(at + 1);
-    let mut mhe = Mhe::<RelativeMhe30Robust>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
-    mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
-    for n in 0..ys.len() {
-        let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
-        let mut y = ys[n];
-        if n == at {
-            y[0] += 5.0;
-        }
-        mhe.prepare_update(u).unwrap();
-        mhe.finish_update(Some(&y)).unwrap();
-    }
-    let (e, x) = (mhe.estimate(), xs[at]);
-    let err = ((e[0] - x[0]).powi(2) + (e[1] - x[1]).powi(2) + (e[2] - x[2]).powi(2)).sqrt();
-    let (whole, _) = error_after_outlier::<RelativeMhe30Robust>(at, 1);
+    let (err, down) = error_after_outlier::<RelativeMhe30Robust>(35, 1, true);
+    let (whole, _) = error_after_outlier::<RelativeMhe30Robust>(35, 1, false);
     println!("position error after the outlier: split {err:.4} m, whole update {whole:.4} m");
+    assert_eq!(down, 1, "exactly the wild reading is downweighted");
     assert!(err < 0.05, "split Huber update: {err} m");
 }

@@ -82,6 +82,13 @@ pub struct StepReport {
 }
 
 impl StepReport {
+    /// A step not taken: a usable status whose solution could not be used
+    /// becomes `Failed`.
+    fn not_taken(status: QpStatus, iterations: u32) -> Self {
+        let qp_status = if status.is_usable() { QpStatus::Failed } else { status };
+        StepReport { qp_status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+    }
+
     /// Whether a soft constraint is violated in the solution.
     pub fn softened(&self) -> bool {
         self.max_slack > 1e-6
@@ -620,11 +627,10 @@ impl<M: OcpModel> RtiSolver<M> {
                 let (kkt, max_slack) = self.kkt_and_slack();
                 StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
             } else {
-                let status = if status.is_usable() { QpStatus::Failed } else { status };
-                StepReport { qp_status: status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+                StepReport::not_taken(status, iterations)
             }
         } else {
-            StepReport { qp_status: QpStatus::Failed, qp_iterations: 0, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+            StepReport::not_taken(QpStatus::Failed, 0)
         };
         self.timings.qp = t0.elapsed();
         self.timings.preparation += self.timings.qp;
@@ -669,8 +675,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 self.clip_controls();
                 report
             } else {
-                let status = if report.qp_status.is_usable() { QpStatus::Failed } else { report.qp_status };
-                StepReport { qp_status: status, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0, ..report }
+                StepReport::not_taken(report.qp_status, report.qp_iterations)
             }
         } else if self.linearization_ok {
             let tq = Instant::now();
@@ -681,12 +686,11 @@ impl<M: OcpModel> RtiSolver<M> {
                 let (kkt, max_slack) = self.kkt_and_slack();
                 StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
             } else {
-                let status = if status.is_usable() { QpStatus::Failed } else { status };
-                StepReport { qp_status: status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+                StepReport::not_taken(status, iterations)
             }
         } else {
             self.timings.qp = Default::default();
-            StepReport { qp_status: QpStatus::Failed, qp_iterations: 0, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+            StepReport::not_taken(QpStatus::Failed, 0)
         };
         // The guess changed (or must be re-linearized after a failure).
         self.prepared = false;
