@@ -98,6 +98,8 @@ pub struct Mhe<M: OcpModel> {
     a: DMatrix<f64>,
     covariance: DMatrix<f64>,
     // Scratch.
+    /// A control guess (sized by the model: no fixed-size arrays).
+    u_guess: DVector<f64>,
     yref: DVector<f64>,
     wdiag: DVector<f64>,
     wn: DMatrix<f64>,
@@ -163,6 +165,7 @@ impl<M: OcpModel> Mhe<M> {
             x_hat: DVector::zeros(nx),
             a: DMatrix::identity(nx, nx),
             covariance: DMatrix::identity(nx, nx),
+            u_guess: DVector::zeros(nu),
             yref: DVector::zeros(ny),
             wdiag: DVector::zeros(ny),
             wn: DMatrix::zeros(nm, nm),
@@ -234,9 +237,9 @@ impl<M: OcpModel> Mhe<M> {
         for k in 0..=self.n {
             self.solver.set_state_guess(k, x0)?;
         }
-        let zeros = [0.0; 64];
+        self.u_guess.fill(0.0);
         for k in 0..self.n {
-            self.solver.set_control_guess(k, &zeros[..M::NU])?;
+            self.solver.set_control_guess(k, self.u_guess.as_slice())?;
         }
         self.samples = 0;
         self.y_ok.iter_mut().for_each(|v| *v = false);
@@ -375,16 +378,13 @@ impl<M: OcpModel> Mhe<M> {
                     self.u_ok[n - 1] = true;
                     self.u_held[n - 1] = false;
                     // The new interval's guess: the reading, clamped into the bounds.
-                    let mut guess = [0.0; 64];
-                    for i in 0..M::NU {
-                        guess[i] = u[i].clamp(M::CONTROL_LOWER[i], M::CONTROL_UPPER[i]);
+                    for (i, g) in self.u_guess.iter_mut().enumerate() {
+                        *g = u[i].clamp(M::CONTROL_LOWER[i], M::CONTROL_UPPER[i]);
                     }
-                    self.solver.set_control_guess(n - 1, &guess[..M::NU])?;
-                    M::dynamics(self.solver.state(n - 1), &guess[..M::NU], self.solver.parameters(n - 1), self.f.as_mut_slice())?;
+                    self.solver.set_control_guess(n - 1, self.u_guess.as_slice())?;
+                    M::dynamics(self.solver.state(n - 1), self.u_guess.as_slice(), self.solver.parameters(n - 1), self.f.as_mut_slice())?;
                     if self.f.iter().all(|v| v.is_finite()) {
-                        let mut next = [0.0; 64];
-                        next[..M::NX].copy_from_slice(self.f.as_slice());
-                        self.solver.set_state_guess(n, &next[..M::NX])?;
+                        self.solver.set_state_guess(n, self.f.as_slice())?;
                     }
                 }
                 None => {
