@@ -3,7 +3,13 @@
 //! that `ocp!` implements, and the real-time iteration solver that drives it.
 //!
 //! Everything a solver needs is allocated in its `new`; `prepare`,
-//! `feedback` and `shift` take `&mut self` and never allocate.
+//! `feedback` and `shift` take `&mut self` and never allocate, nor do the
+//! estimators' updates.
+//!
+//! Both the MPC and the MHE can split their step around the new data: the
+//! QP is solved beforehand at a prediction and the data, when it arrives,
+//! moves the solution along its tangent ([`RtiSolver::prepare_advanced`],
+//! [`Mhe::prepare_update`] and [`Mhe::finish_update`]).
 
 pub mod error;
 pub mod ekf;
