@@ -318,12 +318,12 @@ pub struct RiccatiIpm {
     g0s: Vec<f64>,
     /// The dynamics Jacobians without their zeros, per stage.
     a_sp: Vec<SparseCols>,
+    b_sp: Vec<SparseCols>,
     /// The Gauss-Newton blocks `Q_k` (`0..=N`), `S_k`, `R_k` without their
     /// zeros, for the residuals (in S1 `Q` and `R` are diagonal, `S` zero).
     q_sp: Vec<SparseCols>,
     s_sp: Vec<SparseCols>,
     r_sp: Vec<SparseCols>,
-    b_sp: Vec<SparseCols>,
     /// Per stage, the Hessian with the rows' `C' Sigma C` and the slacks
     /// eliminated, `[Q S; S' R]` in one `nz x nz` block.
     hess: Vec<DMatrix<f64>>,
@@ -521,10 +521,10 @@ impl RiccatiIpm {
             g0u: DMatrix::zeros(nu, n),
             g0s: vec![0.0; ns],
             a_sp: (0..n).map(|_| SparseCols::new(nx, nx)).collect(),
+            b_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
             q_sp: (0..=n).map(|_| SparseCols::new(nx, nx)).collect(),
             s_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
             r_sp: (0..n).map(|_| SparseCols::new(nu, nu)).collect(),
-            b_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
             hess: mats(nz, nz, n + 1),
             gx: DMatrix::zeros(nx, n + 1),
             gu: DMatrix::zeros(nu, n),
