@@ -12,17 +12,17 @@ use std::time::Instant;
 /// Per-step times in seconds and the run's figures.
 #[derive(Clone, Debug, Default)]
 pub struct LatencyRun {
-    /// Preparation time per step [s].
+    /// Preparation time per step \[s\].
     pub preparation: Vec<f64>,
-    /// Feedback time per step [s].
+    /// Feedback time per step \[s\].
     pub feedback: Vec<f64>,
-    /// Whole step (preparation + feedback) [s].
+    /// Whole step (preparation + feedback) \[s\].
     pub step: Vec<f64>,
-    /// Linearization (model and Jacobians over the horizon) inside the preparation [s].
+    /// Linearization (model and Jacobians over the horizon) inside the preparation \[s\].
     pub linearize: Vec<f64>,
-    /// The QP solve inside the feedback [s].
+    /// The QP solve inside the feedback \[s\].
     pub qp: Vec<f64>,
-    /// The shift after the step [s].
+    /// The shift after the step \[s\].
     pub shift: Vec<f64>,
     /// QP iterations per step.
     pub qp_iterations: Vec<u32>,

@@ -38,9 +38,9 @@ pub struct Faults {
     /// Probability that a reading is replaced by a wrong one (range uniform
     /// in [0.5, 6] m, angles uniform on the circle).
     pub outlier_rate: f64,
-    /// Bias added to every linear-speed odometry channel [m/s].
+    /// Bias added to every linear-speed odometry channel \[m/s\].
     pub odometry_bias: f64,
-    /// From this time on, the observer's speed reading stays frozen [s].
+    /// From this time on, the observer's speed reading stays frozen \[s\].
     pub freeze_observer_at: Option<f64>,
     /// Start every estimator 1 m off in x and y, 0.3 m in z, pi/2 in heading.
     pub far_initial_estimate: bool,
@@ -133,7 +133,7 @@ pub struct LoopConfig {
 /// One sample of the loop, per robot where it says so.
 #[derive(Clone, Debug, Default)]
 pub struct Sample {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// True relative states `(x, y, z, theta)` (z = 0 for ground robots).
     pub truth: Vec<[f64; 4]>,
@@ -191,7 +191,7 @@ impl Stat {
 pub struct Summary {
     /// Observed robots.
     pub robots: usize,
-    /// Sample time [s].
+    /// Sample time \[s\].
     pub delta: f64,
     /// MPC horizon.
     pub horizon: usize,
