@@ -95,13 +95,6 @@ impl StepReport {
     }
 }
 
-/// The QP an advanced-step preparation solved at the predicted state, and
-/// what the feedback reports of it.
-#[derive(Clone, Copy, Debug)]
-struct AdvancedQp {
-    report: StepReport,
-}
-
 /// What [`RtiSolver::solve`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveReport {
@@ -157,8 +150,9 @@ pub struct RtiSolver<M: OcpModel> {
     dx: DMatrix<f64>,
     du: DMatrix<f64>,
     prepared: bool,
-    /// The preparation solved the QP at a predicted state (advanced step).
-    advanced: Option<AdvancedQp>,
+    /// The preparation solved the QP at a predicted state (advanced step):
+    /// what the feedback will report of it.
+    advanced: Option<StepReport>,
     linearization_ok: bool,
     last: Option<StepReport>,
     timings: Timings,
@@ -634,7 +628,7 @@ impl<M: OcpModel> RtiSolver<M> {
         };
         self.timings.qp = t0.elapsed();
         self.timings.preparation += self.timings.qp;
-        self.advanced = Some(AdvancedQp { report });
+        self.advanced = Some(report);
         Ok(())
     }
 
@@ -663,7 +657,7 @@ impl<M: OcpModel> RtiSolver<M> {
         for i in 0..M::NX {
             self.dx0[i] = if free { 0.0 } else { x0[i] - self.x[(i, 0)] };
         }
-        let report = if let Some(AdvancedQp { report }) = advanced {
+        let report = if let Some(report) = advanced {
             if report.step_taken {
                 if let Engine::Riccati { ipm, .. } = &self.engine {
                     ipm.tangent_into(self.dx0.as_slice(), &mut self.dx, &mut self.du);
