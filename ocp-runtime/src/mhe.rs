@@ -57,12 +57,6 @@ pub struct MheReport {
     pub samples: usize,
 }
 
-/// An update split by [`Mhe::prepare_update`], waiting for its measurement.
-#[derive(Clone, Copy, Debug)]
-struct PendingUpdate {
-    report: MheReport,
-}
-
 /// A moving horizon estimator for the `mhe!` model `M`.
 ///
 /// One [`Mhe::update`] per sample; or the same split in two for the
@@ -72,8 +66,9 @@ struct PendingUpdate {
 /// tangent to the measurement that arrives.
 pub struct Mhe<M: OcpModel> {
     solver: RtiSolver<M>,
-    /// The split update waiting for its measurement.
-    pending: Option<PendingUpdate>,
+    /// A split update waiting for its measurement: what its first half
+    /// reported.
+    pending: Option<MheReport>,
     /// Its predicted measurement.
     y_predicted: DVector<f64>,
     settings: MheSettings,
@@ -292,7 +287,7 @@ impl<M: OcpModel> Mhe<M> {
             self.y_ok[n] = true;
         }
         let report = self.solve_window()?;
-        self.pending = Some(PendingUpdate { report });
+        self.pending = Some(report);
         Ok(())
     }
 
@@ -337,12 +332,12 @@ impl<M: OcpModel> Mhe<M> {
                         *dqj += lin.jac_x_n[(i, j)] * wr;
                     }
                 }
-                if predicted && pending.report.step.step_taken {
+                if predicted && pending.step.step_taken {
                     self.solver.apply_gradient_tangent(n, self.f.as_slice());
                 }
             }
         }
-        Ok(pending.report)
+        Ok(pending)
     }
 
     /// An unfinished split update's measurement counts as lost.
