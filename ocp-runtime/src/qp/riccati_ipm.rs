@@ -732,14 +732,9 @@ impl RiccatiIpm {
             let xk = &before[k * nx..];
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
-            // u_k = kff_k + K_k x_k = -L^-T (r_k + Y x_k): one back substitution.
-            uk.copy_from_slice(&self.kff.as_slice()[k * nu..(k + 1) * nu]);
-            gemv_t_add(self.ylt[k].as_slice(), nx, xk, uk);
-            solve_lower_t(&self.chol[k], uk);
-            uk.iter_mut().for_each(|v| *v = -*v);
-            xn.copy_from_slice(&self.re.as_slice()[k * nx..(k + 1) * nx]);
-            self.a_sp[k].mul_vec_add(xk, xn);
-            self.b_sp[k].mul_vec_add(uk, xn);
+            let stage = SweepStage { chol: &self.chol[k], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
+            let (r, d) = (&self.kff.as_slice()[k * nu..(k + 1) * nu], &self.re.as_slice()[k * nx..(k + 1) * nx]);
+            stage.step(xk, Some((r, d)), uk, xn);
             let dn = &mut self.dnu.as_mut_slice()[k * nx..(k + 1) * nx];
             dn.copy_from_slice(&self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx]);
             gemv_add(self.p[k + 1].as_slice(), nx, xn, dn);
@@ -1097,13 +1092,8 @@ impl RiccatiIpm {
             let xk = &before[k * nx..];
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
-            uk.fill(0.0);
-            gemv_t_add(self.ylt[k].as_slice(), nx, xk, uk);
-            solve_lower_t(&self.chol[k], uk);
-            uk.iter_mut().for_each(|v| *v = -*v);
-            xn.fill(0.0);
-            self.a_sp[k].mul_vec_add(xk, xn);
-            self.b_sp[k].mul_vec_add(uk, xn);
+            let stage = SweepStage { chol: &self.chol[k], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
+            stage.step(xk, None, uk, xn);
         }
         axpy(1.0, self.x.as_slice(), xs);
         axpy(1.0, self.u.as_slice(), us);
@@ -1126,6 +1116,38 @@ impl RiccatiIpm {
     /// The next solve starts cold (after the guess was replaced).
     pub fn forget_warm_start(&mut self) {
         self.status = IpmStatus::Failed;
+    }
+}
+
+/// One stage of the Riccati recursion's factors, for a forward sweep.
+struct SweepStage<'a> {
+    chol: &'a DMatrix<f64>,
+    ylt: &'a DMatrix<f64>,
+    a: &'a SparseCols,
+    b: &'a SparseCols,
+}
+
+impl SweepStage<'_> {
+    /// `u_k = -L^-T (r_k + Y x_k)` (the feedforward and the gain in one back
+    /// substitution) and `x_{k+1} = d_k + A x_k + B u_k`, with `(r_k, d_k)`
+    /// zero for `None` (a tangent: no gradient, no defect).
+    fn step(&self, xk: &[f64], feedforward: Option<(&[f64], &[f64])>, uk: &mut [f64], xn: &mut [f64]) {
+        let nx = xk.len();
+        match feedforward {
+            Some((r, d)) => {
+                uk.copy_from_slice(r);
+                xn.copy_from_slice(d);
+            }
+            None => {
+                uk.fill(0.0);
+                xn.fill(0.0);
+            }
+        }
+        gemv_t_add(self.ylt.as_slice(), nx, xk, uk);
+        solve_lower_t(self.chol, uk);
+        uk.iter_mut().for_each(|v| *v = -*v);
+        self.a.mul_vec_add(xk, xn);
+        self.b.mul_vec_add(uk, xn);
     }
 }
 
