@@ -420,3 +420,61 @@ fn warm_started_ipm_follows_the_reference_closed_loop() {
     assert!(its_warm * 5 < its_cold * 4, "the warm start saved too little: {its_warm} against {its_cold} iterations");
     assert!(worst_step < 40, "a warm-started step took {worst_step} iterations");
 }
+
+/// The speculative start (the last solve's active set kept, see
+/// `ocp_runtime::qp::riccati_ipm::SPECULATIVE_FLOOR`) on the IPM's own
+/// closed loop of 60 steps on S1 with the collision rows active: each step
+/// clarabel takes the IPM's guess and solves the same QP. Where the
+/// speculation converges (one or two Newton steps) it lands on clarabel's
+/// solution; once the robots have met it does so on most steps.
+#[test]
+fn speculative_start_agrees_with_clarabel_on_its_own_loop() {
+    use generated_examples::models::AerialMpcS1;
+    let x0 = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
+    let p = [0.1, 0.0, 0.0, 0.0, 0.0];
+    let make = |settings: SolverSettings| {
+        let mut s = RtiSolver::<AerialMpcS1>::new(settings).unwrap();
+        s1_through_the_others(&mut s);
+        s.set_parameters_all(&p).unwrap();
+        s.initialize_by_simulation(&x0, &[0.0; 9]).unwrap();
+        s
+    };
+    let mut ipm = make(SolverSettings::default());
+    let mut reference = make(SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel));
+    let mut x = x0.to_vec();
+    let mut next = vec![0.0; 12];
+    let (mut worst, mut worst_short, mut short, mut counted) = (0.0f64, 0.0f64, 0, 0);
+    for step in 0..60 {
+        for k in 0..=ipm.horizon() {
+            reference.set_state_guess(k, ipm.state(k)).unwrap();
+        }
+        for k in 0..ipm.horizon() {
+            reference.set_control_guess(k, ipm.control_at(k)).unwrap();
+        }
+        let r = reference.feedback(&x).unwrap();
+        let ri = ipm.feedback(&x).unwrap();
+        assert!(r.step_taken && ri.step_taken, "step {step}: {r:?} {ri:?}");
+        let diff = (reference.controls() - ipm.controls()).amax();
+        worst = worst.max(diff);
+        // Step 30's QP is the worst conditioned: the ordinary warm start
+        // (without speculation) is 4.05e-5 from clarabel there too.
+        assert!(diff < 6e-5, "step {step}: the IPM's controls differ from clarabel's by {diff:e}");
+        if ri.qp_iterations <= 2 {
+            worst_short = worst_short.max(diff);
+            assert!(diff < 1e-6, "step {step}: a speculative solve is {diff:e} from clarabel's");
+        }
+        if step >= 30 {
+            counted += 1;
+            short += (ri.qp_iterations <= 2) as usize;
+        }
+        AerialMpcS1::dynamics(&x, ipm.control(), &p, &mut next).unwrap();
+        x.copy_from_slice(&next);
+        ipm.shift();
+        reference.shift();
+    }
+    eprintln!(
+        "speculative start: largest control difference {worst:e} ({worst_short:e} on steps of one or two Newton \
+         steps); {short} of the last {counted} steps took one or two"
+    );
+    assert!(short * 3 >= counted * 2, "only {short} of {counted} steps took one or two Newton steps");
+}

@@ -79,6 +79,43 @@ pub const WARM_START_PATIENCE: usize = 3;
 /// See [`WARM_START_PATIENCE`].
 pub const WARM_START_SHORT_STEP: f64 = 0.2;
 
+/// A speculative start keeps the last solve's active set: its slacks and
+/// multipliers go down to this floor (not to [`WARM_START_FLOOR`]), so
+/// that where the active set did not move, the first Newton step lands on
+/// the new solution (see [`Start`]). Chosen on S1 (`latency`, tolerance
+/// 1e-6): floors 1e-12 and 1e-10 both took median 1 iteration, 1e-8
+/// median 2, 1e-6 as many as the ordinary warm start.
+pub const SPECULATIVE_FLOOR: f64 = 1e-10;
+/// The least complementarity of a row in a speculative start (1e-12 to
+/// 1e-7 made no difference on S1).
+pub const SPECULATIVE_CENTRALITY: f64 = 1e-9;
+/// Newton steps a speculative start gets before the ordinary warm start
+/// takes over. On S1 (before the two rules below) one converged in 308 of
+/// 374 warm steps, two in 344;
+/// with two the run took 638 iterations (710 with one; 1,290 without the
+/// speculative start), and three added nothing.
+pub const SPECULATIVE_STEPS: usize = 2;
+/// A speculative step shorter than this gives way to the ordinary warm
+/// start at once. With it, and with one ordinary warm start after each
+/// failed speculation, S1's run took 610 iterations instead of 638, S2's
+/// 1,146 instead of 1,173, and the closed loop through the other robots of
+/// `rti_reference` (its active set moves every step) 328 instead of 367,
+/// against 325 without speculation.
+pub const SPECULATIVE_LEAST_STEP: f64 = 0.9;
+
+/// How a solve's start point is taken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Start {
+    /// From the last solve, nearly as it ended: converges in a step or two
+    /// where the active set stays, else gives way to [`Start::Warm`].
+    Speculative,
+    /// From the last solve, moved away from the boundary
+    /// ([`WARM_START_FLOOR`], [`WARM_START_CENTRALITY`]).
+    Warm,
+    /// From all ones.
+    Cold,
+}
+
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum IpmStatus {
@@ -361,6 +398,13 @@ pub struct RiccatiIpm {
     factored: bool,
     /// The current start point is a warm one.
     started_warm: bool,
+    /// How the current start point was taken.
+    start: Start,
+    /// The shifted multipliers a speculative start began from, for the
+    /// ordinary warm start if it does not converge.
+    lam_saved: Vec<f64>,
+    /// The last solve's speculative start did not converge.
+    speculation_failed: bool,
     /// Iterations of the last solve.
     pub iterations: u32,
     /// How the last solve ended.
@@ -545,6 +589,9 @@ impl RiccatiIpm {
             gathered: false,
             factored: false,
             started_warm: false,
+            start: Start::Cold,
+            lam_saved: vec![0.0; m],
+            speculation_failed: false,
             iterations: 0,
             status: IpmStatus::Failed,
         }
@@ -842,7 +889,7 @@ impl RiccatiIpm {
     pub fn prepare(&mut self, lin: &Linearization, b: &DVector<f64>) {
         self.gather(lin);
         self.x.fill(0.0);
-        self.start_point(b);
+        self.start_point(b, self.first_start());
         self.prefactored = !self.rows_see_x0 && self.factorize(lin);
         self.gathered = true;
     }
@@ -860,27 +907,50 @@ impl RiccatiIpm {
         }
     }
 
+    /// The start the next solve tries first: speculative after a usable
+    /// solve with warm starts on, else cold.
+    fn first_start(&self) -> Start {
+        let warm = self.settings.warm_start && matches!(self.status, IpmStatus::Solved | IpmStatus::AlmostSolved);
+        // After a speculation that failed, the active set is likely moving
+        // still: one ordinary warm start before the next speculation.
+        if warm && !self.speculation_failed {
+            Start::Speculative
+        } else if warm {
+            Start::Warm
+        } else {
+            Start::Cold
+        }
+    }
+
     /// The starting point for the primal point in `x` (`u`, `s` and the
     /// dynamics multipliers zero): row slacks `t = b - C z` and multipliers
     /// as the last usable solve left them (shifted by the caller), both at
-    /// least [`WARM_START_FLOOR`] and with products at least
-    /// [`WARM_START_CENTRALITY`]; or, cold, `t = max(b - C z, 1)` and
-    /// `lambda = 1`. Sets `sigma` for them.
-    fn start_point(&mut self, b: &DVector<f64>) {
+    /// least the start's floor and with products at least its centrality
+    /// ([`Start`]); or, cold, `t = max(b - C z, 1)` and `lambda = 1`. Sets
+    /// `sigma` for them.
+    fn start_point(&mut self, b: &DVector<f64>, start: Start) {
         self.u.fill(0.0);
         self.s.fill(0.0);
         self.nu_mult.fill(0.0);
         self.apply_c(false);
-        let warm = self.settings.warm_start && matches!(self.status, IpmStatus::Solved | IpmStatus::AlmostSolved);
-        self.started_warm = warm;
-        let (floor, cold) = if warm { (WARM_START_FLOOR, false) } else { (1.0, true) };
+        self.start = start;
+        self.started_warm = start != Start::Cold;
+        let (floor, centrality) = match start {
+            Start::Speculative => {
+                self.lam_saved.copy_from_slice(&self.lam);
+                (SPECULATIVE_FLOOR, SPECULATIVE_CENTRALITY)
+            }
+            Start::Warm => (WARM_START_FLOOR, WARM_START_CENTRALITY),
+            Start::Cold => (1.0, 0.0),
+        };
+        let cold = start == Start::Cold;
         for r in 0..self.t.len() {
             self.t[r] = (b[r] - self.cz[r]).max(floor);
             self.lam[r] = if cold { 1.0 } else { self.lam[r].max(floor) };
-            if !cold && self.t[r] * self.lam[r] < WARM_START_CENTRALITY {
+            if self.t[r] * self.lam[r] < centrality {
                 // Both scaled by the same factor: their ratio, which the
                 // previous solve's active set shows in, is kept.
-                let f = (WARM_START_CENTRALITY / (self.t[r] * self.lam[r])).sqrt();
+                let f = (centrality / (self.t[r] * self.lam[r])).sqrt();
                 self.t[r] *= f;
                 self.lam[r] *= f;
             }
@@ -893,7 +963,7 @@ impl RiccatiIpm {
     /// `dx0`; the solution is in `x, u, s`. After [`RiccatiIpm::prepare`]
     /// with the same `lin` and `b`, its first factorization is reused.
     pub fn solve(&mut self, lin: &Linearization, b: &DVector<f64>, dx0: &DVector<f64>) -> IpmStatus {
-        let factorized = std::mem::take(&mut self.prefactored);
+        let mut factorized = std::mem::take(&mut self.prefactored);
         let gathered = std::mem::take(&mut self.gathered);
         self.factored &= factorized;
         if !gathered {
@@ -905,18 +975,36 @@ impl RiccatiIpm {
         self.x.column_mut(0).copy_from(dx0);
         let start_is_set = factorized || (gathered && dx0.iter().all(|&v| v == 0.0));
         if !start_is_set {
-            self.start_point(b);
+            self.start_point(b, self.first_start());
         }
-        let status = self.iterate(lin, b, factorized);
+        let mut done = 0;
+        self.speculation_failed = false;
+        if self.start == Start::Speculative {
+            let status = self.iterate(lin, b, factorized, SPECULATIVE_STEPS + 1);
+            if status == IpmStatus::Solved {
+                return status;
+            }
+            self.speculation_failed = true;
+            // The active set moved: the ordinary warm start from the same
+            // shifted multipliers.
+            done = self.iterations;
+            factorized = false;
+            self.lam.copy_from_slice(&self.lam_saved);
+            self.x.fill(0.0);
+            self.x.column_mut(0).copy_from(dx0);
+            self.start_point(b, Start::Warm);
+        }
+        let status = self.iterate(lin, b, factorized, self.settings.max_iterations);
+        self.iterations += done;
         if self.started_warm && !matches!(status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
             // A warm start can leave the iterates where they stall; the
-            // cold start is the robust one. The iterations count both.
+            // cold start is the robust one. The iterations count all.
             let first = self.iterations;
             self.status = IpmStatus::Failed;
             self.x.fill(0.0);
             self.x.column_mut(0).copy_from(dx0);
-            self.start_point(b);
-            let status = self.iterate(lin, b, false);
+            self.start_point(b, Start::Cold);
+            let status = self.iterate(lin, b, false, self.settings.max_iterations);
             self.iterations += first;
             return status;
         }
@@ -924,13 +1012,14 @@ impl RiccatiIpm {
     }
 
     /// The interior-point iterations from the start point in place
-    /// (`factorized`: its Newton system is factorized already).
-    fn iterate(&mut self, lin: &Linearization, b: &DVector<f64>, mut factorized: bool) -> IpmStatus {
+    /// (`factorized`: its Newton system is factorized already), at most
+    /// `limit` of them.
+    fn iterate(&mut self, lin: &Linearization, b: &DVector<f64>, mut factorized: bool, limit: usize) -> IpmStatus {
         let m = self.t.len();
         let tol = self.settings.tolerance;
         self.status = IpmStatus::MaxIterations;
         let mut short_steps = 0;
-        for it in 0..self.settings.max_iterations {
+        for it in 0..limit {
             self.iterations = it as u32;
             let (stat, rdyn, rprim) = self.residuals(lin, b);
             let mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
@@ -953,7 +1042,7 @@ impl RiccatiIpm {
                 return self.status;
             }
             let almost = stat < 1e3 * stat_tol && rdyn < 1e3 * tol && rprim < 1e3 * tol && mu < 1e3 * tol;
-            if it + 1 == self.settings.max_iterations {
+            if it + 1 == limit {
                 self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::MaxIterations };
                 return self.status;
             }
@@ -1006,9 +1095,19 @@ impl RiccatiIpm {
             self.row_directions(mu_t, true, false);
             // Separate primal and dual step lengths: the residuals are
             // recomputed from the iterate, so nothing assumes a common one.
-            let alpha_p = (0.995 * max_step(&self.t, &self.dt)).min(1.0);
-            let alpha_d = (0.995 * max_step(&self.lam, &self.dl)).min(1.0);
+            // Fraction to the boundary: 0.995 as usual; a speculative start
+            // goes nearer (1 - mu), or its rows at 1e-10 would cut every
+            // step to 0.995 and no step would land on the solution.
+            let tau = if self.start == Start::Speculative { 1.0 - mu.min(5e-3) } else { 0.995 };
+            let alpha_p = (tau * max_step(&self.t, &self.dt)).min(1.0);
+            let alpha_d = (tau * max_step(&self.lam, &self.dl)).min(1.0);
             self.take(alpha_p, alpha_d);
+            if self.start == Start::Speculative && alpha_p.min(alpha_d) < SPECULATIVE_LEAST_STEP {
+                // A boundary cut the step: the active set moved.
+                self.iterations = it as u32 + 1;
+                self.status = IpmStatus::MaxIterations;
+                return self.status;
+            }
             short_steps = if alpha_p.min(alpha_d) < WARM_START_SHORT_STEP { short_steps + 1 } else { 0 };
             if self.started_warm && short_steps >= WARM_START_PATIENCE {
                 // Stalled: `solve` starts over cold.
@@ -1017,7 +1116,7 @@ impl RiccatiIpm {
                 return self.status;
             }
         }
-        self.iterations = self.settings.max_iterations as u32;
+        self.iterations = limit as u32;
         self.status
     }
 
