@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Repeatable instruction counts of S1's preparation and feedback: the first
-# 20 closed-loop steps of the latency command under callgrind, for the RTI
+# 100 closed-loop steps of the latency command under callgrind, for the RTI
 # split and the advanced-step split (`--advanced-step`: the QP in
 # `prepare_advanced`, a tangent step in the feedback). This valgrind rejects
 # AVX-512, so the binary is built without it, in its own target folder.
@@ -10,7 +10,7 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 target=${CARGO_TARGET_DIR_NOAVX512:-/tmp/target-noavx512}
-steps=${STEPS:-20}
+steps=${STEPS:-100}
 (cd "$here" && RUSTFLAGS="-C target-feature=-avx512f" CARGO_TARGET_DIR="$target" \
   cargo build --release --quiet -p generated-examples --bin latency)
 out=$(mktemp -d)
@@ -22,7 +22,7 @@ count() { # label, function pattern, latency flags...
   total=$(grep -oE 'Collected : [0-9]+' "$out/$label.log" | awk '{print $3}')
   local per=$((total / steps)) expected
   expected=$(awk -v l="$label" '$1 == l {print $2}' "$here/benches/callgrind_s1.expected")
-  if [ "$steps" = 20 ] && [ -n "$expected" ]; then
+  if [ "$steps" = 100 ] && [ -n "$expected" ]; then
     awk -v l="$label" -v t="$total" -v s="$steps" -v p="$per" -v e="$expected" -v tol="${TOLERANCE:-0.02}" \
       'BEGIN { r = p / e; printf "%s: %d instructions in %d steps, %d per step (%.3f of the expected %d)%s\n", l, t, s, p, r, e, (r > 1 + tol ? "  REGRESSION" : "") }'
     awk -v p="$per" -v e="$expected" -v tol="${TOLERANCE:-0.02}" 'BEGIN { exit !(p > e * (1 + tol)) }' && regressed=1
