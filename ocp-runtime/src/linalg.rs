@@ -238,6 +238,60 @@ pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
+/// `dst[r0.., c0..] = src` for column-major blocks, column by column
+/// (nalgebra's view copies go entry by entry through the strides).
+pub fn set_block(dst: &mut DMatrix<f64>, (r0, c0): (usize, usize), src: &DMatrix<f64>) {
+    let (ld, rows) = (dst.nrows(), src.nrows());
+    assert!(r0 + rows <= ld && c0 + src.ncols() <= dst.ncols());
+    let d = dst.as_mut_slice();
+    for (j, col) in src.as_slice().chunks_exact(rows.max(1)).enumerate() {
+        let at = r0 + (c0 + j) * ld;
+        d[at..at + rows].copy_from_slice(col);
+    }
+}
+
+/// `dst[r0.., c0..] = src'` for column-major blocks.
+pub fn set_block_tr(dst: &mut DMatrix<f64>, (r0, c0): (usize, usize), src: &DMatrix<f64>) {
+    let (ld, rows) = (dst.nrows(), src.nrows());
+    assert!(r0 + src.ncols() <= ld && c0 + rows <= dst.ncols());
+    let d = dst.as_mut_slice();
+    for (i, col) in src.as_slice().chunks_exact(rows.max(1)).enumerate() {
+        for (j, &v) in col.iter().enumerate() {
+            d[r0 + i + (c0 + j) * ld] = v;
+        }
+    }
+}
+
+/// `dst = src[r0.., c0..]` of `dst`'s shape, column by column.
+pub fn get_block(dst: &mut DMatrix<f64>, src: &DMatrix<f64>, (r0, c0): (usize, usize)) {
+    let (ld, rows) = (src.nrows(), dst.nrows());
+    assert!(r0 + rows <= ld && c0 + dst.ncols() <= src.ncols());
+    let s = src.as_slice();
+    for (j, col) in dst.as_mut_slice().chunks_exact_mut(rows.max(1)).enumerate() {
+        let at = r0 + (c0 + j) * ld;
+        col.copy_from_slice(&s[at..at + rows]);
+    }
+}
+
+/// Whether every entry is finite. `v * 0` is 0 for a finite `v` and NaN
+/// otherwise, so eight independent sums of it vectorize where a fold over
+/// `is_finite` did not (S1's linearization check: 86k -> 42k instructions per preparation).
+pub fn all_finite(v: &[f64]) -> bool {
+    let mut acc = [0.0f64; 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (a, x) in acc.iter_mut().zip(c) {
+            *a += x * 0.0;
+        }
+    }
+    let mut total: f64 = acc.iter().sum();
+    for x in rest {
+        total += x * 0.0;
+    }
+    total == 0.0
+}
+
 /// `y += alpha x`.
 #[inline]
 pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
@@ -274,38 +328,46 @@ pub fn gemv_t_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
 pub struct SparseCols {
     nrows: usize,
     ncols: usize,
+    /// Entries `..nnz` of these hold the nonzeros.
     row: Vec<usize>,
     col: Vec<usize>,
     val: Vec<f64>,
+    nnz: usize,
 }
 
 impl SparseCols {
     /// Buffers for an `nrows x ncols` matrix.
     pub fn new(nrows: usize, ncols: usize) -> Self {
         let cap = nrows * ncols;
-        SparseCols { nrows, ncols, row: Vec::with_capacity(cap), col: Vec::with_capacity(cap), val: Vec::with_capacity(cap) }
+        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0 }
     }
 
     /// Takes the nonzeros of `m` (same shape).
     pub fn gather(&mut self, m: &DMatrix<f64>) {
         assert_eq!(m.shape(), (self.nrows, self.ncols));
-        self.row.clear();
-        self.col.clear();
-        self.val.clear();
+        // Branch-free compaction: every entry is written at the next free
+        // place, which moves on only past a nonzero (half the instructions
+        // of a test and three pushes per entry).
+        let mut n = 0;
         for (j, col) in m.as_slice().chunks_exact(self.nrows).enumerate() {
             for (i, &v) in col.iter().enumerate() {
-                if v != 0.0 {
-                    self.row.push(i);
-                    self.col.push(j);
-                    self.val.push(v);
+                // SAFETY: `n` is at most the index `i + j * nrows` of this
+                // entry, below the buffers' length `nrows * ncols`.
+                unsafe {
+                    *self.row.get_unchecked_mut(n) = i;
+                    *self.col.get_unchecked_mut(n) = j;
+                    *self.val.get_unchecked_mut(n) = v;
                 }
+                n += (v != 0.0) as usize;
             }
         }
+        self.nnz = n;
     }
 
     #[inline]
     fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
-        self.row.iter().zip(&self.col).zip(&self.val).map(|((&i, &j), &v)| (i, j, v))
+        let n = self.nnz;
+        self.row[..n].iter().zip(&self.col[..n]).zip(&self.val[..n]).map(|((&i, &j), &v)| (i, j, v))
     }
 
     /// `out = D S` for a dense column-major `D` with `rows` rows and
@@ -360,6 +422,36 @@ impl SparseCols {
 mod tests {
     use super::*;
 
+
+    #[test]
+    fn block_copies_match_nalgebra_views() {
+        let src = DMatrix::from_fn(3, 2, |i, j| (i * 10 + j) as f64);
+        let mut dst = DMatrix::from_element(6, 5, -1.0);
+        let mut want = dst.clone();
+        set_block(&mut dst, (2, 1), &src);
+        want.view_mut((2, 1), (3, 2)).copy_from(&src);
+        assert_eq!(dst, want);
+        set_block_tr(&mut dst, (4, 2), &src);
+        want.view_mut((4, 2), (2, 3)).tr_copy_from(&src);
+        assert_eq!(dst, want);
+        let mut got = DMatrix::zeros(2, 3);
+        get_block(&mut got, &want, (3, 1));
+        assert_eq!(got, want.view((3, 1), (2, 3)).into_owned());
+    }
+
+    #[test]
+    fn all_finite_finds_every_non_finite_entry() {
+        assert!(all_finite(&[]));
+        let ok: Vec<f64> = (0..19).map(|i| [1e308, -1e308, 5e-324, 0.0, -3.5][i % 5]).collect();
+        assert!(all_finite(&ok));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for at in 0..ok.len() {
+                let mut v = ok.clone();
+                v[at] = bad;
+                assert!(!all_finite(&v), "{bad} at {at}");
+            }
+        }
+    }
 
     #[test]
     fn factorizations_match_nalgebra() {

@@ -30,7 +30,9 @@
 //! [`RiccatiIpm::prepare`] factorizes the first Newton system before the
 //! initial state arrives.
 
-use crate::linalg::{axpy, cholesky_in_place, gemv_add, gemv_t_add, solve_lower, solve_lower_t, SparseCols};
+use crate::linalg::{
+    axpy, cholesky_in_place, gemv_add, gemv_t_add, get_block, set_block, set_block_tr, solve_lower, solve_lower_t, SparseCols,
+};
 use crate::rti::{Linearization, Row, RowKind, Rows};
 use nalgebra::{DMatrix, DVector};
 
@@ -615,11 +617,11 @@ impl RiccatiIpm {
         let nz = nx + nu;
         for k in 0..=n {
             let h = &mut self.hess[k];
-            h.view_mut((0, 0), (nx, nx)).copy_from(&lin.q_xx[k]);
+            set_block(h, (0, 0), &lin.q_xx[k]);
             if k < n {
-                h.view_mut((0, nx), (nx, nu)).copy_from(&lin.s_xu[k]);
-                h.view_mut((nx, 0), (nu, nx)).tr_copy_from(&lin.s_xu[k]);
-                h.view_mut((nx, nx), (nu, nu)).copy_from(&lin.r_uu[k]);
+                set_block(h, (0, nx), &lin.s_xu[k]);
+                set_block_tr(h, (nx, 0), &lin.s_xu[k]);
+                set_block(h, (nx, nx), &lin.r_uu[k]);
             }
             let hs = h.as_mut_slice();
             for &r in &self.stage_plain_rows[k] {
@@ -651,20 +653,20 @@ impl RiccatiIpm {
         // Riccati: P_N = Q_N; for k = N-1..0: L L' = R + B'PB,
         // Y' = (S + A'PB) L^-T, P_k = Q + A'PA - Y'Y. The gain
         // K = -L^-T Y is never formed: the forward sweep applies it.
-        self.p[n].copy_from(&self.hess[n].view((0, 0), (nx, nx)));
+        get_block(&mut self.p[n], &self.hess[n], (0, 0));
         for k in (0..n).rev() {
             let (head, tail) = self.p.split_at_mut(k + 1);
             let pn = tail[0].as_slice();
             self.b_sp[k].left_mul_into(pn, nx, self.pb.as_mut_slice());
             let h = &self.hess[k];
             let re = &mut self.chol[k];
-            re.copy_from(&h.view((nx, nx), (nu, nu)));
+            get_block(re, h, (nx, nx));
             self.b_sp[k].tr_mul_add(self.pb.as_slice(), nu, re.as_mut_slice(), nu);
             if !cholesky_in_place(re) {
                 return false;
             }
             let yt = &mut self.ylt[k];
-            yt.copy_from(&h.view((0, nx), (nx, nu)));
+            get_block(yt, h, (0, nx));
             self.a_sp[k].tr_mul_add(self.pb.as_slice(), nu, yt.as_mut_slice(), nx);
             // Y' L' = Se': column c of Y' from the columns before it.
             let (ls, ys) = (re.as_slice(), yt.as_mut_slice());
@@ -680,7 +682,7 @@ impl RiccatiIpm {
             if k > 0 || self.free_x0 {
                 self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
                 let pk = &mut head[k];
-                pk.copy_from(&h.view((0, 0), (nx, nx)));
+                get_block(pk, h, (0, 0));
                 self.a_sp[k].tr_mul_add(self.pa.as_slice(), nx, pk.as_mut_slice(), nx);
                 let ps = pk.as_mut_slice();
                 for yc in yt.as_slice().chunks_exact(nx) {

@@ -285,8 +285,8 @@ impl Linearization {
 
     /// Whether every number the QP is built from is finite.
     pub fn is_finite(&self) -> bool {
-        // A branch-free fold over each slice: this runs in every preparation.
-        let finite = |s: &[f64]| s.iter().fold(true, |ok, v| ok & v.is_finite());
+        // This runs in every preparation.
+        let finite = crate::linalg::all_finite;
         let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| finite(m.as_slice()));
         self.cost.is_finite()
             && finite(self.d.as_slice())
@@ -352,25 +352,30 @@ fn gauss_newton_diagonal(
     (q, s, r): (&mut DMatrix<f64>, &mut DMatrix<f64>, &mut DMatrix<f64>),
     (rows_x, rows_u): (&RowPattern, &RowPattern),
 ) {
+    // On slices: nalgebra's `fill` and `(i, j)` indexing went element by
+    // element with bounds checks (60% of this function's instructions).
+    let (nx, nu, ny) = (jx.ncols(), ju.ncols(), w.nrows());
+    let (q, s, r) = (q.as_mut_slice(), s.as_mut_slice(), r.as_mut_slice());
+    let (jx, ju, w) = (jx.as_slice(), ju.as_slice(), w.as_slice());
     q.fill(0.0);
     s.fill(0.0);
     r.fill(0.0);
-    for i in 0..w.nrows() {
-        let wi = w[(i, i)];
+    for i in 0..ny {
+        let wi = w[i + i * ny];
         let (nz_x, nz_u) = (rows_x.row(i), rows_u.row(i));
         for &a in nz_x {
-            let ja = jx[(i, a)];
+            let ja = jx[i + a * ny];
             for &b in nz_x {
-                q[(a, b)] += ja * (wi * jx[(i, b)]);
+                q[a + b * nx] += ja * (wi * jx[i + b * ny]);
             }
             for &b in nz_u {
-                s[(a, b)] += ja * (wi * ju[(i, b)]);
+                s[a + b * nx] += ja * (wi * ju[i + b * ny]);
             }
         }
         for &a in nz_u {
-            let ja = ju[(i, a)];
+            let ja = ju[i + a * ny];
             for &b in nz_u {
-                r[(a, b)] += ja * (wi * ju[(i, b)]);
+                r[a + b * nu] += ja * (wi * ju[i + b * ny]);
             }
         }
     }
