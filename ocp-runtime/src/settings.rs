@@ -56,7 +56,10 @@ pub struct SolverSettings {
     /// linearization; tighten it to compare QP back ends.
     pub qp_tolerance: f64,
     /// Warm start of the Riccati interior-point method from the previous
-    /// step's multipliers, shifted with the guess.
+    /// step's multipliers, shifted with the guess: first speculatively,
+    /// with the last active set kept (one or two Newton steps where it has
+    /// not moved), then, if that does not converge, moved away from the
+    /// boundary (`qp::riccati_ipm::SPECULATIVE_FLOOR`, `WARM_START_FLOOR`).
     pub qp_warm_start: bool,
 }
 
