@@ -716,8 +716,8 @@ impl RiccatiIpm {
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
     fn solve_lq(&mut self) {
-        self.gx.copy_from(&self.g0x);
-        self.gu.copy_from(&self.g0u);
+        self.gx.as_mut_slice().copy_from_slice(self.g0x.as_slice());
+        self.gu.as_mut_slice().copy_from_slice(self.g0u.as_slice());
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
         self.c.apply_tr(&self.w, gx, gu);
         // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains (a - b) g g_s / D.
@@ -847,8 +847,8 @@ impl RiccatiIpm {
             rp = rp.max(self.rp[r].abs());
         }
         // Stationarity with the rows: g0 + C' lambda (x_0 is not a variable).
-        self.gx.copy_from(&self.g0x);
-        self.gu.copy_from(&self.g0u);
+        self.gx.as_mut_slice().copy_from_slice(self.g0x.as_slice());
+        self.gu.as_mut_slice().copy_from_slice(self.g0u.as_slice());
         self.sp.copy_from_slice(&self.g0s);
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
         for &(r, j) in &self.c.soft {
@@ -890,7 +890,7 @@ impl RiccatiIpm {
     /// when its initial step is zero (an estimator's free `x_0`).
     pub fn prepare(&mut self, lin: &Linearization, b: &DVector<f64>) {
         self.gather(lin);
-        self.x.fill(0.0);
+        self.x.as_mut_slice().fill(0.0);
         self.start_point(b, self.first_start());
         self.prefactored = !self.rows_see_x0 && self.factorize(lin);
         self.gathered = true;
@@ -931,9 +931,9 @@ impl RiccatiIpm {
     /// ([`Start`]); or, cold, `t = max(b - C z, 1)` and `lambda = 1`. Sets
     /// `sigma` for them.
     fn start_point(&mut self, b: &DVector<f64>, start: Start) {
-        self.u.fill(0.0);
+        self.u.as_mut_slice().fill(0.0);
         self.s.fill(0.0);
-        self.nu_mult.fill(0.0);
+        self.nu_mult.as_mut_slice().fill(0.0);
         self.apply_c(false);
         self.start = start;
         self.started_warm = start != Start::Cold;
@@ -973,7 +973,7 @@ impl RiccatiIpm {
         }
         // Start: the linearization point (x_0 = dx0). `prepare` took the
         // start point at x_0 = 0, which holds for an estimator's free x_0.
-        self.x.fill(0.0);
+        self.x.as_mut_slice().fill(0.0);
         self.x.column_mut(0).copy_from(dx0);
         let start_is_set = factorized || (gathered && dx0.iter().all(|&v| v == 0.0));
         if !start_is_set {
@@ -992,7 +992,7 @@ impl RiccatiIpm {
             done = self.iterations;
             factorized = false;
             self.lam.copy_from_slice(&self.lam_saved);
-            self.x.fill(0.0);
+            self.x.as_mut_slice().fill(0.0);
             self.x.column_mut(0).copy_from(dx0);
             self.start_point(b, Start::Warm);
         }
@@ -1003,7 +1003,7 @@ impl RiccatiIpm {
             // cold start is the robust one. The iterations count all.
             let first = self.iterations;
             self.status = IpmStatus::Failed;
-            self.x.fill(0.0);
+            self.x.as_mut_slice().fill(0.0);
             self.x.column_mut(0).copy_from(dx0);
             self.start_point(b, Start::Cold);
             let status = self.iterate(lin, b, false, self.settings.max_iterations);
@@ -1157,14 +1157,14 @@ impl RiccatiIpm {
     pub fn gradient_tangent_into(&mut self, k: usize, dq: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
         let (nx, n) = (self.nx, self.n);
         assert!(self.factored && k <= n && dq.len() == nx && dx.shape() == self.xp.shape() && du.shape() == self.up.shape());
-        self.gx.fill(0.0);
-        self.gu.fill(0.0);
-        self.re.fill(0.0);
+        self.gx.as_mut_slice().fill(0.0);
+        self.gu.as_mut_slice().fill(0.0);
+        self.re.as_mut_slice().fill(0.0);
         self.slack_omega.fill(0.0);
         self.gx.as_mut_slice()[k * nx..(k + 1) * nx].copy_from_slice(dq);
         self.vector_pass();
-        dx.copy_from(&self.xp);
-        du.copy_from(&self.up);
+        dx.as_mut_slice().copy_from_slice(self.xp.as_slice());
+        du.as_mut_slice().copy_from_slice(self.up.as_slice());
     }
 
     /// Whether the factors hold a complete factorization of the last

@@ -732,8 +732,8 @@ impl<M: OcpModel> RtiSolver<M> {
                 }
             }
             Engine::Riccati { ipm, .. } => {
-                self.dx.copy_from(&ipm.x);
-                self.du.copy_from(&ipm.u);
+                self.dx.as_mut_slice().copy_from_slice(ipm.x.as_slice());
+                self.du.as_mut_slice().copy_from_slice(ipm.u.as_slice());
             }
         }
     }
@@ -797,12 +797,14 @@ impl<M: OcpModel> RtiSolver<M> {
                 (kkt, z[so..].iter().fold(0.0f64, |m, &s| m.max(s)))
             }
             Engine::Riccati { ipm, b } => {
-                let mut g = self.lin.q_x.dot(&ipm.x) + self.lin.r_u.dot(&ipm.u);
+                // On slices: nalgebra's matrix `dot` and iterators go entry by entry.
+                use crate::linalg::dot;
+                let mut g = dot(self.lin.q_x.as_slice(), ipm.x.as_slice()) + dot(self.lin.r_u.as_slice(), ipm.u.as_slice());
                 for (j, s) in self.rows.slacks.iter().enumerate() {
                     g += 0.5 * s.penalty.l1 * ipm.s[j];
                 }
                 let mut kkt = g.abs();
-                for (l, b) in ipm.multipliers().iter().zip(b.iter()) {
+                for (l, b) in ipm.multipliers().iter().zip(b.as_slice()) {
                     kkt += (l * b).abs();
                 }
                 (kkt, ipm.s.iter().fold(0.0f64, |m, &s| m.max(s)))
@@ -820,8 +822,8 @@ impl<M: OcpModel> RtiSolver<M> {
         for it in 1..=self.settings.max_iterations {
             self.prepare()?;
             if self.settings.line_search {
-                self.x_old.copy_from(&self.x);
-                self.u_old.copy_from(&self.u);
+                self.x_old.as_mut_slice().copy_from_slice(self.x.as_slice());
+                self.u_old.as_mut_slice().copy_from_slice(self.u.as_slice());
                 col_mut(&mut self.x_old, 0).copy_from_slice(x0);
             }
             let r = self.feedback(x0)?;
@@ -866,7 +868,7 @@ impl<M: OcpModel> RtiSolver<M> {
     fn backtrack(&mut self) -> Result<(), SolverError> {
         // `dx` serves as scratch for the old trajectory's simulation.
         let before = self.simulated_merit(false)?;
-        self.du.copy_from(&self.u);
+        self.du.as_mut_slice().copy_from_slice(self.u.as_slice());
         self.du -= &self.u_old;
         let mut alpha = 1.0;
         loop {
