@@ -104,3 +104,19 @@ fn advanced_step_loop_tracks_as_rti_does() {
         assert!(pa < 1.05 * pr + 0.005, "robot {i}: tracking RMSE {pa} m advanced against {pr} m RTI");
     }
 }
+
+/// S2 with 10% outliers and a least-squares MHE (the fault table's row):
+/// the estimates are wrong by half a metre and the MPC's QPs are badly
+/// conditioned (soft collision rows near their corners). At step 212 a
+/// solve's stationarity stalled at its rounding floor near 3e-3 while the
+/// complementarity fell to 1e-21, until a Riccati factor broke down and the
+/// step failed; the IPM now stops there with `AlmostSolved`.
+#[test]
+fn outliers_with_a_least_squares_mhe_fail_no_qp() {
+    use generated_examples::scenarios::loop6::Faults;
+    let faults = Faults { outlier_rate: 0.1, seed: 7, ..Faults::default() };
+    let cfg = LoopConfig { steps: Some(230), faults, ..LoopConfig::new(Scenario::S2) };
+    let (_, s) = run(&cfg, |_, _| {}).unwrap();
+    assert!(s.outliers > 50, "{} outliers", s.outliers);
+    assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
+}

@@ -1044,7 +1044,15 @@ impl RiccatiIpm {
                 return self.status;
             }
             let almost = stat < 1e3 * stat_tol && rdyn < 1e3 * tol && rprim < 1e3 * tol && mu < 1e3 * tol;
-            if it + 1 == limit {
+            if it + 1 == limit || (almost && mu < 1e-6 * tol) {
+                // Complementarity a millionth of the tolerance with the
+                // residuals still above it: they are at their rounding floor,
+                // and further steps only drive the factors toward
+                // singularity (Chapter 6 with 10% outliers: stationarity
+                // stalled near 3e-3 while mu fell to 1e-21, then a factor
+                // broke down and the step failed). At 1e-4 of the tolerance
+                // the rule also cut S1's ordinary solves short (12 more
+                // iterations in a run); at 1e-6 it changes none of them.
                 self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::MaxIterations };
                 return self.status;
             }
