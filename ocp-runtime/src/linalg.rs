@@ -127,22 +127,25 @@ pub fn solve_lower_upper(l: &DMatrix<f64>, x: &mut [f64]) {
 /// Inverts a symmetric positive definite `a` in place, with `work` (same
 /// size) as scratch; false (and `a` unspecified) if it is not positive definite.
 pub fn spd_inverse_in_place(a: &mut DMatrix<f64>, work: &mut DMatrix<f64>) -> bool {
-    work.copy_from(a);
+    // On slices: nalgebra's copies, identity fill and `(i, j)` indexing
+    // went entry by entry (the MHE's 4 x 4 inverses: 3.2k instructions each).
+    work.as_mut_slice().copy_from_slice(a.as_slice());
     if !cholesky_in_place(work) {
         return false;
     }
-    a.fill_with_identity();
-    for c in 0..a.ncols() {
-        let mut col = a.column_mut(c);
-        solve_lower_upper(work, col.as_mut_slice());
+    let n = a.nrows();
+    let s = a.as_mut_slice();
+    s.fill(0.0);
+    for (c, col) in s.chunks_exact_mut(n.max(1)).enumerate() {
+        col[c] = 1.0;
+        solve_lower_upper(work, col);
     }
     // Exactly symmetric.
-    let n = a.nrows();
     for i in 0..n {
         for j in 0..i {
-            let v = 0.5 * (a[(i, j)] + a[(j, i)]);
-            a[(i, j)] = v;
-            a[(j, i)] = v;
+            let v = 0.5 * (s[i + j * n] + s[j + i * n]);
+            s[i + j * n] = v;
+            s[j + i * n] = v;
         }
     }
     true
@@ -209,13 +212,16 @@ where
 pub fn solve_lower(l: &DMatrix<f64>, x: &mut [f64]) {
     let n = l.nrows();
     let ls = l.as_slice();
+    assert!(ls.len() >= n * n && x.len() >= n);
     for j in 0..n {
         let xj = x[j] / ls[j + j * n];
         x[j] = xj;
         if xj != 0.0 {
-            // Column j below the diagonal: contiguous.
-            for (xi, lij) in x[j + 1..n].iter_mut().zip(&ls[j * n + j + 1..(j + 1) * n]) {
-                *xi -= lij * xj;
+            // Column j below the diagonal: contiguous. Unchecked, as in
+            // `solve_lower_t`.
+            for i in j + 1..n {
+                // SAFETY: j < i < n, and both lengths are asserted above.
+                unsafe { *x.get_unchecked_mut(i) -= ls.get_unchecked(i + j * n) * xj };
             }
         }
     }
@@ -225,10 +231,18 @@ pub fn solve_lower(l: &DMatrix<f64>, x: &mut [f64]) {
 pub fn solve_lower_t(l: &DMatrix<f64>, x: &mut [f64]) {
     let n = l.nrows();
     let ls = l.as_slice();
+    assert!(ls.len() >= n * n && x.len() >= n);
     for i in (0..n).rev() {
-        let col = &ls[i * n + i + 1..(i + 1) * n];
-        let v = x[i] - dot(col, &x[i + 1..n]);
-        x[i] = v / ls[i + i * n];
+        // Column i below the diagonal against the solved tail of x, summed
+        // as `dot` sums (the same rounding) in a plain unchecked loop: with
+        // `dot` on subslices the MHE's 4 x 4 solves cost 350 instructions
+        // each (its covariance pass and the tangent step: -4% and -15%).
+        let mut acc = 0.0;
+        for k in i + 1..n {
+            // SAFETY: i < k < n, and both lengths are asserted above.
+            acc += unsafe { ls.get_unchecked(k + i * n) * x.get_unchecked(k) };
+        }
+        x[i] = (x[i] - acc) / ls[i + i * n];
     }
 }
 
