@@ -627,7 +627,7 @@ impl<M: OcpModel> Mhe<M> {
         let n = self.n;
         let lin = self.solver.linearization();
         // P = (A + H_0' B H_0)^-1: lin.q_xx[0] holds both (and the LM term).
-        self.p.copy_from(&lin.q_xx[0]);
+        self.p.as_mut_slice().copy_from_slice(lin.q_xx[0].as_slice());
         if !spd_inverse_in_place(&mut self.p, &mut self.tmp_xx) {
             return;
         }
@@ -635,14 +635,17 @@ impl<M: OcpModel> Mhe<M> {
             // Predict: P = X P X' + U R^-1 U'. R is diagonal for diagonal
             // input weights (the usual case): its inverse is the reciprocals
             // (the general inverse was a fifth of an update's time).
-            self.rinv.copy_from(&lin.r_uu[k]);
+            // Whole-matrix copies on slices here: nalgebra's go entry by entry.
+            self.rinv.as_mut_slice().copy_from_slice(lin.r_uu[k].as_slice());
             if crate::rti::is_diagonal(&self.rinv) {
-                for i in 0..self.rinv.nrows() {
-                    let d = self.rinv[(i, i)];
+                let nu = self.rinv.nrows();
+                let r = self.rinv.as_mut_slice();
+                for i in 0..nu {
+                    let d = r[i * (nu + 1)];
                     if !(d > 0.0) {
                         return;
                     }
-                    self.rinv[(i, i)] = 1.0 / d;
+                    r[i * (nu + 1)] = 1.0 / d;
                 }
             } else if !spd_inverse_in_place(&mut self.rinv, &mut self.work_u) {
                 return;
@@ -656,12 +659,12 @@ impl<M: OcpModel> Mhe<M> {
                 return;
             }
             self.p2 += &lin.q_xx[k + 1];
-            self.p.copy_from(&self.p2);
+            self.p.as_mut_slice().copy_from_slice(self.p2.as_slice());
             if !spd_inverse_in_place(&mut self.p, &mut self.tmp_xx) {
                 return;
             }
         }
-        self.covariance.copy_from(&self.p);
+        self.covariance.as_mut_slice().copy_from_slice(self.p.as_slice());
     }
 
     /// The current estimate (the window's last state).

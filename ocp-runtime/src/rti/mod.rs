@@ -329,10 +329,12 @@ impl<M: OcpModel> RtiSolver<M> {
         self.check_stage(stage, self.n.saturating_sub(1))?;
         check_len("weight diagonal", M::NY, diag)?;
         check_finite("weight diagonal", stage, diag)?;
-        let wk = &mut self.w[stage];
+        // On the slice: nalgebra's `fill` goes entry by entry (the MHE sets
+        // every stage's weights on every update).
+        let wk = self.w[stage].as_mut_slice();
         wk.fill(0.0);
         for (i, &d) in diag.iter().enumerate() {
-            wk[(i, i)] = d;
+            wk[i * (M::NY + 1)] = d;
         }
         self.w_diagonal[stage] = true;
         self.prepared = false;
