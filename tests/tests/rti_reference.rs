@@ -349,14 +349,27 @@ fn s1_through_the_others(s: &mut RtiSolver<generated_examples::models::AerialMpc
     s.set_terminal_reference(&y[..12]).unwrap();
 }
 
+/// S1's initial state and parameters for the loops through the other robots.
+const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
+const S1_P: [f64; 5] = [0.1, 0.0, 0.0, 0.0, 0.0];
+
+/// An S1 solver with the reference through the others, started at
+/// [`S1_X0`] by simulation.
+fn s1_solver_through_the_others(settings: SolverSettings) -> RtiSolver<generated_examples::models::AerialMpcS1> {
+    let mut s = RtiSolver::new(settings).unwrap();
+    s1_through_the_others(&mut s);
+    s.set_parameters_all(&S1_P).unwrap();
+    s.initialize_by_simulation(&S1_X0, &[0.0; 9]).unwrap();
+    s
+}
+
 #[test]
 fn paths_agree_on_s1_with_collision_constraints() {
     use generated_examples::models::AerialMpcS1;
-    let x0 = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
     let setup = s1_through_the_others;
     // The soft collision rows (exact penalty 1e4 on a cost near 1.6e4)
     // condition these QPs: clarabel's two forms alone differ by 1.3e-5.
-    assert_paths_agree::<AerialMpcS1>(&x0, &[0.1, 0.0, 0.0, 0.0, 0.0], &setup, 3e-5);
+    assert_paths_agree::<AerialMpcS1>(&S1_X0, &S1_P, &setup, 3e-5);
 }
 
 /// The defaults of the Riccati IPM (warm start from the shifted multipliers,
@@ -369,15 +382,8 @@ fn paths_agree_on_s1_with_collision_constraints() {
 #[test]
 fn warm_started_ipm_follows_the_reference_closed_loop() {
     use generated_examples::models::AerialMpcS1;
-    let x0 = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
-    let p = [0.1, 0.0, 0.0, 0.0, 0.0];
-    let make = |settings: SolverSettings| {
-        let mut s = RtiSolver::<AerialMpcS1>::new(settings).unwrap();
-        s1_through_the_others(&mut s);
-        s.set_parameters_all(&p).unwrap();
-        s.initialize_by_simulation(&x0, &[0.0; 9]).unwrap();
-        s
-    };
+    let (x0, p) = (S1_X0, S1_P);
+    let make = s1_solver_through_the_others;
     let mut lead = make(SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel));
     let mut warm = make(SolverSettings::default());
     let mut cold = make(SolverSettings::default().qp_warm_start(false));
@@ -430,15 +436,8 @@ fn warm_started_ipm_follows_the_reference_closed_loop() {
 #[test]
 fn speculative_start_agrees_with_clarabel_on_its_own_loop() {
     use generated_examples::models::AerialMpcS1;
-    let x0 = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
-    let p = [0.1, 0.0, 0.0, 0.0, 0.0];
-    let make = |settings: SolverSettings| {
-        let mut s = RtiSolver::<AerialMpcS1>::new(settings).unwrap();
-        s1_through_the_others(&mut s);
-        s.set_parameters_all(&p).unwrap();
-        s.initialize_by_simulation(&x0, &[0.0; 9]).unwrap();
-        s
-    };
+    let (x0, p) = (S1_X0, S1_P);
+    let make = s1_solver_through_the_others;
     let mut ipm = make(SolverSettings::default());
     let mut reference = make(SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel));
     let mut x = x0.to_vec();
