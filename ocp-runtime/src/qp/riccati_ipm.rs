@@ -93,9 +93,8 @@ pub const SPECULATIVE_FLOOR: f64 = 1e-10;
 pub const SPECULATIVE_CENTRALITY: f64 = 1e-9;
 /// Newton steps a speculative start gets before the ordinary warm start
 /// takes over. On S1 (before the two rules below) one converged in 308 of
-/// 374 warm steps, two in 344;
-/// with two the run took 638 iterations (710 with one; 1,290 without the
-/// speculative start), and three added nothing.
+/// 374 warm steps, two in 344; with two the run took 638 iterations (710
+/// with one; 1,290 without the speculative start), and three added nothing.
 pub const SPECULATIVE_STEPS: usize = 2;
 /// A speculative step shorter than this gives way to the ordinary warm
 /// start at once. With it, and with one ordinary warm start after each
@@ -398,8 +397,6 @@ pub struct RiccatiIpm {
     /// The Riccati factors hold a complete factorization of this solve's
     /// Newton system (the last one the iterations made).
     factored: bool,
-    /// The current start point is a warm one.
-    started_warm: bool,
     /// How the current start point was taken.
     start: Start,
     /// The shifted multipliers a speculative start began from, for the
@@ -590,7 +587,6 @@ impl RiccatiIpm {
             prefactored: false,
             gathered: false,
             factored: false,
-            started_warm: false,
             start: Start::Cold,
             lam_saved: vec![0.0; m],
             speculation_failed: false,
@@ -936,7 +932,6 @@ impl RiccatiIpm {
         self.nu_mult.as_mut_slice().fill(0.0);
         self.apply_c(false);
         self.start = start;
-        self.started_warm = start != Start::Cold;
         let (floor, centrality) = match start {
             Start::Speculative => {
                 self.lam_saved.copy_from_slice(&self.lam);
@@ -992,25 +987,28 @@ impl RiccatiIpm {
             done = self.iterations;
             factorized = false;
             self.lam.copy_from_slice(&self.lam_saved);
-            self.x.as_mut_slice().fill(0.0);
-            self.x.column_mut(0).copy_from(dx0);
-            self.start_point(b, Start::Warm);
+            self.restart(b, dx0, Start::Warm);
         }
         let status = self.iterate(lin, b, factorized, self.settings.max_iterations);
         self.iterations += done;
-        if self.started_warm && !matches!(status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
+        if self.start != Start::Cold && !matches!(status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
             // A warm start can leave the iterates where they stall; the
             // cold start is the robust one. The iterations count all.
             let first = self.iterations;
             self.status = IpmStatus::Failed;
-            self.x.as_mut_slice().fill(0.0);
-            self.x.column_mut(0).copy_from(dx0);
-            self.start_point(b, Start::Cold);
+            self.restart(b, dx0, Start::Cold);
             let status = self.iterate(lin, b, false, self.settings.max_iterations);
             self.iterations += first;
             return status;
         }
         status
+    }
+
+    /// Back to the linearization point (`x_0 = dx0`) with a new start.
+    fn restart(&mut self, b: &DVector<f64>, dx0: &DVector<f64>, start: Start) {
+        self.x.as_mut_slice().fill(0.0);
+        self.x.column_mut(0).copy_from(dx0);
+        self.start_point(b, start);
     }
 
     /// The interior-point iterations from the start point in place
@@ -1119,7 +1117,7 @@ impl RiccatiIpm {
                 return self.status;
             }
             short_steps = if alpha_p.min(alpha_d) < WARM_START_SHORT_STEP { short_steps + 1 } else { 0 };
-            if self.started_warm && short_steps >= WARM_START_PATIENCE {
+            if self.start != Start::Cold && short_steps >= WARM_START_PATIENCE {
                 // Stalled: `solve` starts over cold.
                 self.iterations = it as u32 + 1;
                 self.status = IpmStatus::MaxIterations;
