@@ -84,7 +84,7 @@ pub const WARM_START_SHORT_STEP: f64 = 0.2;
 /// A speculative start keeps the last solve's active set: its slacks and
 /// multipliers go down to this floor (not to [`WARM_START_FLOOR`]), so
 /// that where the active set did not move, the first Newton step lands on
-/// the new solution (see [`Start`]). Chosen on S1 (`latency`, tolerance
+/// the new solution. Chosen on S1 (`latency`, tolerance
 /// 1e-6): floors 1e-12 and 1e-10 both took median 1 iteration, 1e-8
 /// median 2, 1e-6 as many as the ordinary warm start.
 pub const SPECULATIVE_FLOOR: f64 = 1e-10;
