@@ -129,7 +129,7 @@ pub fn solve_lower_upper(l: &DMatrix<f64>, x: &mut [f64]) {
 pub fn spd_inverse_in_place(a: &mut DMatrix<f64>, work: &mut DMatrix<f64>) -> bool {
     // On slices: nalgebra's copies, identity fill and `(i, j)` indexing
     // went entry by entry (the MHE's 4 x 4 inverses: 3.2k instructions each).
-    work.as_mut_slice().copy_from_slice(a.as_slice());
+    copy_matrix(work, a);
     if !cholesky_in_place(work) {
         return false;
     }
@@ -250,6 +250,14 @@ pub fn solve_lower_t(l: &DMatrix<f64>, x: &mut [f64]) {
 #[inline]
 pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+/// `dst = src` for matrices of the same shape, as one slice copy
+/// (nalgebra's `copy_from` goes entry by entry).
+#[inline]
+pub fn copy_matrix(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
+    assert_eq!(dst.shape(), src.shape());
+    dst.as_mut_slice().copy_from_slice(src.as_slice());
 }
 
 /// `dst[r0.., c0..] = src` for column-major blocks, column by column

@@ -21,7 +21,7 @@
 //! [`SolverError::NonFinite`] and changes nothing.
 
 use crate::error::{check_input, check_len, SolverError};
-use crate::linalg::{gemm, gemm_nt, householder_qr_in_place, spd_inverse_in_place};
+use crate::linalg::{copy_matrix, gemm, gemm_nt, householder_qr_in_place, spd_inverse_in_place};
 use crate::model::OcpModel;
 use crate::rti::{wrap_angle, RtiSolver, StepReport};
 use crate::settings::{QpForm, QpSolverKind, SolverSettings};
@@ -627,7 +627,7 @@ impl<M: OcpModel> Mhe<M> {
         let n = self.n;
         let lin = self.solver.linearization();
         // P = (A + H_0' B H_0)^-1: lin.q_xx[0] holds both (and the LM term).
-        self.p.as_mut_slice().copy_from_slice(lin.q_xx[0].as_slice());
+        copy_matrix(&mut self.p, &lin.q_xx[0]);
         if !spd_inverse_in_place(&mut self.p, &mut self.tmp_xx) {
             return;
         }
@@ -635,8 +635,7 @@ impl<M: OcpModel> Mhe<M> {
             // Predict: P = X P X' + U R^-1 U'. R is diagonal for diagonal
             // input weights (the usual case): its inverse is the reciprocals
             // (the general inverse was a fifth of an update's time).
-            // Whole-matrix copies on slices here: nalgebra's go entry by entry.
-            self.rinv.as_mut_slice().copy_from_slice(lin.r_uu[k].as_slice());
+            copy_matrix(&mut self.rinv, &lin.r_uu[k]);
             if crate::rti::is_diagonal(&self.rinv) {
                 let nu = self.rinv.nrows();
                 let r = self.rinv.as_mut_slice();
@@ -659,12 +658,12 @@ impl<M: OcpModel> Mhe<M> {
                 return;
             }
             self.p2 += &lin.q_xx[k + 1];
-            self.p.as_mut_slice().copy_from_slice(self.p2.as_slice());
+            copy_matrix(&mut self.p, &self.p2);
             if !spd_inverse_in_place(&mut self.p, &mut self.tmp_xx) {
                 return;
             }
         }
-        self.covariance.as_mut_slice().copy_from_slice(self.p.as_slice());
+        copy_matrix(&mut self.covariance, &self.p);
     }
 
     /// The current estimate (the window's last state).

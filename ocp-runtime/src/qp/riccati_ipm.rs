@@ -31,7 +31,7 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_in_place, gemv_add, gemv_t_add, get_block, set_block, set_block_tr, solve_lower, solve_lower_t, SparseCols,
+    axpy, cholesky_in_place, copy_matrix, gemv_add, gemv_t_add, get_block, set_block, set_block_tr, solve_lower, solve_lower_t, SparseCols,
 };
 use crate::rti::{Linearization, Row, RowKind, Rows};
 use nalgebra::{DMatrix, DVector};
@@ -712,8 +712,8 @@ impl RiccatiIpm {
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
     fn solve_lq(&mut self) {
-        self.gx.as_mut_slice().copy_from_slice(self.g0x.as_slice());
-        self.gu.as_mut_slice().copy_from_slice(self.g0u.as_slice());
+        copy_matrix(&mut self.gx, &self.g0x);
+        copy_matrix(&mut self.gu, &self.g0u);
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
         self.c.apply_tr(&self.w, gx, gu);
         // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains (a - b) g g_s / D.
@@ -843,8 +843,8 @@ impl RiccatiIpm {
             rp = rp.max(self.rp[r].abs());
         }
         // Stationarity with the rows: g0 + C' lambda (x_0 is not a variable).
-        self.gx.as_mut_slice().copy_from_slice(self.g0x.as_slice());
-        self.gu.as_mut_slice().copy_from_slice(self.g0u.as_slice());
+        copy_matrix(&mut self.gx, &self.g0x);
+        copy_matrix(&mut self.gu, &self.g0u);
         self.sp.copy_from_slice(&self.g0s);
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
         for &(r, j) in &self.c.soft {
@@ -1169,8 +1169,8 @@ impl RiccatiIpm {
         self.slack_omega.fill(0.0);
         self.gx.as_mut_slice()[k * nx..(k + 1) * nx].copy_from_slice(dq);
         self.vector_pass();
-        dx.as_mut_slice().copy_from_slice(self.xp.as_slice());
-        du.as_mut_slice().copy_from_slice(self.up.as_slice());
+        copy_matrix(dx, &self.xp);
+        copy_matrix(du, &self.up);
     }
 
     /// Whether the factors hold a complete factorization of the last

@@ -13,6 +13,7 @@ pub(crate) use linearize::is_diagonal;
 pub use rows::{Row, RowKind, Rows};
 
 use crate::error::{check_finite, check_len, SolverError};
+use crate::linalg::{copy_matrix, dot};
 use crate::model::OcpModel;
 use crate::qp::clarabel::{default_settings, ClarabelBackend};
 use crate::qp::riccati_ipm::{IpmSettings, IpmStatus, RiccatiIpm};
@@ -734,8 +735,8 @@ impl<M: OcpModel> RtiSolver<M> {
                 }
             }
             Engine::Riccati { ipm, .. } => {
-                self.dx.as_mut_slice().copy_from_slice(ipm.x.as_slice());
-                self.du.as_mut_slice().copy_from_slice(ipm.u.as_slice());
+                copy_matrix(&mut self.dx, &ipm.x);
+                copy_matrix(&mut self.du, &ipm.u);
             }
         }
     }
@@ -800,7 +801,6 @@ impl<M: OcpModel> RtiSolver<M> {
             }
             Engine::Riccati { ipm, b } => {
                 // On slices: nalgebra's matrix `dot` and iterators go entry by entry.
-                use crate::linalg::dot;
                 let mut g = dot(self.lin.q_x.as_slice(), ipm.x.as_slice()) + dot(self.lin.r_u.as_slice(), ipm.u.as_slice());
                 for (j, s) in self.rows.slacks.iter().enumerate() {
                     g += 0.5 * s.penalty.l1 * ipm.s[j];
@@ -824,8 +824,8 @@ impl<M: OcpModel> RtiSolver<M> {
         for it in 1..=self.settings.max_iterations {
             self.prepare()?;
             if self.settings.line_search {
-                self.x_old.as_mut_slice().copy_from_slice(self.x.as_slice());
-                self.u_old.as_mut_slice().copy_from_slice(self.u.as_slice());
+                copy_matrix(&mut self.x_old, &self.x);
+                copy_matrix(&mut self.u_old, &self.u);
                 col_mut(&mut self.x_old, 0).copy_from_slice(x0);
             }
             let r = self.feedback(x0)?;
@@ -870,7 +870,7 @@ impl<M: OcpModel> RtiSolver<M> {
     fn backtrack(&mut self) -> Result<(), SolverError> {
         // `dx` serves as scratch for the old trajectory's simulation.
         let before = self.simulated_merit(false)?;
-        self.du.as_mut_slice().copy_from_slice(self.u.as_slice());
+        copy_matrix(&mut self.du, &self.u);
         self.du -= &self.u_old;
         let mut alpha = 1.0;
         loop {
