@@ -97,22 +97,32 @@ where
 /// `A` is not positive definite.
 pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
     let n = a.nrows();
+    cholesky_sized(a.as_mut_slice(), n)
+}
+
+/// [`cholesky_in_place`] on a column-major `n x n` slice. Like every
+/// `*_sized` kernel it takes its sizes as arguments and is always inlined:
+/// where they are constants (a solver compiled for one model's stage
+/// sizes), the loops unroll for them.
+#[inline(always)]
+pub fn cholesky_sized(a: &mut [f64], n: usize) -> bool {
+    assert!(a.len() >= n * n);
     for j in 0..n {
-        let mut d = a[(j, j)];
+        let mut d = a[j + j * n];
         for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
+            d -= a[j + k * n] * a[j + k * n];
         }
         if !(d > 0.0 && d.is_finite()) {
             return false;
         }
         let d = d.sqrt();
-        a[(j, j)] = d;
+        a[j + j * n] = d;
         for i in j + 1..n {
-            let mut v = a[(i, j)];
+            let mut v = a[i + j * n];
             for k in 0..j {
-                v -= a[(i, k)] * a[(j, k)];
+                v -= a[i + k * n] * a[j + k * n];
             }
-            a[(i, j)] = v / d;
+            a[i + j * n] = v / d;
         }
     }
     true
@@ -127,18 +137,26 @@ pub fn solve_lower_upper(l: &DMatrix<f64>, x: &mut [f64]) {
 /// Inverts a symmetric positive definite `a` in place, with `work` (same
 /// size) as scratch; false (and `a` unspecified) if it is not positive definite.
 pub fn spd_inverse_in_place(a: &mut DMatrix<f64>, work: &mut DMatrix<f64>) -> bool {
+    assert_eq!(a.shape(), work.shape());
+    let n = a.nrows();
+    spd_inverse_sized(a.as_mut_slice(), work.as_mut_slice(), n)
+}
+
+/// [`spd_inverse_in_place`] on column-major `n x n` slices (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
     // On slices: nalgebra's copies, identity fill and `(i, j)` indexing
     // went entry by entry (the MHE's 4 x 4 inverses: 3.2k instructions each).
-    copy_matrix(work, a);
-    if !cholesky_in_place(work) {
+    let (s, work) = (&mut s[..n * n], &mut work[..n * n]);
+    work.copy_from_slice(s);
+    if !cholesky_sized(work, n) {
         return false;
     }
-    let n = a.nrows();
-    let s = a.as_mut_slice();
     s.fill(0.0);
     for (c, col) in s.chunks_exact_mut(n.max(1)).enumerate() {
         col[c] = 1.0;
-        solve_lower_upper(work, col);
+        solve_lower_sized(work, n, col);
+        solve_lower_t_sized(work, n, col);
     }
     // Exactly symmetric.
     for i in 0..n {
@@ -149,6 +167,28 @@ pub fn spd_inverse_in_place(a: &mut DMatrix<f64>, work: &mut DMatrix<f64>) -> bo
         }
     }
     true
+}
+
+/// `c = a b + beta c` for column-major slices: `a` is `m x k`, `b` is
+/// `k x n` (`b_t`: `n x k`, and `c = a b' + beta c`); zero entries of `b`
+/// are skipped, as in [`gemm`] (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn gemm_sized(a: &[f64], (m, k): (usize, usize), b: &[f64], n: usize, b_t: bool, beta: f64, c: &mut [f64]) {
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+    for j in 0..n {
+        let cj = &mut c[j * m..(j + 1) * m];
+        if beta == 0.0 {
+            cj.fill(0.0);
+        } else if beta != 1.0 {
+            cj.iter_mut().for_each(|v| *v *= beta);
+        }
+        for l in 0..k {
+            let blj = if b_t { b[j + l * n] } else { b[l + j * k] };
+            if blj != 0.0 {
+                axpy(blj, &a[l * m..(l + 1) * m], cj);
+            }
+        }
+    }
 }
 
 /// Householder QR in place: `a` (m x n, m >= n) becomes `R` in its upper
@@ -210,8 +250,12 @@ where
 /// Solves `L x = b` in place (forward substitution), `L` the lower
 /// triangle of `l` from [`cholesky_in_place`].
 pub fn solve_lower(l: &DMatrix<f64>, x: &mut [f64]) {
-    let n = l.nrows();
-    let ls = l.as_slice();
+    solve_lower_sized(l.as_slice(), l.nrows(), x);
+}
+
+/// [`solve_lower`] with `L` as a column-major `n x n` slice (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn solve_lower_sized(ls: &[f64], n: usize, x: &mut [f64]) {
     assert!(ls.len() >= n * n && x.len() >= n);
     for j in 0..n {
         let xj = x[j] / ls[j + j * n];
@@ -229,8 +273,12 @@ pub fn solve_lower(l: &DMatrix<f64>, x: &mut [f64]) {
 
 /// Solves `L' x = b` in place (back substitution), `L` as in [`solve_lower`].
 pub fn solve_lower_t(l: &DMatrix<f64>, x: &mut [f64]) {
-    let n = l.nrows();
-    let ls = l.as_slice();
+    solve_lower_t_sized(l.as_slice(), l.nrows(), x);
+}
+
+/// [`solve_lower_t`] with `L` as a column-major `n x n` slice (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn solve_lower_t_sized(ls: &[f64], n: usize, x: &mut [f64]) {
     assert!(ls.len() >= n * n && x.len() >= n);
     for i in (0..n).rev() {
         // Column i below the diagonal against the solved tail of x, summed
@@ -262,36 +310,55 @@ pub fn copy_matrix(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
 
 /// `dst[r0.., c0..] = src` for column-major blocks, column by column
 /// (nalgebra's view copies go entry by entry through the strides).
-pub fn set_block(dst: &mut DMatrix<f64>, (r0, c0): (usize, usize), src: &DMatrix<f64>) {
-    let (ld, rows) = (dst.nrows(), src.nrows());
-    assert!(r0 + rows <= ld && c0 + src.ncols() <= dst.ncols());
-    let d = dst.as_mut_slice();
-    for (j, col) in src.as_slice().chunks_exact(rows.max(1)).enumerate() {
+pub fn set_block(dst: &mut DMatrix<f64>, at: (usize, usize), src: &DMatrix<f64>) {
+    let (ld, shape) = (dst.nrows(), src.shape());
+    assert!(at.1 + shape.1 <= dst.ncols());
+    set_block_sized(dst.as_mut_slice(), ld, at, src.as_slice(), shape);
+}
+
+/// [`set_block`] on column-major slices: `src` (`rows x cols`) into `dst`
+/// (leading dimension `ld`) at `(r0, c0)` (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn set_block_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), src: &[f64], (rows, cols): (usize, usize)) {
+    assert!(r0 + rows <= ld && src.len() >= rows * cols && dst.len() >= ld * (c0 + cols));
+    for (j, col) in src[..rows * cols].chunks_exact(rows.max(1)).enumerate() {
         let at = r0 + (c0 + j) * ld;
-        d[at..at + rows].copy_from_slice(col);
+        dst[at..at + rows].copy_from_slice(col);
     }
 }
 
 /// `dst[r0.., c0..] = src'` for column-major blocks.
-pub fn set_block_tr(dst: &mut DMatrix<f64>, (r0, c0): (usize, usize), src: &DMatrix<f64>) {
-    let (ld, rows) = (dst.nrows(), src.nrows());
-    assert!(r0 + src.ncols() <= ld && c0 + rows <= dst.ncols());
-    let d = dst.as_mut_slice();
-    for (i, col) in src.as_slice().chunks_exact(rows.max(1)).enumerate() {
+pub fn set_block_tr(dst: &mut DMatrix<f64>, at: (usize, usize), src: &DMatrix<f64>) {
+    let (ld, shape) = (dst.nrows(), src.shape());
+    assert!(at.1 + shape.0 <= dst.ncols());
+    set_block_tr_sized(dst.as_mut_slice(), ld, at, src.as_slice(), shape);
+}
+
+/// [`set_block_tr`] on column-major slices (see [`set_block_sized`]).
+#[inline(always)]
+pub fn set_block_tr_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), src: &[f64], (rows, cols): (usize, usize)) {
+    assert!(r0 + cols <= ld && src.len() >= rows * cols && dst.len() >= ld * (c0 + rows));
+    for (i, col) in src[..rows * cols].chunks_exact(rows.max(1)).enumerate() {
         for (j, &v) in col.iter().enumerate() {
-            d[r0 + i + (c0 + j) * ld] = v;
+            dst[r0 + i + (c0 + j) * ld] = v;
         }
     }
 }
 
 /// `dst = src[r0.., c0..]` of `dst`'s shape, column by column.
-pub fn get_block(dst: &mut DMatrix<f64>, src: &DMatrix<f64>, (r0, c0): (usize, usize)) {
-    let (ld, rows) = (src.nrows(), dst.nrows());
-    assert!(r0 + rows <= ld && c0 + dst.ncols() <= src.ncols());
-    let s = src.as_slice();
-    for (j, col) in dst.as_mut_slice().chunks_exact_mut(rows.max(1)).enumerate() {
+pub fn get_block(dst: &mut DMatrix<f64>, src: &DMatrix<f64>, at: (usize, usize)) {
+    let shape = dst.shape();
+    get_block_sized(dst.as_mut_slice(), shape, src.as_slice(), src.nrows(), at);
+}
+
+/// [`get_block`] on column-major slices: `dst` (`rows x cols`) from `src`
+/// (leading dimension `ld`) at `(r0, c0)` (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn get_block_sized(dst: &mut [f64], (rows, cols): (usize, usize), src: &[f64], ld: usize, (r0, c0): (usize, usize)) {
+    assert!(r0 + rows <= ld && dst.len() >= rows * cols && src.len() >= ld * (c0 + cols));
+    for (j, col) in dst[..rows * cols].chunks_exact_mut(rows.max(1)).enumerate() {
         let at = r0 + (c0 + j) * ld;
-        col.copy_from_slice(&s[at..at + rows]);
+        col.copy_from_slice(&src[at..at + rows]);
     }
 }
 
@@ -315,7 +382,7 @@ pub fn all_finite(v: &[f64]) -> bool {
 }
 
 /// `y += alpha x`.
-#[inline]
+#[inline(always)]
 pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += alpha * xi;
@@ -323,7 +390,7 @@ pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 }
 
 /// `y += A x` for a column-major `A` with `rows` rows (`a.len() / rows` columns).
-#[inline]
+#[inline(always)]
 pub fn gemv_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
     for (col, &xj) in a.chunks_exact(rows).zip(x) {
         if xj != 0.0 {
@@ -366,12 +433,20 @@ impl SparseCols {
 
     /// Takes the nonzeros of `m` (same shape).
     pub fn gather(&mut self, m: &DMatrix<f64>) {
-        assert_eq!(m.shape(), (self.nrows, self.ncols));
+        self.gather_sized(m.as_slice(), m.shape());
+    }
+
+    /// [`SparseCols::gather`] from a column-major slice of `shape` (see
+    /// [`cholesky_sized`]).
+    #[inline(always)]
+    pub fn gather_sized(&mut self, m: &[f64], shape: (usize, usize)) {
+        assert!(shape == (self.nrows, self.ncols) && m.len() == shape.0 * shape.1);
+        let rows = shape.0;
         // Branch-free compaction: every entry is written at the next free
         // place, which moves on only past a nonzero (half the instructions
         // of a test and three pushes per entry).
         let mut n = 0;
-        for (j, col) in m.as_slice().chunks_exact(self.nrows).enumerate() {
+        for (j, col) in m.chunks_exact(rows.max(1)).enumerate() {
             for (i, &v) in col.iter().enumerate() {
                 // SAFETY: `n` is at most the index `i + j * nrows` of this
                 // entry, below the buffers' length `nrows * ncols`.
@@ -394,6 +469,7 @@ impl SparseCols {
 
     /// `out = D S` for a dense column-major `D` with `rows` rows and
     /// `self.nrows` columns; `out` has `rows` rows and `self.ncols` columns.
+    #[inline(always)]
     pub fn left_mul_into(&self, d: &[f64], rows: usize, out: &mut [f64]) {
         assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
         out[..rows * self.ncols].fill(0.0);
@@ -405,6 +481,7 @@ impl SparseCols {
     /// `out += S' D` for a dense column-major `D` with `self.nrows` rows and
     /// `cols` columns; `out` is column-major with leading dimension `ld`
     /// (`self.ncols` rows of it are written, at row offset 0).
+    #[inline(always)]
     pub fn tr_mul_add(&self, d: &[f64], cols: usize, out: &mut [f64], ld: usize) {
         let nr = self.nrows;
         assert!(ld >= self.ncols && cols > 0 && d.len() >= nr * cols && out.len() >= ld * (cols - 1) + self.ncols);

@@ -21,7 +21,7 @@
 //! [`SolverError::NonFinite`] and changes nothing.
 
 use crate::error::{check_input, check_len, SolverError};
-use crate::linalg::{copy_matrix, gemm, gemm_nt, householder_qr_in_place, spd_inverse_in_place};
+use crate::linalg::{copy_matrix, gemm_sized, householder_qr_in_place, spd_inverse_in_place, spd_inverse_sized};
 use crate::model::OcpModel;
 use crate::rti::{wrap_angle, RtiSolver, StepReport};
 use crate::settings::{QpForm, QpSolverKind, SolverSettings};
@@ -624,11 +624,15 @@ impl<M: OcpModel> Mhe<M> {
     /// The covariance of the current estimate: an information filter pass
     /// along the window's linearization, from the arrival cost.
     fn compute_covariance(&mut self) {
-        let n = self.n;
+        // On slices with the model's sizes as constants: the kernels unroll
+        // for the 4 x 4 blocks (see `linalg::cholesky_sized`).
+        let (n, nx, nu) = (self.n, M::NX, M::NU);
         let lin = self.solver.linearization();
+        let (p, p2, tmp_xx, tmp_xu) =
+            (self.p.as_mut_slice(), self.p2.as_mut_slice(), self.tmp_xx.as_mut_slice(), self.tmp_xu.as_mut_slice());
         // P = (A + H_0' B H_0)^-1: lin.q_xx[0] holds both (and the LM term).
-        copy_matrix(&mut self.p, &lin.q_xx[0]);
-        if !spd_inverse_in_place(&mut self.p, &mut self.tmp_xx) {
+        p.copy_from_slice(lin.q_xx[0].as_slice());
+        if !spd_inverse_sized(p, tmp_xx, nx) {
             return;
         }
         for k in 0..n {
@@ -637,7 +641,6 @@ impl<M: OcpModel> Mhe<M> {
             // (the general inverse was a fifth of an update's time).
             copy_matrix(&mut self.rinv, &lin.r_uu[k]);
             if crate::rti::is_diagonal(&self.rinv) {
-                let nu = self.rinv.nrows();
                 let r = self.rinv.as_mut_slice();
                 for i in 0..nu {
                     let d = r[i * (nu + 1)];
@@ -649,17 +652,20 @@ impl<M: OcpModel> Mhe<M> {
             } else if !spd_inverse_in_place(&mut self.rinv, &mut self.work_u) {
                 return;
             }
-            gemm(1.0, &lin.a[k], &self.p, 0.0, &mut self.tmp_xx);
-            gemm_nt(1.0, &self.tmp_xx, &lin.a[k], 0.0, &mut self.p2);
-            gemm(1.0, &lin.b[k], &self.rinv, 0.0, &mut self.tmp_xu);
-            gemm_nt(1.0, &self.tmp_xu, &lin.b[k], 1.0, &mut self.p2);
+            let (a, b) = (lin.a[k].as_slice(), lin.b[k].as_slice());
+            gemm_sized(a, (nx, nx), p, nx, false, 0.0, tmp_xx);
+            gemm_sized(tmp_xx, (nx, nx), a, nx, true, 0.0, p2);
+            gemm_sized(b, (nx, nu), self.rinv.as_slice(), nu, false, 0.0, tmp_xu);
+            gemm_sized(tmp_xu, (nx, nu), b, nx, true, 1.0, p2);
             // Update with stage k+1's information.
-            if !spd_inverse_in_place(&mut self.p2, &mut self.tmp_xx) {
+            if !spd_inverse_sized(p2, tmp_xx, nx) {
                 return;
             }
-            self.p2 += &lin.q_xx[k + 1];
-            copy_matrix(&mut self.p, &self.p2);
-            if !spd_inverse_in_place(&mut self.p, &mut self.tmp_xx) {
+            for (v, q) in p2.iter_mut().zip(lin.q_xx[k + 1].as_slice()) {
+                *v += q;
+            }
+            p.copy_from_slice(p2);
+            if !spd_inverse_sized(p, tmp_xx, nx) {
                 return;
             }
         }

@@ -31,10 +31,30 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_in_place, copy_matrix, gemv_add, gemv_t_add, get_block, set_block, set_block_tr, solve_lower, solve_lower_t, SparseCols,
+    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, set_block_sized, set_block_tr_sized, solve_lower_sized,
+    solve_lower_t_sized, SparseCols,
 };
+use crate::model::OcpModel;
 use crate::rti::{Linearization, Row, RowKind, Rows};
 use nalgebra::{DMatrix, DVector};
+use std::marker::PhantomData;
+
+/// The stage sizes a [`RiccatiIpm`] is compiled for. They are constants,
+/// not fields, so that the recursion's small dense kernels (Cholesky
+/// factors, triangular solves, `P - Y'Y`, the block copies) unroll for
+/// them: the MHE's 4-state stages took 10 times the instructions of their
+/// multiply-adds with sizes known only at run time. Every model is one.
+pub trait StageDims {
+    /// States per stage.
+    const NX: usize;
+    /// Controls per stage.
+    const NU: usize;
+}
+
+impl<M: OcpModel> StageDims for M {
+    const NX: usize = M::NX;
+    const NU: usize = M::NU;
+}
 
 /// Settings of the interior-point iterations.
 #[derive(Clone, Copy, Debug)]
@@ -294,10 +314,10 @@ impl RowMatrix {
     }
 }
 
-/// The solver: every buffer for one problem's dimensions and rows.
-pub struct RiccatiIpm {
-    nx: usize,
-    nu: usize,
+/// The solver: every buffer for one problem's dimensions and rows, for
+/// the stage sizes of `D`.
+pub struct RiccatiIpm<D: StageDims> {
+    dims: PhantomData<D>,
     n: usize,
     /// The initial state is a variable (estimation).
     free_x0: bool,
@@ -410,18 +430,17 @@ pub struct RiccatiIpm {
     pub status: IpmStatus,
 }
 
-impl RiccatiIpm {
-    /// A solver for `n` stages of `nx` states and `nu` controls with the
-    /// given row catalog and per-row sparsity (`Rows::nonzeros`).
+impl<D: StageDims> RiccatiIpm<D> {
+    /// A solver for `n` stages of `D::NX` states and `D::NU` controls with
+    /// the given row catalog and per-row sparsity (`Rows::nonzeros`).
     pub fn new(
-        nx: usize,
-        nu: usize,
         n: usize,
         rows: &Rows,
         row_nz: Vec<Vec<usize>>,
         settings: IpmSettings,
         free_x0: bool,
     ) -> Self {
+        let (nx, nu) = (D::NX, D::NU);
         let m = rows.len();
         let ns = rows.slacks.len();
         let nz = nx + nu;
@@ -524,8 +543,7 @@ impl RiccatiIpm {
         };
         let mats = |r: usize, c: usize, count: usize| (0..count).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
         RiccatiIpm {
-            nx,
-            nu,
+            dims: PhantomData,
             n,
             free_x0,
             chol0: DMatrix::zeros(nx, nx),
@@ -609,17 +627,16 @@ impl RiccatiIpm {
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
     fn factorize(&mut self, lin: &Linearization) -> bool {
-        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let (nx, nu, n) = (D::NX, D::NU, self.n);
         let nz = nx + nu;
         for k in 0..=n {
-            let h = &mut self.hess[k];
-            set_block(h, (0, 0), &lin.q_xx[k]);
+            let hs = self.hess[k].as_mut_slice();
+            set_block_sized(hs, nz, (0, 0), lin.q_xx[k].as_slice(), (nx, nx));
             if k < n {
-                set_block(h, (0, nx), &lin.s_xu[k]);
-                set_block_tr(h, (nx, 0), &lin.s_xu[k]);
-                set_block(h, (nx, nx), &lin.r_uu[k]);
+                set_block_sized(hs, nz, (0, nx), lin.s_xu[k].as_slice(), (nx, nu));
+                set_block_tr_sized(hs, nz, (nx, 0), lin.s_xu[k].as_slice(), (nx, nu));
+                set_block_sized(hs, nz, (nx, nx), lin.r_uu[k].as_slice(), (nu, nu));
             }
-            let hs = h.as_mut_slice();
             for &r in &self.stage_plain_rows[k] {
                 self.c.add_outer(r, self.sigma[r], hs, nz);
             }
@@ -645,24 +662,25 @@ impl RiccatiIpm {
     /// is not positive definite.
     #[inline(never)]
     fn riccati(&mut self) -> bool {
-        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let (nx, nu, n) = (D::NX, D::NU, self.n);
         // Riccati: P_N = Q_N; for k = N-1..0: L L' = R + B'PB,
         // Y' = (S + A'PB) L^-T, P_k = Q + A'PA - Y'Y. The gain
         // K = -L^-T Y is never formed: the forward sweep applies it.
-        get_block(&mut self.p[n], &self.hess[n], (0, 0));
+        let nz = nx + nu;
+        get_block_sized(self.p[n].as_mut_slice(), (nx, nx), self.hess[n].as_slice(), nz, (0, 0));
         for k in (0..n).rev() {
             let (head, tail) = self.p.split_at_mut(k + 1);
             let pn = tail[0].as_slice();
             self.b_sp[k].left_mul_into(pn, nx, self.pb.as_mut_slice());
-            let h = &self.hess[k];
+            let h = self.hess[k].as_slice();
             let re = &mut self.chol[k];
-            get_block(re, h, (nx, nx));
+            get_block_sized(re.as_mut_slice(), (nu, nu), h, nz, (nx, nx));
             self.b_sp[k].tr_mul_add(self.pb.as_slice(), nu, re.as_mut_slice(), nu);
-            if !cholesky_in_place(re) {
+            if !cholesky_sized(re.as_mut_slice(), nu) {
                 return false;
             }
             let yt = &mut self.ylt[k];
-            get_block(yt, h, (0, nx));
+            get_block_sized(yt.as_mut_slice(), (nx, nu), h, nz, (0, nx));
             self.a_sp[k].tr_mul_add(self.pb.as_slice(), nu, yt.as_mut_slice(), nx);
             // Y' L' = Se': column c of Y' from the columns before it.
             let (ls, ys) = (re.as_slice(), yt.as_mut_slice());
@@ -678,7 +696,7 @@ impl RiccatiIpm {
             if k > 0 || self.free_x0 {
                 self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
                 let pk = &mut head[k];
-                get_block(pk, h, (0, 0));
+                get_block_sized(pk.as_mut_slice(), (nx, nx), h, nz, (0, 0));
                 self.a_sp[k].tr_mul_add(self.pa.as_slice(), nx, pk.as_mut_slice(), nx);
                 let ps = pk.as_mut_slice();
                 for yc in yt.as_slice().chunks_exact(nx) {
@@ -697,8 +715,8 @@ impl RiccatiIpm {
             }
         }
         if self.free_x0 {
-            self.chol0.copy_from(&self.p[0]);
-            if !cholesky_in_place(&mut self.chol0) {
+            copy_matrix(&mut self.chol0, &self.p[0]);
+            if !cholesky_sized(self.chol0.as_mut_slice(), nx) {
                 return false;
             }
         }
@@ -733,7 +751,7 @@ impl RiccatiIpm {
     /// `gx, gu` and the slack data of `solve_lq`.
     #[inline(never)]
     fn vector_pass(&mut self) {
-        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let (nx, nu, n) = (D::NX, D::NU, self.n);
         // Vector pass: h = p_{k+1} + P_{k+1} d_k, r = L^-1 (g_u + B'h)
         // (kept in `kff`: the feedforward is -L^-T r), p_k = g_x + A'h - Y'r.
         self.pv.column_mut(n).copy_from(&self.gx.column(n));
@@ -744,7 +762,7 @@ impl RiccatiIpm {
             let ru = self.ru.as_mut_slice();
             ru.copy_from_slice(&self.gu.as_slice()[k * nu..(k + 1) * nu]);
             self.b_sp[k].tr_mul_vec_add(h, ru);
-            solve_lower(&self.chol[k], ru);
+            solve_lower_sized(self.chol[k].as_slice(), nu, ru);
             self.kff.as_mut_slice()[k * nu..(k + 1) * nu].copy_from_slice(ru);
             if k > 0 || self.free_x0 {
                 let pvk = &mut self.pv.as_mut_slice()[k * nx..(k + 1) * nx];
@@ -765,8 +783,8 @@ impl RiccatiIpm {
                 for (v, p) in x0.iter_mut().zip(&self.pv.as_slice()[..nx]) {
                     *v = -p;
                 }
-                solve_lower(&self.chol0, x0);
-                solve_lower_t(&self.chol0, x0);
+                solve_lower_sized(self.chol0.as_slice(), nx, x0);
+                solve_lower_t_sized(self.chol0.as_slice(), nx, x0);
             } else {
                 x0.fill(0.0);
             }
@@ -779,7 +797,7 @@ impl RiccatiIpm {
             let uk = &mut us[k * nu..(k + 1) * nu];
             let stage = SweepStage { chol: &self.chol[k], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
             let (r, d) = (&self.kff.as_slice()[k * nu..(k + 1) * nu], &self.re.as_slice()[k * nx..(k + 1) * nx]);
-            stage.step(xk, Some((r, d)), uk, xn);
+            stage.step((nx, nu), xk, Some((r, d)), uk, xn);
             let dn = &mut self.dnu.as_mut_slice()[k * nx..(k + 1) * nx];
             dn.copy_from_slice(&self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx]);
             gemv_add(self.p[k + 1].as_slice(), nx, xn, dn);
@@ -800,7 +818,7 @@ impl RiccatiIpm {
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
     fn residuals(&mut self, lin: &Linearization, b: &DVector<f64>) -> (f64, f64, f64) {
-        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let (nx, nu, n) = (D::NX, D::NU, self.n);
         let (xs, us, nus) = (self.x.as_slice(), self.u.as_slice(), self.nu_mult.as_slice());
         for k in 0..n {
             let re = &mut self.re.as_mut_slice()[k * nx..(k + 1) * nx];
@@ -893,15 +911,16 @@ impl RiccatiIpm {
     }
 
     fn gather(&mut self, lin: &Linearization) {
-        self.c.gather(lin, self.nx);
+        let (nx, nu) = (D::NX, D::NU);
+        self.c.gather(lin, nx);
         for k in 0..self.n {
-            self.a_sp[k].gather(&lin.a[k]);
-            self.b_sp[k].gather(&lin.b[k]);
-            self.s_sp[k].gather(&lin.s_xu[k]);
-            self.r_sp[k].gather(&lin.r_uu[k]);
+            self.a_sp[k].gather_sized(lin.a[k].as_slice(), (nx, nx));
+            self.b_sp[k].gather_sized(lin.b[k].as_slice(), (nx, nu));
+            self.s_sp[k].gather_sized(lin.s_xu[k].as_slice(), (nx, nu));
+            self.r_sp[k].gather_sized(lin.r_uu[k].as_slice(), (nu, nu));
         }
         for k in 0..=self.n {
-            self.q_sp[k].gather(&lin.q_xx[k]);
+            self.q_sp[k].gather_sized(lin.q_xx[k].as_slice(), (nx, nx));
         }
     }
 
@@ -1161,7 +1180,7 @@ impl RiccatiIpm {
     /// forward sweep on the last factorization ([`RiccatiIpm::has_factorization`]).
     /// Uses the iterations' scratch buffers, which a solve sets anew.
     pub fn gradient_tangent_into(&mut self, k: usize, dq: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
-        let (nx, n) = (self.nx, self.n);
+        let (nx, n) = (D::NX, self.n);
         assert!(self.factored && k <= n && dq.len() == nx && dx.shape() == self.xp.shape() && du.shape() == self.up.shape());
         self.gx.as_mut_slice().fill(0.0);
         self.gu.as_mut_slice().fill(0.0);
@@ -1190,7 +1209,7 @@ impl RiccatiIpm {
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
     pub fn tangent_into(&self, delta: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
-        let (nx, nu, n) = (self.nx, self.nu, self.n);
+        let (nx, nu, n) = (D::NX, D::NU, self.n);
         assert!(self.tangent_ready() && delta.len() == nx && dx.shape() == (nx, n + 1) && du.shape() == (nu, n));
         let (xs, us) = (dx.as_mut_slice(), du.as_mut_slice());
         xs[..nx].copy_from_slice(delta);
@@ -1200,7 +1219,7 @@ impl RiccatiIpm {
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
             let stage = SweepStage { chol: &self.chol[k], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
-            stage.step(xk, None, uk, xn);
+            stage.step((nx, nu), xk, None, uk, xn);
         }
         axpy(1.0, self.x.as_slice(), xs);
         axpy(1.0, self.u.as_slice(), us);
@@ -1237,9 +1256,10 @@ struct SweepStage<'a> {
 impl SweepStage<'_> {
     /// `u_k = -L^-T (r_k + Y x_k)` (the feedforward and the gain in one back
     /// substitution) and `x_{k+1} = d_k + A x_k + B u_k`, with `(r_k, d_k)`
-    /// zero for `None` (a tangent: no gradient, no defect).
-    fn step(&self, xk: &[f64], feedforward: Option<(&[f64], &[f64])>, uk: &mut [f64], xn: &mut [f64]) {
-        let nx = xk.len();
+    /// zero for `None` (a tangent: no gradient, no defect). Inlined, for
+    /// the solver's constant sizes `(nx, nu)`.
+    #[inline(always)]
+    fn step(&self, (nx, nu): (usize, usize), xk: &[f64], feedforward: Option<(&[f64], &[f64])>, uk: &mut [f64], xn: &mut [f64]) {
         match feedforward {
             Some((r, d)) => {
                 uk.copy_from_slice(r);
@@ -1251,7 +1271,7 @@ impl SweepStage<'_> {
             }
         }
         gemv_t_add(self.ylt.as_slice(), nx, xk, uk);
-        solve_lower_t(self.chol, uk);
+        solve_lower_t_sized(self.chol.as_slice(), nu, uk);
         uk.iter_mut().for_each(|v| *v = -*v);
         self.a.mul_vec_add(xk, xn);
         self.b.mul_vec_add(uk, xn);

@@ -56,12 +56,12 @@ impl Builder {
 }
 
 /// What solves the QP of each step.
-enum Engine {
+enum Engine<M: OcpModel> {
     /// Matrices, then a general back end (clarabel).
     Matrix { builder: Builder, backend: Box<dyn QpBackend> },
     /// The stagewise QP straight from the linearization, by the Riccati
     /// interior-point method; `b` holds the rows' right-hand sides.
-    Riccati { ipm: Box<RiccatiIpm>, b: DVector<f64> },
+    Riccati { ipm: Box<RiccatiIpm<M>>, b: DVector<f64> },
 }
 
 /// What one feedback step did.
@@ -146,7 +146,7 @@ pub struct RtiSolver<M: OcpModel> {
     u_upper: DVector<f64>,
     lin: Linearization,
     rows: Rows,
-    engine: Engine,
+    engine: Engine<M>,
     dx0: DVector<f64>,
     dx: DMatrix<f64>,
     du: DMatrix<f64>,
@@ -211,8 +211,6 @@ impl<M: OcpModel> RtiSolver<M> {
             }
             (QpSolverKind::RiccatiIpm, QpForm::Sparse) => Engine::Riccati {
                 ipm: Box::new(RiccatiIpm::new(
-                    nx,
-                    nu,
                     n,
                     &rows,
                     rows.nonzeros::<M>(),
