@@ -485,13 +485,14 @@ impl SparseCols {
     pub fn tr_mul_add(&self, d: &[f64], cols: usize, out: &mut [f64], ld: usize) {
         let nr = self.nrows;
         assert!(ld >= self.ncols && cols > 0 && d.len() >= nr * cols && out.len() >= ld * (cols - 1) + self.ncols);
-        for c in 0..cols {
-            let dc = &d[c * nr..(c + 1) * nr];
-            let oc = &mut out[c * ld..c * ld + self.ncols];
-            for (l, i, v) in self.entries() {
-                // SAFETY: `gather` stores rows below `nrows` (the length of
-                // `dc`) and columns below `ncols` (the length of `oc`).
-                unsafe { *oc.get_unchecked_mut(i) += v * dc.get_unchecked(l) };
+        // Entries outside, columns inside: one pass over the entries, and
+        // for a caller's constant `cols` the inner loop unrolls (the MHE's
+        // update: -2.5% instructions against one pass per column).
+        for (l, i, v) in self.entries() {
+            for c in 0..cols {
+                // SAFETY: `gather` stores rows `l` below `nrows` and columns
+                // `i` below `ncols`; the lengths are asserted above.
+                unsafe { *out.get_unchecked_mut(i + c * ld) += v * d.get_unchecked(l + c * nr) };
             }
         }
     }
