@@ -3,7 +3,9 @@
 # 100 closed-loop steps of the latency command under callgrind, for the RTI
 # split and the advanced-step split (`--advanced-step`: the QP in
 # `prepare_advanced`, a tangent step in the feedback). This valgrind rejects
-# AVX-512, so the binary is built without it, in its own target folder.
+# AVX-512 (and, built for this CPU without it, still stops at an illegal
+# instruction), so the binary is built for the baseline x86-64 (RUSTFLAGS
+# replaces .cargo/config.toml's target-cpu=native), in its own target folder.
 # Prints instructions per step for each phase and its ratio to
 # benches/callgrind_s1.expected; exits with 1 if a phase grew by more than
 # TOLERANCE (default 2%) over it: a regression check to run by hand.
