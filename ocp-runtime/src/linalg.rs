@@ -381,6 +381,66 @@ pub fn all_finite(v: &[f64]) -> bool {
     total == 0.0
 }
 
+/// Columns up to this long are held in registers by the `*_sized` kernels
+/// that accumulate a column (longer ones go through memory).
+const REGISTER_COLUMN: usize = 16;
+
+/// `P -= Y Y'` for column-major `P` (`n x n`) and `Y` (`n x k`). Each
+/// column of `P` is summed in registers over the `k` columns of `Y`, in the
+/// order of `k` column updates by [`axpy`] (the same rounding), instead of
+/// `n k` loads and stores of it (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn syrk_sub_sized(p: &mut [f64], y: &[f64], n: usize, k: usize) {
+    assert!(p.len() >= n * n && y.len() >= n * k);
+    if n > REGISTER_COLUMN {
+        for yc in y[..n * k].chunks_exact(n) {
+            for (j, pj) in p[..n * n].chunks_exact_mut(n).enumerate() {
+                axpy(-yc[j], yc, pj);
+            }
+        }
+        return;
+    }
+    for j in 0..n {
+        let mut acc = [0.0; REGISTER_COLUMN];
+        acc[..n].copy_from_slice(&p[j * n..(j + 1) * n]);
+        for c in 0..k {
+            let yc = &y[c * n..(c + 1) * n];
+            axpy(-yc[j], yc, &mut acc[..n]);
+        }
+        p[j * n..(j + 1) * n].copy_from_slice(&acc[..n]);
+    }
+}
+
+/// `Y L' = S` for `Y` in place (`S` on entry): `Y` is column-major
+/// `n x k`, `L` the lower triangle of a column-major `k x k` slice. Column
+/// `c` of `Y` is summed in registers from the columns before it, in the
+/// order of [`axpy`] updates (see [`syrk_sub_sized`]).
+#[inline(always)]
+pub fn solve_right_lower_t_sized(y: &mut [f64], l: &[f64], n: usize, k: usize) {
+    assert!(y.len() >= n * k && l.len() >= k * k);
+    let mut acc = [0.0; REGISTER_COLUMN];
+    for c in 0..k {
+        let (done, rest) = y.split_at_mut(c * n);
+        let yc = &mut rest[..n];
+        let d = 1.0 / l[c + c * k];
+        if n > REGISTER_COLUMN {
+            for (i, yi) in done.chunks_exact(n).enumerate() {
+                axpy(-l[c + i * k], yi, yc);
+            }
+            yc.iter_mut().for_each(|v| *v *= d);
+            continue;
+        }
+        let acc = &mut acc[..n];
+        acc.copy_from_slice(yc);
+        for (i, yi) in done.chunks_exact(n).enumerate() {
+            axpy(-l[c + i * k], yi, acc);
+        }
+        for (v, a) in yc.iter_mut().zip(acc.iter()) {
+            *v = a * d;
+        }
+    }
+}
+
 /// `y += alpha x`.
 #[inline(always)]
 pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
@@ -392,11 +452,25 @@ pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 /// `y += A x` for a column-major `A` with `rows` rows (`a.len() / rows` columns).
 #[inline(always)]
 pub fn gemv_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    let m = rows.min(y.len());
+    if m > REGISTER_COLUMN {
+        for (col, &xj) in a.chunks_exact(rows).zip(x) {
+            if xj != 0.0 {
+                axpy(xj, col, y);
+            }
+        }
+        return;
+    }
+    // `y` summed in registers, in the same order (see `syrk_sub_sized`).
+    let mut acc = [0.0; REGISTER_COLUMN];
+    let acc = &mut acc[..m];
+    acc.copy_from_slice(&y[..m]);
     for (col, &xj) in a.chunks_exact(rows).zip(x) {
         if xj != 0.0 {
-            axpy(xj, col, y);
+            axpy(xj, col, acc);
         }
     }
+    y[..m].copy_from_slice(acc);
 }
 
 /// `y += A' x` for a column-major `A` with `rows` rows.
@@ -473,8 +547,29 @@ impl SparseCols {
     pub fn left_mul_into(&self, d: &[f64], rows: usize, out: &mut [f64]) {
         assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
         out[..rows * self.ncols].fill(0.0);
+        if rows > REGISTER_COLUMN {
+            for (l, j, v) in self.entries() {
+                axpy(v, &d[l * rows..(l + 1) * rows], &mut out[j * rows..(j + 1) * rows]);
+            }
+            return;
+        }
+        // The entries come column by column (`gather`): each column of
+        // `out` is summed in registers, in the same order, and stored once.
+        let mut acc = [0.0; REGISTER_COLUMN];
+        let acc = &mut acc[..rows];
+        let mut col = None;
         for (l, j, v) in self.entries() {
-            axpy(v, &d[l * rows..(l + 1) * rows], &mut out[j * rows..(j + 1) * rows]);
+            if col != Some(j) {
+                if let Some(c) = col {
+                    out[c * rows..(c + 1) * rows].copy_from_slice(acc);
+                }
+                acc.fill(0.0);
+                col = Some(j);
+            }
+            axpy(v, &d[l * rows..(l + 1) * rows], acc);
+        }
+        if let Some(c) = col {
+            out[c * rows..(c + 1) * rows].copy_from_slice(acc);
         }
     }
 
@@ -521,7 +616,50 @@ impl SparseCols {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DVector;
 
+    /// A dense test matrix with some zeros (the kernels skip them).
+    fn test_matrix(rows: usize, cols: usize, seed: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(rows, cols, |i, j| {
+            let h = (i * 7 + j * 13 + seed * 5) % 11;
+            if h == 0 { 0.0 } else { h as f64 / 3.0 - 1.7 }
+        })
+    }
+
+    #[test]
+    fn register_kernels_match_nalgebra_on_both_paths() {
+        // 12 and 16 columns in registers; 17 and 20 through memory.
+        for (n, k) in [(1, 1), (4, 6), (12, 9), (16, 3), (17, 5), (20, 18)] {
+            let y = test_matrix(n, k, 1);
+            let p0 = test_matrix(n, n, 2);
+            let mut p = p0.clone();
+            syrk_sub_sized(p.as_mut_slice(), y.as_slice(), n, k);
+            assert!((&p - (&p0 - &y * y.transpose())).amax() < 1e-12, "syrk {n} x {k}");
+
+            let l = test_matrix(k, k, 3).lower_triangle() + DMatrix::identity(k, k) * 4.0;
+            let s0 = test_matrix(n, k, 4);
+            let mut sol = s0.clone();
+            solve_right_lower_t_sized(sol.as_mut_slice(), l.as_slice(), n, k);
+            assert!((&sol * l.transpose() - &s0).amax() < 1e-12, "Y L' = S, {n} x {k}");
+
+            let a = test_matrix(n, k, 5);
+            let x = DVector::from_fn(k, |i, _| if i % 3 == 1 { 0.0 } else { i as f64 - 1.5 });
+            let mut yv = DVector::from_fn(n, |i, _| i as f64 * 0.25);
+            let want = &yv + &a * &x;
+            gemv_add(a.as_slice(), n, x.as_slice(), yv.as_mut_slice());
+            assert!((yv - want).amax() < 1e-12, "gemv {n} x {k}");
+
+            // A sparse factor with an empty column between full ones.
+            let mut s = test_matrix(k, k, 6);
+            s.column_mut(k / 2).fill(0.0);
+            let mut sp = SparseCols::new(k, k);
+            sp.gather(&s);
+            let d = test_matrix(n, k, 7);
+            let mut out = DMatrix::from_element(n, k, 9.0);
+            sp.left_mul_into(d.as_slice(), n, out.as_mut_slice());
+            assert!((out - &d * &s).amax() < 1e-12, "D S, {n} x {k}");
+        }
+    }
 
     #[test]
     fn block_copies_match_nalgebra_views() {

@@ -31,7 +31,7 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, set_block_sized, set_block_tr_sized, solve_lower_sized,
+    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, set_block_sized, set_block_tr_sized, solve_lower_sized, solve_right_lower_t_sized, syrk_sub_sized,
     solve_lower_t_sized, SparseCols,
 };
 use crate::model::OcpModel;
@@ -683,27 +683,14 @@ impl<D: StageDims> RiccatiIpm<D> {
             get_block_sized(yt.as_mut_slice(), (nx, nu), h, nz, (0, nx));
             self.a_sp[k].tr_mul_add(self.pb.as_slice(), nu, yt.as_mut_slice(), nx);
             // Y' L' = Se': column c of Y' from the columns before it.
-            let (ls, ys) = (re.as_slice(), yt.as_mut_slice());
-            for c in 0..nu {
-                let (done, rest) = ys.split_at_mut(c * nx);
-                let yc = &mut rest[..nx];
-                for (i, yi) in done.chunks_exact(nx).enumerate() {
-                    axpy(-ls[c + i * nu], yi, yc);
-                }
-                let d = 1.0 / ls[c + c * nu];
-                yc.iter_mut().for_each(|v| *v *= d);
-            }
+            solve_right_lower_t_sized(yt.as_mut_slice(), re.as_slice(), nx, nu);
             if k > 0 || self.free_x0 {
                 self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
                 let pk = &mut head[k];
                 get_block_sized(pk.as_mut_slice(), (nx, nx), h, nz, (0, 0));
                 self.a_sp[k].tr_mul_add(self.pa.as_slice(), nx, pk.as_mut_slice(), nx);
                 let ps = pk.as_mut_slice();
-                for yc in yt.as_slice().chunks_exact(nx) {
-                    for (j, pj) in ps.chunks_exact_mut(nx).enumerate() {
-                        axpy(-yc[j], yc, pj);
-                    }
-                }
+                syrk_sub_sized(ps, yt.as_slice(), nx, nu);
                 // A'PA is symmetric only up to rounding: average the pairs.
                 for j in 0..nx {
                     for i in 0..j {
