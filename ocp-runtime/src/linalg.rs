@@ -491,9 +491,11 @@ pub fn gemv_t_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
 pub struct SparseCols {
     nrows: usize,
     ncols: usize,
-    /// Entries `..nnz` of these hold the nonzeros.
+    /// Entries `..nnz` of these hold the nonzeros, and `at` their
+    /// column-major index.
     row: Vec<usize>,
     col: Vec<usize>,
+    at: Vec<usize>,
     val: Vec<f64>,
     nnz: usize,
 }
@@ -502,7 +504,7 @@ impl SparseCols {
     /// Buffers for an `nrows x ncols` matrix.
     pub fn new(nrows: usize, ncols: usize) -> Self {
         let cap = nrows * ncols;
-        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0 }
+        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], at: vec![0; cap], val: vec![0.0; cap], nnz: 0 }
     }
 
     /// Takes the nonzeros of `m` (same shape).
@@ -516,6 +518,22 @@ impl SparseCols {
     pub fn gather_sized(&mut self, m: &[f64], shape: (usize, usize)) {
         assert!(shape == (self.nrows, self.ncols) && m.len() == shape.0 * shape.1);
         let rows = shape.0;
+        // The pattern seldom changes from one linearization to the next:
+        // where `m` has as many nonzeros as the last gather and each of its
+        // places is still nonzero, the pattern is the same and only the
+        // values are copied. The count vectorizes; the compaction below
+        // carries its write position from entry to entry.
+        let nonzeros = m.iter().fold(0usize, |c, &v| c + (v != 0.0) as usize);
+        if nonzeros == self.nnz {
+            let mut same = true;
+            for (v, &at) in self.val[..self.nnz].iter_mut().zip(&self.at[..self.nnz]) {
+                *v = m[at];
+                same &= *v != 0.0;
+            }
+            if same {
+                return;
+            }
+        }
         // Branch-free compaction: every entry is written at the next free
         // place, which moves on only past a nonzero (half the instructions
         // of a test and three pushes per entry).
@@ -527,6 +545,7 @@ impl SparseCols {
                 unsafe {
                     *self.row.get_unchecked_mut(n) = i;
                     *self.col.get_unchecked_mut(n) = j;
+                    *self.at.get_unchecked_mut(n) = i + j * rows;
                     *self.val.get_unchecked_mut(n) = v;
                 }
                 n += (v != 0.0) as usize;
@@ -659,6 +678,36 @@ mod tests {
             sp.left_mul_into(d.as_slice(), n, out.as_mut_slice());
             assert!((out - &d * &s).amax() < 1e-12, "D S, {n} x {k}");
         }
+    }
+
+    #[test]
+    fn gather_follows_values_and_patterns() {
+        let d = test_matrix(3, 4, 8);
+        let check = |sp: &SparseCols, m: &DMatrix<f64>| {
+            let mut out = DMatrix::zeros(3, 4);
+            sp.left_mul_into(d.as_slice(), 3, out.as_mut_slice());
+            assert_eq!(out, &d * m);
+        };
+        let mut sp = SparseCols::new(4, 4);
+        let mut m = DMatrix::from_fn(4, 4, |i, j| if i == j { 1.0 + i as f64 } else { 0.0 });
+        sp.gather(&m);
+        check(&sp, &m);
+        // Same pattern, new values; then as many nonzeros in other places;
+        // then one more, and one fewer.
+        m *= -2.0;
+        sp.gather(&m);
+        check(&sp, &m);
+        m[(3, 3)] = 0.0;
+        m[(0, 3)] = 5.0;
+        sp.gather(&m);
+        check(&sp, &m);
+        m[(2, 0)] = -1.0;
+        sp.gather(&m);
+        check(&sp, &m);
+        m[(0, 0)] = 0.0;
+        m[(2, 0)] = 0.0;
+        sp.gather(&m);
+        check(&sp, &m);
     }
 
     #[test]
