@@ -381,6 +381,37 @@ pub fn all_finite(v: &[f64]) -> bool {
     total == 0.0
 }
 
+/// The largest `|v_i|` (0 for none; NaN entries are passed over, as by
+/// `f64::max`). Eight running maxima instead of one: each `max` waits for
+/// the last one (4 cycles), and over S1's 1,140 rows that chain was a third
+/// of the residuals' time. Maxima are exact, so the result is the same.
+pub fn max_abs(v: &[f64]) -> f64 {
+    max_lanes(v, v, |x, _| x.abs())
+}
+
+/// The largest `a_i b_i` (0 for none), as [`max_abs`].
+pub fn max_product(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    max_lanes(a, b, |x, y| x * y)
+}
+
+#[inline(always)]
+fn max_lanes(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (xa, xb) in ca.zip(cb) {
+        for ((m, &x), &y) in acc.iter_mut().zip(xa).zip(xb) {
+            *m = m.max(f(x, y));
+        }
+    }
+    let mut m = acc.iter().fold(0.0f64, |m, &x| m.max(x));
+    for (&x, &y) in ra.iter().zip(rb) {
+        m = m.max(f(x, y));
+    }
+    m
+}
+
 /// Columns up to this long are held in registers by the `*_sized` kernels
 /// that accumulate a column (longer ones go through memory).
 const REGISTER_COLUMN: usize = 16;
@@ -708,6 +739,19 @@ mod tests {
         m[(2, 0)] = 0.0;
         sp.gather(&m);
         check(&sp, &m);
+    }
+
+    #[test]
+    fn lane_maxima_match_a_running_maximum() {
+        for len in [0, 1, 7, 8, 9, 23, 64, 1140] {
+            let a: Vec<f64> = (0..len).map(|i| ((i * 37 % 101) as f64 - 50.0) * 1.5f64.powi((i % 7) as i32)).collect();
+            let b: Vec<f64> = (0..len).map(|i| (i % 13) as f64 - 4.0).collect();
+            assert_eq!(max_abs(&a), a.iter().fold(0.0f64, |m, x| m.max(x.abs())), "{len}");
+            let want = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max(x * y));
+            assert_eq!(max_product(&a, &b), want, "{len}");
+        }
+        // NaN entries are passed over, as by f64::max.
+        assert_eq!(max_abs(&[1.0, f64::NAN, -3.0, 2.0, 0.0, 0.0, 0.0, 0.0, f64::NAN]), 3.0);
     }
 
     #[test]

@@ -31,7 +31,7 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, set_block_sized, set_block_tr_sized, solve_lower_sized, solve_right_lower_t_sized, syrk_sub_sized,
+    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, set_block_sized, set_block_tr_sized, solve_lower_sized, solve_right_lower_t_sized, syrk_sub_sized, max_abs, max_product,
     solve_lower_t_sized, SparseCols,
 };
 use crate::model::OcpModel;
@@ -842,11 +842,10 @@ impl<D: StageDims> RiccatiIpm<D> {
             self.g0s[j] = self.slack_l2[j] * self.s[j] + 0.5 * self.slack_l1[j];
         }
         self.apply_c(false);
-        let mut rp: f64 = 0.0;
         for r in 0..self.rp.len() {
             self.rp[r] = self.cz[r] + self.t[r] - b[r];
-            rp = rp.max(self.rp[r].abs());
         }
+        let rp = max_abs(&self.rp);
         // Stationarity with the rows: g0 + C' lambda (x_0 is not a variable).
         copy_matrix(&mut self.gx, &self.g0x);
         copy_matrix(&mut self.gu, &self.g0u);
@@ -857,8 +856,8 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
         self.c.apply_tr(&self.lam, gx, gu);
         let first = if self.free_x0 { 0 } else { 1 };
-        let stat = amax(&gx[first * nx..]).max(amax(gu)).max(amax(&self.sp));
-        (stat, amax(self.re.as_slice()), rp)
+        let stat = max_abs(&gx[first * nx..]).max(max_abs(gu)).max(max_abs(&self.sp));
+        (stat, max_abs(self.re.as_slice()), rp)
     }
 
     /// The row parts of a Newton direction from `CΔz`: `dt = -r_p - C dz`,
@@ -1029,7 +1028,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             self.iterations = it as u32;
             let (stat, rdyn, rprim) = self.residuals(lin, b);
             let mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
-            let scale = 1.0 + lin.q_x.amax().max(lin.r_u.amax());
+            let scale = 1.0 + max_abs(lin.q_x.as_slice()).max(max_abs(lin.r_u.as_slice()));
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
             // at tight tolerances ask it for less than the rest, but never
             // for less than 1e-6 relative (at 1e-6 a looser stationarity
@@ -1041,7 +1040,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             // brings them within 1.3e-5 for 4% more iterations. At tight
             // tolerances the mean bounds it already (below 1e-8 for up to
             // 1,000 rows at 1e-11), and the results of S5-S7 stand as they were.
-            let mu_max = self.t.iter().zip(&self.lam).fold(0.0f64, |a, (t, l)| a.max(t * l));
+            let mu_max = max_product(&self.t, &self.lam);
             let comp_ok = mu < tol && mu_max < tol.max(1e-8);
             if stat < stat_tol && rdyn < tol && rprim < tol && comp_ok {
                 self.status = IpmStatus::Solved;
@@ -1064,7 +1063,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.status = IpmStatus::Failed;
                 return self.status;
             }
-            if m > 0 && amax(&self.lam) > 1e14 {
+            if m > 0 && max_abs(&self.lam) > 1e14 {
                 self.status = IpmStatus::Infeasible;
                 return self.status;
             }
@@ -1312,11 +1311,6 @@ fn slack_pair(upper: &[Option<usize>], lower: &[Option<usize>], j: usize, v: &[f
     (upper[j].map_or(0.0, |r| v[r]), lower[j].map_or(0.0, |r| v[r]))
 }
 
-/// Largest absolute entry (0 for none).
-#[inline]
-fn amax(v: &[f64]) -> f64 {
-    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
-}
 
 /// Largest `a` in (0, 1e12] with `v + a dv >= 0`. Divides only where the
 /// step shrinks (`v + a dv < 0` at the current `a`), a few rows of many.
