@@ -31,8 +31,8 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, set_block_sized, set_block_tr_sized, solve_lower_sized, solve_right_lower_t_sized, syrk_sub_sized, max_abs, max_product,
-    solve_lower_t_sized, SparseCols,
+    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, max_abs, max_product, set_block_sized,
+    set_block_tr_sized, solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized, syrk_sub_sized, SparseCols,
 };
 use crate::model::OcpModel;
 use crate::rti::{Linearization, Row, RowKind, Rows};
