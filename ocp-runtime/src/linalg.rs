@@ -142,23 +142,67 @@ pub fn spd_inverse_in_place(a: &mut DMatrix<f64>, work: &mut DMatrix<f64>) -> bo
     spd_inverse_sized(a.as_mut_slice(), work.as_mut_slice(), n)
 }
 
-/// [`spd_inverse_in_place`] on column-major `n x n` slices (see [`cholesky_sized`]).
+/// [`spd_inverse_in_place`] on column-major `n x n` slices (see
+/// [`cholesky_sized`]): `A^-1 = L^-T L^-1` from the explicit inverse of the
+/// Cholesky factor, with `n` divisions. Solving `L L' x = e_j` column by
+/// column took `2 n^2`, each waiting on the one before (a division takes
+/// 14 cycles or more): the MHE's covariance pass, two 4 x 4 inverses per
+/// stage, was an eighth of an update. Exactly symmetric.
 #[inline(always)]
 pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
-    // On slices: nalgebra's copies, identity fill and `(i, j)` indexing
-    // went entry by entry (the MHE's 4 x 4 inverses: 3.2k instructions each).
     let (s, work) = (&mut s[..n * n], &mut work[..n * n]);
     work.copy_from_slice(s);
     if !cholesky_sized(work, n) {
         return false;
     }
-    s.fill(0.0);
-    for (c, col) in s.chunks_exact_mut(n.max(1)).enumerate() {
-        col[c] = 1.0;
-        solve_lower_sized(work, n, col);
-        solve_lower_t_sized(work, n, col);
+    if n > REGISTER_COLUMN {
+        s.fill(0.0);
+        for (c, col) in s.chunks_exact_mut(n.max(1)).enumerate() {
+            col[c] = 1.0;
+            solve_lower_sized(work, n, col);
+            solve_lower_t_sized(work, n, col);
+        }
+        symmetrize(s, n);
+        return true;
     }
-    // Exactly symmetric.
+    let mut inv_d = [0.0; REGISTER_COLUMN];
+    for (i, d) in inv_d[..n].iter_mut().enumerate() {
+        *d = 1.0 / work[i + i * n];
+    }
+    // M = L^-1 (lower triangle of `s`), column by column.
+    for j in 0..n {
+        s[j + j * n] = inv_d[j];
+        for i in j + 1..n {
+            let mut acc = 0.0;
+            for k in j..i {
+                acc += work[i + k * n] * s[k + j * n];
+            }
+            s[i + j * n] = -acc * inv_d[i];
+        }
+    }
+    // A^-1 = M' M: its lower triangle into `work` (the factor is no longer
+    // needed), then both triangles of `s`.
+    for j in 0..n {
+        for i in j..n {
+            let mut acc = 0.0;
+            for k in i..n {
+                acc += s[k + i * n] * s[k + j * n];
+            }
+            work[i + j * n] = acc;
+        }
+    }
+    for j in 0..n {
+        for i in j..n {
+            let v = work[i + j * n];
+            s[i + j * n] = v;
+            s[j + i * n] = v;
+        }
+    }
+    true
+}
+
+/// Averages `s` (column-major `n x n`) with its transpose.
+fn symmetrize(s: &mut [f64], n: usize) {
     for i in 0..n {
         for j in 0..i {
             let v = 0.5 * (s[i + j * n] + s[j + i * n]);
@@ -166,7 +210,6 @@ pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
             s[j + i * n] = v;
         }
     }
-    true
 }
 
 /// `c = a b + beta c` for column-major slices: `a` is `m x k`, `b` is
@@ -802,6 +845,22 @@ mod tests {
         let x = r.solve_upper_triangular(&rhs.rows(0, 3).into_owned()).unwrap();
         let x_ref = (b.transpose() * &b).cholesky().unwrap().solve(&(b.transpose() * want_rhs));
         assert!((x - x_ref).amax() < 1e-10);
+    }
+
+    #[test]
+    fn spd_inverse_on_both_paths() {
+        for n in [1, 4, 9, 16, 17, 20] {
+            let b = test_matrix(n + 2, n, 9);
+            let spd = b.transpose() * &b + DMatrix::identity(n, n);
+            let mut inv = spd.clone();
+            let mut work = DMatrix::zeros(n, n);
+            assert!(spd_inverse_in_place(&mut inv, &mut work));
+            assert!((&inv * &spd - DMatrix::<f64>::identity(n, n)).amax() < 1e-10, "{n}");
+            assert_eq!(inv, inv.transpose(), "{n}");
+            let mut indefinite = spd.clone();
+            indefinite[(n - 1, n - 1)] = -1.0;
+            assert!(!spd_inverse_in_place(&mut indefinite, &mut work), "{n}");
+        }
     }
 
     #[test]
