@@ -185,6 +185,11 @@ struct RowMatrix {
     val: Vec<f64>,
     sign: Vec<f64>,
     source: Vec<Source>,
+    /// The rows whose coefficients come from the linearization (path and
+    /// terminal constraints); a bound's or a slack's never change, so after
+    /// the first gather only these are taken (most of S1's rows are bounds).
+    varying_rows: Vec<usize>,
+    gathered_once: bool,
     /// Storage lengths of `x` and `u`, which the offsets index.
     x_len: usize,
     u_len: usize,
@@ -197,6 +202,8 @@ struct Flat {
     off: Vec<usize>,
     /// Index into `RowMatrix::val`, for the gather.
     entry: Vec<usize>,
+    /// The places of this list whose row is a varying one.
+    varying: Vec<usize>,
     val: Vec<f64>,
 }
 
@@ -293,7 +300,29 @@ impl RowMatrix {
 
     /// Takes the coefficients of the linearization.
     fn gather(&mut self, lin: &Linearization, nx: usize) {
-        for r in 0..self.sign.len() {
+        if !self.gathered_once {
+            self.gathered_once = true;
+            self.gather_rows(lin, nx, 0..self.sign.len());
+            for flat in [&mut self.flat_x, &mut self.flat_u] {
+                for (v, &e) in flat.val.iter_mut().zip(&flat.entry) {
+                    *v = self.val[e];
+                }
+            }
+            return;
+        }
+        let varying = std::mem::take(&mut self.varying_rows);
+        self.gather_rows(lin, nx, varying.iter().copied());
+        self.varying_rows = varying;
+        for flat in [&mut self.flat_x, &mut self.flat_u] {
+            for &p in &flat.varying {
+                flat.val[p] = self.val[flat.entry[p]];
+            }
+        }
+    }
+
+    /// Takes the coefficients of `rows` from the linearization.
+    fn gather_rows(&mut self, lin: &Linearization, nx: usize, rows: impl Iterator<Item = usize>) {
+        for r in rows {
             let sg = self.sign[r];
             for e in self.ptr[r]..self.ptr[r + 1] {
                 let j = self.col[e];
@@ -304,11 +333,6 @@ impl RowMatrix {
                     Source::Terminal { i } => lin.g_n_x[(i, j)],
                     Source::Nothing => 0.0,
                 };
-            }
-        }
-        for flat in [&mut self.flat_x, &mut self.flat_u] {
-            for (v, &e) in flat.val.iter_mut().zip(&flat.entry) {
-                *v = self.val[e];
             }
         }
     }
@@ -516,10 +540,15 @@ impl<D: StageDims> RiccatiIpm<D> {
         let shift_src = shift_map(rows, n);
         let rows_see_x0 = (0..m).any(|r| off[ptr[r]..mid[r]].iter().any(|&o| o < nx));
         let nnz = col.len();
+        let varies = |r: usize| matches!(source[r], Source::Path { .. } | Source::Terminal { .. });
+        let varying_rows: Vec<usize> = (0..m).filter(|&r| varies(r)).collect();
         let (mut flat_x, mut flat_u) = (Flat::default(), Flat::default());
         for r in 0..m {
             for e in ptr[r]..ptr[r + 1] {
                 let flat = if e < mid[r] { &mut flat_x } else { &mut flat_u };
+                if varies(r) {
+                    flat.varying.push(flat.row.len());
+                }
                 flat.row.push(r);
                 flat.off.push(off[e]);
                 flat.entry.push(e);
@@ -539,6 +568,8 @@ impl<D: StageDims> RiccatiIpm<D> {
             off,
             val: vec![0.0; nnz],
             sign: rows.rows.iter().map(|row| if row.upper { 1.0 } else { -1.0 }).collect(),
+            varying_rows,
+            gathered_once: false,
             source,
         };
         let mats = |r: usize, c: usize, count: usize| (0..count).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
