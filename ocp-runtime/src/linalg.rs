@@ -144,10 +144,10 @@ pub fn spd_inverse_in_place(a: &mut DMatrix<f64>, work: &mut DMatrix<f64>) -> bo
 
 /// [`spd_inverse_in_place`] on column-major `n x n` slices (see
 /// [`cholesky_sized`]): `A^-1 = L^-T L^-1` from the explicit inverse of the
-/// Cholesky factor, with `n` divisions. Solving `L L' x = e_j` column by
-/// column took `2 n^2`, each waiting on the one before (a division takes
-/// 14 cycles or more): the MHE's covariance pass, two 4 x 4 inverses per
-/// stage, was an eighth of an update. Exactly symmetric.
+/// Cholesky factor, with `n` divisions where solving `L L' x = e_j` column
+/// by column took `2 n^2`, and exactly symmetric (the MHE's covariance
+/// pass, two 4 x 4 inverses per stage: -11% instructions, -2 to 3% of an
+/// update's time).
 #[inline(always)]
 pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
     let (s, work) = (&mut s[..n * n], &mut work[..n * n]);
@@ -201,8 +201,10 @@ pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
     true
 }
 
-/// Averages `s` (column-major `n x n`) with its transpose.
-fn symmetrize(s: &mut [f64], n: usize) {
+/// Averages `s` (column-major `n x n`) with its transpose (see
+/// [`cholesky_sized`]).
+#[inline(always)]
+pub fn symmetrize(s: &mut [f64], n: usize) {
     for i in 0..n {
         for j in 0..i {
             let v = 0.5 * (s[i + j * n] + s[j + i * n]);

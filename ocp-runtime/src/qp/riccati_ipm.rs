@@ -32,7 +32,8 @@
 
 use crate::linalg::{
     axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, max_abs, max_product, set_block_sized,
-    set_block_tr_sized, solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized, syrk_sub_sized, SparseCols,
+    set_block_tr_sized, solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized, symmetrize, syrk_sub_sized,
+    SparseCols,
 };
 use crate::model::OcpModel;
 use crate::rti::{Linearization, Row, RowKind, Rows};
@@ -302,7 +303,9 @@ impl RowMatrix {
     fn gather(&mut self, lin: &Linearization, nx: usize) {
         if !self.gathered_once {
             self.gathered_once = true;
-            self.gather_rows(lin, nx, 0..self.sign.len());
+            for r in 0..self.sign.len() {
+                self.gather_row(lin, nx, r);
+            }
             for flat in [&mut self.flat_x, &mut self.flat_u] {
                 for (v, &e) in flat.val.iter_mut().zip(&flat.entry) {
                     *v = self.val[e];
@@ -310,9 +313,9 @@ impl RowMatrix {
             }
             return;
         }
-        let varying = std::mem::take(&mut self.varying_rows);
-        self.gather_rows(lin, nx, varying.iter().copied());
-        self.varying_rows = varying;
+        for p in 0..self.varying_rows.len() {
+            self.gather_row(lin, nx, self.varying_rows[p]);
+        }
         for flat in [&mut self.flat_x, &mut self.flat_u] {
             for &p in &flat.varying {
                 flat.val[p] = self.val[flat.entry[p]];
@@ -320,20 +323,18 @@ impl RowMatrix {
         }
     }
 
-    /// Takes the coefficients of `rows` from the linearization.
-    fn gather_rows(&mut self, lin: &Linearization, nx: usize, rows: impl Iterator<Item = usize>) {
-        for r in rows {
-            let sg = self.sign[r];
-            for e in self.ptr[r]..self.ptr[r + 1] {
-                let j = self.col[e];
-                self.val[e] = sg * match self.source[r] {
-                    Source::Unit => 1.0,
-                    Source::Path { k, i } if j < nx => lin.g_x[k][(i, j)],
-                    Source::Path { k, i } => lin.g_u[k][(i, j - nx)],
-                    Source::Terminal { i } => lin.g_n_x[(i, j)],
-                    Source::Nothing => 0.0,
-                };
-            }
+    /// Takes the coefficients of row `r` from the linearization.
+    fn gather_row(&mut self, lin: &Linearization, nx: usize, r: usize) {
+        let sg = self.sign[r];
+        for e in self.ptr[r]..self.ptr[r + 1] {
+            let j = self.col[e];
+            self.val[e] = sg * match self.source[r] {
+                Source::Unit => 1.0,
+                Source::Path { k, i } if j < nx => lin.g_x[k][(i, j)],
+                Source::Path { k, i } => lin.g_u[k][(i, j - nx)],
+                Source::Terminal { i } => lin.g_n_x[(i, j)],
+                Source::Nothing => 0.0,
+            };
         }
     }
 }
@@ -723,13 +724,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 let ps = pk.as_mut_slice();
                 syrk_sub_sized(ps, yt.as_slice(), nx, nu);
                 // A'PA is symmetric only up to rounding: average the pairs.
-                for j in 0..nx {
-                    for i in 0..j {
-                        let v = 0.5 * (ps[i + j * nx] + ps[j + i * nx]);
-                        ps[i + j * nx] = v;
-                        ps[j + i * nx] = v;
-                    }
-                }
+                symmetrize(ps, nx);
             }
         }
         if self.free_x0 {
