@@ -128,12 +128,6 @@ pub fn cholesky_sized(a: &mut [f64], n: usize) -> bool {
     true
 }
 
-/// Solves `L L' x = b` in place, `L` from [`cholesky_in_place`].
-pub fn solve_lower_upper(l: &DMatrix<f64>, x: &mut [f64]) {
-    solve_lower(l, x);
-    solve_lower_t(l, x);
-}
-
 /// Inverts a symmetric positive definite `a` in place, with `work` (same
 /// size) as scratch; false (and `a` unspecified) if it is not positive definite.
 pub fn spd_inverse_in_place(a: &mut DMatrix<f64>, work: &mut DMatrix<f64>) -> bool {
@@ -293,12 +287,7 @@ where
 }
 
 /// Solves `L x = b` in place (forward substitution), `L` the lower
-/// triangle of `l` from [`cholesky_in_place`].
-pub fn solve_lower(l: &DMatrix<f64>, x: &mut [f64]) {
-    solve_lower_sized(l.as_slice(), l.nrows(), x);
-}
-
-/// [`solve_lower`] with `L` as a column-major `n x n` slice (see [`cholesky_sized`]).
+/// triangle of a column-major `n x n` slice from [`cholesky_sized`].
 #[inline(always)]
 pub fn solve_lower_sized(ls: &[f64], n: usize, x: &mut [f64]) {
     assert!(ls.len() >= n * n && x.len() >= n);
@@ -307,7 +296,7 @@ pub fn solve_lower_sized(ls: &[f64], n: usize, x: &mut [f64]) {
         x[j] = xj;
         if xj != 0.0 {
             // Column j below the diagonal: contiguous. Unchecked, as in
-            // `solve_lower_t`.
+            // `solve_lower_t_sized`.
             for i in j + 1..n {
                 // SAFETY: j < i < n, and both lengths are asserted above.
                 unsafe { *x.get_unchecked_mut(i) -= ls.get_unchecked(i + j * n) * xj };
@@ -316,12 +305,8 @@ pub fn solve_lower_sized(ls: &[f64], n: usize, x: &mut [f64]) {
     }
 }
 
-/// Solves `L' x = b` in place (back substitution), `L` as in [`solve_lower`].
-pub fn solve_lower_t(l: &DMatrix<f64>, x: &mut [f64]) {
-    solve_lower_t_sized(l.as_slice(), l.nrows(), x);
-}
-
-/// [`solve_lower_t`] with `L` as a column-major `n x n` slice (see [`cholesky_sized`]).
+/// Solves `L' x = b` in place (back substitution), `L` as in
+/// [`solve_lower_sized`].
 #[inline(always)]
 pub fn solve_lower_t_sized(ls: &[f64], n: usize, x: &mut [f64]) {
     assert!(ls.len() >= n * n && x.len() >= n);
@@ -353,16 +338,10 @@ pub fn copy_matrix(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
     dst.as_mut_slice().copy_from_slice(src.as_slice());
 }
 
-/// `dst[r0.., c0..] = src` for column-major blocks, column by column
-/// (nalgebra's view copies go entry by entry through the strides).
-pub fn set_block(dst: &mut DMatrix<f64>, at: (usize, usize), src: &DMatrix<f64>) {
-    let (ld, shape) = (dst.nrows(), src.shape());
-    assert!(at.1 + shape.1 <= dst.ncols());
-    set_block_sized(dst.as_mut_slice(), ld, at, src.as_slice(), shape);
-}
-
-/// [`set_block`] on column-major slices: `src` (`rows x cols`) into `dst`
-/// (leading dimension `ld`) at `(r0, c0)` (see [`cholesky_sized`]).
+/// `dst[r0.., c0..] = src` for column-major slices, column by column:
+/// `src` (`rows x cols`) into `dst` (leading dimension `ld`) at `(r0, c0)`
+/// (see [`cholesky_sized`]; nalgebra's view copies go entry by entry
+/// through the strides).
 #[inline(always)]
 pub fn set_block_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), src: &[f64], (rows, cols): (usize, usize)) {
     assert!(r0 + rows <= ld && src.len() >= rows * cols && dst.len() >= ld * (c0 + cols));
@@ -372,14 +351,7 @@ pub fn set_block_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), src
     }
 }
 
-/// `dst[r0.., c0..] = src'` for column-major blocks.
-pub fn set_block_tr(dst: &mut DMatrix<f64>, at: (usize, usize), src: &DMatrix<f64>) {
-    let (ld, shape) = (dst.nrows(), src.shape());
-    assert!(at.1 + shape.0 <= dst.ncols());
-    set_block_tr_sized(dst.as_mut_slice(), ld, at, src.as_slice(), shape);
-}
-
-/// [`set_block_tr`] on column-major slices (see [`set_block_sized`]).
+/// `dst[r0.., c0..] = src'`, as [`set_block_sized`].
 #[inline(always)]
 pub fn set_block_tr_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), src: &[f64], (rows, cols): (usize, usize)) {
     assert!(r0 + cols <= ld && src.len() >= rows * cols && dst.len() >= ld * (c0 + rows));
@@ -390,14 +362,9 @@ pub fn set_block_tr_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), 
     }
 }
 
-/// `dst = src[r0.., c0..]` of `dst`'s shape, column by column.
-pub fn get_block(dst: &mut DMatrix<f64>, src: &DMatrix<f64>, at: (usize, usize)) {
-    let shape = dst.shape();
-    get_block_sized(dst.as_mut_slice(), shape, src.as_slice(), src.nrows(), at);
-}
-
-/// [`get_block`] on column-major slices: `dst` (`rows x cols`) from `src`
-/// (leading dimension `ld`) at `(r0, c0)` (see [`cholesky_sized`]).
+/// `dst = src[r0.., c0..]` for column-major slices, column by column:
+/// `dst` (`rows x cols`) from `src` (leading dimension `ld`) at `(r0, c0)`
+/// (see [`cholesky_sized`]).
 #[inline(always)]
 pub fn get_block_sized(dst: &mut [f64], (rows, cols): (usize, usize), src: &[f64], ld: usize, (r0, c0): (usize, usize)) {
     assert!(r0 + rows <= ld && dst.len() >= rows * cols && src.len() >= ld * (c0 + cols));
@@ -804,14 +771,14 @@ mod tests {
         let src = DMatrix::from_fn(3, 2, |i, j| (i * 10 + j) as f64);
         let mut dst = DMatrix::from_element(6, 5, -1.0);
         let mut want = dst.clone();
-        set_block(&mut dst, (2, 1), &src);
+        set_block_sized(dst.as_mut_slice(), 6, (2, 1), src.as_slice(), (3, 2));
         want.view_mut((2, 1), (3, 2)).copy_from(&src);
         assert_eq!(dst, want);
-        set_block_tr(&mut dst, (4, 2), &src);
+        set_block_tr_sized(dst.as_mut_slice(), 6, (4, 2), src.as_slice(), (3, 2));
         want.view_mut((4, 2), (2, 3)).tr_copy_from(&src);
         assert_eq!(dst, want);
         let mut got = DMatrix::zeros(2, 3);
-        get_block(&mut got, &want, (3, 1));
+        get_block_sized(got.as_mut_slice(), (2, 3), want.as_slice(), 6, (3, 1));
         assert_eq!(got, want.view((3, 1), (2, 3)).into_owned());
     }
 
@@ -906,8 +873,8 @@ mod tests {
         assert!(cholesky_in_place(&mut l));
         let rhs = [1.0, -2.0, 0.5, 3.0];
         let mut v = rhs;
-        solve_lower(&l, &mut v);
-        solve_lower_t(&l, &mut v);
+        solve_lower_sized(l.as_slice(), 4, &mut v);
+        solve_lower_t_sized(l.as_slice(), 4, &mut v);
         let want = spd.clone().cholesky().unwrap().solve(&nalgebra::DVector::from_column_slice(&rhs));
         assert!((nalgebra::DVector::from_column_slice(&v) - want).amax() < 1e-12);
         let mut g = nalgebra::DVector::zeros(6);
