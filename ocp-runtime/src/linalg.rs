@@ -534,11 +534,9 @@ pub fn gemv_t_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
 pub struct SparseCols {
     nrows: usize,
     ncols: usize,
-    /// Entries `..nnz` of these hold the nonzeros, and `at` their
-    /// column-major index.
+    /// Entries `..nnz` of these hold the nonzeros.
     row: Vec<usize>,
     col: Vec<usize>,
-    at: Vec<usize>,
     val: Vec<f64>,
     nnz: usize,
 }
@@ -547,7 +545,7 @@ impl SparseCols {
     /// Buffers for an `nrows x ncols` matrix.
     pub fn new(nrows: usize, ncols: usize) -> Self {
         let cap = nrows * ncols;
-        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], at: vec![0; cap], val: vec![0.0; cap], nnz: 0 }
+        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0 }
     }
 
     /// Takes the nonzeros of `m` (same shape).
@@ -569,8 +567,9 @@ impl SparseCols {
         let nonzeros = m.iter().fold(0usize, |c, &v| c + (v != 0.0) as usize);
         if nonzeros == self.nnz {
             let mut same = true;
-            for (v, &at) in self.val[..self.nnz].iter_mut().zip(&self.at[..self.nnz]) {
-                *v = m[at];
+            let places = self.row[..self.nnz].iter().zip(&self.col[..self.nnz]);
+            for (v, (&i, &j)) in self.val[..self.nnz].iter_mut().zip(places) {
+                *v = m[i + j * rows];
                 same &= *v != 0.0;
             }
             if same {
@@ -588,7 +587,6 @@ impl SparseCols {
                 unsafe {
                     *self.row.get_unchecked_mut(n) = i;
                     *self.col.get_unchecked_mut(n) = j;
-                    *self.at.get_unchecked_mut(n) = i + j * rows;
                     *self.val.get_unchecked_mut(n) = v;
                 }
                 n += (v != 0.0) as usize;
