@@ -15,20 +15,31 @@ use ocp_runtime::{OcpModel, RtiSolver};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
+/// Criterion runs a benchmark's routine only when its name passes the
+/// filter, so each solver is built on its routine's first call: a filtered
+/// run (`-- s1/sparse-riccati/feedback`) sets up only what it measures,
+/// not every group's clarabel solvers.
+fn built<T>(cell: &mut Option<T>, make: impl FnOnce() -> T) -> &mut T {
+    cell.get_or_insert_with(make)
+}
+
 fn phases<M: OcpModel>(c: &mut Criterion, name: &str, path: &str, make: impl Fn() -> (RtiSolver<M>, Vec<f64>)) {
     let mut g = c.benchmark_group(format!("{name}/{path}"));
     g.sample_size(30).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
-    let (mut s, x) = make();
-    g.bench_function("prepare", |b| b.iter(|| s.prepare().unwrap()));
-    let (mut s, x2) = make();
-    let _ = x;
+    let mut cell = None;
+    g.bench_function("prepare", |b| {
+        let (s, _) = built(&mut cell, &make);
+        b.iter(|| s.prepare().unwrap())
+    });
+    let mut cell = None;
     g.bench_function("feedback", |b| {
+        let (s, x) = built(&mut cell, &make);
         b.iter_custom(|iters| {
             let mut total = Duration::ZERO;
             for _ in 0..iters {
                 s.prepare().unwrap();
                 let t = Instant::now();
-                black_box(s.feedback(&x2).unwrap());
+                black_box(s.feedback(x).unwrap());
                 total += t.elapsed();
             }
             total
@@ -37,14 +48,15 @@ fn phases<M: OcpModel>(c: &mut Criterion, name: &str, path: &str, make: impl Fn(
     // The phases inside those two, from the solver's own timers: the model
     // and its Jacobians, the QP's assembly (condensing, or the IPM's start
     // point and first factorization), and the QP solve.
-    let (mut s, x3) = make();
+    let mut cell = None;
     let mut inner = |name: &str, pick: fn(&ocp_runtime::Timings) -> Duration| {
         g.bench_function(name, |b| {
+            let (s, x) = built(&mut cell, &make);
             b.iter_custom(|iters| {
                 let mut total = Duration::ZERO;
                 for _ in 0..iters {
                     s.prepare().unwrap();
-                    black_box(s.feedback(&x3).unwrap());
+                    black_box(s.feedback(x).unwrap());
                     total += pick(&s.timings());
                 }
                 total
@@ -54,21 +66,28 @@ fn phases<M: OcpModel>(c: &mut Criterion, name: &str, path: &str, make: impl Fn(
     inner("linearize", |t| t.linearize);
     inner("assemble", |t| t.condense);
     inner("qp", |t| t.qp);
-    let (mut s, _) = make();
-    g.bench_function("shift", |b| b.iter(|| s.shift()));
+    let mut cell = None;
+    g.bench_function("shift", |b| {
+        let (s, _) = built(&mut cell, &make);
+        b.iter(|| s.shift())
+    });
     // The advanced-step split (Riccati IPM only): the preparation with the
     // QP solved at a predicted state, and the feedback's tangent step to a
     // state 1e-3 away from it.
-    let (mut s, x4) = make();
-    if s.prepare_advanced(&x4).is_ok() {
-        g.bench_function("prepare-advanced", |b| b.iter(|| s.prepare_advanced(&x4).unwrap()));
-        let measured: Vec<f64> = x4.iter().map(|v| v + 1e-3).collect();
-        let (mut s, _) = make();
+    if path == "sparse-riccati" {
+        let mut cell = None;
+        g.bench_function("prepare-advanced", |b| {
+            let (s, x) = built(&mut cell, &make);
+            b.iter(|| s.prepare_advanced(x).unwrap())
+        });
+        let mut cell = None;
         g.bench_function("feedback-advanced", |b| {
+            let (s, x) = built(&mut cell, &make);
+            let measured: Vec<f64> = x.iter().map(|v| v + 1e-3).collect();
             b.iter_custom(|iters| {
                 let mut total = Duration::ZERO;
                 for _ in 0..iters {
-                    s.prepare_advanced(&x4).unwrap();
+                    s.prepare_advanced(x).unwrap();
                     let t = Instant::now();
                     black_box(s.feedback(&measured).unwrap());
                     total += t.elapsed();
@@ -83,25 +102,30 @@ fn phases<M: OcpModel>(c: &mut Criterion, name: &str, path: &str, make: impl Fn(
 fn mhe_update<M: OcpModel>(c: &mut Criterion, name: &str) {
     let mut g = c.benchmark_group(name);
     g.sample_size(30).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
-    let (mut m, y, u) = mhe::<M>(40);
-    g.bench_function("update", |b| b.iter(|| black_box(m.update(Some(&y), Some(&u)).unwrap())));
+    let mut cell = None;
+    g.bench_function("update", |b| {
+        let (m, y, u) = built(&mut cell, || mhe::<M>(40));
+        b.iter(|| black_box(m.update(Some(y), Some(u)).unwrap()))
+    });
     // The split update: its first half with the input reading, and its
     // second, the tangent step to a measurement 1 cm / 0.01 rad away from
     // the prediction.
-    let (mut m, y, u) = mhe::<M>(40);
+    let mut cell = None;
     g.bench_function("prepare-update", |b| {
+        let (m, y, u) = built(&mut cell, || mhe::<M>(40));
         b.iter(|| {
-            m.prepare_update(Some(&u)).unwrap();
-            black_box(m.finish_update(Some(&y)).unwrap())
+            m.prepare_update(Some(u)).unwrap();
+            black_box(m.finish_update(Some(y)).unwrap())
         })
     });
-    let off = [y[0] + 0.01, y[1] + 0.01, y[2] - 0.01];
-    let (mut m, _, u) = mhe::<M>(40);
+    let mut cell = None;
     g.bench_function("finish-update", |b| {
+        let (m, y, u) = built(&mut cell, || mhe::<M>(40));
+        let off = [y[0] + 0.01, y[1] + 0.01, y[2] - 0.01];
         b.iter_custom(|iters| {
             let mut total = Duration::ZERO;
             for _ in 0..iters {
-                m.prepare_update(Some(&u)).unwrap();
+                m.prepare_update(Some(u)).unwrap();
                 let t = Instant::now();
                 black_box(m.finish_update(Some(&off)).unwrap());
                 total += t.elapsed();
