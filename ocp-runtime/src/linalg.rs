@@ -117,12 +117,14 @@ pub fn cholesky_sized(a: &mut [f64], n: usize) -> bool {
         }
         let d = d.sqrt();
         a[j + j * n] = d;
+        // One division per column, not per entry.
+        let inv_d = 1.0 / d;
         for i in j + 1..n {
             let mut v = a[i + j * n];
             for k in 0..j {
                 v -= a[i + k * n] * a[j + k * n];
             }
-            a[i + j * n] = v / d;
+            a[i + j * n] = v * inv_d;
         }
     }
     true
@@ -149,29 +151,18 @@ pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
     if !cholesky_sized(work, n) {
         return false;
     }
-    if n > REGISTER_COLUMN {
-        s.fill(0.0);
-        for (c, col) in s.chunks_exact_mut(n.max(1)).enumerate() {
-            col[c] = 1.0;
-            solve_lower_sized(work, n, col);
-            solve_lower_t_sized(work, n, col);
-        }
-        symmetrize(s, n);
-        return true;
+    // M = L^-1 (lower triangle of `s`): its diagonal first (the
+    // reciprocals of L's), then column by column.
+    for i in 0..n {
+        s[i + i * n] = 1.0 / work[i + i * n];
     }
-    let mut inv_d = [0.0; REGISTER_COLUMN];
-    for (i, d) in inv_d[..n].iter_mut().enumerate() {
-        *d = 1.0 / work[i + i * n];
-    }
-    // M = L^-1 (lower triangle of `s`), column by column.
     for j in 0..n {
-        s[j + j * n] = inv_d[j];
         for i in j + 1..n {
             let mut acc = 0.0;
             for k in j..i {
                 acc += work[i + k * n] * s[k + j * n];
             }
-            s[i + j * n] = -acc * inv_d[i];
+            s[i + j * n] = -acc * s[i + i * n];
         }
     }
     // A^-1 = M' M: its lower triangle into `work` (the factor is no longer
@@ -286,13 +277,24 @@ where
     }
 }
 
-/// Solves `L x = b` in place (forward substitution), `L` the lower
-/// triangle of a column-major `n x n` slice from [`cholesky_sized`].
+/// The reciprocals of a factor's diagonal, for the triangular solves: they
+/// multiply where a division would sit in their dependency chain (14
+/// cycles where a multiply takes 4; S1's vector pass solves 18 per stage).
 #[inline(always)]
-pub fn solve_lower_sized(ls: &[f64], n: usize, x: &mut [f64]) {
-    assert!(ls.len() >= n * n && x.len() >= n);
+pub fn inverse_diagonal_sized(ls: &[f64], n: usize, inv_diag: &mut [f64]) {
+    for (i, v) in inv_diag[..n].iter_mut().enumerate() {
+        *v = 1.0 / ls[i + i * n];
+    }
+}
+
+/// Solves `L x = b` in place (forward substitution), `L` the lower
+/// triangle of a column-major `n x n` slice from [`cholesky_sized`] and
+/// `inv_diag` the reciprocals of its diagonal ([`inverse_diagonal_sized`]).
+#[inline(always)]
+pub fn solve_lower_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) {
+    assert!(ls.len() >= n * n && x.len() >= n && inv_diag.len() >= n);
     for j in 0..n {
-        let xj = x[j] / ls[j + j * n];
+        let xj = x[j] * inv_diag[j];
         x[j] = xj;
         if xj != 0.0 {
             // Column j below the diagonal: contiguous. Unchecked, as in
@@ -305,11 +307,11 @@ pub fn solve_lower_sized(ls: &[f64], n: usize, x: &mut [f64]) {
     }
 }
 
-/// Solves `L' x = b` in place (back substitution), `L` as in
-/// [`solve_lower_sized`].
+/// Solves `L' x = b` in place (back substitution), `L` and `inv_diag` as
+/// in [`solve_lower_sized`].
 #[inline(always)]
-pub fn solve_lower_t_sized(ls: &[f64], n: usize, x: &mut [f64]) {
-    assert!(ls.len() >= n * n && x.len() >= n);
+pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) {
+    assert!(ls.len() >= n * n && x.len() >= n && inv_diag.len() >= n);
     for i in (0..n).rev() {
         // Column i below the diagonal against the solved tail of x, summed
         // as `dot` sums (the same rounding) in a plain unchecked loop: with
@@ -320,7 +322,7 @@ pub fn solve_lower_t_sized(ls: &[f64], n: usize, x: &mut [f64]) {
             // SAFETY: i < k < n, and both lengths are asserted above.
             acc += unsafe { ls.get_unchecked(k + i * n) * x.get_unchecked(k) };
         }
-        x[i] = (x[i] - acc) / ls[i + i * n];
+        x[i] = (x[i] - acc) * inv_diag[i];
     }
 }
 
@@ -422,6 +424,39 @@ fn max_lanes(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
         m = m.max(f(x, y));
     }
     m
+}
+
+/// The largest `a` in `(0, cap]` with `v + a dv >= 0` for `v >= 0` (an
+/// interior point's step to the boundary): the least `v_i / -dv_i` over the
+/// falling entries, or `cap`. Eight lanes each keep their least ratio as a
+/// fraction and compare cross-multiplied, so the loop has neither a branch
+/// nor a division (a running minimum dividing where an entry falls took
+/// 2.6% of S1's time); one division per lane at the end. The result is the
+/// least ratio up to its rounding; NaN entries are passed over.
+pub fn step_to_boundary(v: &[f64], dv: &[f64], cap: f64) -> f64 {
+    assert_eq!(v.len(), dv.len());
+    let (mut num, mut den) = ([cap; 8], [1.0f64; 8]);
+    // `-d > 0`: the entry falls, and `x / -d < num / den` replaces the
+    // lane's fraction. `&`, not `&&`: both sides are evaluated, and the
+    // lanes become one vector select instead of two branches each.
+    #[inline(always)]
+    fn lane(num: &mut f64, den: &mut f64, x: f64, d: f64) {
+        let fall = -d;
+        let take = (fall > 0.0) & (x * *den < *num * fall);
+        *num = if take { x } else { *num };
+        *den = if take { fall } else { *den };
+    }
+    let (cv, cd) = (v.chunks_exact(8), dv.chunks_exact(8));
+    let (rv, rd) = (cv.remainder(), cd.remainder());
+    for (xv, xd) in cv.zip(cd) {
+        for l in 0..8 {
+            lane(&mut num[l], &mut den[l], xv[l], xd[l]);
+        }
+    }
+    for (&x, &d) in rv.iter().zip(rd) {
+        lane(&mut num[0], &mut den[0], x, d);
+    }
+    num.iter().zip(&den).fold(cap, |a, (n, d)| a.min(n / d))
 }
 
 /// Columns up to this long are held in registers by the `*_sized` kernels
@@ -765,6 +800,23 @@ mod tests {
     }
 
     #[test]
+    fn step_to_boundary_is_the_least_ratio() {
+        for len in [0, 1, 7, 8, 9, 23, 64, 1140] {
+            let v: Vec<f64> = (0..len).map(|i| 1e-3 + (i * 37 % 101) as f64 * 1.5f64.powi((i % 7) as i32)).collect();
+            let dv: Vec<f64> = (0..len).map(|i| ((i * 53 % 29) as f64 - 20.0) * 0.7).collect();
+            let want = v.iter().zip(&dv).filter(|(_, &d)| d < 0.0).fold(1e12f64, |a, (x, d)| a.min(-x / d));
+            let got = step_to_boundary(&v, &dv, 1e12);
+            assert!((got - want).abs() <= 1e-15 * want, "{len}: {got} against {want}");
+            // The step it gives keeps every entry non-negative (to rounding).
+            assert!(v.iter().zip(&dv).all(|(x, d)| x + got * d >= -1e-12 * x.abs()), "{len}");
+        }
+        // Nothing falls: the cap; NaN entries are passed over.
+        assert_eq!(step_to_boundary(&[1.0, 2.0], &[0.0, 3.0], 7.0), 7.0);
+        let (v, dv) = ([1.0, f64::NAN, 4.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0], [f64::NAN, -1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, -4.0]);
+        assert_eq!(step_to_boundary(&v, &dv, 1e12), 0.5);
+    }
+
+    #[test]
     fn block_copies_match_nalgebra_views() {
         let src = DMatrix::from_fn(3, 2, |i, j| (i * 10 + j) as f64);
         let mut dst = DMatrix::from_element(6, 5, -1.0);
@@ -871,8 +923,10 @@ mod tests {
         assert!(cholesky_in_place(&mut l));
         let rhs = [1.0, -2.0, 0.5, 3.0];
         let mut v = rhs;
-        solve_lower_sized(l.as_slice(), 4, &mut v);
-        solve_lower_t_sized(l.as_slice(), 4, &mut v);
+        let mut inv = [0.0; 4];
+        inverse_diagonal_sized(l.as_slice(), 4, &mut inv);
+        solve_lower_sized(l.as_slice(), &inv, 4, &mut v);
+        solve_lower_t_sized(l.as_slice(), &inv, 4, &mut v);
         let want = spd.clone().cholesky().unwrap().solve(&nalgebra::DVector::from_column_slice(&rhs));
         assert!((nalgebra::DVector::from_column_slice(&v) - want).amax() < 1e-12);
         let mut g = nalgebra::DVector::zeros(6);

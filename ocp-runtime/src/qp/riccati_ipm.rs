@@ -31,7 +31,7 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, max_abs, max_product, set_block_sized,
+    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, inverse_diagonal_sized, max_abs, max_product, set_block_sized, step_to_boundary,
     set_block_tr_sized, solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized, symmetrize, syrk_sub_sized,
     SparseCols,
 };
@@ -326,15 +326,22 @@ impl RowMatrix {
     /// Takes the coefficients of row `r` from the linearization.
     fn gather_row(&mut self, lin: &Linearization, nx: usize, r: usize) {
         let sg = self.sign[r];
-        for e in self.ptr[r]..self.ptr[r + 1] {
-            let j = self.col[e];
-            self.val[e] = sg * match self.source[r] {
-                Source::Unit => 1.0,
-                Source::Path { k, i } if j < nx => lin.g_x[k][(i, j)],
-                Source::Path { k, i } => lin.g_u[k][(i, j - nx)],
-                Source::Terminal { i } => lin.g_n_x[(i, j)],
-                Source::Nothing => 0.0,
-            };
+        let entries = self.ptr[r]..self.ptr[r + 1];
+        let (cols, vals) = (&self.col[entries.clone()], &mut self.val[entries]);
+        // One match per row, not per entry (a path row has up to nx + nu).
+        match self.source[r] {
+            Source::Unit => vals.fill(sg),
+            Source::Path { k, i } => {
+                for (v, &j) in vals.iter_mut().zip(cols) {
+                    *v = sg * if j < nx { lin.g_x[k][(i, j)] } else { lin.g_u[k][(i, j - nx)] };
+                }
+            }
+            Source::Terminal { i } => {
+                for (v, &j) in vals.iter_mut().zip(cols) {
+                    *v = sg * lin.g_n_x[(i, j)];
+                }
+            }
+            Source::Nothing => vals.fill(0.0),
         }
     }
 }
@@ -346,8 +353,10 @@ pub struct RiccatiIpm<D: StageDims> {
     n: usize,
     /// The initial state is a variable (estimation).
     free_x0: bool,
-    /// Cholesky factor of `P_0` when the initial state is free.
+    /// Cholesky factor of `P_0` when the initial state is free, and the
+    /// reciprocals of its diagonal.
     chol0: DMatrix<f64>,
+    chol0_inv: DVector<f64>,
     settings: IpmSettings,
     c: RowMatrix,
     /// Per stage, the rows without a slack (the soft ones enter with their slack).
@@ -418,9 +427,14 @@ pub struct RiccatiIpm<D: StageDims> {
     p: Vec<DMatrix<f64>>,
     pv: DMatrix<f64>,
     chol: Vec<DMatrix<f64>>,
+    /// The reciprocals of each `L_k`'s diagonal, one column per stage.
+    chol_inv: DMatrix<f64>,
     ylt: Vec<DMatrix<f64>>,
     kff: DMatrix<f64>,
-    slack_d: Vec<f64>,
+    /// Per slack, from the factorization: `1 / D` and `(a - b) / D` of
+    /// its elimination (see `factorize`), for the two passes of each solve.
+    slack_inv_d: Vec<f64>,
+    slack_amb_d: Vec<f64>,
     /// Per slack: `g_s = g0_s - w_u - w_l - w_s`.
     slack_omega: Vec<f64>,
     pa: DMatrix<f64>,
@@ -579,6 +593,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             n,
             free_x0,
             chol0: DMatrix::zeros(nx, nx),
+            chol0_inv: DVector::zeros(nx),
             settings,
             c,
             stage_plain_rows,
@@ -624,9 +639,11 @@ impl<D: StageDims> RiccatiIpm<D> {
             p: mats(nx, nx, n + 1),
             pv: DMatrix::zeros(nx, n + 1),
             chol: mats(nu, nu, n),
+            chol_inv: DMatrix::zeros(nu, n),
             ylt: mats(nx, nu, n),
             kff: DMatrix::zeros(nu, n),
-            slack_d: vec![0.0; ns],
+            slack_inv_d: vec![0.0; ns],
+            slack_amb_d: vec![0.0; ns],
             slack_omega: vec![0.0; ns],
             pa: DMatrix::zeros(nx, nx),
             pb: DMatrix::zeros(nx, nu),
@@ -680,9 +697,10 @@ impl<D: StageDims> RiccatiIpm<D> {
             for &j in &self.stage_slacks[k] {
                 let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
                 let base = self.slack_l2[j] + self.sigma[self.slack_row[j]];
-                let d = base + a + b;
-                self.slack_d[j] = d;
-                self.c.add_outer(self.slack_ref[j], ((a + b) * base + 4.0 * a * b) / d, hs, nz);
+                let inv_d = 1.0 / (base + a + b);
+                self.slack_inv_d[j] = inv_d;
+                self.slack_amb_d[j] = (a - b) * inv_d;
+                self.c.add_outer(self.slack_ref[j], ((a + b) * base + 4.0 * a * b) * inv_d, hs, nz);
             }
         }
 
@@ -711,6 +729,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             if !cholesky_sized(re.as_mut_slice(), nu) {
                 return false;
             }
+            inverse_diagonal_sized(re.as_slice(), nu, &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu]);
             let yt = &mut self.ylt[k];
             get_block_sized(yt.as_mut_slice(), (nx, nu), h, nz, (0, nx));
             self.a_sp[k].tr_mul_add(self.pb.as_slice(), nu, yt.as_mut_slice(), nx);
@@ -732,6 +751,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             if !cholesky_sized(self.chol0.as_mut_slice(), nx) {
                 return false;
             }
+            inverse_diagonal_sized(self.chol0.as_slice(), nx, self.chol0_inv.as_mut_slice());
         }
         true
     }
@@ -748,12 +768,11 @@ impl<D: StageDims> RiccatiIpm<D> {
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
         self.c.apply_tr(&self.w, gx, gu);
         // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains (a - b) g g_s / D.
-        for j in 0..self.slack_d.len() {
-            let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
+        for j in 0..self.slack_omega.len() {
             let (wu, wl) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.w);
             let gs = self.g0s[j] - wu - wl - self.w[self.slack_row[j]];
             self.slack_omega[j] = gs;
-            let f = (a - b) * gs / self.slack_d[j];
+            let f = self.slack_amb_d[j] * gs;
             self.c.add_to(self.slack_ref[j], f * self.slack_ref_sign[j], gx, gu);
         }
 
@@ -775,7 +794,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             let ru = self.ru.as_mut_slice();
             ru.copy_from_slice(&self.gu.as_slice()[k * nu..(k + 1) * nu]);
             self.b_sp[k].tr_mul_vec_add(h, ru);
-            solve_lower_sized(self.chol[k].as_slice(), nu, ru);
+            solve_lower_sized(self.chol[k].as_slice(), &self.chol_inv.as_slice()[k * nu..(k + 1) * nu], nu, ru);
             self.kff.as_mut_slice()[k * nu..(k + 1) * nu].copy_from_slice(ru);
             if k > 0 || self.free_x0 {
                 let pvk = &mut self.pv.as_mut_slice()[k * nx..(k + 1) * nx];
@@ -796,8 +815,8 @@ impl<D: StageDims> RiccatiIpm<D> {
                 for (v, p) in x0.iter_mut().zip(&self.pv.as_slice()[..nx]) {
                     *v = -p;
                 }
-                solve_lower_sized(self.chol0.as_slice(), nx, x0);
-                solve_lower_t_sized(self.chol0.as_slice(), nx, x0);
+                solve_lower_sized(self.chol0.as_slice(), self.chol0_inv.as_slice(), nx, x0);
+                solve_lower_t_sized(self.chol0.as_slice(), self.chol0_inv.as_slice(), nx, x0);
             } else {
                 x0.fill(0.0);
             }
@@ -808,7 +827,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             let xk = &before[k * nx..];
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
-            let stage = SweepStage { chol: &self.chol[k], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
+            let stage = SweepStage { chol: &self.chol[k], chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
             let (r, d) = (&self.kff.as_slice()[k * nu..(k + 1) * nu], &self.re.as_slice()[k * nx..(k + 1) * nx]);
             stage.step((nx, nu), xk, Some((r, d)), uk, xn);
             let dn = &mut self.dnu.as_mut_slice()[k * nx..(k + 1) * nx];
@@ -817,10 +836,9 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
         // Slacks: ds = ((a - b) g' dy - g_s) / D.
         let (xs, us) = (self.xp.as_slice(), self.up.as_slice());
-        for j in 0..self.slack_d.len() {
-            let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
+        for j in 0..self.slack_omega.len() {
             let gy = self.slack_ref_sign[j] * self.c.dot(self.slack_ref[j], xs, us);
-            self.sp[j] = ((a - b) * gy - self.slack_omega[j]) / self.slack_d[j];
+            self.sp[j] = self.slack_amb_d[j] * gy - self.slack_omega[j] * self.slack_inv_d[j];
         }
     }
 
@@ -961,7 +979,14 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.u.as_mut_slice().fill(0.0);
         self.s.fill(0.0);
         self.nu_mult.as_mut_slice().fill(0.0);
-        self.apply_c(false);
+        // Every caller has set the states after x_0 to zero: `C z` is on
+        // x_0 alone, and zero when no row sees it (MPC).
+        debug_assert!(self.x.as_slice()[D::NX..].iter().all(|&v| v == 0.0));
+        if self.rows_see_x0 {
+            self.apply_c(false);
+        } else {
+            self.cz.fill(0.0);
+        }
         self.start = start;
         let (floor, centrality) = match start {
             Start::Speculative => {
@@ -1117,7 +1142,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             }
             self.apply_c(true);
             self.row_directions(0.0, false, true);
-            let a_aff = max_step(&self.t, &self.dt_aff).min(max_step(&self.lam, &self.dl_aff)).min(1.0);
+            let a_aff = step_to_boundary(&self.t, &self.dt_aff, 1e12).min(step_to_boundary(&self.lam, &self.dl_aff, 1e12)).min(1.0);
             let mut mu_aff = 0.0;
             for (((t, dt), l), dl) in self.t.iter().zip(&self.dt_aff).zip(&self.lam).zip(&self.dl_aff) {
                 mu_aff += (t + a_aff * dt) * (l + a_aff * dl);
@@ -1138,8 +1163,8 @@ impl<D: StageDims> RiccatiIpm<D> {
             // goes nearer (1 - mu), or its rows at 1e-10 would cut every
             // step to 0.995 and no step would land on the solution.
             let tau = if self.start == Start::Speculative { 1.0 - mu.min(5e-3) } else { 0.995 };
-            let alpha_p = (tau * max_step(&self.t, &self.dt)).min(1.0);
-            let alpha_d = (tau * max_step(&self.lam, &self.dl)).min(1.0);
+            let alpha_p = (tau * step_to_boundary(&self.t, &self.dt, 1e12)).min(1.0);
+            let alpha_d = (tau * step_to_boundary(&self.lam, &self.dl, 1e12)).min(1.0);
             self.take(alpha_p, alpha_d);
             if self.start == Start::Speculative && alpha_p.min(alpha_d) < SPECULATIVE_LEAST_STEP {
                 // A boundary cut the step: the active set moved.
@@ -1230,7 +1255,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             let xk = &before[k * nx..];
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
-            let stage = SweepStage { chol: &self.chol[k], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
+            let stage = SweepStage { chol: &self.chol[k], chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
             stage.step((nx, nu), xk, None, uk, xn);
         }
         axpy(1.0, self.x.as_slice(), xs);
@@ -1260,6 +1285,7 @@ impl<D: StageDims> RiccatiIpm<D> {
 /// One stage of the Riccati recursion's factors, for a forward sweep.
 struct SweepStage<'a> {
     chol: &'a DMatrix<f64>,
+    chol_inv: &'a [f64],
     ylt: &'a DMatrix<f64>,
     a: &'a SparseCols,
     b: &'a SparseCols,
@@ -1283,7 +1309,7 @@ impl SweepStage<'_> {
             }
         }
         gemv_t_add(self.ylt.as_slice(), nx, xk, uk);
-        solve_lower_t_sized(self.chol.as_slice(), nu, uk);
+        solve_lower_t_sized(self.chol.as_slice(), self.chol_inv, nu, uk);
         uk.iter_mut().for_each(|v| *v = -*v);
         self.a.mul_vec_add(xk, xn);
         self.b.mul_vec_add(uk, xn);
@@ -1335,17 +1361,4 @@ fn shift_map(rows: &Rows, n: usize) -> Vec<usize> {
 #[inline]
 fn slack_pair(upper: &[Option<usize>], lower: &[Option<usize>], j: usize, v: &[f64]) -> (f64, f64) {
     (upper[j].map_or(0.0, |r| v[r]), lower[j].map_or(0.0, |r| v[r]))
-}
-
-
-/// Largest `a` in (0, 1e12] with `v + a dv >= 0`. Divides only where the
-/// step shrinks (`v + a dv < 0` at the current `a`), a few rows of many.
-fn max_step(v: &[f64], dv: &[f64]) -> f64 {
-    let mut a = 1e12f64;
-    for (x, d) in v.iter().zip(dv) {
-        if *d < 0.0 && x + a * d < 0.0 {
-            a = a.min(-x / d);
-        }
-    }
-    a
 }
