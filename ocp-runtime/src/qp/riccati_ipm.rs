@@ -1007,8 +1007,12 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.t[r] *= f;
                 self.lam[r] *= f;
             }
-            self.inv_t[r] = 1.0 / self.t[r];
-            self.sigma[r] = self.lam[r] * self.inv_t[r];
+        }
+        // Apart from the loop above, whose branch keeps it scalar: the
+        // divisions vectorize.
+        for (((it, sg), t), l) in self.inv_t.iter_mut().zip(&mut self.sigma).zip(&self.t).zip(&self.lam) {
+            *it = 1.0 / t;
+            *sg = l * *it;
         }
     }
 
