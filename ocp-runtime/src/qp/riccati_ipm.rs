@@ -112,6 +112,15 @@ pub const SPECULATIVE_FLOOR: f64 = 1e-10;
 /// The least complementarity of a row in a speculative start (1e-12 to
 /// 1e-7 made no difference on S1).
 pub const SPECULATIVE_CENTRALITY: f64 = 1e-9;
+/// The complementarity a speculative start's first Newton step aims at,
+/// with one solve instead of Mehrotra's two. Near the solution with the
+/// active set kept, the step's products are this target plus a product of
+/// a tiny and a finite change, so it lands inside at full length; the
+/// affine-scaling step alone (target 0) never did on S1, its active rows'
+/// slacks crossing zero. Chosen on S1 and S2 (`latency`): 1e-10 to 1e-7 took
+/// 609-614 iterations on S1 (610 with Mehrotra's steps only) and 1,164-1,169
+/// on S2 (1,148); the median feedback fell from 46.9 to 31.9 us on S1.
+pub const SPECULATIVE_TARGET: f64 = 1e-9;
 /// Newton steps a speculative start gets before the ordinary warm start
 /// takes over. On S1 (before the two rules below) one converged in 308 of
 /// 374 warm steps, two in 344; with two the run took 638 iterations (710
@@ -1135,6 +1144,27 @@ impl<D: StageDims> RiccatiIpm<D> {
                 }
             }
             factorized = false;
+            let speculative = self.start == Start::Speculative;
+            if speculative && m > 0 {
+                // One Newton step toward the complementarity the start was
+                // made at, without a predictor: where the active set stayed
+                // it lands inside, and the step is taken; where a boundary
+                // cuts it, nothing is taken and the predictor-corrector
+                // below starts from the same point (one solve lost).
+                let mu_t = SPECULATIVE_TARGET;
+                for (((w, sg), rp), it) in self.w.iter_mut().zip(&self.sigma).zip(&self.rp).zip(&self.inv_t) {
+                    *w = mu_t * it + sg * rp;
+                }
+                self.solve_lq();
+                self.apply_c(true);
+                self.row_directions(mu_t, false, false);
+                let tau = 1.0 - mu.min(5e-3);
+                let alpha = tau * step_to_boundary(&self.t, &self.dt, 1e12).min(step_to_boundary(&self.lam, &self.dl, 1e12));
+                if alpha >= 1.0 {
+                    self.take(1.0, 1.0);
+                    continue;
+                }
+            }
             // Predictor (affine scaling): mu_t = 0.
             for ((w, sg), rp) in self.w.iter_mut().zip(&self.sigma).zip(&self.rp) {
                 *w = sg * rp;
