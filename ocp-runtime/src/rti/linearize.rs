@@ -183,17 +183,26 @@ impl Linearization {
             )?;
             residual_minus_reference(self.res.as_mut_slice(), col(pt.yref, k), M::STAGE_RESIDUAL_ANGLES);
             let w = &pt.w[k];
-            self.w_res.gemv(1.0, w, &self.res, 0.0);
+            if pt.w_diagonal[k] {
+                diagonal_mul(w, &self.res, &mut self.w_res);
+            } else {
+                self.w_res.gemv(1.0, w, &self.res, 0.0);
+            }
             cost += self.res.dot(&self.w_res);
             if pt.w_diagonal[k] {
                 let blocks = (&mut self.q_xx[k], &mut self.s_xu[k], &mut self.r_uu[k]);
                 gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, (&self.stage_rows_x, &self.stage_rows_u));
+                // The gradients `J' W r` over the Jacobians' structural nonzeros.
+                sparse_tr_mul(&self.jac_x[k], &self.stage_rows_x, &self.w_res, col_mut(&mut self.q_x, k));
+                sparse_tr_mul(&self.jac_u[k], &self.stage_rows_u, &self.w_res, col_mut(&mut self.r_u, k));
             } else {
                 gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
                 gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
                 gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.q_xx[k]);
                 gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.s_xu[k]);
                 gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.r_uu[k]);
+                self.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x[k], &self.w_res, 0.0);
+                self.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u[k], &self.w_res, 0.0);
             }
             if lm > 0.0 {
                 for i in 0..self.q_xx[k].nrows() {
@@ -203,8 +212,6 @@ impl Linearization {
                     self.r_uu[k][(i, i)] += lm;
                 }
             }
-            self.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x[k], &self.w_res, 0.0);
-            self.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u[k], &self.w_res, 0.0);
 
             if M::NG > 0 {
                 M::path_constraints_jac(
@@ -220,19 +227,24 @@ impl Linearization {
         let (xn, pn) = (col(pt.x, n), col(pt.p, n));
         M::terminal_residual_jac(xn, pn, self.res_n.as_mut_slice(), self.jac_x_n.as_mut_slice())?;
         residual_minus_reference(self.res_n.as_mut_slice(), pt.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
-        self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
+        if pt.w_n_diagonal {
+            diagonal_mul(pt.w_n, &self.res_n, &mut self.w_res_n);
+        } else {
+            self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
+        }
         cost += self.res_n.dot(&self.w_res_n);
         if pt.w_n_diagonal {
             let blocks = (&mut self.q_xx[n], &mut self.no_s, &mut self.no_uu);
             gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, (&self.terminal_rows_x, &self.no_rows_u));
+            sparse_tr_mul(&self.jac_x_n, &self.terminal_rows_x, &self.w_res_n, col_mut(&mut self.q_x, n));
         } else {
             gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
             gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.q_xx[n]);
+            self.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
         }
         for i in 0..self.q_xx[n].nrows() {
             self.q_xx[n][(i, i)] += lm;
         }
-        self.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
         if M::NGN > 0 {
             M::terminal_constraints_jac(xn, pn, self.g_n.as_mut_slice(), self.g_n_x.as_mut_slice())?;
         }
@@ -377,6 +389,27 @@ fn gauss_newton_diagonal(
             for &b in nz_u {
                 r[a + b * nu] += ja * (wi * ju[i + b * ny]);
             }
+        }
+    }
+}
+
+/// `out = W r` for a diagonal `W`.
+fn diagonal_mul(w: &DMatrix<f64>, r: &DVector<f64>, out: &mut DVector<f64>) {
+    let n = w.nrows();
+    for (i, (o, v)) in out.iter_mut().zip(r.iter()).enumerate() {
+        *o = w.as_slice()[i + i * n] * v;
+    }
+}
+
+/// `out = J' v` over `J`'s structural nonzeros (`rows`, per row of `J`),
+/// in the order of a dense product's sums (the zeros skipped).
+fn sparse_tr_mul(j: &DMatrix<f64>, rows: &RowPattern, v: &DVector<f64>, out: &mut [f64]) {
+    let ny = j.nrows();
+    let js = j.as_slice();
+    out.fill(0.0);
+    for (i, &vi) in v.iter().enumerate() {
+        for &a in rows.row(i) {
+            out[a] += js[i + a * ny] * vi;
         }
     }
 }
