@@ -459,6 +459,12 @@ pub struct RiccatiIpm<D: StageDims> {
     rows_see_x0: bool,
     /// `prepare` left the factorization of the next solve's first iteration.
     prefactored: bool,
+    /// With it, for a fixed `x_0`: the residual norms at the start point
+    /// for `x_0 = 0` without the terms `x_0` enters (stage 0's dynamics
+    /// residual and control gradient): stationarity, dynamics, rows.
+    prepared_norms: Option<(f64, f64, f64)>,
+    /// The norms the first iteration takes instead of computing them.
+    start_norms: Option<(f64, f64, f64)>,
     /// `prepare` gathered the coefficients and set the start point for
     /// `x_0 = 0`.
     gathered: bool,
@@ -661,6 +667,8 @@ impl<D: StageDims> RiccatiIpm<D> {
             shift_src,
             rows_see_x0,
             prefactored: false,
+            prepared_norms: None,
+            start_norms: None,
             gathered: false,
             factored: false,
             start: Start::Cold,
@@ -947,6 +955,15 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.start_point(b, self.first_start());
         self.prefactored = !self.rows_see_x0 && self.factorize(lin);
         self.gathered = true;
+        self.prepared_norms = None;
+        if self.prefactored && !self.free_x0 && self.n > 0 {
+            // The start point's residuals too: the feedback then adds what
+            // x_0 changes in them (see `solve`) instead of computing them.
+            let (nx, nu) = (D::NX, D::NU);
+            let (_, _, rprim) = self.residuals(lin, b);
+            let stat = max_abs(&self.gx.as_slice()[nx..]).max(max_abs(&self.gu.as_slice()[nu..])).max(max_abs(&self.sp));
+            self.prepared_norms = Some((stat, max_abs(&self.re.as_slice()[nx..]), rprim));
+        }
     }
 
     fn gather(&mut self, lin: &Linearization) {
@@ -1043,6 +1060,20 @@ impl<D: StageDims> RiccatiIpm<D> {
         if !start_is_set {
             self.start_point(b, self.first_start());
         }
+        let prepared = self.prepared_norms.take().filter(|_| factorized);
+        self.start_norms = prepared.map(|(stat, rdyn, rprim)| {
+            // At the start point only stage 0 sees x_0 (u, the slacks and
+            // the dynamics multipliers are zero, no row is on x_0): its
+            // dynamics residual moves by A_0 dx0, its gradients by Q_0 dx0
+            // and S_0' dx0; the state's is not in the stationarity norm.
+            let (nx, nu) = (D::NX, D::NU);
+            let dx = dx0.as_slice();
+            self.a_sp[0].mul_vec_add(dx, &mut self.re.as_mut_slice()[..nx]);
+            self.q_sp[0].mul_vec_add(dx, &mut self.g0x.as_mut_slice()[..nx]);
+            self.s_sp[0].tr_mul_vec_add(dx, &mut self.g0u.as_mut_slice()[..nu]);
+            self.s_sp[0].tr_mul_vec_add(dx, &mut self.gu.as_mut_slice()[..nu]);
+            (stat.max(max_abs(&self.gu.as_slice()[..nu])), rdyn.max(max_abs(&self.re.as_slice()[..nx])), rprim)
+        });
         let mut done = 0;
         self.speculation_failed = false;
         if self.start == Start::Speculative {
@@ -1090,7 +1121,10 @@ impl<D: StageDims> RiccatiIpm<D> {
         let mut short_steps = 0;
         for it in 0..limit {
             self.iterations = it as u32;
-            let (stat, rdyn, rprim) = self.residuals(lin, b);
+            let (stat, rdyn, rprim) = match self.start_norms.take() {
+                Some(norms) => norms,
+                None => self.residuals(lin, b),
+            };
             let mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
             let scale = 1.0 + max_abs(lin.q_x.as_slice()).max(max_abs(lin.r_u.as_slice()));
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
@@ -1253,6 +1287,7 @@ impl<D: StageDims> RiccatiIpm<D> {
     pub fn gradient_tangent_into(&mut self, k: usize, dq: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
         let (nx, n) = (D::NX, self.n);
         assert!(self.factored && k <= n && dq.len() == nx && dx.shape() == self.xp.shape() && du.shape() == self.up.shape());
+        self.prepared_norms = None;
         self.gx.as_mut_slice().fill(0.0);
         self.gu.as_mut_slice().fill(0.0);
         self.re.as_mut_slice().fill(0.0);
