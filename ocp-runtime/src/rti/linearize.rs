@@ -68,13 +68,10 @@ pub struct Linearization {
     w_jx_n: DMatrix<f64>,
     w_res_n: DVector<f64>,
     f: DVector<f64>,
-    /// The structural nonzero columns of each residual row, of `dr/dx` and
-    /// `dr/du` (stage) and `dr_N/dx` (terminal), from the model's patterns.
-    stage_rows_x: RowPattern,
-    stage_rows_u: RowPattern,
-    terminal_rows_x: RowPattern,
-    /// The terminal stage has no `u`.
-    no_rows_u: RowPattern,
+    /// The structural nonzeros of `dr/dx` and `dr/du` (stage) and `dr_N/dx`
+    /// (terminal, without `u`), from the model's patterns.
+    stage_pattern: ResidualPattern,
+    terminal_pattern: ResidualPattern,
     /// Empty stand-ins for the terminal stage's missing `u` blocks.
     no_u: DMatrix<f64>,
     no_s: DMatrix<f64>,
@@ -150,10 +147,8 @@ impl Linearization {
             w_jx_n: DMatrix::zeros(nyn, nx),
             w_res_n: DVector::zeros(nyn),
             f: DVector::zeros(nx),
-            stage_rows_x: RowPattern::new(ny, M::STAGE_JAC_X_NZ),
-            stage_rows_u: RowPattern::new(ny, M::STAGE_JAC_U_NZ),
-            terminal_rows_x: RowPattern::new(nyn, M::TERMINAL_JAC_X_NZ),
-            no_rows_u: RowPattern::new(nyn, &[]),
+            stage_pattern: ResidualPattern::new(ny, M::STAGE_JAC_X_NZ, M::STAGE_JAC_U_NZ),
+            terminal_pattern: ResidualPattern::new(nyn, M::TERMINAL_JAC_X_NZ, &[]),
             no_u: DMatrix::zeros(nyn, 0),
             no_s: DMatrix::zeros(nx, 0),
             no_uu: DMatrix::zeros(0, 0),
@@ -191,10 +186,10 @@ impl Linearization {
             cost += self.res.dot(&self.w_res);
             if pt.w_diagonal[k] {
                 let blocks = (&mut self.q_xx[k], &mut self.s_xu[k], &mut self.r_uu[k]);
-                gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, (&self.stage_rows_x, &self.stage_rows_u));
+                gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, &self.stage_pattern);
                 // The gradients `J' W r` over the Jacobians' structural nonzeros.
-                sparse_tr_mul(&self.jac_x[k], &self.stage_rows_x, &self.w_res, col_mut(&mut self.q_x, k));
-                sparse_tr_mul(&self.jac_u[k], &self.stage_rows_u, &self.w_res, col_mut(&mut self.r_u, k));
+                sparse_tr_mul(&self.jac_x[k], &self.stage_pattern.x, &self.w_res, col_mut(&mut self.q_x, k));
+                sparse_tr_mul(&self.jac_u[k], &self.stage_pattern.u, &self.w_res, col_mut(&mut self.r_u, k));
             } else {
                 gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
                 gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
@@ -235,8 +230,8 @@ impl Linearization {
         cost += self.res_n.dot(&self.w_res_n);
         if pt.w_n_diagonal {
             let blocks = (&mut self.q_xx[n], &mut self.no_s, &mut self.no_uu);
-            gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, (&self.terminal_rows_x, &self.no_rows_u));
-            sparse_tr_mul(&self.jac_x_n, &self.terminal_rows_x, &self.w_res_n, col_mut(&mut self.q_x, n));
+            gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, &self.terminal_pattern);
+            sparse_tr_mul(&self.jac_x_n, &self.terminal_pattern.x, &self.w_res_n, col_mut(&mut self.q_x, n));
         } else {
             gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
             gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.q_xx[n]);
@@ -323,46 +318,52 @@ pub(crate) fn is_diagonal(w: &DMatrix<f64>) -> bool {
     n == 0 || w.as_slice().chunks_exact(n).enumerate().all(|(j, col)| col.iter().enumerate().all(|(i, &v)| v == 0.0 || i == j))
 }
 
-/// Per row of a Jacobian, its structural nonzero columns (compressed rows),
-/// from a column-major pattern such as [`OcpModel::STAGE_JAC_X_NZ`].
-struct RowPattern {
-    ptr: Vec<usize>,
-    cols: Vec<usize>,
+/// The structural nonzeros of a residual's Jacobians `dr/dx` and `dr/du`
+/// (from column-major patterns such as [`OcpModel::STAGE_JAC_X_NZ`]) as flat
+/// lists in row order, and the pairs of them within one row that the
+/// Gauss-Newton blocks sum over. Every product is then one flat loop: with
+/// S1's 21 residual rows of one entry each, loops per row cost more in
+/// their set-up than in their arithmetic.
+struct ResidualPattern {
+    /// `(row, column)` of each entry of `dr/dx`, of `dr/du`, row by row
+    /// (columns ascending within a row).
+    x: Vec<(usize, usize)>,
+    u: Vec<(usize, usize)>,
+    /// `(row, a, b)` for the entries `a`, `b` of one row: both of `dr/dx`
+    /// (for `Q`), of `dr/dx` and `dr/du` (`S`), both of `dr/du` (`R`).
+    xx: Vec<(usize, usize, usize)>,
+    xu: Vec<(usize, usize, usize)>,
+    uu: Vec<(usize, usize, usize)>,
 }
 
-impl RowPattern {
-    fn new(rows: usize, nz: &[usize]) -> Self {
-        let mut ptr = vec![0; rows + 1];
-        for &e in nz {
-            ptr[e % rows + 1] += 1;
-        }
-        for r in 0..rows {
-            ptr[r + 1] += ptr[r];
-        }
-        let mut next = ptr.clone();
-        let mut cols = vec![0; nz.len()];
-        // Column-major order: each row's columns come out ascending.
-        for &e in nz {
-            let r = e % rows;
-            cols[next[r]] = e / rows;
-            next[r] += 1;
-        }
-        RowPattern { ptr, cols }
-    }
-
-    fn row(&self, r: usize) -> &[usize] {
-        &self.cols[self.ptr[r]..self.ptr[r + 1]]
+impl ResidualPattern {
+    fn new(rows: usize, x_nz: &[usize], u_nz: &[usize]) -> Self {
+        let by_row = |nz: &[usize]| {
+            let mut e: Vec<(usize, usize)> = nz.iter().map(|&e| (e % rows, e / rows)).collect();
+            e.sort_unstable();
+            e
+        };
+        let (x, u) = (by_row(x_nz), by_row(u_nz));
+        let pairs = |p: &[(usize, usize)], q: &[(usize, usize)]| {
+            let mut out = Vec::new();
+            for &(i, a) in p {
+                out.extend(q.iter().filter(|&&(i2, _)| i2 == i).map(|&(_, b)| (i, a, b)));
+            }
+            out
+        };
+        ResidualPattern { xx: pairs(&x, &x), xu: pairs(&x, &u), uu: pairs(&u, &u), x, u }
     }
 }
 
 /// The Gauss-Newton blocks `Jx' W Jx`, `Jx' W Ju`, `Ju' W Ju` of a diagonal
-/// `W`, row by row over each row's structural nonzeros.
+/// `W`, over the pairs of structural nonzeros in each row (row by row, as
+/// a dense product sums them).
 fn gauss_newton_diagonal(
     w: &DMatrix<f64>,
     jx: &DMatrix<f64>,
     ju: &DMatrix<f64>,
     (q, s, r): (&mut DMatrix<f64>, &mut DMatrix<f64>, &mut DMatrix<f64>),
-    (rows_x, rows_u): (&RowPattern, &RowPattern),
+    pattern: &ResidualPattern,
 ) {
     // On slices: nalgebra's `fill` and `(i, j)` indexing went element by
     // element with bounds checks (60% of this function's instructions).
@@ -372,24 +373,14 @@ fn gauss_newton_diagonal(
     q.fill(0.0);
     s.fill(0.0);
     r.fill(0.0);
-    for i in 0..ny {
-        let wi = w[i + i * ny];
-        let (nz_x, nz_u) = (rows_x.row(i), rows_u.row(i));
-        for &a in nz_x {
-            let ja = jx[i + a * ny];
-            for &b in nz_x {
-                q[a + b * nx] += ja * (wi * jx[i + b * ny]);
-            }
-            for &b in nz_u {
-                s[a + b * nx] += ja * (wi * ju[i + b * ny]);
-            }
-        }
-        for &a in nz_u {
-            let ja = ju[i + a * ny];
-            for &b in nz_u {
-                r[a + b * nu] += ja * (wi * ju[i + b * ny]);
-            }
-        }
+    for &(i, a, b) in &pattern.xx {
+        q[a + b * nx] += jx[i + a * ny] * (w[i + i * ny] * jx[i + b * ny]);
+    }
+    for &(i, a, b) in &pattern.xu {
+        s[a + b * nx] += jx[i + a * ny] * (w[i + i * ny] * ju[i + b * ny]);
+    }
+    for &(i, a, b) in &pattern.uu {
+        r[a + b * nu] += ju[i + a * ny] * (w[i + i * ny] * ju[i + b * ny]);
     }
 }
 
@@ -401,16 +392,14 @@ fn diagonal_mul(w: &DMatrix<f64>, r: &DVector<f64>, out: &mut DVector<f64>) {
     }
 }
 
-/// `out = J' v` over `J`'s structural nonzeros (`rows`, per row of `J`),
+/// `out = J' v` over `J`'s structural nonzeros (`entries`, row by row),
 /// in the order of a dense product's sums (the zeros skipped).
-fn sparse_tr_mul(j: &DMatrix<f64>, rows: &RowPattern, v: &DVector<f64>, out: &mut [f64]) {
+fn sparse_tr_mul(j: &DMatrix<f64>, entries: &[(usize, usize)], v: &DVector<f64>, out: &mut [f64]) {
     let ny = j.nrows();
-    let js = j.as_slice();
+    let (js, v) = (j.as_slice(), v.as_slice());
     out.fill(0.0);
-    for (i, &vi) in v.iter().enumerate() {
-        for &a in rows.row(i) {
-            out[a] += js[i + a * ny] * vi;
-        }
+    for &(i, a) in entries {
+        out[a] += js[i + a * ny] * v[i];
     }
 }
 
