@@ -353,17 +353,6 @@ pub fn set_block_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), src
     }
 }
 
-/// `dst[r0.., c0..] = src'`, as [`set_block_sized`].
-#[inline(always)]
-pub fn set_block_tr_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), src: &[f64], (rows, cols): (usize, usize)) {
-    assert!(r0 + cols <= ld && src.len() >= rows * cols && dst.len() >= ld * (c0 + rows));
-    for (i, col) in src[..rows * cols].chunks_exact(rows.max(1)).enumerate() {
-        for (j, &v) in col.iter().enumerate() {
-            dst[r0 + i + (c0 + j) * ld] = v;
-        }
-    }
-}
-
 /// `dst = src[r0.., c0..]` for column-major slices, column by column:
 /// `dst` (`rows x cols`) from `src` (leading dimension `ld`) at `(r0, c0)`
 /// (see [`cholesky_sized`]).
@@ -823,9 +812,6 @@ mod tests {
         let mut want = dst.clone();
         set_block_sized(dst.as_mut_slice(), 6, (2, 1), src.as_slice(), (3, 2));
         want.view_mut((2, 1), (3, 2)).copy_from(&src);
-        assert_eq!(dst, want);
-        set_block_tr_sized(dst.as_mut_slice(), 6, (4, 2), src.as_slice(), (3, 2));
-        want.view_mut((4, 2), (2, 3)).tr_copy_from(&src);
         assert_eq!(dst, want);
         let mut got = DMatrix::zeros(2, 3);
         get_block_sized(got.as_mut_slice(), (2, 3), want.as_slice(), 6, (3, 1));

@@ -32,7 +32,7 @@
 
 use crate::linalg::{
     axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, inverse_diagonal_sized, max_abs, max_product, set_block_sized, step_to_boundary,
-    set_block_tr_sized, solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized, symmetrize, syrk_sub_sized,
+    solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized, symmetrize, syrk_sub_sized,
     SparseCols,
 };
 use crate::model::OcpModel;
@@ -294,15 +294,20 @@ impl RowMatrix {
         }
     }
 
-    /// `H += alpha C_r' C_r` on a stage's column-major `nz x nz` block.
+    /// `H += alpha C_r' C_r` on a stage's column-major `nz x nz` block,
+    /// without the block below `S` (rows `u`, columns `x`), which the
+    /// Riccati recursion does not read.
     #[inline(always)]
     fn add_outer(&self, r: usize, alpha: f64, h: &mut [f64], nz: usize) {
-        let range = self.ptr[r]..self.ptr[r + 1];
+        let (a, m) = (self.ptr[r], self.mid[r]);
+        let range = a..self.ptr[r + 1];
         let (cols, vals) = (&self.col[range.clone()], &self.val[range]);
-        for (&c1, &v1) in cols.iter().zip(vals) {
+        for (p, (&c1, &v1)) in cols.iter().zip(vals).enumerate() {
             let v1 = alpha * v1;
             let hc = &mut h[c1 * nz..(c1 + 1) * nz];
-            for (&c2, &v2) in cols.iter().zip(vals) {
+            // An `x` column takes only the `x` rows (entries before `mid`).
+            let rows = if a + p < m { m - a } else { cols.len() };
+            for (&c2, &v2) in cols[..rows].iter().zip(&vals[..rows]) {
                 hc[c2] += v1 * v2;
             }
         }
@@ -426,7 +431,8 @@ pub struct RiccatiIpm<D: StageDims> {
     s_sp: Vec<SparseCols>,
     r_sp: Vec<SparseCols>,
     /// Per stage, the Hessian with the rows' `C' Sigma C` and the slacks
-    /// eliminated, `[Q S; S' R]` in one `nz x nz` block.
+    /// eliminated, `[Q S; S' R]` in one `nz x nz` block (without `S'`: the
+    /// recursion reads `Q`, `S` and `R`).
     hess: Vec<DMatrix<f64>>,
     gx: DMatrix<f64>,
     gu: DMatrix<f64>,
@@ -700,7 +706,6 @@ impl<D: StageDims> RiccatiIpm<D> {
             set_block_sized(hs, nz, (0, 0), lin.q_xx[k].as_slice(), (nx, nx));
             if k < n {
                 set_block_sized(hs, nz, (0, nx), lin.s_xu[k].as_slice(), (nx, nu));
-                set_block_tr_sized(hs, nz, (nx, 0), lin.s_xu[k].as_slice(), (nx, nu));
                 set_block_sized(hs, nz, (nx, nx), lin.r_uu[k].as_slice(), (nu, nu));
             }
             for &r in &self.stage_plain_rows[k] {
