@@ -340,31 +340,6 @@ pub fn copy_matrix(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
     dst.as_mut_slice().copy_from_slice(src.as_slice());
 }
 
-/// `dst[r0.., c0..] = src` for column-major slices, column by column:
-/// `src` (`rows x cols`) into `dst` (leading dimension `ld`) at `(r0, c0)`
-/// (see [`cholesky_sized`]; nalgebra's view copies go entry by entry
-/// through the strides).
-#[inline(always)]
-pub fn set_block_sized(dst: &mut [f64], ld: usize, (r0, c0): (usize, usize), src: &[f64], (rows, cols): (usize, usize)) {
-    assert!(r0 + rows <= ld && src.len() >= rows * cols && dst.len() >= ld * (c0 + cols));
-    for (j, col) in src[..rows * cols].chunks_exact(rows.max(1)).enumerate() {
-        let at = r0 + (c0 + j) * ld;
-        dst[at..at + rows].copy_from_slice(col);
-    }
-}
-
-/// `dst = src[r0.., c0..]` for column-major slices, column by column:
-/// `dst` (`rows x cols`) from `src` (leading dimension `ld`) at `(r0, c0)`
-/// (see [`cholesky_sized`]).
-#[inline(always)]
-pub fn get_block_sized(dst: &mut [f64], (rows, cols): (usize, usize), src: &[f64], ld: usize, (r0, c0): (usize, usize)) {
-    assert!(r0 + rows <= ld && dst.len() >= rows * cols && src.len() >= ld * (c0 + cols));
-    for (j, col) in dst[..rows * cols].chunks_exact_mut(rows.max(1)).enumerate() {
-        let at = r0 + (c0 + j) * ld;
-        col.copy_from_slice(&src[at..at + rows]);
-    }
-}
-
 /// Whether every entry is finite. `v * 0` is 0 for a finite `v` and NaN
 /// otherwise, so eight independent sums of it vectorize where a fold over
 /// `is_finite` did not (S1's linearization check: 86k -> 42k instructions per preparation).
@@ -803,19 +778,6 @@ mod tests {
         assert_eq!(step_to_boundary(&[1.0, 2.0], &[0.0, 3.0], 7.0), 7.0);
         let (v, dv) = ([1.0, f64::NAN, 4.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0], [f64::NAN, -1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, -4.0]);
         assert_eq!(step_to_boundary(&v, &dv, 1e12), 0.5);
-    }
-
-    #[test]
-    fn block_copies_match_nalgebra_views() {
-        let src = DMatrix::from_fn(3, 2, |i, j| (i * 10 + j) as f64);
-        let mut dst = DMatrix::from_element(6, 5, -1.0);
-        let mut want = dst.clone();
-        set_block_sized(dst.as_mut_slice(), 6, (2, 1), src.as_slice(), (3, 2));
-        want.view_mut((2, 1), (3, 2)).copy_from(&src);
-        assert_eq!(dst, want);
-        let mut got = DMatrix::zeros(2, 3);
-        get_block_sized(got.as_mut_slice(), (2, 3), want.as_slice(), 6, (3, 1));
-        assert_eq!(got, want.view((3, 1), (2, 3)).into_owned());
     }
 
     #[test]

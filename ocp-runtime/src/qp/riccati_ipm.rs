@@ -21,8 +21,9 @@
 //! gathered once per solve into one compressed-row matrix over each stage's
 //! `(x_k, u_k)` (and flat entry lists for the passes over all rows), the
 //! dynamics Jacobians by their nonzeros (their structural zeros are
-//! skipped), and each stage's modified Hessian is one dense `(nx + nu)^2`
-//! block. Every loop of an iteration is then over contiguous slices.
+//! skipped), and each stage's modified Hessian is assembled as dense
+//! blocks `Q`, `S`, `R` in the buffers the recursion factors them in.
+//! Every loop of an iteration is then over contiguous slices.
 //!
 //! In real-time iterations the solver starts from the previous step's
 //! multipliers, shifted with the guess (see [`IpmSettings::warm_start`] and
@@ -31,7 +32,7 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, get_block_sized, inverse_diagonal_sized, max_abs, max_product, set_block_sized, step_to_boundary,
+    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, inverse_diagonal_sized, max_abs, max_product, step_to_boundary,
     solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized, symmetrize, syrk_sub_sized,
     SparseCols,
 };
@@ -42,8 +43,7 @@ use std::marker::PhantomData;
 
 /// The stage sizes a [`RiccatiIpm`] is compiled for. They are constants,
 /// not fields, so that the recursion's small dense kernels (Cholesky
-/// factors, triangular solves, `P - Y'Y`, the block copies) unroll for
-/// them: the MHE's 4-state stages took 10 times the instructions of their
+/// factors, triangular solves, `P - Y'Y`) unroll for them: the MHE's 4-state stages took 10 times the instructions of their
 /// multiply-adds with sizes known only at run time. Every model is one.
 pub trait StageDims {
     /// States per stage.
@@ -294,21 +294,29 @@ impl RowMatrix {
         }
     }
 
-    /// `H += alpha C_r' C_r` on a stage's column-major `nz x nz` block,
-    /// without the block below `S` (rows `u`, columns `x`), which the
-    /// Riccati recursion does not read.
+    /// `H += alpha C_r' C_r` on a stage's blocks `Q`, `S`, `R` (the block
+    /// below `S` is not kept: the Riccati recursion does not read it).
     #[inline(always)]
-    fn add_outer(&self, r: usize, alpha: f64, h: &mut [f64], nz: usize) {
-        let (a, m) = (self.ptr[r], self.mid[r]);
-        let range = a..self.ptr[r + 1];
-        let (cols, vals) = (&self.col[range.clone()], &self.val[range]);
-        for (p, (&c1, &v1)) in cols.iter().zip(vals).enumerate() {
+    fn add_outer(&self, r: usize, alpha: f64, h: &mut StageBlocks, (nx, nu): (usize, usize)) {
+        let (a, m, e) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
+        let (cx, vx) = (&self.col[a..m], &self.val[a..m]);
+        let (cu, vu) = (&self.col[m..e], &self.val[m..e]);
+        for (&c1, &v1) in cx.iter().zip(vx) {
             let v1 = alpha * v1;
-            let hc = &mut h[c1 * nz..(c1 + 1) * nz];
-            // An `x` column takes only the `x` rows (entries before `mid`).
-            let rows = if a + p < m { m - a } else { cols.len() };
-            for (&c2, &v2) in cols[..rows].iter().zip(&vals[..rows]) {
-                hc[c2] += v1 * v2;
+            let qc = &mut h.q[c1 * nx..(c1 + 1) * nx];
+            for (&c2, &v2) in cx.iter().zip(vx) {
+                qc[c2] += v1 * v2;
+            }
+        }
+        for (&c1, &v1) in cu.iter().zip(vu) {
+            let (v1, c1) = (alpha * v1, c1 - nx);
+            let sc = &mut h.s[c1 * nx..(c1 + 1) * nx];
+            for (&c2, &v2) in cx.iter().zip(vx) {
+                sc[c2] += v1 * v2;
+            }
+            let rc = &mut h.r[c1 * nu..(c1 + 1) * nu];
+            for (&c2, &v2) in cu.iter().zip(vu) {
+                rc[c2 - nx] += v1 * v2;
             }
         }
     }
@@ -358,6 +366,15 @@ impl RowMatrix {
             Source::Nothing => vals.fill(0.0),
         }
     }
+}
+
+/// A stage's blocks of the modified Hessian, each assembled in the buffer
+/// the recursion then works on: `Q` in `P_k`, `S` in `Y_k'`, `R` in `L_k`
+/// (the terminal stage has no `S`, `R`).
+struct StageBlocks<'a> {
+    q: &'a mut [f64],
+    s: &'a mut [f64],
+    r: &'a mut [f64],
 }
 
 /// The solver: every buffer for one problem's dimensions and rows, for
@@ -430,10 +447,6 @@ pub struct RiccatiIpm<D: StageDims> {
     q_sp: Vec<SparseCols>,
     s_sp: Vec<SparseCols>,
     r_sp: Vec<SparseCols>,
-    /// Per stage, the Hessian with the rows' `C' Sigma C` and the slacks
-    /// eliminated, `[Q S; S' R]` in one `nz x nz` block (without `S'`: the
-    /// recursion reads `Q`, `S` and `R`).
-    hess: Vec<DMatrix<f64>>,
     gx: DMatrix<f64>,
     gu: DMatrix<f64>,
     // The Riccati recursion: P_k, p_k, the Cholesky factor L_k of
@@ -503,7 +516,6 @@ impl<D: StageDims> RiccatiIpm<D> {
         let (nx, nu) = (D::NX, D::NU);
         let m = rows.len();
         let ns = rows.slacks.len();
-        let nz = nx + nu;
         let mut row_stage = vec![0; m];
         let mut slack_stage = vec![0; ns];
         let mut slack_upper = vec![None; ns];
@@ -654,7 +666,6 @@ impl<D: StageDims> RiccatiIpm<D> {
             q_sp: (0..=n).map(|_| SparseCols::new(nx, nx)).collect(),
             s_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
             r_sp: (0..n).map(|_| SparseCols::new(nu, nu)).collect(),
-            hess: mats(nz, nz, n + 1),
             gx: DMatrix::zeros(nx, n + 1),
             gu: DMatrix::zeros(nu, n),
             p: mats(nx, nx, n + 1),
@@ -700,16 +711,22 @@ impl<D: StageDims> RiccatiIpm<D> {
     #[inline(never)]
     fn factorize(&mut self, lin: &Linearization) -> bool {
         let (nx, nu, n) = (D::NX, D::NU, self.n);
-        let nz = nx + nu;
         for k in 0..=n {
-            let hs = self.hess[k].as_mut_slice();
-            set_block_sized(hs, nz, (0, 0), lin.q_xx[k].as_slice(), (nx, nx));
-            if k < n {
-                set_block_sized(hs, nz, (0, nx), lin.s_xu[k].as_slice(), (nx, nu));
-                set_block_sized(hs, nz, (nx, nx), lin.r_uu[k].as_slice(), (nu, nu));
-            }
+            // The blocks straight into the recursion's buffers (no copy of
+            // the stage Hessian in between).
+            let q = self.p[k].as_mut_slice();
+            q.copy_from_slice(lin.q_xx[k].as_slice());
+            let (s, r): (&mut [f64], &mut [f64]) = if k < n {
+                let (s, r) = (self.ylt[k].as_mut_slice(), self.chol[k].as_mut_slice());
+                s.copy_from_slice(lin.s_xu[k].as_slice());
+                r.copy_from_slice(lin.r_uu[k].as_slice());
+                (s, r)
+            } else {
+                (&mut [], &mut [])
+            };
+            let hs = &mut StageBlocks { q, s, r };
             for &r in &self.stage_plain_rows[k] {
-                self.c.add_outer(r, self.sigma[r], hs, nz);
+                self.c.add_outer(r, self.sigma[r], hs, (nx, nu));
             }
             // Soft rows with their slack eliminated: for the constraint row
             // `g' y` with upper multiplier ratio a and lower b, the Schur
@@ -722,7 +739,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 let inv_d = 1.0 / (base + a + b);
                 self.slack_inv_d[j] = inv_d;
                 self.slack_amb_d[j] = (a - b) * inv_d;
-                self.c.add_outer(self.slack_ref[j], ((a + b) * base + 4.0 * a * b) * inv_d, hs, nz);
+                self.c.add_outer(self.slack_ref[j], ((a + b) * base + 4.0 * a * b) * inv_d, hs, (nx, nu));
             }
         }
 
@@ -730,37 +747,31 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.factored
     }
 
-    /// The Riccati factorization of the modified blocks; false if a factor
-    /// is not positive definite.
+    /// The Riccati factorization of the modified blocks (in `p`, `ylt`,
+    /// `chol`, see [`StageBlocks`]); false if a factor is not positive definite.
     #[inline(never)]
     fn riccati(&mut self) -> bool {
         let (nx, nu, n) = (D::NX, D::NU, self.n);
         // Riccati: P_N = Q_N; for k = N-1..0: L L' = R + B'PB,
         // Y' = (S + A'PB) L^-T, P_k = Q + A'PA - Y'Y. The gain
         // K = -L^-T Y is never formed: the forward sweep applies it.
-        let nz = nx + nu;
-        get_block_sized(self.p[n].as_mut_slice(), (nx, nx), self.hess[n].as_slice(), nz, (0, 0));
         for k in (0..n).rev() {
             let (head, tail) = self.p.split_at_mut(k + 1);
             let pn = tail[0].as_slice();
             self.b_sp[k].left_mul_into(pn, nx, self.pb.as_mut_slice());
-            let h = self.hess[k].as_slice();
             let re = &mut self.chol[k];
-            get_block_sized(re.as_mut_slice(), (nu, nu), h, nz, (nx, nx));
             self.b_sp[k].tr_mul_add(self.pb.as_slice(), nu, re.as_mut_slice(), nu);
             if !cholesky_sized(re.as_mut_slice(), nu) {
                 return false;
             }
             inverse_diagonal_sized(re.as_slice(), nu, &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu]);
             let yt = &mut self.ylt[k];
-            get_block_sized(yt.as_mut_slice(), (nx, nu), h, nz, (0, nx));
             self.a_sp[k].tr_mul_add(self.pb.as_slice(), nu, yt.as_mut_slice(), nx);
             // Y' L' = Se': column c of Y' from the columns before it.
             solve_right_lower_t_sized(yt.as_mut_slice(), re.as_slice(), nx, nu);
             if k > 0 || self.free_x0 {
                 self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
                 let pk = &mut head[k];
-                get_block_sized(pk.as_mut_slice(), (nx, nx), h, nz, (0, 0));
                 self.a_sp[k].tr_mul_add(self.pa.as_slice(), nx, pk.as_mut_slice(), nx);
                 let ps = pk.as_mut_slice();
                 syrk_sub_sized(ps, yt.as_slice(), nx, nu);
