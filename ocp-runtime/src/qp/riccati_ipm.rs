@@ -43,8 +43,9 @@ use std::marker::PhantomData;
 
 /// The stage sizes a [`RiccatiIpm`] is compiled for. They are constants,
 /// not fields, so that the recursion's small dense kernels (Cholesky
-/// factors, triangular solves, `P - Y'Y`) unroll for them: the MHE's 4-state stages took 10 times the instructions of their
-/// multiply-adds with sizes known only at run time. Every model is one.
+/// factors, triangular solves, `P - Y'Y`) unroll for them: the MHE's
+/// 4-state stages took 10 times the instructions of their multiply-adds
+/// with sizes known only at run time. Every model is one.
 pub trait StageDims {
     /// States per stage.
     const NX: usize;
@@ -878,13 +879,14 @@ impl<D: StageDims> RiccatiIpm<D> {
     /// The residuals at the current point: `g0 = H z + g + E' nu` (into
     /// `g0x, g0u, g0s`), the dynamics residuals `re`, the row residuals `rp`.
     /// Returns the infinity norms of stationarity (with `C' lambda`), of the
-    /// dynamics and of the rows.
+    /// dynamics and of the rows; without `primal`, only stationarity's (the
+    /// others are left as they were and given as 0).
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
-    fn residuals(&mut self, lin: &Linearization, b: &DVector<f64>) -> (f64, f64, f64) {
+    fn residuals(&mut self, lin: &Linearization, b: &DVector<f64>, primal: bool) -> (f64, f64, f64) {
         let (nx, nu, n) = (D::NX, D::NU, self.n);
         let (xs, us, nus) = (self.x.as_slice(), self.u.as_slice(), self.nu_mult.as_slice());
-        for k in 0..n {
+        for k in 0..n * primal as usize {
             let re = &mut self.re.as_mut_slice()[k * nx..(k + 1) * nx];
             let xk = &xs[k * nx..(k + 1) * nx];
             for ((r, d), xn) in re.iter_mut().zip(&lin.d.as_slice()[k * nx..(k + 1) * nx]).zip(&xs[(k + 1) * nx..(k + 2) * nx]) {
@@ -918,11 +920,15 @@ impl<D: StageDims> RiccatiIpm<D> {
         for j in 0..self.g0s.len() {
             self.g0s[j] = self.slack_l2[j] * self.s[j] + 0.5 * self.slack_l1[j];
         }
-        self.apply_c(false);
-        for r in 0..self.rp.len() {
-            self.rp[r] = self.cz[r] + self.t[r] - b[r];
-        }
-        let rp = max_abs(&self.rp);
+        let rp = if primal {
+            self.apply_c(false);
+            for r in 0..self.rp.len() {
+                self.rp[r] = self.cz[r] + self.t[r] - b[r];
+            }
+            max_abs(&self.rp)
+        } else {
+            0.0
+        };
         // Stationarity with the rows: g0 + C' lambda (x_0 is not a variable).
         copy_matrix(&mut self.gx, &self.g0x);
         copy_matrix(&mut self.gu, &self.g0u);
@@ -934,7 +940,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.c.apply_tr(&self.lam, gx, gu);
         let first = if self.free_x0 { 0 } else { 1 };
         let stat = max_abs(&gx[first * nx..]).max(max_abs(gu)).max(max_abs(&self.sp));
-        (stat, max_abs(self.re.as_slice()), rp)
+        (stat, if primal { max_abs(self.re.as_slice()) } else { 0.0 }, rp)
     }
 
     /// The row parts of a Newton direction from `CΔz`: `dt = -r_p - C dz`,
@@ -976,7 +982,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             // The start point's residuals too: the feedback then adds what
             // x_0 changes in them (see `solve`) instead of computing them.
             let (nx, nu) = (D::NX, D::NU);
-            let (_, _, rprim) = self.residuals(lin, b);
+            let (_, _, rprim) = self.residuals(lin, b, true);
             let stat = max_abs(&self.gx.as_slice()[nx..]).max(max_abs(&self.gu.as_slice()[nu..])).max(max_abs(&self.sp));
             self.prepared_norms = Some((stat, max_abs(&self.re.as_slice()[nx..]), rprim));
         }
@@ -1135,14 +1141,22 @@ impl<D: StageDims> RiccatiIpm<D> {
         let tol = self.settings.tolerance;
         self.status = IpmStatus::MaxIterations;
         let mut short_steps = 0;
+        let mut full_primal_step = false;
+        // The scale of stationarity's tolerance, for this QP.
+        let scale = 1.0 + max_abs(lin.q_x.as_slice()).max(max_abs(lin.r_u.as_slice()));
         for it in 0..limit {
             self.iterations = it as u32;
-            let (stat, rdyn, rprim) = match self.start_norms.take() {
+            // After a full primal step the rows' and the dynamics' residuals
+            // are zero up to rounding (the Newton step satisfies both, and
+            // its row slacks and states are built from them): only
+            // stationarity is computed for the test, and all of them if it
+            // fails and the iterations go on.
+            let partial = self.start_norms.is_none() && full_primal_step;
+            let (mut stat, mut rdyn, mut rprim) = match self.start_norms.take() {
                 Some(norms) => norms,
-                None => self.residuals(lin, b),
+                None => self.residuals(lin, b, !partial),
             };
             let mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
-            let scale = 1.0 + max_abs(lin.q_x.as_slice()).max(max_abs(lin.r_u.as_slice()));
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
             // at tight tolerances ask it for less than the rest, but never
             // for less than 1e-6 relative (at 1e-6 a looser stationarity
@@ -1156,7 +1170,11 @@ impl<D: StageDims> RiccatiIpm<D> {
             // 1,000 rows at 1e-11), and the results of S5-S7 stand as they were.
             let mu_max = max_product(&self.t, &self.lam);
             let comp_ok = mu < tol && mu_max < tol.max(1e-8);
-            if stat < stat_tol && rdyn < tol && rprim < tol && comp_ok {
+            let solved = |stat: f64, rdyn: f64, rprim: f64| stat < stat_tol && rdyn < tol && rprim < tol && comp_ok;
+            if partial && !solved(stat, rdyn, rprim) {
+                (stat, rdyn, rprim) = self.residuals(lin, b, true);
+            }
+            if solved(stat, rdyn, rprim) {
                 self.status = IpmStatus::Solved;
                 return self.status;
             }
@@ -1212,6 +1230,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 let alpha = tau * step_to_boundary(&self.t, &self.dt, 1e12).min(step_to_boundary(&self.lam, &self.dl, 1e12));
                 if alpha >= 1.0 {
                     self.take(1.0, 1.0);
+                    full_primal_step = true;
                     continue;
                 }
             }
@@ -1222,6 +1241,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             self.solve_lq();
             if m == 0 {
                 self.take(1.0, 1.0);
+                full_primal_step = true;
                 continue;
             }
             self.apply_c(true);
@@ -1250,6 +1270,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             let alpha_p = (tau * step_to_boundary(&self.t, &self.dt, 1e12)).min(1.0);
             let alpha_d = (tau * step_to_boundary(&self.lam, &self.dl, 1e12)).min(1.0);
             self.take(alpha_p, alpha_d);
+            full_primal_step = alpha_p == 1.0;
             if self.start == Start::Speculative && alpha_p.min(alpha_d) < SPECULATIVE_LEAST_STEP {
                 // A boundary cut the step: the active set moved.
                 self.iterations = it as u32 + 1;
