@@ -313,12 +313,13 @@ pub fn solve_lower_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) 
 pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) {
     assert!(ls.len() >= n * n && x.len() >= n && inv_diag.len() >= n);
     for i in (0..n).rev() {
-        // Column i below the diagonal against the solved tail of x, summed
-        // as `dot` sums (the same rounding) in a plain unchecked loop: with
-        // `dot` on subslices the MHE's 4 x 4 solves cost 350 instructions
-        // each (its covariance pass and the tangent step: -4% and -15%).
+        // Column i below the diagonal against the solved tail of x, in a
+        // plain unchecked loop (with `dot` on subslices the MHE's 4 x 4
+        // solves cost 350 instructions each), from the far end, so that the
+        // entry solved last (`x[i + 1]`) comes in last: the chain from one
+        // entry to the next is then one multiply-add, not the whole sum.
         let mut acc = 0.0;
-        for k in i + 1..n {
+        for k in (i + 1..n).rev() {
             // SAFETY: i < k < n, and both lengths are asserted above.
             acc += unsafe { ls.get_unchecked(k + i * n) * x.get_unchecked(k) };
         }
@@ -326,10 +327,21 @@ pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]
     }
 }
 
-/// `x' y` of two equal-length slices.
-#[inline]
+/// `x' y` of two equal-length slices, summed in four lanes: a single
+/// running sum waits 4 cycles per term, and the forward sweep's `Y' x`
+/// (nine 12-term dots per stage) is on its dependency chain.
+#[inline(always)]
 pub fn dot(x: &[f64], y: &[f64]) -> f64 {
-    x.iter().zip(y).map(|(a, b)| a * b).sum()
+    let mut acc = [0.0f64; 4];
+    let (cx, cy) = (x.chunks_exact(4), y.chunks_exact(4));
+    let (rx, ry) = (cx.remainder(), cy.remainder());
+    for (a, b) in cx.zip(cy) {
+        for l in 0..4 {
+            acc[l] += a[l] * b[l];
+        }
+    }
+    let tail: f64 = rx.iter().zip(ry).map(|(a, b)| a * b).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// `dst = src` for matrices of the same shape, as one slice copy

@@ -822,9 +822,12 @@ impl<D: StageDims> RiccatiIpm<D> {
         // (kept in `kff`: the feedforward is -L^-T r), p_k = g_x + A'h - Y'r.
         self.pv.column_mut(n).copy_from(&self.gx.column(n));
         for k in (0..n).rev() {
+            // `P d` first, then `p`: the recursion's chain (from `p_{k+1}`)
+            // is then one addition here, not the whole product.
             let h = self.h.as_mut_slice();
-            h.copy_from_slice(&self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx]);
+            h.fill(0.0);
             gemv_add(self.p[k + 1].as_slice(), nx, &self.re.as_slice()[k * nx..(k + 1) * nx], h);
+            axpy(1.0, &self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx], h);
             let ru = self.ru.as_mut_slice();
             ru.copy_from_slice(&self.gu.as_slice()[k * nu..(k + 1) * nu]);
             self.b_sp[k].tr_mul_vec_add(h, ru);
