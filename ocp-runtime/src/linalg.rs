@@ -186,6 +186,17 @@ pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
     true
 }
 
+/// `dst = src'` for a column-major `src` (`rows x cols`); `dst` is `cols x rows`.
+#[inline(always)]
+pub fn transpose_sized(src: &[f64], (rows, cols): (usize, usize), dst: &mut [f64]) {
+    assert!(src.len() >= rows * cols && dst.len() >= rows * cols);
+    for j in 0..cols {
+        for i in 0..rows {
+            dst[j + i * cols] = src[i + j * rows];
+        }
+    }
+}
+
 /// Averages `s` (column-major `n x n`) with its transpose (see
 /// [`cholesky_sized`]).
 #[inline(always)]
@@ -616,8 +627,14 @@ impl SparseCols {
     /// `self.nrows` columns; `out` has `rows` rows and `self.ncols` columns.
     #[inline(always)]
     pub fn left_mul_into(&self, d: &[f64], rows: usize, out: &mut [f64]) {
-        assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
         out[..rows * self.ncols].fill(0.0);
+        self.left_mul_add(d, rows, out);
+    }
+
+    /// `out += D S`, as [`SparseCols::left_mul_into`].
+    #[inline(always)]
+    pub fn left_mul_add(&self, d: &[f64], rows: usize, out: &mut [f64]) {
+        assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
         if rows > REGISTER_COLUMN {
             for (l, j, v) in self.entries() {
                 axpy(v, &d[l * rows..(l + 1) * rows], &mut out[j * rows..(j + 1) * rows]);
@@ -634,7 +651,7 @@ impl SparseCols {
                 if let Some(c) = col {
                     out[c * rows..(c + 1) * rows].copy_from_slice(acc);
                 }
-                acc.fill(0.0);
+                acc.copy_from_slice(&out[j * rows..(j + 1) * rows]);
                 col = Some(j);
             }
             axpy(v, &d[l * rows..(l + 1) * rows], acc);
@@ -644,31 +661,13 @@ impl SparseCols {
         }
     }
 
-    /// `out += S' D` for a dense column-major `D` with `self.nrows` rows and
-    /// `cols` columns; `out` is column-major with leading dimension `ld`
-    /// (`self.ncols` rows of it are written, at row offset 0).
-    #[inline(always)]
-    pub fn tr_mul_add(&self, d: &[f64], cols: usize, out: &mut [f64], ld: usize) {
-        let nr = self.nrows;
-        assert!(ld >= self.ncols && cols > 0 && d.len() >= nr * cols && out.len() >= ld * (cols - 1) + self.ncols);
-        // Entries outside, columns inside: one pass over the entries, and
-        // for a caller's constant `cols` the inner loop unrolls (the MHE's
-        // update: -2.5% instructions against one pass per column).
-        for (l, i, v) in self.entries() {
-            for c in 0..cols {
-                // SAFETY: `gather` stores rows `l` below `nrows` and columns
-                // `i` below `ncols`; the lengths are asserted above.
-                unsafe { *out.get_unchecked_mut(i + c * ld) += v * d.get_unchecked(l + c * nr) };
-            }
-        }
-    }
-
     /// `y += S x`.
     #[inline]
     pub fn mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
         assert!(x.len() >= self.ncols && y.len() >= self.nrows);
         for (l, j, v) in self.entries() {
-            // SAFETY: as in `tr_mul_add`, with the lengths asserted above.
+            // SAFETY: `gather` stores rows `l` below `nrows` and columns
+            // `j` below `ncols`; the lengths are asserted above.
             unsafe { *y.get_unchecked_mut(l) += v * x.get_unchecked(j) };
         }
     }
@@ -866,10 +865,12 @@ mod tests {
         let mut out = DMatrix::zeros(5, 4);
         sp.left_mul_into(d.as_slice(), 5, out.as_mut_slice());
         assert!((&out - &d * &s).amax() < 1e-12);
-        let e = DMatrix::from_fn(6, 3, |i, j| (i + 3 * j) as f64 * 0.1);
-        let mut acc = DMatrix::from_element(4, 3, 1.0);
-        sp.tr_mul_add(e.as_slice(), 3, acc.as_mut_slice(), 4);
-        assert!((&acc - (s.transpose() * &e + DMatrix::from_element(4, 3, 1.0))).amax() < 1e-12);
+        let mut acc = DMatrix::from_element(5, 4, 1.0);
+        sp.left_mul_add(d.as_slice(), 5, acc.as_mut_slice());
+        assert!((&acc - (&d * &s + DMatrix::from_element(5, 4, 1.0))).amax() < 1e-12);
+        let mut dt = DMatrix::zeros(6, 5);
+        transpose_sized(d.as_slice(), (5, 6), dt.as_mut_slice());
+        assert_eq!(dt, d.transpose());
         let x = nalgebra::DVector::from_fn(4, |i, _| i as f64 - 1.0);
         let mut y = nalgebra::DVector::from_element(6, 0.5);
         sp.mul_vec_add(x.as_slice(), y.as_mut_slice());

@@ -33,7 +33,7 @@
 
 use crate::linalg::{
     axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, inverse_diagonal_sized, max_abs, max_product, step_to_boundary,
-    solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized, symmetrize, syrk_sub_sized,
+    solve_lower_sized, solve_lower_t_sized, transpose_sized, solve_right_lower_t_sized, symmetrize, syrk_sub_sized,
     SparseCols,
 };
 use crate::model::OcpModel;
@@ -466,8 +466,11 @@ pub struct RiccatiIpm<D: StageDims> {
     slack_amb_d: Vec<f64>,
     /// Per slack: `g_s = g0_s - w_u - w_l - w_s`.
     slack_omega: Vec<f64>,
+    /// `P_{k+1} A_k`, `P_{k+1} B_k` and their transposes `A'P`, `B'P`.
     pa: DMatrix<f64>,
     pb: DMatrix<f64>,
+    apt: DMatrix<f64>,
+    bpt: DMatrix<f64>,
     h: DVector<f64>,
     ru: DVector<f64>,
     /// Per row, the row one stage later in the same place (itself where the
@@ -680,6 +683,8 @@ impl<D: StageDims> RiccatiIpm<D> {
             slack_omega: vec![0.0; ns],
             pa: DMatrix::zeros(nx, nx),
             pb: DMatrix::zeros(nx, nu),
+            apt: DMatrix::zeros(nx, nx),
+            bpt: DMatrix::zeros(nu, nx),
             h: DVector::zeros(nx),
             ru: DVector::zeros(nu),
             shift_src,
@@ -756,24 +761,31 @@ impl<D: StageDims> RiccatiIpm<D> {
         // Riccati: P_N = Q_N; for k = N-1..0: L L' = R + B'PB,
         // Y' = (S + A'PB) L^-T, P_k = Q + A'PA - Y'Y. The gain
         // K = -L^-T Y is never formed: the forward sweep applies it.
+        // The products by A' and B' from the left go through the
+        // transposes A'P = (PA)', B'P = (PB)': then every product is a
+        // dense matrix times A or B, column by column in registers, where
+        // a sparse transpose times a dense matrix strides through both (a
+        // quarter of the recursion's time).
         for k in (0..n).rev() {
             let (head, tail) = self.p.split_at_mut(k + 1);
             let pn = tail[0].as_slice();
             self.b_sp[k].left_mul_into(pn, nx, self.pb.as_mut_slice());
+            self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
+            transpose_sized(self.pb.as_slice(), (nx, nu), self.bpt.as_mut_slice());
+            transpose_sized(self.pa.as_slice(), (nx, nx), self.apt.as_mut_slice());
             let re = &mut self.chol[k];
-            self.b_sp[k].tr_mul_add(self.pb.as_slice(), nu, re.as_mut_slice(), nu);
+            self.b_sp[k].left_mul_add(self.bpt.as_slice(), nu, re.as_mut_slice());
             if !cholesky_sized(re.as_mut_slice(), nu) {
                 return false;
             }
             inverse_diagonal_sized(re.as_slice(), nu, &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu]);
             let yt = &mut self.ylt[k];
-            self.a_sp[k].tr_mul_add(self.pb.as_slice(), nu, yt.as_mut_slice(), nx);
+            self.b_sp[k].left_mul_add(self.apt.as_slice(), nx, yt.as_mut_slice());
             // Y' L' = Se': column c of Y' from the columns before it.
             solve_right_lower_t_sized(yt.as_mut_slice(), re.as_slice(), nx, nu);
             if k > 0 || self.free_x0 {
-                self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
                 let pk = &mut head[k];
-                self.a_sp[k].tr_mul_add(self.pa.as_slice(), nx, pk.as_mut_slice(), nx);
+                self.a_sp[k].left_mul_add(self.apt.as_slice(), nx, pk.as_mut_slice());
                 let ps = pk.as_mut_slice();
                 syrk_sub_sized(ps, yt.as_slice(), nx, nu);
                 // A'PA is symmetric only up to rounding: average the pairs.
