@@ -148,6 +148,19 @@ enum Start {
     Cold,
 }
 
+/// Which residuals [`RiccatiIpm::residuals`] computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Residuals {
+    /// All of them, at the iterate.
+    All,
+    /// Stationarity's alone (the others are given as 0): after a full
+    /// primal step, which leaves them zero up to rounding.
+    Stationarity,
+    /// All of them at the zero iterate (the preparation's start point,
+    /// before `x_0` is known), without the products by it.
+    AllAtZero,
+}
+
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum IpmStatus {
@@ -894,11 +907,52 @@ impl<D: StageDims> RiccatiIpm<D> {
     /// The residuals at the current point: `g0 = H z + g + E' nu` (into
     /// `g0x, g0u, g0s`), the dynamics residuals `re`, the row residuals `rp`.
     /// Returns the infinity norms of stationarity (with `C' lambda`), of the
-    /// dynamics and of the rows; without `primal`, only stationarity's (the
-    /// others are left as they were and given as 0).
+    /// dynamics and of the rows (see [`Residuals`] for `which`).
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
-    fn residuals(&mut self, lin: &Linearization, b: &DVector<f64>, primal: bool) -> (f64, f64, f64) {
+    fn residuals(&mut self, lin: &Linearization, b: &DVector<f64>, which: Residuals) -> (f64, f64, f64) {
+        let nx = D::NX;
+        let primal = which != Residuals::Stationarity;
+        if which == Residuals::AllAtZero {
+            // The products by the (zero) iterate left out: the same values.
+            self.re.as_mut_slice().copy_from_slice(lin.d.as_slice());
+            self.g0x.as_mut_slice().copy_from_slice(lin.q_x.as_slice());
+            self.g0u.as_mut_slice().copy_from_slice(lin.r_u.as_slice());
+            self.cz.fill(0.0);
+        } else {
+            self.stage_residuals(lin, primal);
+        }
+        for j in 0..self.g0s.len() {
+            self.g0s[j] = self.slack_l2[j] * self.s[j] + 0.5 * self.slack_l1[j];
+        }
+        let rp = if primal {
+            if which == Residuals::All {
+                self.apply_c(false);
+            }
+            for r in 0..self.rp.len() {
+                self.rp[r] = self.cz[r] + self.t[r] - b[r];
+            }
+            max_abs(&self.rp)
+        } else {
+            0.0
+        };
+        // Stationarity with the rows: g0 + C' lambda (x_0 is not a variable).
+        copy_matrix(&mut self.gx, &self.g0x);
+        copy_matrix(&mut self.gu, &self.g0u);
+        self.sp.copy_from_slice(&self.g0s);
+        let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
+        for &(r, j) in &self.c.soft {
+            self.sp[j] -= self.lam[r];
+        }
+        self.c.apply_tr(&self.lam, gx, gu);
+        let first = if self.free_x0 { 0 } else { 1 };
+        let stat = max_abs(&gx[first * nx..]).max(max_abs(gu)).max(max_abs(&self.sp));
+        (stat, if primal { max_abs(self.re.as_slice()) } else { 0.0 }, rp)
+    }
+
+    /// The stage parts of the residuals at the iterate: `g0x`, `g0u` and,
+    /// with `primal`, the dynamics residuals `re`.
+    fn stage_residuals(&mut self, lin: &Linearization, primal: bool) {
         let (nx, nu, n) = (D::NX, D::NU, self.n);
         let (xs, us, nus) = (self.x.as_slice(), self.u.as_slice(), self.nu_mult.as_slice());
         for k in 0..n * primal as usize {
@@ -932,30 +986,6 @@ impl<D: StageDims> RiccatiIpm<D> {
                 }
             }
         }
-        for j in 0..self.g0s.len() {
-            self.g0s[j] = self.slack_l2[j] * self.s[j] + 0.5 * self.slack_l1[j];
-        }
-        let rp = if primal {
-            self.apply_c(false);
-            for r in 0..self.rp.len() {
-                self.rp[r] = self.cz[r] + self.t[r] - b[r];
-            }
-            max_abs(&self.rp)
-        } else {
-            0.0
-        };
-        // Stationarity with the rows: g0 + C' lambda (x_0 is not a variable).
-        copy_matrix(&mut self.gx, &self.g0x);
-        copy_matrix(&mut self.gu, &self.g0u);
-        self.sp.copy_from_slice(&self.g0s);
-        let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
-        for &(r, j) in &self.c.soft {
-            self.sp[j] -= self.lam[r];
-        }
-        self.c.apply_tr(&self.lam, gx, gu);
-        let first = if self.free_x0 { 0 } else { 1 };
-        let stat = max_abs(&gx[first * nx..]).max(max_abs(gu)).max(max_abs(&self.sp));
-        (stat, if primal { max_abs(self.re.as_slice()) } else { 0.0 }, rp)
     }
 
     /// The row parts of a Newton direction from `CΔz`: `dt = -r_p - C dz`,
@@ -997,7 +1027,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             // The start point's residuals too: the feedback then adds what
             // x_0 changes in them (see `solve`) instead of computing them.
             let (nx, nu) = (D::NX, D::NU);
-            let (_, _, rprim) = self.residuals(lin, b, true);
+            let (_, _, rprim) = self.residuals(lin, b, Residuals::AllAtZero);
             let stat = max_abs(&self.gx.as_slice()[nx..]).max(max_abs(&self.gu.as_slice()[nu..])).max(max_abs(&self.sp));
             self.prepared_norms = Some((stat, max_abs(&self.re.as_slice()[nx..]), rprim));
         }
@@ -1169,7 +1199,8 @@ impl<D: StageDims> RiccatiIpm<D> {
             let partial = self.start_norms.is_none() && full_primal_step;
             let (mut stat, mut rdyn, mut rprim) = match self.start_norms.take() {
                 Some(norms) => norms,
-                None => self.residuals(lin, b, !partial),
+                None if partial => self.residuals(lin, b, Residuals::Stationarity),
+                None => self.residuals(lin, b, Residuals::All),
             };
             let mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
@@ -1187,7 +1218,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             let comp_ok = mu < tol && mu_max < tol.max(1e-8);
             let solved = |stat: f64, rdyn: f64, rprim: f64| stat < stat_tol && rdyn < tol && rprim < tol && comp_ok;
             if partial && !solved(stat, rdyn, rprim) {
-                (stat, rdyn, rprim) = self.residuals(lin, b, true);
+                (stat, rdyn, rprim) = self.residuals(lin, b, Residuals::All);
             }
             if solved(stat, rdyn, rprim) {
                 self.status = IpmStatus::Solved;
