@@ -396,6 +396,22 @@ pub fn max_product(a: &[f64], b: &[f64]) -> f64 {
     max_lanes(a, b, |x, y| x * y)
 }
 
+/// `sum |a_i b_i|`, in eight lanes (one running sum waits 4 cycles per
+/// term: over S1's 1,140 rows, 2 us of every feedback's KKT value).
+pub fn sum_abs_products(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (xa, xb) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += (xa[l] * xb[l]).abs();
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| (x * y).abs()).sum();
+    acc.iter().sum::<f64>() + tail
+}
+
 #[inline(always)]
 fn max_lanes(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
     let mut acc = [0.0f64; 8];
@@ -769,6 +785,8 @@ mod tests {
             assert_eq!(max_abs(&a), a.iter().fold(0.0f64, |m, x| m.max(x.abs())), "{len}");
             let want = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max(x * y));
             assert_eq!(max_product(&a, &b), want, "{len}");
+            let sum: f64 = a.iter().zip(&b).map(|(x, y)| (x * y).abs()).sum();
+            assert!((sum_abs_products(&a, &b) - sum).abs() <= 1e-13 * sum.max(1.0), "{len}");
         }
         // NaN entries are passed over, as by f64::max.
         assert_eq!(max_abs(&[1.0, f64::NAN, -3.0, 2.0, 0.0, 0.0, 0.0, 0.0, f64::NAN]), 3.0);

@@ -803,10 +803,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 for (j, s) in self.rows.slacks.iter().enumerate() {
                     g += 0.5 * s.penalty.l1 * ipm.s[j];
                 }
-                let mut kkt = g.abs();
-                for (l, b) in ipm.multipliers().iter().zip(b.as_slice()) {
-                    kkt += (l * b).abs();
-                }
+                let kkt = g.abs() + crate::linalg::sum_abs_products(ipm.multipliers(), b.as_slice());
                 (kkt, ipm.s.iter().fold(0.0f64, |m, &s| m.max(s)))
             }
         }
