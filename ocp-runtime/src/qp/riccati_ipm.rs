@@ -1293,11 +1293,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             self.apply_c(true);
             self.row_directions(0.0, false, true);
             let a_aff = step_to_boundary(&self.t, &self.dt_aff, 1e12).min(step_to_boundary(&self.lam, &self.dl_aff, 1e12)).min(1.0);
-            let mut mu_aff = 0.0;
-            for (((t, dt), l), dl) in self.t.iter().zip(&self.dt_aff).zip(&self.lam).zip(&self.dl_aff) {
-                mu_aff += (t + a_aff * dt) * (l + a_aff * dl);
-            }
-            mu_aff /= m as f64;
+            let mu_aff = complementarity_after(&self.t, &self.dt_aff, &self.lam, &self.dl_aff, a_aff) / m as f64;
             let mu_t = (mu_aff / mu).powi(3).min(1.0) * mu;
             // Corrector.
             for r in 0..m {
@@ -1507,6 +1503,23 @@ fn shift_map(rows: &Rows, n: usize) -> Vec<usize> {
         }
     }
     src
+}
+
+/// `sum (t + a dt)(l + a dl)`, in eight lanes (a single running sum waits
+/// 4 cycles per row).
+fn complementarity_after(t: &[f64], dt: &[f64], l: &[f64], dl: &[f64], a: f64) -> f64 {
+    let m = t.len();
+    assert!(dt.len() == m && l.len() == m && dl.len() == m);
+    let mut acc = [0.0f64; 8];
+    let whole = m - m % 8;
+    for c in (0..whole).step_by(8) {
+        for j in 0..8 {
+            let r = c + j;
+            acc[j] += (t[r] + a * dt[r]) * (l[r] + a * dl[r]);
+        }
+    }
+    let tail: f64 = (whole..m).map(|r| (t[r] + a * dt[r]) * (l[r] + a * dl[r])).sum();
+    acc.iter().sum::<f64>() + tail
 }
 
 /// The values of `v` at the upper and lower soft rows of slack `j` (0 where absent).
