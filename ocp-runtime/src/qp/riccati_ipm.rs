@@ -1510,16 +1510,15 @@ fn shift_map(rows: &Rows, n: usize) -> Vec<usize> {
 fn complementarity_after(t: &[f64], dt: &[f64], l: &[f64], dl: &[f64], a: f64) -> f64 {
     let m = t.len();
     assert!(dt.len() == m && l.len() == m && dl.len() == m);
+    let after = |r: usize| (t[r] + a * dt[r]) * (l[r] + a * dl[r]);
     let mut acc = [0.0f64; 8];
     let whole = m - m % 8;
     for c in (0..whole).step_by(8) {
-        for j in 0..8 {
-            let r = c + j;
-            acc[j] += (t[r] + a * dt[r]) * (l[r] + a * dl[r]);
+        for (j, v) in acc.iter_mut().enumerate() {
+            *v += after(c + j);
         }
     }
-    let tail: f64 = (whole..m).map(|r| (t[r] + a * dt[r]) * (l[r] + a * dl[r])).sum();
-    acc.iter().sum::<f64>() + tail
+    acc.iter().sum::<f64>() + (whole..m).map(after).sum::<f64>()
 }
 
 /// The values of `v` at the upper and lower soft rows of slack `j` (0 where absent).
