@@ -193,6 +193,38 @@ fn split_update_follows_the_whole_update() {
     assert!(worst < 1e-5 && worst < 1e-2 * worst_predicted, "split {worst:e}, prediction {worst_predicted:e}");
 }
 
+/// A robot at rest with the same reading at every sample: after a while the
+/// window's QP is solved at its start point, with no Newton step. A split
+/// update must still take a new measurement, as the whole update does; it
+/// once kept the prediction instead, the converged solve leaving no
+/// factorization for the tangent step.
+#[test]
+fn split_update_takes_the_measurement_of_a_window_at_rest() {
+    let x = [3.0, 0.5, 0.5, 0.0];
+    let y = measure(&x);
+    let u = [0.0; 6];
+    let make = || {
+        let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+        m.initialize(&[2.8, 0.6, 0.4, 0.1], &arrival(1.0)).unwrap();
+        m
+    };
+    let (mut whole, mut split) = (make(), make());
+    for _ in 0..400 {
+        whole.update(Some(&y), Some(&u)).unwrap();
+        split.prepare_update(Some(&u)).unwrap();
+        split.finish_update(Some(&y)).unwrap();
+    }
+    // At rest: the split's solves take no Newton step (checked below).
+    let off = [y[0] + 0.01, y[1] + 0.01, y[2] - 0.01];
+    whole.update(Some(&off), Some(&u)).unwrap();
+    let at_rest = split.prepare_update(Some(&u)).map(|_| split.estimate().to_vec()).unwrap();
+    let report = split.finish_update(Some(&off)).unwrap();
+    assert_eq!(report.step.qp_iterations, 0, "the window is not at rest: {report:?}");
+    let diff = |e: &[f64]| (0..4).map(|i| (e[i] - whole.estimate()[i]).abs()).fold(0.0, f64::max);
+    let (got, kept) = (diff(split.estimate()), diff(&at_rest));
+    assert!(got < 1e-5 && got < 1e-2 * kept, "split {got:e} from the whole update, the prediction {kept:e}");
+}
+
 /// The split update's second half refuses bad input and stays pending;
 /// without a first half it is refused; a lost measurement keeps the
 /// prediction's solution; an unfinished split counts its measurement lost.

@@ -1221,6 +1221,14 @@ impl<D: StageDims> RiccatiIpm<D> {
                 (stat, rdyn, rprim) = self.residuals(lin, b, Residuals::All);
             }
             if solved(stat, rdyn, rprim) {
+                if !self.factored {
+                    // Converged at the start point (an estimator's window
+                    // whose data the last solution fits): the tangents of
+                    // `tangent_into` and `gradient_tangent_into` still need
+                    // this solve's factorization (without it the split MHE
+                    // dropped its measurement).
+                    self.factorize(lin);
+                }
                 self.status = IpmStatus::Solved;
                 return self.status;
             }
