@@ -32,8 +32,8 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, inverse_diagonal_sized, max_abs, max_product, step_to_boundary,
-    solve_lower_sized, solve_lower_t_sized, transpose_sized, solve_right_lower_t_sized, symmetrize, syrk_sub_sized,
+    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, inverse_diagonal_sized, max_abs, max_product, solve_lower_sized,
+    solve_lower_t_sized, solve_right_lower_t_sized, step_to_boundary, symmetrize, syrk_sub_sized, transpose_sized,
     SparseCols,
 };
 use crate::model::OcpModel;
