@@ -387,44 +387,38 @@ pub fn all_finite(v: &[f64]) -> bool {
 /// the last one (4 cycles), and over S1's 1,140 rows that chain was a third
 /// of the residuals' time. Maxima are exact, so the result is the same.
 pub fn max_abs(v: &[f64]) -> f64 {
-    max_lanes(v, v, |x, _| x.abs())
+    fold_lanes(v, v, |x, _| x.abs(), f64::max)
 }
 
 /// The largest `a_i b_i` (0 for none), as [`max_abs`].
 pub fn max_product(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
-    max_lanes(a, b, |x, y| x * y)
+    fold_lanes(a, b, |x, y| x * y, f64::max)
 }
 
-/// `sum |a_i b_i|`, in eight lanes (one running sum waits 4 cycles per
-/// term: over S1's 1,140 rows, 2 us of every feedback's KKT value).
+/// `sum |a_i b_i|`, in eight lanes as [`max_abs`] (one running sum waits
+/// 4 cycles per term: over S1's 1,140 rows, 2 us of every feedback's KKT
+/// value).
 pub fn sum_abs_products(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
-    let mut acc = [0.0f64; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (xa, xb) in ca.zip(cb) {
-        for l in 0..8 {
-            acc[l] += (xa[l] * xb[l]).abs();
-        }
-    }
-    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| (x * y).abs()).sum();
-    acc.iter().sum::<f64>() + tail
+    fold_lanes(a, b, |x, y| (x * y).abs(), |s, v| s + v)
 }
 
+/// `combine` over the `term(a_i, b_i)`, starting from 0, in eight
+/// independent lanes that are combined at the end.
 #[inline(always)]
-fn max_lanes(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
+fn fold_lanes(a: &[f64], b: &[f64], term: impl Fn(f64, f64) -> f64, combine: impl Fn(f64, f64) -> f64) -> f64 {
     let mut acc = [0.0f64; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (xa, xb) in ca.zip(cb) {
         for ((m, &x), &y) in acc.iter_mut().zip(xa).zip(xb) {
-            *m = m.max(f(x, y));
+            *m = combine(*m, term(x, y));
         }
     }
-    let mut m = acc.iter().fold(0.0f64, |m, &x| m.max(x));
+    let mut m = acc.iter().fold(0.0f64, |m, &x| combine(m, x));
     for (&x, &y) in ra.iter().zip(rb) {
-        m = m.max(f(x, y));
+        m = combine(m, term(x, y));
     }
     m
 }
