@@ -501,6 +501,16 @@ pub struct RiccatiIpm<D: StageDims> {
     prepared_norms: Option<(f64, f64, f64)>,
     /// The norms the first iteration takes instead of computing them.
     start_norms: Option<(f64, f64, f64)>,
+    /// With `prepared_norms`, for a speculative start: `prepare` made the
+    /// first Newton step's gradient (`gx`, `gu`, `slack_omega`) and its
+    /// vector pass for stages `N..1`, none of which `x_0` enters. The
+    /// feedback adds `S_0' dx0` to `gu_0` and runs stage 0 and the forward
+    /// sweep (see [`RiccatiIpm::speculative_step`]).
+    presolved: bool,
+    /// Stage 0's control part of the stationarity gradient at the prepared
+    /// start point, for `solve` to add `S_0' dx0` to (`gu` holds the
+    /// presolved step's gradient by then).
+    prepared_stat_u0: DVector<f64>,
     /// `prepare` gathered the coefficients and set the start point for
     /// `x_0 = 0`.
     gathered: bool,
@@ -705,6 +715,8 @@ impl<D: StageDims> RiccatiIpm<D> {
             prefactored: false,
             prepared_norms: None,
             start_norms: None,
+            presolved: false,
+            prepared_stat_u0: DVector::zeros(nu),
             gathered: false,
             factored: false,
             start: Start::Cold,
@@ -822,6 +834,13 @@ impl<D: StageDims> RiccatiIpm<D> {
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
     fn solve_lq(&mut self) {
+        self.lq_gradient();
+        self.vector_pass();
+    }
+
+    /// The gradient of the Newton step's LQ problem, `g0 + C' w` with the
+    /// slacks eliminated, into `gx, gu` (and `slack_omega`).
+    fn lq_gradient(&mut self) {
         copy_matrix(&mut self.gx, &self.g0x);
         copy_matrix(&mut self.gu, &self.g0u);
         let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
@@ -834,19 +853,52 @@ impl<D: StageDims> RiccatiIpm<D> {
             let f = self.slack_amb_d[j] * gs;
             self.c.add_to(self.slack_ref[j], f * self.slack_ref_sign[j], gx, gu);
         }
+    }
 
-        self.vector_pass();
+    /// The right-hand side `w` of a speculative start's Newton step toward
+    /// complementarity [`SPECULATIVE_TARGET`].
+    fn speculative_rhs(&mut self) {
+        for (((w, sg), rp), it) in self.w.iter_mut().zip(&self.sigma).zip(&self.rp).zip(&self.inv_t) {
+            *w = SPECULATIVE_TARGET * it + sg * rp;
+        }
+    }
+
+    /// The speculative start's Newton step into `xp, up, sp, dnu`: from
+    /// what `prepare` made of it when it did (`presolved`), else whole.
+    fn speculative_step(&mut self) {
+        if std::mem::take(&mut self.presolved) {
+            // x_0 enters the gradient only through S_0' dx0 (Q_0 dx0 is on
+            // the state gradient of stage 0, which a fixed x_0 does not
+            // use), and the defect of stage 0 (A_0 dx0, added by `solve`).
+            let nu = D::NU;
+            let dx0 = &self.x.as_slice()[..D::NX];
+            self.s_sp[0].tr_mul_vec_add(dx0, &mut self.gu.as_mut_slice()[..nu]);
+            self.backward_pass(0, 1);
+            self.forward_pass();
+        } else {
+            self.speculative_rhs();
+            self.solve_lq();
+        }
     }
 
     /// The Riccati vector pass and forward sweep for the gradient in
     /// `gx, gu` and the slack data of `solve_lq`.
     #[inline(never)]
     fn vector_pass(&mut self) {
+        self.backward_pass(0, self.n);
+        self.forward_pass();
+    }
+
+    /// The vector pass over stages `from - 1` down to `to` (`from = N`: from
+    /// the terminal stage; else `p_from` is in place from an earlier pass).
+    fn backward_pass(&mut self, to: usize, from: usize) {
         let (nx, nu, n) = (D::NX, D::NU, self.n);
         // Vector pass: h = p_{k+1} + P_{k+1} d_k, r = L^-1 (g_u + B'h)
         // (kept in `kff`: the feedforward is -L^-T r), p_k = g_x + A'h - Y'r.
-        self.pv.column_mut(n).copy_from(&self.gx.column(n));
-        for k in (0..n).rev() {
+        if from == n {
+            self.pv.column_mut(n).copy_from(&self.gx.column(n));
+        }
+        for k in (to..from).rev() {
             // `P d` first, then `p`: the recursion's chain (from `p_{k+1}`)
             // is then one addition here, not the whole product.
             let h = self.h.as_mut_slice();
@@ -869,6 +921,12 @@ impl<D: StageDims> RiccatiIpm<D> {
                 gemv_add(self.ylt[k].as_slice(), nx, ru, pvk);
             }
         }
+    }
+
+    /// The forward sweep after a whole vector pass, the multiplier steps
+    /// and the slacks' steps.
+    fn forward_pass(&mut self) {
+        let (nx, nu, n) = (D::NX, D::NU, self.n);
         // Forward sweep, and the multiplier step dnu_k = P_{k+1} dx_{k+1} + p_{k+1}.
         {
             let x0 = &mut self.xp.as_mut_slice()[..nx];
@@ -1023,6 +1081,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.prefactored = !self.rows_see_x0 && self.factorize(lin);
         self.gathered = true;
         self.prepared_norms = None;
+        self.presolved = false;
         if self.prefactored && !self.free_x0 && self.n > 0 {
             // The start point's residuals too: the feedback then adds what
             // x_0 changes in them (see `solve`) instead of computing them.
@@ -1030,6 +1089,16 @@ impl<D: StageDims> RiccatiIpm<D> {
             let (_, _, rprim) = self.residuals(lin, b, Residuals::AllAtZero);
             let stat = max_abs(&self.gx.as_slice()[nx..]).max(max_abs(&self.gu.as_slice()[nu..])).max(max_abs(&self.sp));
             self.prepared_norms = Some((stat, max_abs(&self.re.as_slice()[nx..]), rprim));
+            self.prepared_stat_u0.as_mut_slice().copy_from_slice(&self.gu.as_slice()[..nu]);
+            if self.start == Start::Speculative && !self.t.is_empty() {
+                // The speculative step's work that x_0 does not enter (its
+                // gradient, the vector pass above stage 0) moves here from
+                // the feedback.
+                self.speculative_rhs();
+                self.lq_gradient();
+                self.backward_pass(1, self.n);
+                self.presolved = true;
+            }
         }
     }
 
@@ -1128,6 +1197,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             self.start_point(b, self.first_start());
         }
         let prepared = self.prepared_norms.take().filter(|_| factorized);
+        self.presolved &= prepared.is_some();
         self.start_norms = prepared.map(|(stat, rdyn, rprim)| {
             // At the start point only stage 0 sees x_0 (u, the slacks and
             // the dynamics multipliers are zero, no row is on x_0): its
@@ -1138,13 +1208,15 @@ impl<D: StageDims> RiccatiIpm<D> {
             self.a_sp[0].mul_vec_add(dx, &mut self.re.as_mut_slice()[..nx]);
             self.q_sp[0].mul_vec_add(dx, &mut self.g0x.as_mut_slice()[..nx]);
             self.s_sp[0].tr_mul_vec_add(dx, &mut self.g0u.as_mut_slice()[..nu]);
-            self.s_sp[0].tr_mul_vec_add(dx, &mut self.gu.as_mut_slice()[..nu]);
-            (stat.max(max_abs(&self.gu.as_slice()[..nu])), rdyn.max(max_abs(&self.re.as_slice()[..nx])), rprim)
+            let stat_u0 = self.prepared_stat_u0.as_mut_slice();
+            self.s_sp[0].tr_mul_vec_add(dx, stat_u0);
+            (stat.max(max_abs(stat_u0)), rdyn.max(max_abs(&self.re.as_slice()[..nx])), rprim)
         });
         let mut done = 0;
         self.speculation_failed = false;
         if self.start == Start::Speculative {
             let status = self.iterate(lin, b, factorized, SPECULATIVE_STEPS + 1);
+            self.presolved = false;
             if status == IpmStatus::Solved {
                 return status;
             }
@@ -1273,13 +1345,9 @@ impl<D: StageDims> RiccatiIpm<D> {
                 // it lands inside, and the step is taken; where a boundary
                 // cuts it, nothing is taken and the predictor-corrector
                 // below starts from the same point (one solve lost).
-                let mu_t = SPECULATIVE_TARGET;
-                for (((w, sg), rp), it) in self.w.iter_mut().zip(&self.sigma).zip(&self.rp).zip(&self.inv_t) {
-                    *w = mu_t * it + sg * rp;
-                }
-                self.solve_lq();
+                self.speculative_step();
                 self.apply_c(true);
-                self.row_directions(mu_t, false, false);
+                self.row_directions(SPECULATIVE_TARGET, false, false);
                 let tau = 1.0 - mu.min(5e-3);
                 let alpha = tau * step_to_boundary(&self.t, &self.dt, 1e12).min(step_to_boundary(&self.lam, &self.dl, 1e12));
                 if alpha >= 1.0 {
@@ -1375,6 +1443,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         let (nx, n) = (D::NX, self.n);
         assert!(self.factored && k <= n && dq.len() == nx && dx.shape() == self.xp.shape() && du.shape() == self.up.shape());
         self.prepared_norms = None;
+        self.presolved = false;
         self.gx.as_mut_slice().fill(0.0);
         self.gu.as_mut_slice().fill(0.0);
         self.re.as_mut_slice().fill(0.0);
