@@ -3,7 +3,7 @@
 //! `q = q_c + Gq dx0`, `b = b_c + Gb dx0`.
 
 use super::linearize::Linearization;
-use super::rows::{RowKind, Rows};
+use super::rows::{RhsEntry, RowKind, Rows};
 use crate::qp::Qp;
 use nalgebra::{DMatrix, DVector};
 
@@ -102,15 +102,19 @@ pub fn row_rhs_into<S>(rows: &Rows, lin: &Linearization, at: &Around, b: &mut na
 where
     S: nalgebra::RawStorageMut<f64, nalgebra::Dyn, nalgebra::U1>,
 {
-    for (r, row) in rows.rows.iter().enumerate() {
-        b[r] = match row.kind {
-            RowKind::Control { .. } | RowKind::State { .. } => {
-                let (lo, hi, v) = simple_bound(row.kind, at);
-                rhs(row.upper, v, lo, hi)
-            }
-            RowKind::Path { k, i } => rhs(row.upper, lin.g[(i, k)], at.path_lower[i], at.path_upper[i]),
-            RowKind::Terminal { i } => rhs(row.upper, lin.g_n[i], at.terminal_lower[i], at.terminal_upper[i]),
-            RowKind::Slack { .. } => 0.0,
-        };
+    let by = &rows.by_kind;
+    let kinds: [(&[RhsEntry], &[f64], &[f64], &[f64]); 4] = [
+        (&by.control, at.u.as_slice(), at.u_lower.as_slice(), at.u_upper.as_slice()),
+        (&by.state, at.x.as_slice(), at.x_lower.as_slice(), at.x_upper.as_slice()),
+        (&by.path, lin.g.as_slice(), at.path_lower, at.path_upper),
+        (&by.terminal, lin.g_n.as_slice(), at.terminal_lower, at.terminal_upper),
+    ];
+    for (entries, values, lower, upper) in kinds {
+        for e in entries {
+            b[e.row] = rhs(e.upper, values[e.offset], lower[e.i], upper[e.i]);
+        }
+    }
+    for &r in &by.slack {
+        b[r] = 0.0;
     }
 }

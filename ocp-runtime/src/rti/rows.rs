@@ -69,6 +69,48 @@ pub struct Rows {
     /// (controls, then states, then path constraints); stage `N` holds the
     /// state bounds and terminal constraints; the slack rows come last.
     pub stage_start: Vec<usize>,
+    /// The rows by kind, for the right-hand sides of every preparation.
+    pub(crate) by_kind: RowsByKind,
+}
+
+/// A row whose right-hand side is `hi_i - v` (`upper`) or `v - lo_i`, with
+/// `v` at `offset` of its kind's column-major values (`u`, `x`, the path
+/// constraints' `g` per stage, the terminal `g_N`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RhsEntry {
+    pub row: usize,
+    pub offset: usize,
+    pub i: usize,
+    pub upper: bool,
+}
+
+/// The rows grouped by kind: each group's right-hand sides are one loop
+/// without a match per row (a match and 2-D indexing per row made
+/// `row_rhs_into` 4% of S1's step).
+#[derive(Default)]
+pub(crate) struct RowsByKind {
+    pub control: Vec<RhsEntry>,
+    pub state: Vec<RhsEntry>,
+    pub path: Vec<RhsEntry>,
+    pub terminal: Vec<RhsEntry>,
+    pub slack: Vec<usize>,
+}
+
+impl RowsByKind {
+    fn new(rows: &[Row], (nx, nu, ng): (usize, usize, usize)) -> Self {
+        let mut by = RowsByKind::default();
+        for (row, r) in rows.iter().enumerate() {
+            let upper = r.upper;
+            match r.kind {
+                RowKind::Control { k, i } => by.control.push(RhsEntry { row, offset: i + k * nu, i, upper }),
+                RowKind::State { k, i } => by.state.push(RhsEntry { row, offset: i + k * nx, i, upper }),
+                RowKind::Path { k, i } => by.path.push(RhsEntry { row, offset: i + k * ng, i, upper }),
+                RowKind::Terminal { i } => by.terminal.push(RhsEntry { row, offset: i, i, upper }),
+                RowKind::Slack { .. } => by.slack.push(row),
+            }
+        }
+        by
+    }
 }
 
 impl Rows {
@@ -124,7 +166,8 @@ impl Rows {
         for j in 0..slacks.len() {
             rows.push(Row { kind: RowKind::Slack { j }, upper: true, slack: Some(j) });
         }
-        Rows { rows, slacks, stage_start }
+        let by_kind = RowsByKind::new(&rows, (M::NX, M::NU, M::NG));
+        Rows { rows, slacks, stage_start, by_kind }
     }
 
     /// Number of rows.
