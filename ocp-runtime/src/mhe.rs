@@ -55,6 +55,12 @@ pub struct MheReport {
     pub step: StepReport,
     /// Measurements in the window (at most `N_E + 1`).
     pub samples: usize,
+    /// [`Mhe::finish_update`] took its measurement by the tangent step.
+    /// False for [`Mhe::update`], for a lost measurement, and where no
+    /// tangent step was possible (the first half's step not taken, the
+    /// measurement not predicted, a step that is not finite): the window
+    /// was then solved again with the measurement, at a whole update's cost.
+    pub tangent_step: bool,
 }
 
 /// A moving horizon estimator for the `mhe!` model `M`.
@@ -295,7 +301,9 @@ impl<M: OcpModel> Mhe<M> {
     /// if it was lost) moves the prepared solution along its tangent, one
     /// Riccati vector pass on the QP's last factorization, exact to first
     /// order in `y` minus the prediction (with a Huber row, the measurement's
-    /// residual is clipped at its threshold, the Huber gradient). A lost
+    /// residual is clipped at its threshold, the Huber gradient). Where no
+    /// tangent step is possible the window is solved again with `y`
+    /// ([`MheReport::tangent_step`] tells which). A lost
     /// measurement keeps the prepared solution, which held the predicted
     /// one. A bad `y` is refused and the update stays pending. The estimate's
     /// covariance is that of the prepared solution.
@@ -321,6 +329,10 @@ impl<M: OcpModel> Mhe<M> {
                 let lin = self.solver.linearization();
                 let dq = self.f.as_mut_slice();
                 dq.fill(0.0);
+                // Whether the measurement's cost is finite: where it is not,
+                // the whole update refuses its linearization, and so must
+                // this one (a tangent step from it is finite and absurd).
+                let mut cost = 0.0;
                 for i in 0..nm {
                     let mut r = self.y_predicted[i] - y[i];
                     if M::TERMINAL_RESIDUAL_ANGLES[i] {
@@ -328,13 +340,19 @@ impl<M: OcpModel> Mhe<M> {
                     }
                     let k = self.huber[i];
                     let wr = self.meas_weight[i] * self.huber_scale[(i, n)] * r.clamp(-k, k);
+                    cost += wr * r;
                     for (j, dqj) in dq.iter_mut().enumerate() {
                         *dqj += lin.jac_x_n[(i, j)] * wr;
                     }
                 }
-                if predicted && pending.step.step_taken {
-                    self.solver.apply_gradient_tangent(n, self.f.as_slice());
+                let possible = predicted && pending.step.step_taken && cost.is_finite();
+                if !(possible && self.solver.apply_gradient_tangent(n, self.f.as_slice())) {
+                    // No tangent step: the window is solved again with the
+                    // measurement (keeping the prepared solution would drop
+                    // it without a word).
+                    return self.solve_window();
                 }
+                return Ok(MheReport { tangent_step: true, ..pending });
             }
         }
         Ok(pending)
@@ -439,7 +457,7 @@ impl<M: OcpModel> Mhe<M> {
             }
         }
         self.compute_covariance();
-        Ok(MheReport { step: step.expect("at least one iteration"), samples: self.samples.min(n + 1) })
+        Ok(MheReport { step: step.expect("at least one iteration"), samples: self.samples.min(n + 1), tangent_step: false })
     }
 
     /// The Huber factors of every valid measurement at the current iterate.

@@ -272,3 +272,36 @@ fn split_update_with_huber_rows_bounds_an_outlier() {
     assert_eq!(down, 1, "exactly the wild reading is downweighted");
     assert!(err < 0.05, "split Huber update: {err} m");
 }
+
+/// Where no tangent step is possible the split update solves the window
+/// again with its measurement, as the whole update does, and says so
+/// (`MheReport::tangent_step`). It once kept the prediction's solution
+/// without a word; and from a range reading of 1e300 m, whose cost the
+/// whole update refuses as not finite, it took a finite tangent step to an
+/// estimate 1e299 m away.
+#[test]
+fn split_update_without_a_tangent_step_solves_the_window_again() {
+    let (_, ys, us) = exact_run(40);
+    let make = || {
+        let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+        m.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
+        m
+    };
+    let (mut whole, mut split) = (make(), make());
+    for n in 0..ys.len() {
+        let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
+        let wild = n == 35;
+        let y = if wild { [1e300, ys[n][1], ys[n][2]] } else { ys[n] };
+        let a = whole.update(Some(&y), u).unwrap();
+        split.prepare_update(u).unwrap();
+        let b = split.finish_update(Some(&y)).unwrap();
+        assert_eq!(b.tangent_step, !wild && b.step.step_taken, "step {n}: {b:?}");
+        assert!(!a.tangent_step, "step {n}: a whole update reports a tangent step");
+        if wild {
+            // Refused by both, and the estimate kept.
+            assert!(!a.step.step_taken && !b.step.step_taken, "step {n}: {a:?} {b:?}");
+        }
+        let diff = (0..4).map(|i| (split.estimate()[i] - whole.estimate()[i]).abs()).fold(0.0, f64::max);
+        assert!(diff < 1e-5, "step {n}: split {:?}, whole {:?}", split.estimate(), whole.estimate());
+    }
+}
