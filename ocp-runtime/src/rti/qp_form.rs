@@ -103,17 +103,15 @@ where
     S: nalgebra::RawStorageMut<f64, nalgebra::Dyn, nalgebra::U1>,
 {
     let by = &rows.by_kind;
-    let kinds: [(&[RhsEntry], &[f64], &[f64], &[f64]); 4] = [
-        (&by.control, at.u.as_slice(), at.u_lower.as_slice(), at.u_upper.as_slice()),
-        (&by.state, at.x.as_slice(), at.x_lower.as_slice(), at.x_upper.as_slice()),
-        (&by.path, lin.g.as_slice(), at.path_lower, at.path_upper),
-        (&by.terminal, lin.g_n.as_slice(), at.terminal_lower, at.terminal_upper),
-    ];
-    for (entries, values, lower, upper) in kinds {
+    let mut fill = |entries: &[RhsEntry], values: &[f64], lower: &[f64], upper: &[f64]| {
         for e in entries {
             b[e.row] = rhs(e.upper, values[e.offset], lower[e.i], upper[e.i]);
         }
-    }
+    };
+    fill(&by.control, at.u.as_slice(), at.u_lower.as_slice(), at.u_upper.as_slice());
+    fill(&by.state, at.x.as_slice(), at.x_lower.as_slice(), at.x_upper.as_slice());
+    fill(&by.path, lin.g.as_slice(), at.path_lower, at.path_upper);
+    fill(&by.terminal, lin.g_n.as_slice(), at.terminal_lower, at.terminal_upper);
     for &r in &by.slack {
         b[r] = 0.0;
     }

@@ -175,6 +175,11 @@ impl Rows {
         self.rows.len()
     }
 
+    /// Whether there is no row.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
     /// Per row, the entries of `(x_k, u_k)` (indices `0..NX`, then `NX..NX+NU`)
     /// on which it can depend, from the model's compile-time sparsity.
     pub fn nonzeros<M: OcpModel>(&self) -> Vec<Vec<usize>> {
