@@ -524,10 +524,15 @@ pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// `y += A x` for a column-major `A` with `rows` rows (`a.len() / rows` columns).
+/// `y += A x` for a column-major `A` with `rows` rows (`a.len() / rows`
+/// columns) and `y` of length `rows`.
 #[inline(always)]
 pub fn gemv_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
-    let m = rows.min(y.len());
+    // `rows`, not `y.len()`: a compile-time stage size once inlined, so
+    // the copies to and from the registers below are moves, not calls to
+    // `memcpy` (1% of S2's step).
+    assert_eq!(y.len(), rows);
+    let m = rows;
     if m > REGISTER_COLUMN {
         for (col, &xj) in a.chunks_exact(rows).zip(x) {
             if xj != 0.0 {

@@ -901,7 +901,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         for k in (to..from).rev() {
             // `P d` first, then `p`: the recursion's chain (from `p_{k+1}`)
             // is then one addition here, not the whole product.
-            let h = self.h.as_mut_slice();
+            let h = &mut self.h.as_mut_slice()[..nx];
             h.fill(0.0);
             gemv_add(self.p[k + 1].as_slice(), nx, &self.re.as_slice()[k * nx..(k + 1) * nx], h);
             axpy(1.0, &self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx], h);
