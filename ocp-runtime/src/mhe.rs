@@ -58,8 +58,9 @@ pub struct MheReport {
     /// [`Mhe::finish_update`] took its measurement by the tangent step.
     /// False for [`Mhe::update`], for a lost measurement, and where no
     /// tangent step was possible (the first half's step not taken, the
-    /// measurement not predicted, a step that is not finite): the window
-    /// was then solved again with the measurement, at a whole update's cost.
+    /// measurement not predicted, its cost or the step not finite): the
+    /// window was then solved again with the measurement, at a whole
+    /// update's cost.
     pub tangent_step: bool,
 }
 
@@ -305,8 +306,8 @@ impl<M: OcpModel> Mhe<M> {
     /// tangent step is possible the window is solved again with `y`
     /// ([`MheReport::tangent_step`] tells which). A lost
     /// measurement keeps the prepared solution, which held the predicted
-    /// one. A bad `y` is refused and the update stays pending. The estimate's
-    /// covariance is that of the prepared solution.
+    /// one. A bad `y` is refused and the update stays pending. After a
+    /// tangent step the estimate's covariance is that of the prepared solution.
     pub fn finish_update(&mut self, y: Option<&[f64]>) -> Result<MheReport, SolverError> {
         let Some(pending) = self.pending else {
             return Err(SolverError::Settings("finish_update needs a prepare_update before it"));
