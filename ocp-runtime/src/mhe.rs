@@ -257,12 +257,15 @@ impl<M: OcpModel> Mhe<M> {
 
     /// Appends the newest measurement and the input reading of the interval
     /// that just ended (ignored at the first update), solves, and returns.
+    /// A reading of the wrong length, not finite, or whose weighted square
+    /// overflows on a least-squares row is refused
+    /// ([`SolverError::NonFinite`]) and changes nothing.
     pub fn update(&mut self, y: Option<&[f64]>, u: Option<&[f64]>) -> Result<MheReport, SolverError> {
         if let Some(y) = y {
-            check_input("measurement", M::NMEAS, y)?;
+            self.check_measurement(y)?;
         }
         if let Some(u) = u {
-            check_input("input reading", M::NU, u)?;
+            self.check_input_reading(u)?;
         }
         self.drop_pending();
         self.append_input(u)?;
@@ -279,7 +282,7 @@ impl<M: OcpModel> Mhe<M> {
     /// as lost at the next update.
     pub fn prepare_update(&mut self, u: Option<&[f64]>) -> Result<(), SolverError> {
         if let Some(u) = u {
-            check_input("input reading", M::NU, u)?;
+            self.check_input_reading(u)?;
         }
         self.drop_pending();
         self.append_input(u)?;
@@ -313,7 +316,7 @@ impl<M: OcpModel> Mhe<M> {
             return Err(SolverError::Settings("finish_update needs a prepare_update before it"));
         };
         if let Some(y) = y {
-            check_input("measurement", M::NMEAS, y)?;
+            self.check_measurement(y)?;
         }
         self.pending = None;
         let (n, nm) = (self.n, M::NMEAS);
@@ -357,6 +360,30 @@ impl<M: OcpModel> Mhe<M> {
             }
         }
         Ok(pending)
+    }
+
+    /// Refuses a measurement of the wrong length, not finite, or whose
+    /// weighted square overflows on a least-squares row (a range of 1e300 m):
+    /// its cost would not be finite, and every update would fail until it
+    /// left the window. A Huber row takes any finite reading (its cost grows
+    /// linearly).
+    fn check_measurement(&self, y: &[f64]) -> Result<(), SolverError> {
+        check_input("measurement", M::NMEAS, y)?;
+        let overflows = |i: usize| self.huber[i].is_infinite() && !(self.meas_weight[i] * y[i] * y[i]).is_finite();
+        match (0..M::NMEAS).find(|&i| overflows(i)) {
+            Some(index) => Err(SolverError::NonFinite { what: "measurement's weighted square", stage: 0, index }),
+            None => Ok(()),
+        }
+    }
+
+    /// Refuses an input reading as [`Mhe::check_measurement`] does (its
+    /// rows are least squares).
+    fn check_input_reading(&self, u: &[f64]) -> Result<(), SolverError> {
+        check_input("input reading", M::NU, u)?;
+        match (0..M::NU).find(|&i| !(self.input_weight[i] * u[i] * u[i]).is_finite()) {
+            Some(index) => Err(SolverError::NonFinite { what: "input reading's weighted square", stage: 0, index }),
+            None => Ok(()),
+        }
     }
 
     /// An unfinished split update's measurement counts as lost.

@@ -273,15 +273,16 @@ fn split_update_with_huber_rows_bounds_an_outlier() {
     assert!(err < 0.05, "split Huber update: {err} m");
 }
 
-/// Where no tangent step is possible the split update solves the window
-/// again with its measurement, as the whole update does, and says so
-/// (`MheReport::tangent_step`). It once kept the prediction's solution
-/// without a word; and from a range reading of 1e300 m, whose cost the
-/// whole update refuses as not finite, it took a finite tangent step to an
-/// estimate 1e299 m away.
+/// A range reading of 1e300 m, whose weighted square overflows: both update
+/// forms refuse it with a typed error and keep their estimates, the caller
+/// counts it lost, and every later update takes its step, the two forms
+/// agreeing throughout. Before, the whole update took it, its linearization
+/// failed at every update until the reading left the window (30 samples),
+/// and the split update took a finite tangent step to an estimate 1e299 m
+/// away.
 #[test]
-fn split_update_without_a_tangent_step_solves_the_window_again() {
-    let (_, ys, us) = exact_run(40);
+fn a_reading_whose_weighted_square_overflows_is_refused_by_both_update_forms() {
+    let (_, ys, us) = exact_run(45);
     let make = || {
         let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
         m.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
@@ -290,17 +291,24 @@ fn split_update_without_a_tangent_step_solves_the_window_again() {
     let (mut whole, mut split) = (make(), make());
     for n in 0..ys.len() {
         let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
-        let wild = n == 35;
-        let y = if wild { [1e300, ys[n][1], ys[n][2]] } else { ys[n] };
-        let a = whole.update(Some(&y), u).unwrap();
-        split.prepare_update(u).unwrap();
-        let b = split.finish_update(Some(&y)).unwrap();
-        assert_eq!(b.tangent_step, !wild && b.step.step_taken, "step {n}: {b:?}");
-        assert!(!a.tangent_step, "step {n}: a whole update reports a tangent step");
-        if wild {
-            // Refused by both, and the estimate kept.
-            assert!(!a.step.step_taken && !b.step.step_taken, "step {n}: {a:?} {b:?}");
-        }
+        let (a, b) = if n == 35 {
+            let wild = [1e300, ys[n][1], ys[n][2]];
+            let before = (whole.estimate().to_vec(), split.estimate().to_vec());
+            let refused = |r: Result<_, SolverError>| matches!(r, Err(SolverError::NonFinite { index: 0, .. }));
+            assert!(refused(whole.update(Some(&wild), u)), "step {n}: the whole update took the reading");
+            assert_eq!(whole.estimate(), &before.0[..], "a refused reading changed the estimate");
+            split.prepare_update(u).unwrap();
+            let prepared = split.estimate().to_vec();
+            assert!(refused(split.finish_update(Some(&wild))), "step {n}: the split update took the reading");
+            assert_eq!(split.estimate(), &prepared[..], "a refused reading changed the estimate");
+            // The caller counts it lost.
+            (whole.update(None, u).unwrap(), split.finish_update(None).unwrap())
+        } else {
+            split.prepare_update(u).unwrap();
+            (whole.update(Some(&ys[n]), u).unwrap(), split.finish_update(Some(&ys[n])).unwrap())
+        };
+        assert!(a.step.step_taken && b.step.step_taken, "step {n}: {a:?} {b:?}");
+        assert!(!a.tangent_step && b.tangent_step == (n != 35), "step {n}: {a:?} {b:?}");
         let diff = (0..4).map(|i| (split.estimate()[i] - whole.estimate()[i]).abs()).fold(0.0, f64::max);
         assert!(diff < 1e-5, "step {n}: split {:?}, whole {:?}", split.estimate(), whole.estimate());
     }
