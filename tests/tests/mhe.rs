@@ -28,6 +28,14 @@ fn exact_run(steps: usize) -> (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 6]>) {
     (xs, ys, us)
 }
 
+/// The MHE of the relative state with the thesis's weights, initialized
+/// at `guess` with arrival weight `w` on every state.
+fn initialized_mhe(guess: &[f64], w: f64) -> Mhe<RelativeMhe30> {
+    let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    m.initialize(guess, &arrival(w)).unwrap();
+    m
+}
+
 fn arrival(w: f64) -> Vec<f64> {
     let mut a = vec![0.0; 16];
     for i in 0..4 {
@@ -169,11 +177,7 @@ fn noisy_run(steps: usize) -> (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 6]>) {
 #[test]
 fn split_update_follows_the_whole_update() {
     let (_, ys, us) = noisy_run(60);
-    let make = || {
-        let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
-        m.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
-        m
-    };
+    let make = || initialized_mhe(&initial_guess(&ys[0]), 1e-3);
     let (mut whole, mut split) = (make(), make());
     let (mut worst, mut worst_predicted) = (0.0f64, 0.0f64);
     for n in 0..ys.len() {
@@ -203,11 +207,7 @@ fn split_update_takes_the_measurement_of_a_window_at_rest() {
     let x = [3.0, 0.5, 0.5, 0.0];
     let y = measure(&x);
     let u = [0.0; 6];
-    let make = || {
-        let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
-        m.initialize(&[2.8, 0.6, 0.4, 0.1], &arrival(1.0)).unwrap();
-        m
-    };
+    let make = || initialized_mhe(&[2.8, 0.6, 0.4, 0.1], 1.0);
     let (mut whole, mut split) = (make(), make());
     for _ in 0..400 {
         whole.update(Some(&y), Some(&u)).unwrap();
@@ -283,11 +283,7 @@ fn split_update_with_huber_rows_bounds_an_outlier() {
 #[test]
 fn a_reading_whose_weighted_square_overflows_is_refused_by_both_update_forms() {
     let (_, ys, us) = exact_run(45);
-    let make = || {
-        let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
-        m.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
-        m
-    };
+    let make = || initialized_mhe(&initial_guess(&ys[0]), 1e-3);
     let (mut whole, mut split) = (make(), make());
     for n in 0..ys.len() {
         let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
