@@ -106,6 +106,22 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
 /// sizes), the loops unroll for them.
 #[inline(always)]
 pub fn cholesky_sized(a: &mut [f64], n: usize) -> bool {
+    cholesky_keeping(a, n, |_, _| {})
+}
+
+/// [`cholesky_sized`], also writing the reciprocals of the factor's
+/// diagonal into `inv_diag` for the triangular solves (the factorization
+/// makes them anyway: one division per column).
+#[inline(always)]
+pub fn cholesky_inv_sized(a: &mut [f64], n: usize, inv_diag: &mut [f64]) -> bool {
+    let inv_diag = &mut inv_diag[..n];
+    cholesky_keeping(a, n, |j, v| inv_diag[j] = v)
+}
+
+/// The factorization of [`cholesky_sized`], handing each column's
+/// `1 / L_jj` to `keep`.
+#[inline(always)]
+fn cholesky_keeping(a: &mut [f64], n: usize, mut keep: impl FnMut(usize, f64)) -> bool {
     assert!(a.len() >= n * n);
     for j in 0..n {
         let mut d = a[j + j * n];
@@ -119,6 +135,7 @@ pub fn cholesky_sized(a: &mut [f64], n: usize) -> bool {
         a[j + j * n] = d;
         // One division per column, not per entry.
         let inv_d = 1.0 / d;
+        keep(j, inv_d);
         for i in j + 1..n {
             let mut v = a[i + j * n];
             for k in 0..j {
@@ -288,19 +305,12 @@ where
     }
 }
 
-/// The reciprocals of a factor's diagonal, for the triangular solves: they
-/// multiply where a division would sit in their dependency chain (14
-/// cycles where a multiply takes 4; S1's vector pass solves 18 per stage).
-#[inline(always)]
-pub fn inverse_diagonal_sized(ls: &[f64], n: usize, inv_diag: &mut [f64]) {
-    for (i, v) in inv_diag[..n].iter_mut().enumerate() {
-        *v = 1.0 / ls[i + i * n];
-    }
-}
-
 /// Solves `L x = b` in place (forward substitution), `L` the lower
 /// triangle of a column-major `n x n` slice from [`cholesky_sized`] and
-/// `inv_diag` the reciprocals of its diagonal ([`inverse_diagonal_sized`]).
+/// `inv_diag` the reciprocals of its diagonal ([`cholesky_inv_sized`]): they
+/// multiply where a division would sit in the substitution's dependency
+/// chain (14 cycles where a multiply takes 4; S1's vector pass solves 18
+/// per stage).
 #[inline(always)]
 pub fn solve_lower_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) {
     assert!(ls.len() >= n * n && x.len() >= n && inv_diag.len() >= n);
@@ -898,11 +908,14 @@ mod tests {
         let b = DMatrix::from_fn(4, 4, |i, j| ((i * 5 + j * 3) % 4) as f64 + if i == j { 4.0 } else { 0.0 });
         let spd = b.transpose() * &b;
         let mut l = spd.clone();
-        assert!(cholesky_in_place(&mut l));
+        let mut inv = [0.0; 4];
+        assert!(cholesky_inv_sized(l.as_mut_slice(), 4, &mut inv));
+        let mut check = spd.clone();
+        assert!(cholesky_in_place(&mut check));
+        assert_eq!(l, check, "the same factor with or without its reciprocals");
+        assert!((0..4).all(|i| inv[i] == 1.0 / l[(i, i)]));
         let rhs = [1.0, -2.0, 0.5, 3.0];
         let mut v = rhs;
-        let mut inv = [0.0; 4];
-        inverse_diagonal_sized(l.as_slice(), 4, &mut inv);
         solve_lower_sized(l.as_slice(), &inv, 4, &mut v);
         solve_lower_t_sized(l.as_slice(), &inv, 4, &mut v);
         let want = spd.clone().cholesky().unwrap().solve(&nalgebra::DVector::from_column_slice(&rhs));

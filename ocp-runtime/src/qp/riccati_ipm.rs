@@ -32,7 +32,7 @@
 //! initial state arrives.
 
 use crate::linalg::{
-    axpy, cholesky_sized, copy_matrix, gemv_add, gemv_t_add, inverse_diagonal_sized, max_abs, max_product, solve_lower_sized,
+    axpy, cholesky_inv_sized, copy_matrix, gemv_add, gemv_t_add, max_abs, max_product, solve_lower_sized,
     solve_lower_t_sized, solve_right_lower_t_sized, step_to_boundary, symmetrize, syrk_sub_sized, transpose_sized,
     SparseCols,
 };
@@ -800,10 +800,9 @@ impl<D: StageDims> RiccatiIpm<D> {
             transpose_sized(self.pa.as_slice(), (nx, nx), self.apt.as_mut_slice());
             let re = &mut self.chol[k];
             self.b_sp[k].left_mul_add(self.bpt.as_slice(), nu, re.as_mut_slice());
-            if !cholesky_sized(re.as_mut_slice(), nu) {
+            if !cholesky_inv_sized(re.as_mut_slice(), nu, &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu]) {
                 return false;
             }
-            inverse_diagonal_sized(re.as_slice(), nu, &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu]);
             let yt = &mut self.ylt[k];
             self.b_sp[k].left_mul_add(self.apt.as_slice(), nx, yt.as_mut_slice());
             // Y' L' = Se': column c of Y' from the columns before it.
@@ -819,10 +818,9 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
         if self.free_x0 {
             copy_matrix(&mut self.chol0, &self.p[0]);
-            if !cholesky_sized(self.chol0.as_mut_slice(), nx) {
+            if !cholesky_inv_sized(self.chol0.as_mut_slice(), nx, self.chol0_inv.as_mut_slice()) {
                 return false;
             }
-            inverse_diagonal_sized(self.chol0.as_slice(), nx, self.chol0_inv.as_mut_slice());
         }
         true
     }
