@@ -1157,22 +1157,22 @@ impl<D: StageDims> RiccatiIpm<D> {
             Start::Cold => (1.0, 0.0),
         };
         let cold = start == Start::Cold;
-        for r in 0..self.t.len() {
-            self.t[r] = (b[r] - self.cz[r]).max(floor);
-            self.lam[r] = if cold { 1.0 } else { self.lam[r].max(floor) };
-            if self.t[r] * self.lam[r] < centrality {
-                // Both scaled by the same factor: their ratio, which the
-                // previous solve's active set shows in, is kept.
-                let f = (centrality / (self.t[r] * self.lam[r])).sqrt();
-                self.t[r] *= f;
-                self.lam[r] *= f;
-            }
-        }
-        // Apart from the loop above, whose branch keeps it scalar: the
-        // divisions vectorize.
-        for (((it, sg), t), l) in self.inv_t.iter_mut().zip(&mut self.sigma).zip(&self.t).zip(&self.lam) {
-            *it = 1.0 / t;
-            *sg = l * *it;
+        let rows = self.t.iter_mut().zip(&mut self.lam).zip(&mut self.inv_t).zip(&mut self.sigma);
+        for ((((t, l), it), sg), (b, cz)) in rows.zip(b.as_slice().iter().zip(&self.cz)) {
+            let t0 = (b - cz).max(floor);
+            let l0 = if cold { 1.0 } else { l.max(floor) };
+            // Both scaled by the same factor where their product is below
+            // the centrality: their ratio, which the previous solve's active
+            // set shows in, is kept. `max(1)` makes the factor exactly 1
+            // elsewhere (and for a cold start, whose centrality is 0), so
+            // the loop has no branch: over half of a speculative start's rows
+            // are scaled, and a branch per row mispredicted and kept the
+            // loop scalar (a tenth of S1's preparation).
+            let f = (centrality / (t0 * l0)).max(1.0).sqrt();
+            *t = t0 * f;
+            *l = l0 * f;
+            *it = 1.0 / *t;
+            *sg = *l * *it;
         }
     }
 
