@@ -255,6 +255,14 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
     let tc_jx = jac("jac_x", &m.terminal_fn.jac_x, nx);
     let nz = [&dyn_jx, &dyn_ju, &st_jx, &st_ju, &te_jx, &pc_jx, &pc_ju, &tc_jx].map(nz_indices);
     let [dyn_jx_nz, dyn_ju_nz, st_jx_nz, st_ju_nz, te_jx_nz, pc_jx_nz, pc_ju_nz, tc_jx_nz] = nz;
+    // A Jacobian whose every entry folded to a constant: the runtime takes
+    // such a row's coefficients once.
+    let constant_rows = |jx: &[Vec<Id>], ju: &[Vec<Id>], rows: usize| -> Vec<bool> {
+        let entries = |i: usize| jx[i].iter().chain(ju.get(i).into_iter().flatten());
+        (0..rows).map(|i| entries(i).all(|&d| g.as_const(d).is_some())).collect()
+    };
+    let path_constant = constant_rows(&m.path_fn.jac_x, &m.path_fn.jac_u, ng);
+    let terminal_constant = constant_rows(&m.terminal_fn.jac_x, &[], ngn);
     let path_uses_u: Vec<bool> = (0..ng).map(|i| m.path_fn.jac_u[i].iter().any(|&d| d != Graph::ZERO)).collect();
 
     let methods = [
@@ -384,6 +392,8 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
             const PATH_JAC_X_NZ: &'static [usize] = #pc_jx_nz;
             const PATH_JAC_U_NZ: &'static [usize] = #pc_ju_nz;
             const TERMINAL_CONSTRAINT_JAC_X_NZ: &'static [usize] = #tc_jx_nz;
+            const PATH_JAC_CONSTANT: &'static [bool] = &[#(#path_constant),*];
+            const TERMINAL_CONSTRAINT_JAC_CONSTANT: &'static [bool] = &[#(#terminal_constant),*];
             const CODEGEN_STATS: &'static [::ocp_runtime::CodegenStats] = &[#(#stats),*];
 
             #(#methods)*

@@ -159,6 +159,14 @@ pub trait OcpModel {
     const PATH_JAC_U_NZ: &'static [usize];
     /// Structural nonzeros of the terminal constraints' `dg_N/dx`.
     const TERMINAL_CONSTRAINT_JAC_X_NZ: &'static [usize];
+    /// Per path constraint, whether its Jacobian is the same at every point
+    /// (the constraint is linear with constant coefficients, such as a bound
+    /// on a state written as a constraint): the QP then takes its
+    /// coefficients once, not at every linearization. Empty (the default):
+    /// none is known to be.
+    const PATH_JAC_CONSTANT: &'static [bool] = &[];
+    /// Per terminal constraint, as [`OcpModel::PATH_JAC_CONSTANT`].
+    const TERMINAL_CONSTRAINT_JAC_CONSTANT: &'static [bool] = &[];
     /// Operation counts of the emitted functions.
     const CODEGEN_STATS: &'static [CodegenStats];
 

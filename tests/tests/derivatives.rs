@@ -116,6 +116,23 @@ fn check_point<M: OcpModel>(x: &[f64], u: &[f64], p: &[f64]) {
     M::terminal_constraints_jac(x, p, &mut gn, &mut gxn).unwrap();
     let tc = |x: &[f64], _u: &[f64], out: &mut [f64]| M::terminal_constraints(x, p, out).unwrap();
     check_jacobian(&format!("{name} dgN/dx"), &tc, x, u, 0, ngn, &gxn, M::TERMINAL_CONSTRAINT_JAC_X_NZ);
+
+    // Rows the macro found to have constant coefficients (the QP takes
+    // them once): the same Jacobian at another point.
+    let shift = |v: &[f64], by: f64| v.iter().map(|a| a + by).collect::<Vec<_>>();
+    let (x2, u2, p2) = (shift(x, 1.3), shift(u, -0.4), shift(p, 0.2));
+    let (mut gx2, mut gu2, mut gxn2) = (vec![f64::NAN; ng * nx], vec![f64::NAN; ng * nu], vec![f64::NAN; ngn * nx]);
+    M::path_constraints_jac(&x2, &u2, &p2, &mut g, &mut gx2, &mut gu2).unwrap();
+    M::terminal_constraints_jac(&x2, &p2, &mut gn, &mut gxn2).unwrap();
+    // Bits: the entries outside the structure stay at their NaN fill.
+    let row = |m: &[f64], rows: usize, i: usize| m.iter().skip(i).step_by(rows.max(1)).map(|v| v.to_bits()).collect::<Vec<_>>();
+    for (i, _) in M::PATH_JAC_CONSTANT.iter().enumerate().filter(|(_, &c)| c) {
+        assert_eq!(row(&gx, ng, i), row(&gx2, ng, i), "{name}: path row {i} is flagged constant");
+        assert_eq!(row(&gu, ng, i), row(&gu2, ng, i), "{name}: path row {i} is flagged constant");
+    }
+    for (i, _) in M::TERMINAL_CONSTRAINT_JAC_CONSTANT.iter().enumerate().filter(|(_, &c)| c) {
+        assert_eq!(row(&gxn, ngn, i), row(&gxn2, ngn, i), "{name}: terminal row {i} is flagged constant");
+    }
 }
 
 fn random_aerial(rng: &mut StdRng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -148,6 +165,10 @@ fn aerial_sizes_and_constraints_are_as_declared() {
     // bounds, at stages 1..N.
     assert_eq!((AerialMpcS1::NG, AerialMpcS1::NGN), (15, 15));
     assert!(AerialMpcS1::PATH_USES_CONTROL.iter().all(|&b| !b));
+    // The distances are nonlinear, the soft state bounds linear.
+    let constant: Vec<bool> = (0..15).map(|i| i >= 6).collect();
+    assert_eq!(AerialMpcS1::PATH_JAC_CONSTANT, &constant[..]);
+    assert_eq!(AerialMpcS1::TERMINAL_CONSTRAINT_JAC_CONSTANT, &constant[..]);
     assert_eq!((AerialMpcS1::HORIZON, AerialMpcS2::HORIZON), (20, 30));
     assert_eq!((AerialMpcS1::DT, AerialMpcS2::DT), (Some(0.2), Some(0.1)));
     assert_eq!(AerialMpcS1::STATE_NAMES[0], "x[0]");

@@ -209,8 +209,9 @@ struct RowMatrix {
     val: Vec<f64>,
     sign: Vec<f64>,
     source: Vec<Source>,
-    /// The rows whose coefficients come from the linearization (path and
-    /// terminal constraints); a bound's or a slack's never change, so after
+    /// The rows whose coefficients change with the linearization (path and
+    /// terminal constraints, except those the macro found linear with
+    /// constant coefficients); a bound's or a slack's never change, so after
     /// the first gather only these are taken (most of S1's rows are bounds).
     varying_rows: Vec<usize>,
     gathered_once: bool,
@@ -615,7 +616,9 @@ impl<D: StageDims> RiccatiIpm<D> {
         let shift_src = shift_map(rows, n);
         let rows_see_x0 = (0..m).any(|r| off[ptr[r]..mid[r]].iter().any(|&o| o < nx));
         let nnz = col.len();
-        let varies = |r: usize| matches!(source[r], Source::Path { .. } | Source::Terminal { .. });
+        // S1's soft bounds on the states are path constraints, but with
+        // constant coefficients: 360 of its 480 path rows per preparation.
+        let varies = |r: usize| !rows.rows[r].constant_coefficients;
         let varying_rows: Vec<usize> = (0..m).filter(|&r| varies(r)).collect();
         let (mut flat_x, mut flat_u) = (Flat::default(), Flat::default());
         for r in 0..m {

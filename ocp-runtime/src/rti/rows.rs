@@ -50,6 +50,10 @@ pub struct Row {
     pub upper: bool,
     /// The slack that relaxes this row, for soft constraints.
     pub slack: Option<usize>,
+    /// Its coefficients are the same at every linearization: a bound, a
+    /// slack's row, or a constraint whose Jacobian the macro found
+    /// constant ([`OcpModel::PATH_JAC_CONSTANT`]).
+    pub constant_coefficients: bool,
 }
 
 /// One slack variable: which constraint it softens and its penalty.
@@ -120,12 +124,18 @@ impl Rows {
         let mut rows = Vec::new();
         let mut slacks = Vec::new();
         let mut stage_start = Vec::new();
+        let constant = |flags: &[bool], i: usize| flags.get(i).copied().unwrap_or(false);
         let both_sides = |rows: &mut Vec<Row>, kind: RowKind, lo: f64, hi: f64, slack: Option<usize>| {
+            let constant_coefficients = match kind {
+                RowKind::Path { i, .. } => constant(M::PATH_JAC_CONSTANT, i),
+                RowKind::Terminal { i } => constant(M::TERMINAL_CONSTRAINT_JAC_CONSTANT, i),
+                RowKind::Control { .. } | RowKind::State { .. } | RowKind::Slack { .. } => true,
+            };
             if lo.is_finite() {
-                rows.push(Row { kind, upper: false, slack });
+                rows.push(Row { kind, upper: false, slack, constant_coefficients });
             }
             if hi.is_finite() {
-                rows.push(Row { kind, upper: true, slack });
+                rows.push(Row { kind, upper: true, slack, constant_coefficients });
             }
         };
         for k in 0..=n {
@@ -164,7 +174,7 @@ impl Rows {
         }
         stage_start.push(rows.len());
         for j in 0..slacks.len() {
-            rows.push(Row { kind: RowKind::Slack { j }, upper: true, slack: Some(j) });
+            rows.push(Row { kind: RowKind::Slack { j }, upper: true, slack: Some(j), constant_coefficients: true });
         }
         let by_kind = RowsByKind::new(&rows, (M::NX, M::NU, M::NG));
         Rows { rows, slacks, stage_start, by_kind }
