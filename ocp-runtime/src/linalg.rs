@@ -497,17 +497,19 @@ pub fn syrk_sub_sized(p: &mut [f64], y: &[f64], n: usize, k: usize) {
 }
 
 /// `Y L' = S` for `Y` in place (`S` on entry): `Y` is column-major
-/// `n x k`, `L` the lower triangle of a column-major `k x k` slice. Column
-/// `c` of `Y` is summed in registers from the columns before it, in the
-/// order of [`axpy`] updates (see [`syrk_sub_sized`]).
+/// `n x k`, `L` the lower triangle of a column-major `k x k` slice and
+/// `inv_diag` the reciprocals of its diagonal (as [`cholesky_inv_sized`]
+/// gives them: no division here, where each was on the recursion's chain).
+/// Column `c` of `Y` is summed in registers from the columns before it, in
+/// the order of [`axpy`] updates (see [`syrk_sub_sized`]).
 #[inline(always)]
-pub fn solve_right_lower_t_sized(y: &mut [f64], l: &[f64], n: usize, k: usize) {
-    assert!(y.len() >= n * k && l.len() >= k * k);
+pub fn solve_right_lower_t_sized(y: &mut [f64], l: &[f64], inv_diag: &[f64], n: usize, k: usize) {
+    assert!(y.len() >= n * k && l.len() >= k * k && inv_diag.len() >= k);
     let mut acc = [0.0; REGISTER_COLUMN];
     for c in 0..k {
         let (done, rest) = y.split_at_mut(c * n);
         let yc = &mut rest[..n];
-        let d = 1.0 / l[c + c * k];
+        let d = inv_diag[c];
         if n > REGISTER_COLUMN {
             for (i, yi) in done.chunks_exact(n).enumerate() {
                 axpy(-l[c + i * k], yi, yc);
@@ -734,7 +736,8 @@ mod tests {
             let l = test_matrix(k, k, 3).lower_triangle() + DMatrix::identity(k, k) * 4.0;
             let s0 = test_matrix(n, k, 4);
             let mut sol = s0.clone();
-            solve_right_lower_t_sized(sol.as_mut_slice(), l.as_slice(), n, k);
+            let inv_diag: Vec<f64> = (0..k).map(|c| 1.0 / l[(c, c)]).collect();
+            solve_right_lower_t_sized(sol.as_mut_slice(), l.as_slice(), &inv_diag, n, k);
             assert!((&sol * l.transpose() - &s0).amax() < 1e-12, "Y L' = S, {n} x {k}");
 
             let a = test_matrix(n, k, 5);

@@ -803,13 +803,14 @@ impl<D: StageDims> RiccatiIpm<D> {
             transpose_sized(self.pa.as_slice(), (nx, nx), self.apt.as_mut_slice());
             let re = &mut self.chol[k];
             self.b_sp[k].left_mul_add(self.bpt.as_slice(), nu, re.as_mut_slice());
-            if !cholesky_inv_sized(re.as_mut_slice(), nu, &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu]) {
+            let inv_diag = &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu];
+            if !cholesky_inv_sized(re.as_mut_slice(), nu, inv_diag) {
                 return false;
             }
             let yt = &mut self.ylt[k];
             self.b_sp[k].left_mul_add(self.apt.as_slice(), nx, yt.as_mut_slice());
             // Y' L' = Se': column c of Y' from the columns before it.
-            solve_right_lower_t_sized(yt.as_mut_slice(), re.as_slice(), nx, nu);
+            solve_right_lower_t_sized(yt.as_mut_slice(), re.as_slice(), inv_diag, nx, nu);
             if k > 0 || self.free_x0 {
                 let pk = &mut head[k];
                 self.a_sp[k].left_mul_add(self.apt.as_slice(), nx, pk.as_mut_slice());
