@@ -383,6 +383,43 @@ impl RowMatrix {
     }
 }
 
+/// A stage's rows as [`RiccatiIpm::factorize`] adds them to its blocks:
+/// a row with one entry (a bound, a bound written as a constraint) as one
+/// term on the diagonal of `Q` or `R`, any other row as an outer product.
+/// Each soft row enters once, with its slack eliminated. Most of S1's rows
+/// have one entry, and an outer product's set-up per row (its entries'
+/// ranges, checked) cost more than its one product.
+#[derive(Clone, Default)]
+struct StageTerms {
+    /// Rows without a slack: one-entry rows onto `Q`, onto `R`, the others.
+    plain_q: Vec<DiagonalTerm>,
+    plain_r: Vec<DiagonalTerm>,
+    plain_outer: Vec<usize>,
+    /// The stage's slacks; their rows as above.
+    slacks: Vec<usize>,
+    slack_q: Vec<DiagonalTerm>,
+    slack_r: Vec<DiagonalTerm>,
+    slack_outer: Vec<usize>,
+}
+
+/// `block[offset] += w v^2`, with the weight `w` of row or slack `weight`
+/// and `v` the row's entry `entry` (in [`RowMatrix::val`]).
+#[derive(Clone, Copy)]
+struct DiagonalTerm {
+    weight: usize,
+    entry: usize,
+    offset: usize,
+}
+
+impl DiagonalTerm {
+    #[inline(always)]
+    fn add(&self, weights: &[f64], val: &[f64], block: &mut [f64]) {
+        let v = val[self.entry];
+        // As `RowMatrix::add_outer` rounds it: (w v) v.
+        block[self.offset] += weights[self.weight] * v * v;
+    }
+}
+
 /// A stage's blocks of the modified Hessian, each assembled in the buffer
 /// the recursion then works on: `Q` in `P_k`, `S` in `Y_k'`, `R` in `L_k`
 /// (the terminal stage has no `S`, `R`).
@@ -405,10 +442,11 @@ pub struct RiccatiIpm<D: StageDims> {
     chol0_inv: DVector<f64>,
     settings: IpmSettings,
     c: RowMatrix,
-    /// Per stage, the rows without a slack (the soft ones enter with their slack).
-    stage_plain_rows: Vec<Vec<usize>>,
-    /// Slacks of each stage.
-    stage_slacks: Vec<Vec<usize>>,
+    /// Per stage, the rows as the assembly adds them (see [`StageTerms`]).
+    stage_terms: Vec<StageTerms>,
+    /// Per slack, the weight of its constraint's row in the modified
+    /// Hessian (the Schur complement of the slack), from the factorization.
+    slack_weight: Vec<f64>,
     /// The upper (`g - s <= hi`) and lower (`-g - s <= -lo`) rows each slack
     /// relaxes, and its own `-s <= 0` row.
     slack_upper: Vec<Option<usize>>,
@@ -550,7 +588,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         let mut slack_lower = vec![None; ns];
         let mut slack_row = vec![0; ns];
         let mut stage_plain_rows = vec![Vec::new(); n + 1];
-        let mut stage_slacks = vec![Vec::new(); n + 1];
+        let mut stage_slacks: Vec<Vec<usize>> = vec![Vec::new(); n + 1];
         let mut source = vec![Source::Nothing; m];
         for (r, row) in rows.rows.iter().enumerate() {
             let k = match row.kind {
@@ -606,6 +644,35 @@ impl<D: StageDims> RiccatiIpm<D> {
             ptr.push(col.len());
         }
         let slack_ref: Vec<usize> = (0..ns).map(|j| slack_upper[j].or(slack_lower[j]).unwrap_or(slack_row[j])).collect();
+        // A one-entry row's term on the diagonal of Q or R, if it has one entry.
+        let diagonal = |r: usize, weight: usize| -> Option<(bool, DiagonalTerm)> {
+            (ptr[r + 1] - ptr[r] == 1).then(|| {
+                let (entry, c) = (ptr[r], col[ptr[r]]);
+                let on_q = c < nx;
+                let offset = if on_q { c + c * nx } else { (c - nx) * (nu + 1) };
+                (on_q, DiagonalTerm { weight, entry, offset })
+            })
+        };
+        let stage_terms = (0..=n)
+            .map(|k| {
+                let mut t = StageTerms { slacks: stage_slacks[k].clone(), ..StageTerms::default() };
+                for &r in &stage_plain_rows[k] {
+                    match diagonal(r, r) {
+                        Some((true, d)) => t.plain_q.push(d),
+                        Some((false, d)) => t.plain_r.push(d),
+                        None => t.plain_outer.push(r),
+                    }
+                }
+                for &j in &stage_slacks[k] {
+                    match diagonal(slack_ref[j], j) {
+                        Some((true, d)) => t.slack_q.push(d),
+                        Some((false, d)) => t.slack_r.push(d),
+                        None => t.slack_outer.push(j),
+                    }
+                }
+                t
+            })
+            .collect();
         let slack_ref_sign = (0..ns).map(|j| if slack_upper[j].is_some() { 1.0 } else { -1.0 }).collect();
         // What `RowMatrix::dot` and `add_to` rely on to index without checks.
         for r in 0..m {
@@ -659,8 +726,8 @@ impl<D: StageDims> RiccatiIpm<D> {
             chol0_inv: DVector::zeros(nx),
             settings,
             c,
-            stage_plain_rows,
-            stage_slacks,
+            stage_terms,
+            slack_weight: vec![0.0; ns],
             slack_upper,
             slack_lower,
             slack_row,
@@ -758,22 +825,39 @@ impl<D: StageDims> RiccatiIpm<D> {
             } else {
                 (&mut [], &mut [])
             };
-            let hs = &mut StageBlocks { q, s, r };
-            for &r in &self.stage_plain_rows[k] {
-                self.c.add_outer(r, self.sigma[r], hs, (nx, nu));
-            }
+            let terms = &self.stage_terms[k];
             // Soft rows with their slack eliminated: for the constraint row
             // `g' y` with upper multiplier ratio a and lower b, the Schur
             // complement `sum sigma c c' - v v' / D` equals
             // `((a + b)(l2 + sigma_s) + 4 a b) / D  g g'`, a form without the
             // cancellation of the former once a or b is huge.
-            for &j in &self.stage_slacks[k] {
+            for &j in &terms.slacks {
                 let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
                 let base = self.slack_l2[j] + self.sigma[self.slack_row[j]];
                 let inv_d = 1.0 / (base + a + b);
                 self.slack_inv_d[j] = inv_d;
                 self.slack_amb_d[j] = (a - b) * inv_d;
-                self.c.add_outer(self.slack_ref[j], ((a + b) * base + 4.0 * a * b) * inv_d, hs, (nx, nu));
+                self.slack_weight[j] = ((a + b) * base + 4.0 * a * b) * inv_d;
+            }
+            let val = &self.c.val;
+            for d in &terms.plain_q {
+                d.add(&self.sigma, val, q);
+            }
+            for d in &terms.plain_r {
+                d.add(&self.sigma, val, r);
+            }
+            let hs = &mut StageBlocks { q, s, r };
+            for &row in &terms.plain_outer {
+                self.c.add_outer(row, self.sigma[row], hs, (nx, nu));
+            }
+            for &j in &terms.slack_outer {
+                self.c.add_outer(self.slack_ref[j], self.slack_weight[j], hs, (nx, nu));
+            }
+            for d in &terms.slack_q {
+                d.add(&self.slack_weight, val, hs.q);
+            }
+            for d in &terms.slack_r {
+                d.add(&self.slack_weight, val, hs.r);
             }
         }
 
