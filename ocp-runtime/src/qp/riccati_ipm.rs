@@ -191,9 +191,9 @@ enum Source {
 
 /// The rows `C` over the stage variables, in compressed rows. Row `r` has
 /// its entries `ptr[r]..ptr[r + 1]`, those on `x_k` first (up to `mid[r]`),
-/// each with its column in `(x_k, u_k)`, its offset into the column-major
-/// storage of `x` (`nx x (N + 1)`) or `u` (`nu x N`), and its value, the
-/// row's sign (`-1` for a lower side) included. A row's slack enters as `-s_j`
+/// each with its column in `(x_k, u_k)` and its value, the row's sign (`-1`
+/// for a lower side) included; the flat lists hold each entry's offset into
+/// the column-major storage of `x` (`nx x (N + 1)`) or `u` (`nu x N`). A row's slack enters as `-s_j`
 /// (`soft`).
 struct RowMatrix {
     /// Every entry on an `x`, then every entry on a `u`, as flat lists of
@@ -205,7 +205,6 @@ struct RowMatrix {
     ptr: Vec<usize>,
     mid: Vec<usize>,
     col: Vec<usize>,
-    off: Vec<usize>,
     val: Vec<f64>,
     sign: Vec<f64>,
     source: Vec<Source>,
@@ -257,10 +256,20 @@ impl Flat {
 impl RowMatrix {
     /// `cz = C z - s` over every row.
     fn apply(&self, xs: &[f64], us: &[f64], s: &[f64], cz: &mut [f64]) {
+        self.apply_without_slacks(xs, us, cz);
+        self.subtract_slacks(s, cz);
+    }
+
+    /// `cz = C z` over every row, the slacks apart.
+    fn apply_without_slacks(&self, xs: &[f64], us: &[f64], cz: &mut [f64]) {
         assert!(cz.len() == self.sign.len() && xs.len() >= self.x_len && us.len() >= self.u_len);
         cz.fill(0.0);
         self.flat_x.mul_add(xs, cz);
         self.flat_u.mul_add(us, cz);
+    }
+
+    /// `cz -= s` on the soft rows.
+    fn subtract_slacks(&self, s: &[f64], cz: &mut [f64]) {
         for &(r, j) in &self.soft {
             cz[r] -= s[j];
         }
@@ -271,42 +280,6 @@ impl RowMatrix {
         assert!(w.len() == self.sign.len() && gx.len() >= self.x_len && gu.len() >= self.u_len);
         self.flat_x.tr_mul_add(w, gx);
         self.flat_u.tr_mul_add(w, gu);
-    }
-
-    /// `C_r z` for `z` given by its `x` and `u` storage, the slack apart.
-    #[inline(always)]
-    fn dot(&self, r: usize, xs: &[f64], us: &[f64]) -> f64 {
-        let (a, m, b) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
-        let (vx, vu) = self.val[a..b].split_at(m - a);
-        let (ox, ou) = self.off[a..b].split_at(m - a);
-        let mut acc = 0.0;
-        for (v, &o) in vx.iter().zip(ox) {
-            // SAFETY: `new` checks every offset against the storage length
-            // of `x` (entries before `mid`) or `u` (after), and the solver
-            // passes only storage of those shapes.
-            acc += v * unsafe { xs.get_unchecked(o) };
-        }
-        for (v, &o) in vu.iter().zip(ou) {
-            // SAFETY: as above.
-            acc += v * unsafe { us.get_unchecked(o) };
-        }
-        acc
-    }
-
-    /// `g += w C_r'` into the storage of `gx` (like `x`) and `gu` (like `u`).
-    #[inline(always)]
-    fn add_to(&self, r: usize, w: f64, gx: &mut [f64], gu: &mut [f64]) {
-        let (a, m, b) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
-        let (vx, vu) = self.val[a..b].split_at(m - a);
-        let (ox, ou) = self.off[a..b].split_at(m - a);
-        for (v, &o) in vx.iter().zip(ox) {
-            // SAFETY: as in `dot`.
-            unsafe { *gx.get_unchecked_mut(o) += w * v };
-        }
-        for (v, &o) in vu.iter().zip(ou) {
-            // SAFETY: as in `dot`.
-            unsafe { *gu.get_unchecked_mut(o) += w * v };
-        }
     }
 
     /// `H += alpha C_r' C_r` on a stage's blocks `Q`, `S`, `R` (the block
@@ -674,7 +647,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             })
             .collect();
         let slack_ref_sign = (0..ns).map(|j| if slack_upper[j].is_some() { 1.0 } else { -1.0 }).collect();
-        // What `RowMatrix::dot` and `add_to` rely on to index without checks.
+        // What the flat lists' products rely on to index without checks.
         for r in 0..m {
             assert!(mid[r] >= ptr[r] && mid[r] <= ptr[r + 1]);
             assert!(off[ptr[r]..mid[r]].iter().all(|&o| o < nx * (n + 1)));
@@ -710,7 +683,6 @@ impl<D: StageDims> RiccatiIpm<D> {
             ptr,
             mid,
             col,
-            off,
             val: vec![0.0; nnz],
             sign: rows.rows.iter().map(|row| if row.upper { 1.0 } else { -1.0 }).collect(),
             varying_rows,
@@ -797,12 +769,26 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
     }
 
-    /// `C z - s` for the iterate (`plus`: the Newton step `(xp, up, sp)`).
+    /// `C z - s` for the iterate, into `cz`.
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
-    fn apply_c(&mut self, plus: bool) {
-        let (x, u, s) = if plus { (&self.xp, &self.up, &self.sp) } else { (&self.x, &self.u, &self.s) };
-        self.c.apply(x.as_slice(), u.as_slice(), s, &mut self.cz);
+    fn apply_c(&mut self) {
+        self.c.apply(self.x.as_slice(), self.u.as_slice(), &self.s, &mut self.cz);
+    }
+
+    /// The rest of the Newton step after the forward sweep: the slacks'
+    /// steps `ds = ((a - b) g' dy - g_s) / D` into `sp`, and the rows'
+    /// `C dz - ds` into `cz`. `g' dy` is the product of the slack's
+    /// defining row (coefficients `sign * g`), so both come from one pass
+    /// over the rows (a dot per slack was a sixth of the forward sweep).
+    #[inline(never)]
+    fn apply_c_step(&mut self) {
+        self.c.apply_without_slacks(self.xp.as_slice(), self.up.as_slice(), &mut self.cz);
+        for j in 0..self.sp.len() {
+            let gy = self.slack_ref_sign[j] * self.cz[self.slack_ref[j]];
+            self.sp[j] = self.slack_amb_d[j] * gy - self.slack_omega[j] * self.slack_inv_d[j];
+        }
+        self.c.subtract_slacks(&self.sp, &mut self.cz);
     }
 
     /// The modified Hessian blocks for the current `sigma`, with the slacks
@@ -926,19 +912,23 @@ impl<D: StageDims> RiccatiIpm<D> {
 
     /// The gradient of the Newton step's LQ problem, `g0 + C' w` with the
     /// slacks eliminated, into `gx, gu` (and `slack_omega`).
+    /// Consumes `w` (every solve sets it anew).
     fn lq_gradient(&mut self) {
-        copy_matrix(&mut self.gx, &self.g0x);
-        copy_matrix(&mut self.gu, &self.g0u);
-        let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
-        self.c.apply_tr(&self.w, gx, gu);
-        // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains (a - b) g g_s / D.
+        // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains
+        // (a - b) g g_s / D, which is C' w with that added to the
+        // multiplier of the slack's defining row (its coefficients are
+        // sign * g): one pass over the rows instead of a second one over
+        // each soft row's entries (a third of this function's time on S1).
         for j in 0..self.slack_omega.len() {
             let (wu, wl) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.w);
             let gs = self.g0s[j] - wu - wl - self.w[self.slack_row[j]];
             self.slack_omega[j] = gs;
-            let f = self.slack_amb_d[j] * gs;
-            self.c.add_to(self.slack_ref[j], f * self.slack_ref_sign[j], gx, gu);
+            self.w[self.slack_ref[j]] += self.slack_amb_d[j] * gs * self.slack_ref_sign[j];
         }
+        copy_matrix(&mut self.gx, &self.g0x);
+        copy_matrix(&mut self.gu, &self.g0u);
+        let (gx, gu) = (self.gx.as_mut_slice(), self.gu.as_mut_slice());
+        self.c.apply_tr(&self.w, gx, gu);
     }
 
     /// The right-hand side `w` of a speculative start's Newton step toward
@@ -1009,8 +999,9 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
     }
 
-    /// The forward sweep after a whole vector pass, the multiplier steps
-    /// and the slacks' steps.
+    /// The forward sweep after a whole vector pass, and the multiplier
+    /// steps (the slacks' steps come with the rows' products, in
+    /// [`RiccatiIpm::apply_c_step`]).
     fn forward_pass(&mut self) {
         let (nx, nu, n) = (D::NX, D::NU, self.n);
         // Forward sweep, and the multiplier step dnu_k = P_{k+1} dx_{k+1} + p_{k+1}.
@@ -1040,12 +1031,6 @@ impl<D: StageDims> RiccatiIpm<D> {
             dn.copy_from_slice(&self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx]);
             gemv_add(self.p[k + 1].as_slice(), nx, xn, dn);
         }
-        // Slacks: ds = ((a - b) g' dy - g_s) / D.
-        let (xs, us) = (self.xp.as_slice(), self.up.as_slice());
-        for j in 0..self.slack_omega.len() {
-            let gy = self.slack_ref_sign[j] * self.c.dot(self.slack_ref[j], xs, us);
-            self.sp[j] = self.slack_amb_d[j] * gy - self.slack_omega[j] * self.slack_inv_d[j];
-        }
     }
 
     /// The residuals at the current point: `g0 = H z + g + E' nu` (into
@@ -1071,7 +1056,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
         let rp = if primal {
             if which == Residuals::All {
-                self.apply_c(false);
+                self.apply_c();
             }
             for r in 0..self.rp.len() {
                 self.rp[r] = self.cz[r] + self.t[r] - b[r];
@@ -1231,7 +1216,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         // x_0 alone, and zero when no row sees it (MPC).
         debug_assert!(self.x.as_slice()[D::NX..].iter().all(|&v| v == 0.0));
         if self.rows_see_x0 {
-            self.apply_c(false);
+            self.apply_c();
         } else {
             self.cz.fill(0.0);
         }
@@ -1432,7 +1417,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 // cuts it, nothing is taken and the predictor-corrector
                 // below starts from the same point (one solve lost).
                 self.speculative_step();
-                self.apply_c(true);
+                self.apply_c_step();
                 self.row_directions(SPECULATIVE_TARGET, false, false);
                 let tau = 1.0 - mu.min(5e-3);
                 let alpha = tau * step_to_boundary(&self.t, &self.dt, 1e12).min(step_to_boundary(&self.lam, &self.dl, 1e12));
@@ -1452,7 +1437,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 full_primal_step = true;
                 continue;
             }
-            self.apply_c(true);
+            self.apply_c_step();
             self.row_directions(0.0, false, true);
             let a_aff = step_to_boundary(&self.t, &self.dt_aff, 1e12).min(step_to_boundary(&self.lam, &self.dl_aff, 1e12)).min(1.0);
             let mu_aff = complementarity_after(&self.t, &self.dt_aff, &self.lam, &self.dl_aff, a_aff) / m as f64;
@@ -1463,7 +1448,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.w[r] = (mu_t - corr) * self.inv_t[r] + self.sigma[r] * self.rp[r];
             }
             self.solve_lq();
-            self.apply_c(true);
+            self.apply_c_step();
             self.row_directions(mu_t, true, false);
             // Separate primal and dual step lengths: the residuals are
             // recomputed from the iterate, so nothing assumes a common one.
