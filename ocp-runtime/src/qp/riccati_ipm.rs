@@ -110,9 +110,13 @@ pub const WARM_START_SHORT_STEP: f64 = 0.2;
 /// 1e-6): floors 1e-12 and 1e-10 both took median 1 iteration, 1e-8
 /// median 2, 1e-6 as many as the ordinary warm start.
 pub const SPECULATIVE_FLOOR: f64 = 1e-10;
-/// The least complementarity of a row in a speculative start (1e-12 to
-/// 1e-7 made no difference on S1).
-pub const SPECULATIVE_CENTRALITY: f64 = 1e-9;
+/// The least complementarity of a row in a speculative start: none. With
+/// 1e-9 over half of S1's rows were scaled up to it, by factors near 1 (their
+/// products sit near [`SPECULATIVE_TARGET`]); without, S1 took 607
+/// iterations instead of 609, S2 1,155 instead of 1,170, and the start
+/// point has no square root and one division per row instead of two (1e-12
+/// to 1e-7 had made no difference on S1).
+pub const SPECULATIVE_CENTRALITY: f64 = 0.0;
 /// The complementarity a speculative start's first Newton step aims at,
 /// with one solve instead of Mehrotra's two. Near the solution with the
 /// active set kept, the step's products are this target plus a product of
@@ -1230,6 +1234,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             Start::Cold => (1.0, 0.0),
         };
         let cold = start == Start::Cold;
+        let scaled = centrality > 0.0;
         let rows = self.t.iter_mut().zip(&mut self.lam).zip(&mut self.inv_t).zip(&mut self.sigma);
         for ((((t, l), it), sg), (b, cz)) in rows.zip(b.as_slice().iter().zip(&self.cz)) {
             let t0 = (b - cz).max(floor);
@@ -1237,11 +1242,10 @@ impl<D: StageDims> RiccatiIpm<D> {
             // Both scaled by the same factor where their product is below
             // the centrality: their ratio, which the previous solve's active
             // set shows in, is kept. `max(1)` makes the factor exactly 1
-            // elsewhere (and for a cold start, whose centrality is 0), so
-            // the loop has no branch: over half of a speculative start's rows
-            // are scaled, and a branch per row mispredicted and kept the
-            // loop scalar (a tenth of S1's preparation).
-            let f = (centrality / (t0 * l0)).max(1.0).sqrt();
+            // elsewhere, so the loop has no branch per row (which
+            // mispredicted where many rows were scaled, and kept the loop
+            // scalar); `scaled` is the same for every row.
+            let f = if scaled { (centrality / (t0 * l0)).max(1.0).sqrt() } else { 1.0 };
             *t = t0 * f;
             *l = l0 * f;
             *it = 1.0 / *t;
