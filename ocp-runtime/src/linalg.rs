@@ -650,6 +650,17 @@ impl SparseCols {
         self.row[..n].iter().zip(&self.col[..n]).zip(&self.val[..n]).map(|((&i, &j), &v)| (i, j, v))
     }
 
+    /// The dense matrix into a column-major slice of `shape` (see
+    /// [`cholesky_sized`]): zeros, then the nonzeros.
+    #[inline(always)]
+    pub fn scatter_sized(&self, out: &mut [f64], shape: (usize, usize)) {
+        assert!(shape == (self.nrows, self.ncols) && out.len() == shape.0 * shape.1);
+        out.fill(0.0);
+        for (i, j, v) in self.entries() {
+            out[i + j * shape.0] = v;
+        }
+    }
+
     /// `out = D S` for a dense column-major `D` with `rows` rows and
     /// `self.nrows` columns; `out` has `rows` rows and `self.ncols` columns.
     #[inline(always)]

@@ -795,22 +795,24 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.c.subtract_slacks(&self.sp, &mut self.cz);
     }
 
-    /// The modified Hessian blocks for the current `sigma`, with the slacks
-    /// eliminated, then the Riccati factorization. Returns false if a
-    /// factor is not positive definite.
+    /// The modified Hessian blocks for the current `sigma` (from the gathered
+    /// stage blocks), with the slacks eliminated, then the Riccati
+    /// factorization. Returns false if a factor is not positive definite.
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
-    fn factorize(&mut self, lin: &Linearization) -> bool {
+    fn factorize(&mut self) -> bool {
         let (nx, nu, n) = (D::NX, D::NU, self.n);
         for k in 0..=n {
             // The blocks straight into the recursion's buffers (no copy of
-            // the stage Hessian in between).
+            // the stage Hessian in between), from their gathered nonzeros:
+            // stores alone, where copies of the dense blocks loaded them too
+            // (S1's Q and R are diagonal, its S zero).
             let q = self.p[k].as_mut_slice();
-            q.copy_from_slice(lin.q_xx[k].as_slice());
+            self.q_sp[k].scatter_sized(q, (nx, nx));
             let (s, r): (&mut [f64], &mut [f64]) = if k < n {
                 let (s, r) = (self.ylt[k].as_mut_slice(), self.chol[k].as_mut_slice());
-                s.copy_from_slice(lin.s_xu[k].as_slice());
-                r.copy_from_slice(lin.r_uu[k].as_slice());
+                self.s_sp[k].scatter_sized(s, (nx, nu));
+                self.r_sp[k].scatter_sized(r, (nu, nu));
                 (s, r)
             } else {
                 (&mut [], &mut [])
@@ -1153,7 +1155,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.gather(lin);
         self.x.as_mut_slice().fill(0.0);
         self.start_point(b, self.first_start());
-        self.prefactored = !self.rows_see_x0 && self.factorize(lin);
+        self.prefactored = !self.rows_see_x0 && self.factorize();
         self.gathered = true;
         self.prepared_norms = None;
         self.presolved = false;
@@ -1374,7 +1376,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                     // `tangent_into` and `gradient_tangent_into` still need
                     // this solve's factorization (without it the split MHE
                     // dropped its measurement).
-                    self.factorize(lin);
+                    self.factorize();
                 }
                 self.status = IpmStatus::Solved;
                 return self.status;
@@ -1407,7 +1409,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                     *it = 1.0 / t;
                     *sg = l * *it;
                 }
-                if !self.factorize(lin) {
+                if !self.factorize() {
                     self.status = if almost { IpmStatus::AlmostSolved } else { IpmStatus::Failed };
                     return self.status;
                 }
