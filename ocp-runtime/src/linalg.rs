@@ -665,8 +665,33 @@ impl SparseCols {
     /// `self.nrows` columns; `out` has `rows` rows and `self.ncols` columns.
     #[inline(always)]
     pub fn left_mul_into(&self, d: &[f64], rows: usize, out: &mut [f64]) {
-        out[..rows * self.ncols].fill(0.0);
-        self.left_mul_add(d, rows, out);
+        assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
+        if rows > REGISTER_COLUMN {
+            out[..rows * self.ncols].fill(0.0);
+            self.left_mul_add(d, rows, out);
+            return;
+        }
+        // As `left_mul_add` from zero columns, but without filling `out`
+        // first (a `memset` call per product): a column with entries is
+        // summed from zero in registers, one without is zeroed.
+        let mut acc = [0.0; REGISTER_COLUMN];
+        let acc = &mut acc[..rows];
+        let (mut col, mut zeroed_to) = (None, 0);
+        for (l, j, v) in self.entries() {
+            if col != Some(j) {
+                if let Some(c) = col {
+                    out[c * rows..(c + 1) * rows].copy_from_slice(acc);
+                }
+                out[zeroed_to * rows..j * rows].fill(0.0);
+                acc.fill(0.0);
+                (col, zeroed_to) = (Some(j), j + 1);
+            }
+            axpy(v, &d[l * rows..(l + 1) * rows], acc);
+        }
+        if let Some(c) = col {
+            out[c * rows..(c + 1) * rows].copy_from_slice(acc);
+        }
+        out[zeroed_to * rows..self.ncols * rows].fill(0.0);
     }
 
     /// `out += D S`, as [`SparseCols::left_mul_into`].
@@ -767,6 +792,23 @@ mod tests {
             let mut out = DMatrix::from_element(n, k, 9.0);
             sp.left_mul_into(d.as_slice(), n, out.as_mut_slice());
             assert!((out - &d * &s).amax() < 1e-12, "D S, {n} x {k}");
+        }
+    }
+
+    #[test]
+    fn left_mul_into_zeroes_the_columns_without_entries() {
+        // Empty first and last columns, and a matrix without entries, into
+        // an output full of other values, with its columns in registers.
+        let d = test_matrix(12, 5, 10);
+        let mut s = test_matrix(5, 6, 11);
+        s.column_mut(0).fill(0.0);
+        s.column_mut(5).fill(0.0);
+        for m in [s, DMatrix::zeros(5, 6)] {
+            let mut sp = SparseCols::new(5, 6);
+            sp.gather(&m);
+            let mut out = DMatrix::from_element(12, 6, 9.0);
+            sp.left_mul_into(d.as_slice(), 12, out.as_mut_slice());
+            assert!((out - &d * &m).amax() < 1e-12);
         }
     }
 
