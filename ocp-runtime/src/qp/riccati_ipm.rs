@@ -193,6 +193,10 @@ enum Source {
     Nothing,
 }
 
+/// Stage sizes up to which [`RowMatrix::add_outer`] expands a row into
+/// dense vectors in registers.
+const DENSE_ROW: usize = 16;
+
 /// The rows `C` over the stage variables, in compressed rows. Row `r` has
 /// its entries `ptr[r]..ptr[r + 1]`, those on `x_k` first (up to `mid[r]`),
 /// each with its column in `(x_k, u_k)` and its value, the row's sign (`-1`
@@ -293,6 +297,30 @@ impl RowMatrix {
         let (a, m, e) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
         let (cx, vx) = (&self.col[a..m], &self.val[a..m]);
         let (cu, vu) = (&self.col[m..e], &self.val[m..e]);
+        if nx <= DENSE_ROW && nu <= DENSE_ROW {
+            // The row's parts as dense vectors: each column of a block
+            // gains a multiple of one, a vector operation, where entry by
+            // entry it took a checked scalar update per pair (S1's distance
+            // rows have 6 entries: 36 of them per row, a quarter of the
+            // assembly). The zeros add nothing, so the sums are the same.
+            let (mut gx, mut gu) = ([0.0; DENSE_ROW], [0.0; DENSE_ROW]);
+            let (gx, gu) = (&mut gx[..nx], &mut gu[..nu]);
+            for (&c, &v) in cx.iter().zip(vx) {
+                gx[c] = v;
+            }
+            for (&c, &v) in cu.iter().zip(vu) {
+                gu[c - nx] = v;
+            }
+            for (&c1, &v1) in cx.iter().zip(vx) {
+                axpy(alpha * v1, gx, &mut h.q[c1 * nx..(c1 + 1) * nx]);
+            }
+            for (&c1, &v1) in cu.iter().zip(vu) {
+                let (v1, c1) = (alpha * v1, c1 - nx);
+                axpy(v1, gx, &mut h.s[c1 * nx..(c1 + 1) * nx]);
+                axpy(v1, gu, &mut h.r[c1 * nu..(c1 + 1) * nu]);
+            }
+            return;
+        }
         for (&c1, &v1) in cx.iter().zip(vx) {
             let v1 = alpha * v1;
             let qc = &mut h.q[c1 * nx..(c1 + 1) * nx];
