@@ -597,15 +597,19 @@ impl SparseCols {
         SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0 }
     }
 
-    /// Takes the nonzeros of `m` (same shape).
-    pub fn gather(&mut self, m: &DMatrix<f64>) {
-        self.gather_sized(m.as_slice(), m.shape());
+    /// Takes the nonzeros of `m` (same shape). Returns whether they are
+    /// all finite (see [`SparseCols::gather_sized`]).
+    pub fn gather(&mut self, m: &DMatrix<f64>) -> bool {
+        self.gather_sized(m.as_slice(), m.shape())
     }
 
     /// [`SparseCols::gather`] from a column-major slice of `shape` (see
-    /// [`cholesky_sized`]).
+    /// [`cholesky_sized`]). Returns whether every entry of `m` is finite:
+    /// a NaN or an infinity is not zero, so it is among the gathered
+    /// values, which are checked while they are in registers (a check of
+    /// the dense matrix would read it once more).
     #[inline(always)]
-    pub fn gather_sized(&mut self, m: &[f64], shape: (usize, usize)) {
+    pub fn gather_sized(&mut self, m: &[f64], shape: (usize, usize)) -> bool {
         assert!(shape == (self.nrows, self.ncols) && m.len() == shape.0 * shape.1);
         let rows = shape.0;
         // The pattern seldom changes from one linearization to the next:
@@ -622,7 +626,7 @@ impl SparseCols {
                 same &= *v != 0.0;
             }
             if same {
-                return;
+                return all_finite(&self.val[..self.nnz]);
             }
         }
         // Branch-free compaction: every entry is written at the next free
@@ -642,6 +646,7 @@ impl SparseCols {
             }
         }
         self.nnz = n;
+        all_finite(&self.val[..n])
     }
 
     #[inline]

@@ -20,6 +20,21 @@ ocp! {
     bounds { -1.0 <= a <= 1.0; -0.5 <= p <= 2.0; }
 }
 
+ocp! {
+    /// `|p|` written as `sqrt(p^2)`: its derivative is 0 / 0 at `p = 0`,
+    /// where the dynamics themselves are finite.
+    pub struct Kinked;
+    horizon = 5;
+    state p;
+    control a;
+    dynamics discrete {
+        next(p) = p + 0.1 * sqrt(p * p) + 0.1 * a;
+    }
+    stage_residual { p; a; }
+    terminal_residual { p; }
+    bounds { -1.0 <= a <= 1.0; }
+}
+
 fn paths() -> [(QpForm, QpSolverKind); 3] {
     [
         (QpForm::Sparse, QpSolverKind::RiccatiIpm),
@@ -76,4 +91,24 @@ fn settings_that_would_be_ignored_are_refused() {
     assert!(matches!(RtiSolver::<Bounded>::new(bad), Err(SolverError::Settings(_))));
     assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().kkt_tolerance(f64::NAN)), Err(SolverError::Settings(_))));
     assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().horizon(0)), Err(SolverError::Settings(_))));
+}
+
+#[test]
+fn a_linearization_that_is_not_finite_gives_no_step_and_the_next_one_works() {
+    for (form, kind) in paths() {
+        let mut s = RtiSolver::<Kinked>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
+        s.initialize_by_simulation(&[1.0], &[0.0]).unwrap();
+        let r = s.feedback(&[1.0]).unwrap();
+        assert!(r.step_taken && r.qp_status.is_usable(), "{form:?}/{kind:?}: {r:?}");
+        let before = s.controls().clone();
+        // A NaN in the dynamics Jacobian alone (the Riccati back end checks
+        // those blocks as it gathers them): no step, nothing changed.
+        s.set_state_guess(0, &[0.0]).unwrap();
+        let r = s.feedback(&[0.0]).unwrap();
+        assert!(!r.step_taken && r.qp_status == QpStatus::Failed, "{form:?}/{kind:?}: {r:?}");
+        assert_eq!(s.controls(), &before, "{form:?}/{kind:?}");
+        s.set_state_guess(0, &[1.0]).unwrap();
+        let r = s.feedback(&[1.0]).unwrap();
+        assert!(r.step_taken && r.qp_status.is_usable(), "{form:?}/{kind:?}: {r:?}");
+    }
 }

@@ -1179,14 +1179,21 @@ impl<D: StageDims> RiccatiIpm<D> {
     /// fixed `x_0` of MPC: the rows of stage 0 are on `u_0` alone);
     /// otherwise it keeps the gathered coefficients, and the start point too
     /// when its initial step is zero (an estimator's free `x_0`).
-    pub fn prepare(&mut self, lin: &Linearization, b: &DVector<f64>) {
-        self.gather(lin);
+    ///
+    /// Returns false, with the warm start as it was, if a stage block of
+    /// `lin` is not finite; a [`RiccatiIpm::solve`] needs a new `prepare`.
+    pub fn prepare(&mut self, lin: &Linearization, b: &DVector<f64>) -> bool {
+        self.prefactored = false;
+        self.prepared_norms = None;
+        self.presolved = false;
+        self.gathered = false;
+        if !self.gather(lin) {
+            return false;
+        }
         self.x.as_mut_slice().fill(0.0);
         self.start_point(b, self.first_start());
         self.prefactored = !self.rows_see_x0 && self.factorize();
         self.gathered = true;
-        self.prepared_norms = None;
-        self.presolved = false;
         if self.prefactored && !self.free_x0 && self.n > 0 {
             // The start point's residuals too: the feedback then adds what
             // x_0 changes in them (see `solve`) instead of computing them.
@@ -1205,20 +1212,26 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.presolved = true;
             }
         }
+        true
     }
 
-    fn gather(&mut self, lin: &Linearization) {
+    /// Takes the coefficients of `lin`; false if a stage block (`A`, `B`,
+    /// `Q`, `S`, `R`) has an entry that is not finite, which this checks
+    /// for the caller (see [`Linearization::is_finite_apart_from_stage_blocks`]).
+    fn gather(&mut self, lin: &Linearization) -> bool {
         let (nx, nu) = (D::NX, D::NU);
         self.c.gather(lin, nx);
+        let mut finite = true;
         for k in 0..self.n {
-            self.a_sp[k].gather_sized(lin.a[k].as_slice(), (nx, nx));
-            self.b_sp[k].gather_sized(lin.b[k].as_slice(), (nx, nu));
-            self.s_sp[k].gather_sized(lin.s_xu[k].as_slice(), (nx, nu));
-            self.r_sp[k].gather_sized(lin.r_uu[k].as_slice(), (nu, nu));
+            finite &= self.a_sp[k].gather_sized(lin.a[k].as_slice(), (nx, nx));
+            finite &= self.b_sp[k].gather_sized(lin.b[k].as_slice(), (nx, nu));
+            finite &= self.s_sp[k].gather_sized(lin.s_xu[k].as_slice(), (nx, nu));
+            finite &= self.r_sp[k].gather_sized(lin.r_uu[k].as_slice(), (nu, nu));
         }
         for k in 0..=self.n {
-            self.q_sp[k].gather_sized(lin.q_xx[k].as_slice(), (nx, nx));
+            finite &= self.q_sp[k].gather_sized(lin.q_xx[k].as_slice(), (nx, nx));
         }
+        finite
     }
 
     /// The start the next solve tries first: speculative after a usable
@@ -1290,8 +1303,9 @@ impl<D: StageDims> RiccatiIpm<D> {
         let mut factorized = std::mem::take(&mut self.prefactored);
         let gathered = std::mem::take(&mut self.gathered);
         self.factored &= factorized;
-        if !gathered {
-            self.gather(lin);
+        if !gathered && !self.gather(lin) {
+            self.status = IpmStatus::Failed;
+            return self.status;
         }
         // Start: the linearization point (x_0 = dx0). `prepare` took the
         // start point at x_0 = 0, which holds for an estimator's free x_0.

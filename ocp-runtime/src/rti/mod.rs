@@ -547,7 +547,11 @@ impl<M: OcpModel> RtiSolver<M> {
         };
         self.lin.compute::<M>(&pt, self.settings.levenberg_marquardt)?;
         let t1 = Instant::now();
-        self.linearization_ok = self.lin.is_finite();
+        // The Riccati back end checks the stage blocks as it gathers them.
+        self.linearization_ok = match self.engine {
+            Engine::Matrix { .. } => self.lin.is_finite(),
+            Engine::Riccati { .. } => self.lin.is_finite_apart_from_stage_blocks(),
+        };
         if self.linearization_ok {
             let at = Around {
                 x: &self.x,
@@ -571,7 +575,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 }
                 Engine::Riccati { ipm, b } => {
                     qp_form::row_rhs_into(&self.rows, &self.lin, &at, b);
-                    ipm.prepare(&self.lin, b);
+                    self.linearization_ok = ipm.prepare(&self.lin, b);
                 }
             }
         }
