@@ -3,7 +3,7 @@
 //! fallback control, and the next feasible step works again.
 
 use ocp_macros::ocp;
-use ocp_runtime::{QpForm, QpSolverKind, QpStatus, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{OcpModel, QpForm, QpSolverKind, QpStatus, RtiSolver, SolverError, SolverSettings};
 
 ocp! {
     /// A double integrator with a hard bound on the position.
@@ -33,6 +33,21 @@ ocp! {
     stage_residual { p; a; }
     terminal_residual { p; }
     bounds { -1.0 <= a <= 1.0; }
+}
+
+ocp! {
+    /// The same kink in a path constraint's Jacobian, the dynamics linear.
+    pub struct KinkedConstraint;
+    horizon = 5;
+    state p;
+    control a;
+    dynamics discrete {
+        next(p) = p + 0.1 * a;
+    }
+    stage_residual { p; a; }
+    terminal_residual { p; }
+    bounds { -1.0 <= a <= 1.0; }
+    path_constraints { sqrt(p * p) + a <= 2.0; }
 }
 
 fn paths() -> [(QpForm, QpSolverKind); 3] {
@@ -93,22 +108,29 @@ fn settings_that_would_be_ignored_are_refused() {
     assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().horizon(0)), Err(SolverError::Settings(_))));
 }
 
-#[test]
-fn a_linearization_that_is_not_finite_gives_no_step_and_the_next_one_works() {
+/// At `p = 0` the linearization of `M` has a NaN in a matrix alone.
+fn no_step_at_the_kink<M: OcpModel>() {
     for (form, kind) in paths() {
-        let mut s = RtiSolver::<Kinked>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
+        let name = M::NAME;
+        let mut s = RtiSolver::<M>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
         s.initialize_by_simulation(&[1.0], &[0.0]).unwrap();
         let r = s.feedback(&[1.0]).unwrap();
-        assert!(r.step_taken && r.qp_status.is_usable(), "{form:?}/{kind:?}: {r:?}");
+        assert!(r.step_taken && r.qp_status.is_usable(), "{name} {form:?}/{kind:?}: {r:?}");
         let before = s.controls().clone();
-        // A NaN in the dynamics Jacobian alone (the Riccati back end checks
-        // those blocks as it gathers them): no step, nothing changed.
+        // The Riccati back end checks the matrices as it gathers them: no
+        // step, nothing changed.
         s.set_state_guess(0, &[0.0]).unwrap();
         let r = s.feedback(&[0.0]).unwrap();
-        assert!(!r.step_taken && r.qp_status == QpStatus::Failed, "{form:?}/{kind:?}: {r:?}");
-        assert_eq!(s.controls(), &before, "{form:?}/{kind:?}");
+        assert!(!r.step_taken && r.qp_status == QpStatus::Failed, "{name} {form:?}/{kind:?}: {r:?}");
+        assert_eq!(s.controls(), &before, "{name} {form:?}/{kind:?}");
         s.set_state_guess(0, &[1.0]).unwrap();
         let r = s.feedback(&[1.0]).unwrap();
-        assert!(r.step_taken && r.qp_status.is_usable(), "{form:?}/{kind:?}: {r:?}");
+        assert!(r.step_taken && r.qp_status.is_usable(), "{name} {form:?}/{kind:?}: {r:?}");
     }
+}
+
+#[test]
+fn a_linearization_that_is_not_finite_gives_no_step_and_the_next_one_works() {
+    no_step_at_the_kink::<Kinked>();
+    no_step_at_the_kink::<KinkedConstraint>();
 }

@@ -342,31 +342,36 @@ impl RowMatrix {
     }
 
     /// Takes the coefficients of the linearization.
-    fn gather(&mut self, lin: &Linearization, nx: usize) {
+    /// Returns whether the coefficients taken are finite (those kept from
+    /// an earlier gather are).
+    fn gather(&mut self, lin: &Linearization, nx: usize) -> bool {
+        let mut finite = true;
         if !self.gathered_once {
             self.gathered_once = true;
             for r in 0..self.sign.len() {
-                self.gather_row(lin, nx, r);
+                finite &= self.gather_row(lin, nx, r);
             }
             for flat in [&mut self.flat_x, &mut self.flat_u] {
                 for (v, &e) in flat.val.iter_mut().zip(&flat.entry) {
                     *v = self.val[e];
                 }
             }
-            return;
+            return finite;
         }
         for p in 0..self.varying_rows.len() {
-            self.gather_row(lin, nx, self.varying_rows[p]);
+            finite &= self.gather_row(lin, nx, self.varying_rows[p]);
         }
         for flat in [&mut self.flat_x, &mut self.flat_u] {
             for &p in &flat.varying {
                 flat.val[p] = self.val[flat.entry[p]];
             }
         }
+        finite
     }
 
-    /// Takes the coefficients of row `r` from the linearization.
-    fn gather_row(&mut self, lin: &Linearization, nx: usize, r: usize) {
+    /// Takes the coefficients of row `r` from the linearization; whether
+    /// they are finite.
+    fn gather_row(&mut self, lin: &Linearization, nx: usize, r: usize) -> bool {
         let sg = self.sign[r];
         let entries = self.ptr[r]..self.ptr[r + 1];
         let (cols, vals) = (&self.col[entries.clone()], &mut self.val[entries]);
@@ -385,6 +390,7 @@ impl RowMatrix {
             }
             Source::Nothing => vals.fill(0.0),
         }
+        crate::linalg::all_finite(vals)
     }
 }
 
@@ -1215,13 +1221,13 @@ impl<D: StageDims> RiccatiIpm<D> {
         true
     }
 
-    /// Takes the coefficients of `lin`; false if a stage block (`A`, `B`,
-    /// `Q`, `S`, `R`) has an entry that is not finite, which this checks
-    /// for the caller (see [`Linearization::is_finite_apart_from_stage_blocks`]).
+    /// Takes the coefficients of `lin`; false if one it takes is not
+    /// finite: a stage block's (`A`, `B`, `Q`, `S`, `R`) or a row's, which
+    /// this checks for the caller (see
+    /// [`Linearization::vectors_are_finite`]).
     fn gather(&mut self, lin: &Linearization) -> bool {
         let (nx, nu) = (D::NX, D::NU);
-        self.c.gather(lin, nx);
-        let mut finite = true;
+        let mut finite = self.c.gather(lin, nx);
         for k in 0..self.n {
             finite &= self.a_sp[k].gather_sized(lin.a[k].as_slice(), (nx, nx));
             finite &= self.b_sp[k].gather_sized(lin.b[k].as_slice(), (nx, nu));

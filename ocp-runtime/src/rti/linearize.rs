@@ -293,30 +293,30 @@ impl Linearization {
     /// Whether every number the QP is built from is finite.
     pub fn is_finite(&self) -> bool {
         let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| crate::linalg::all_finite(m.as_slice()));
-        self.is_finite_apart_from_stage_blocks()
+        self.vectors_are_finite()
             && all(&self.a)
             && all(&self.b)
             && all(&self.q_xx)
             && all(&self.s_xu)
             && all(&self.r_uu)
+            && all(&self.g_x)
+            && all(&self.g_u)
+            && crate::linalg::all_finite(self.g_n_x.as_slice())
     }
 
-    /// [`Linearization::is_finite`] without the stage blocks `A`, `B`, `Q`,
-    /// `S`, `R`: for a QP back end that checks those as it gathers them
-    /// (the Riccati IPM; two thirds of the data, and of this check's time).
-    pub fn is_finite_apart_from_stage_blocks(&self) -> bool {
+    /// [`Linearization::is_finite`] for the cost and the vectors alone
+    /// (defects, gradients, constraint values): for a QP back end that
+    /// checks the matrices' entries as it gathers those it reads (the
+    /// Riccati IPM: 90% of the data, and of this check's time).
+    pub fn vectors_are_finite(&self) -> bool {
         // This runs in every preparation.
         let finite = crate::linalg::all_finite;
-        let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| finite(m.as_slice()));
         self.cost.is_finite()
             && finite(self.d.as_slice())
             && finite(self.q_x.as_slice())
             && finite(self.r_u.as_slice())
             && finite(self.g.as_slice())
             && finite(self.g_n.as_slice())
-            && all(&self.g_x)
-            && all(&self.g_u)
-            && finite(self.g_n_x.as_slice())
     }
 }
 

@@ -547,10 +547,10 @@ impl<M: OcpModel> RtiSolver<M> {
         };
         self.lin.compute::<M>(&pt, self.settings.levenberg_marquardt)?;
         let t1 = Instant::now();
-        // The Riccati back end checks the stage blocks as it gathers them.
+        // The Riccati back end checks the matrices as it gathers them.
         self.linearization_ok = match self.engine {
             Engine::Matrix { .. } => self.lin.is_finite(),
-            Engine::Riccati { .. } => self.lin.is_finite_apart_from_stage_blocks(),
+            Engine::Riccati { .. } => self.lin.vectors_are_finite(),
         };
         if self.linearization_ok {
             let at = Around {
