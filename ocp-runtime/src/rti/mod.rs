@@ -574,7 +574,7 @@ impl<M: OcpModel> RtiSolver<M> {
                     backend.update_matrices(&builder.out().qp);
                 }
                 Engine::Riccati { ipm, b } => {
-                    qp_form::row_rhs_into(&self.rows, &self.lin, &at, b);
+                    qp_form::row_rhs_into(&self.rows, &self.lin, &at, b.as_mut_slice());
                     self.linearization_ok = ipm.prepare(&self.lin, b);
                 }
             }

@@ -98,14 +98,15 @@ pub fn slack_rows(out: &mut QpWithX0, rows: &Rows, slack_offset: usize, row_offs
 
 /// The right-hand side of every catalog row for the step `z = (dx, du, s)`
 /// of the uncondensed form: `coef' z <= b`.
-pub fn row_rhs_into<S>(rows: &Rows, lin: &Linearization, at: &Around, b: &mut nalgebra::Matrix<f64, nalgebra::Dyn, nalgebra::U1, S>)
-where
-    S: nalgebra::RawStorageMut<f64, nalgebra::Dyn, nalgebra::U1>,
-{
+pub fn row_rhs_into(rows: &Rows, lin: &Linearization, at: &Around, b: &mut [f64]) {
+    assert_eq!(b.len(), rows.len());
     let by = &rows.by_kind;
     let mut fill = |entries: &[RhsEntry], values: &[f64], lower: &[f64], upper: &[f64]| {
         for e in entries {
-            b[e.row] = rhs(e.upper, values[e.offset], lower[e.i], upper[e.i]);
+            // hi - v or v - lo as one expression, without a branch: the
+            // negation of lo - v is exact.
+            let (bound, sign) = if e.upper { (upper[e.i], 1.0) } else { (lower[e.i], -1.0) };
+            b[e.row] = sign * (bound - values[e.offset]);
         }
     };
     fill(&by.control, at.u.as_slice(), at.u_lower.as_slice(), at.u_upper.as_slice());

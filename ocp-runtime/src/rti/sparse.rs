@@ -119,7 +119,7 @@ impl Sparse {
             }
         }
         let mut b_in = out.b_c.rows_mut(m_eq, rows.len());
-        row_rhs_into(rows, lin, at, &mut b_in);
+        row_rhs_into(rows, lin, at, b_in.as_mut_slice());
     }
 
     /// The step, read off the QP's solution.
