@@ -606,8 +606,8 @@ impl SparseCols {
     /// [`SparseCols::gather`] from a column-major slice of `shape` (see
     /// [`cholesky_sized`]). Returns whether every entry of `m` is finite:
     /// a NaN or an infinity is not zero, so it is among the gathered
-    /// values, which are checked while they are in registers (a check of
-    /// the dense matrix would read it once more).
+    /// values, which are checked right after they are copied (a check of
+    /// the dense matrix would read all of it once more).
     #[inline(always)]
     pub fn gather_sized(&mut self, m: &[f64], shape: (usize, usize)) -> bool {
         assert!(shape == (self.nrows, self.ncols) && m.len() == shape.0 * shape.1);

@@ -201,8 +201,8 @@ const DENSE_ROW: usize = 16;
 /// its entries `ptr[r]..ptr[r + 1]`, those on `x_k` first (up to `mid[r]`),
 /// each with its column in `(x_k, u_k)` and its value, the row's sign (`-1`
 /// for a lower side) included; the flat lists hold each entry's offset into
-/// the column-major storage of `x` (`nx x (N + 1)`) or `u` (`nu x N`). A row's slack enters as `-s_j`
-/// (`soft`).
+/// the column-major storage of `x` (`nx x (N + 1)`) or `u` (`nu x N`). A
+/// row's slack enters as `-s_j` (`soft`).
 struct RowMatrix {
     /// Every entry on an `x`, then every entry on a `u`, as flat lists of
     /// (row, storage offset, value), for the passes over all rows at once.
@@ -655,7 +655,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             ptr.push(col.len());
         }
         let slack_ref: Vec<usize> = (0..ns).map(|j| slack_upper[j].or(slack_lower[j]).unwrap_or(slack_row[j])).collect();
-        // A one-entry row's term on the diagonal of Q or R, if it has one entry.
+        // Row `r`'s term on the diagonal of Q (true) or R, if it has one entry.
         let diagonal = |r: usize, weight: usize| -> Option<(bool, DiagonalTerm)> {
             (ptr[r + 1] - ptr[r] == 1).then(|| {
                 let (entry, c) = (ptr[r], col[ptr[r]]);
@@ -951,8 +951,8 @@ impl<D: StageDims> RiccatiIpm<D> {
     }
 
     /// The gradient of the Newton step's LQ problem, `g0 + C' w` with the
-    /// slacks eliminated, into `gx, gu` (and `slack_omega`).
-    /// Consumes `w` (every solve sets it anew).
+    /// slacks eliminated, into `gx, gu` (and `slack_omega`). Consumes `w`
+    /// (every solve sets it anew).
     fn lq_gradient(&mut self) {
         // Slacks: g_s = g0_s - w_u - w_l - w_s; the y gradient gains
         // (a - b) g g_s / D, which is C' w with that added to the
@@ -1186,8 +1186,9 @@ impl<D: StageDims> RiccatiIpm<D> {
     /// otherwise it keeps the gathered coefficients, and the start point too
     /// when its initial step is zero (an estimator's free `x_0`).
     ///
-    /// Returns false, with the warm start as it was, if a stage block of
-    /// `lin` is not finite; a [`RiccatiIpm::solve`] needs a new `prepare`.
+    /// Returns false, with the warm start as it was, if a coefficient it
+    /// takes from `lin` (a stage block's or a row's) is not finite; a
+    /// [`RiccatiIpm::solve`] then needs a new `prepare`.
     pub fn prepare(&mut self, lin: &Linearization, b: &DVector<f64>) -> bool {
         self.prefactored = false;
         self.prepared_norms = None;

@@ -307,7 +307,8 @@ impl Linearization {
     /// [`Linearization::is_finite`] for the cost and the vectors alone
     /// (defects, gradients, constraint values): for a QP back end that
     /// checks the matrices' entries as it gathers those it reads (the
-    /// Riccati IPM: 90% of the data, and of this check's time).
+    /// Riccati IPM; the matrices are over 90% of the data, and of this
+    /// check's time).
     pub fn vectors_are_finite(&self) -> bool {
         // This runs in every preparation.
         let finite = crate::linalg::all_finite;
