@@ -257,9 +257,10 @@ impl<M: OcpModel> Mhe<M> {
 
     /// Appends the newest measurement and the input reading of the interval
     /// that just ended (ignored at the first update), solves, and returns.
-    /// A reading of the wrong length, not finite, or whose weighted square
-    /// overflows on a least-squares row is refused
-    /// ([`SolverError::NonFinite`]) and changes nothing.
+    /// A reading of the wrong length, not finite, or whose weighted cost
+    /// overflows (its weighted square on a least-squares row, its linear
+    /// cost on a Huber row) is refused ([`SolverError::NonFinite`]) and
+    /// changes nothing.
     pub fn update(&mut self, y: Option<&[f64]>, u: Option<&[f64]>) -> Result<MheReport, SolverError> {
         if let Some(y) = y {
             self.check_measurement(y)?;
@@ -363,15 +364,21 @@ impl<M: OcpModel> Mhe<M> {
     }
 
     /// Refuses a measurement of the wrong length, not finite, or whose
-    /// weighted square overflows on a least-squares row (a range of 1e300 m):
-    /// its cost would not be finite, and every update would fail until it
-    /// left the window. A Huber row takes any finite reading (its cost grows
-    /// linearly).
+    /// weighted cost overflows: on a least-squares row its weighted square (a
+    /// range of 1e300 m), on a Huber row `w k |y|`, which its cost `w k |r|`
+    /// reaches far from the threshold `k` (1.7e308 m; twice it, for the
+    /// prediction in `r = h - y`). Its cost would not be finite, and every
+    /// update would fail until it left the window (30 samples, found for
+    /// both row kinds).
     fn check_measurement(&self, y: &[f64]) -> Result<(), SolverError> {
         check_input("measurement", M::NMEAS, y)?;
-        let overflows = |i: usize| self.huber[i].is_infinite() && !(self.meas_weight[i] * y[i] * y[i]).is_finite();
+        let overflows = |i: usize| {
+            let (w, k) = (self.meas_weight[i], self.huber[i]);
+            let cost = if k.is_infinite() { w * y[i] * y[i] } else { 2.0 * w * k * y[i] };
+            !cost.is_finite()
+        };
         match (0..M::NMEAS).find(|&i| overflows(i)) {
-            Some(index) => Err(SolverError::NonFinite { what: "measurement's weighted square", stage: 0, index }),
+            Some(index) => Err(SolverError::NonFinite { what: "measurement's weighted cost", stage: 0, index }),
             None => Ok(()),
         }
     }

@@ -309,3 +309,38 @@ fn a_reading_whose_weighted_square_overflows_is_refused_by_both_update_forms() {
         assert!(diff < 1e-5, "step {n}: split {:?}, whole {:?}", split.estimate(), whole.estimate());
     }
 }
+
+/// A Huber row's reading so far off (1.7e308 m, finite) that its linear
+/// cost overflows: both update forms refuse it and keep their estimates,
+/// the caller counts it lost, and every later step is taken, the two forms
+/// agreeing. Taken, it failed every update until it left the window.
+#[test]
+fn a_huber_reading_whose_cost_overflows_is_refused_by_both_update_forms() {
+    use generated_examples::models::RelativeMhe30Robust;
+    let (_, ys, us) = exact_run(45);
+    let make = || {
+        let mut m = Mhe::<RelativeMhe30Robust>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+        m.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
+        m
+    };
+    let (mut whole, mut split) = (make(), make());
+    let refused = |r: Result<_, SolverError>| matches!(r, Err(SolverError::NonFinite { index: 0, .. }));
+    for n in 0..ys.len() {
+        let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
+        split.prepare_update(u).unwrap();
+        let (a, b) = if n == 35 {
+            let wild = [1.7e308, ys[n][1], ys[n][2]];
+            let (before, prepared) = (whole.estimate().to_vec(), split.estimate().to_vec());
+            assert!(refused(whole.update(Some(&wild), u)), "step {n}: the whole update took the reading");
+            assert!(refused(split.finish_update(Some(&wild))), "step {n}: the split update took the reading");
+            assert_eq!(whole.estimate(), &before[..], "a refused reading changed the estimate");
+            assert_eq!(split.estimate(), &prepared[..], "a refused reading changed the estimate");
+            (whole.update(None, u).unwrap(), split.finish_update(None).unwrap())
+        } else {
+            (whole.update(Some(&ys[n]), u).unwrap(), split.finish_update(Some(&ys[n])).unwrap())
+        };
+        assert!(a.step.step_taken && b.step.step_taken, "step {n}: {a:?} {b:?}");
+        let diff = (0..4).map(|i| (split.estimate()[i] - whole.estimate()[i]).abs()).fold(0.0, f64::max);
+        assert!(diff < 1e-5, "step {n}: split {:?}, whole {:?}", split.estimate(), whole.estimate());
+    }
+}
