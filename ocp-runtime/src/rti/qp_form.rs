@@ -59,11 +59,11 @@ pub fn slack_objective(out: &mut QpWithX0, rows: &Rows, slack_offset: usize) {
 /// `value + step >= lo` gives `b = value - lo` (row negated).
 #[inline]
 pub fn rhs(upper: bool, value: f64, lo: f64, hi: f64) -> f64 {
-    if upper {
-        hi - value
-    } else {
-        value - lo
-    }
+    // hi - v or v - lo as one expression, without a branch (a branch per
+    // row kept `row_rhs_into`'s loops scalar): the negation of lo - v is
+    // exact, so the values are those of the two differences.
+    let (bound, sign) = if upper { (hi, 1.0) } else { (lo, -1.0) };
+    sign * (bound - value)
 }
 
 /// The bounds `(lo, hi)` of a row, and the current value of its expression
@@ -103,10 +103,7 @@ pub fn row_rhs_into(rows: &Rows, lin: &Linearization, at: &Around, b: &mut [f64]
     let by = &rows.by_kind;
     let mut fill = |entries: &[RhsEntry], values: &[f64], lower: &[f64], upper: &[f64]| {
         for e in entries {
-            // hi - v or v - lo as one expression, without a branch: the
-            // negation of lo - v is exact.
-            let (bound, sign) = if e.upper { (upper[e.i], 1.0) } else { (lower[e.i], -1.0) };
-            b[e.row] = sign * (bound - values[e.offset]);
+            b[e.row] = rhs(e.upper, values[e.offset], lower[e.i], upper[e.i]);
         }
     };
     fill(&by.control, at.u.as_slice(), at.u_lower.as_slice(), at.u_upper.as_slice());
