@@ -670,62 +670,56 @@ impl SparseCols {
     /// `self.nrows` columns; `out` has `rows` rows and `self.ncols` columns.
     #[inline(always)]
     pub fn left_mul_into(&self, d: &[f64], rows: usize, out: &mut [f64]) {
-        assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
-        if rows > REGISTER_COLUMN {
-            out[..rows * self.ncols].fill(0.0);
-            self.left_mul_add(d, rows, out);
-            return;
-        }
-        // As `left_mul_add` from zero columns, but without filling `out`
-        // first (a `memset` call per product): a column with entries is
-        // summed from zero in registers, one without is zeroed.
-        let mut acc = [0.0; REGISTER_COLUMN];
-        let acc = &mut acc[..rows];
-        let (mut col, mut zeroed_to) = (None, 0);
-        for (l, j, v) in self.entries() {
-            if col != Some(j) {
-                if let Some(c) = col {
-                    out[c * rows..(c + 1) * rows].copy_from_slice(acc);
-                }
-                out[zeroed_to * rows..j * rows].fill(0.0);
-                acc.fill(0.0);
-                (col, zeroed_to) = (Some(j), j + 1);
-            }
-            axpy(v, &d[l * rows..(l + 1) * rows], acc);
-        }
-        if let Some(c) = col {
-            out[c * rows..(c + 1) * rows].copy_from_slice(acc);
-        }
-        out[zeroed_to * rows..self.ncols * rows].fill(0.0);
+        // Without filling `out` first (a `memset` call per product): a
+        // column with entries is summed from zero, one without is zeroed.
+        self.left_mul_columns(d, rows, out, true);
     }
 
     /// `out += D S`, as [`SparseCols::left_mul_into`].
     #[inline(always)]
     pub fn left_mul_add(&self, d: &[f64], rows: usize, out: &mut [f64]) {
+        self.left_mul_columns(d, rows, out, false);
+    }
+
+    /// `out = D S` (`into`) or `out += D S`. The entries come column by
+    /// column (`gather`): each column of `out` is summed in registers, in
+    /// the same order, and stored once.
+    #[inline(always)]
+    fn left_mul_columns(&self, d: &[f64], rows: usize, out: &mut [f64], into: bool) {
         assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
         if rows > REGISTER_COLUMN {
+            if into {
+                out[..rows * self.ncols].fill(0.0);
+            }
             for (l, j, v) in self.entries() {
                 axpy(v, &d[l * rows..(l + 1) * rows], &mut out[j * rows..(j + 1) * rows]);
             }
             return;
         }
-        // The entries come column by column (`gather`): each column of
-        // `out` is summed in registers, in the same order, and stored once.
         let mut acc = [0.0; REGISTER_COLUMN];
         let acc = &mut acc[..rows];
-        let mut col = None;
+        // Columns before `done` are stored (or, `into`, zeroed).
+        let (mut col, mut done) = (None, 0);
         for (l, j, v) in self.entries() {
             if col != Some(j) {
                 if let Some(c) = col {
                     out[c * rows..(c + 1) * rows].copy_from_slice(acc);
                 }
-                acc.copy_from_slice(&out[j * rows..(j + 1) * rows]);
-                col = Some(j);
+                if into {
+                    out[done * rows..j * rows].fill(0.0);
+                    acc.fill(0.0);
+                } else {
+                    acc.copy_from_slice(&out[j * rows..(j + 1) * rows]);
+                }
+                (col, done) = (Some(j), j + 1);
             }
             axpy(v, &d[l * rows..(l + 1) * rows], acc);
         }
         if let Some(c) = col {
             out[c * rows..(c + 1) * rows].copy_from_slice(acc);
+        }
+        if into {
+            out[done * rows..self.ncols * rows].fill(0.0);
         }
     }
 
