@@ -28,10 +28,16 @@ fn exact_run(steps: usize) -> (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 6]>) {
     (xs, ys, us)
 }
 
-/// The MHE of the relative state with the thesis's weights, initialized
-/// at `guess` with arrival weight `w` on every state.
-fn initialized_mhe(guess: &[f64], w: f64) -> Mhe<RelativeMhe30> {
-    let mut m = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+/// An MHE of the relative state (`RelativeMhe30` or its Huber twin) with
+/// the thesis's weights.
+fn thesis_mhe<M: OcpModel>() -> Mhe<M> {
+    Mhe::<M>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap()
+}
+
+/// [`thesis_mhe`], initialized at `guess` with arrival weight `w` on every
+/// state.
+fn initialized_mhe<M: OcpModel>(guess: &[f64], w: f64) -> Mhe<M> {
+    let mut m = thesis_mhe::<M>();
     m.initialize(guess, &arrival(w)).unwrap();
     m
 }
@@ -47,7 +53,7 @@ fn arrival(w: f64) -> Vec<f64> {
 #[test]
 fn exact_data_gives_the_true_state_once_the_window_is_full() {
     let (xs, ys, us) = exact_run(90);
-    let mut mhe = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    let mut mhe = thesis_mhe::<RelativeMhe30>();
     // A wrong start: (6.14) has orientation 0, the truth does not.
     let guess = initial_guess(&ys[0]);
     assert!((guess[3] - xs[0][3]).abs() > 0.5);
@@ -69,7 +75,7 @@ fn exact_data_gives_the_true_state_once_the_window_is_full() {
 #[test]
 fn bad_readings_are_refused_and_lost_ones_are_skipped() {
     let (xs, ys, us) = exact_run(40);
-    let mut mhe = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    let mut mhe = thesis_mhe::<RelativeMhe30>();
     mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
     for n in 0..ys.len() {
         let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
@@ -135,7 +141,7 @@ fn huber_rows_bound_the_pull_of_an_outlier() {
 #[test]
 fn huber_thresholds_are_checked_and_infinite_ones_give_least_squares() {
     use generated_examples::models::RelativeMhe30Robust;
-    let mut mhe = Mhe::<RelativeMhe30Robust>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    let mut mhe = thesis_mhe::<RelativeMhe30Robust>();
     assert_eq!(mhe.huber_thresholds(), RelativeMhe30Robust::MEASUREMENT_HUBER);
     assert!(matches!(mhe.set_huber_thresholds(&[0.1, 0.1]), Err(SolverError::Dimension { .. })));
     assert!(matches!(mhe.set_huber_thresholds(&[0.1, -1.0, 0.1]), Err(SolverError::Settings(_))));
@@ -143,7 +149,7 @@ fn huber_thresholds_are_checked_and_infinite_ones_give_least_squares() {
     mhe.set_huber_thresholds(&[f64::INFINITY; 3]).unwrap();
     // With infinite thresholds the robust model is the plain one, to the bit.
     let (_, ys, us) = exact_run(12);
-    let mut plain = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    let mut plain = thesis_mhe::<RelativeMhe30>();
     run_with_range_errors(&mut plain, &ys, &us);
     run_with_range_errors(&mut mhe, &ys, &us);
     assert_eq!(plain.estimate(), mhe.estimate());
@@ -177,7 +183,7 @@ fn noisy_run(steps: usize) -> (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 6]>) {
 #[test]
 fn split_update_follows_the_whole_update() {
     let (_, ys, us) = noisy_run(60);
-    let make = || initialized_mhe(&initial_guess(&ys[0]), 1e-3);
+    let make = || initialized_mhe::<RelativeMhe30>(&initial_guess(&ys[0]), 1e-3);
     let (mut whole, mut split) = (make(), make());
     let (mut worst, mut worst_predicted) = (0.0f64, 0.0f64);
     for n in 0..ys.len() {
@@ -207,7 +213,7 @@ fn split_update_takes_the_measurement_of_a_window_at_rest() {
     let x = [3.0, 0.5, 0.5, 0.0];
     let y = measure(&x);
     let u = [0.0; 6];
-    let make = || initialized_mhe(&[2.8, 0.6, 0.4, 0.1], 1.0);
+    let make = || initialized_mhe::<RelativeMhe30>(&[2.8, 0.6, 0.4, 0.1], 1.0);
     let (mut whole, mut split) = (make(), make());
     for _ in 0..400 {
         whole.update(Some(&y), Some(&u)).unwrap();
@@ -231,7 +237,7 @@ fn split_update_takes_the_measurement_of_a_window_at_rest() {
 #[test]
 fn split_update_refuses_bad_input_and_handles_lost_measurements() {
     let (xs, ys, us) = noisy_run(50);
-    let mut mhe = Mhe::<RelativeMhe30>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+    let mut mhe = thesis_mhe::<RelativeMhe30>();
     mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
     assert!(matches!(mhe.finish_update(Some(&ys[0])), Err(SolverError::Settings(_))));
     for n in 0..ys.len() {
@@ -273,34 +279,29 @@ fn split_update_with_huber_rows_bounds_an_outlier() {
     assert!(err < 0.05, "split Huber update: {err} m");
 }
 
-/// A range reading of 1e300 m, whose weighted square overflows: both update
-/// forms refuse it with a typed error and keep their estimates, the caller
-/// counts it lost, and every later update takes its step, the two forms
-/// agreeing throughout. Before, the whole update took it, its linearization
-/// failed at every update until the reading left the window (30 samples),
-/// and the split update took a finite tangent step to an estimate 1e299 m
-/// away.
-#[test]
-fn a_reading_whose_weighted_square_overflows_is_refused_by_both_update_forms() {
+/// A range reading so far off that its weighted cost overflows, at step 35
+/// of an exact run: both update forms refuse it with a typed error and keep
+/// their estimates, the caller counts it lost, and every later update takes
+/// its step, the two forms agreeing throughout (the split one by tangent
+/// steps).
+fn overflowing_range_is_refused_by_both_update_forms<M: OcpModel>(range: f64) {
     let (_, ys, us) = exact_run(45);
-    let make = || initialized_mhe(&initial_guess(&ys[0]), 1e-3);
+    let make = || initialized_mhe::<M>(&initial_guess(&ys[0]), 1e-3);
     let (mut whole, mut split) = (make(), make());
+    let refused = |r: Result<_, SolverError>| matches!(r, Err(SolverError::NonFinite { index: 0, .. }));
     for n in 0..ys.len() {
         let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
+        split.prepare_update(u).unwrap();
         let (a, b) = if n == 35 {
-            let wild = [1e300, ys[n][1], ys[n][2]];
-            let before = (whole.estimate().to_vec(), split.estimate().to_vec());
-            let refused = |r: Result<_, SolverError>| matches!(r, Err(SolverError::NonFinite { index: 0, .. }));
+            let wild = [range, ys[n][1], ys[n][2]];
+            let (before, prepared) = (whole.estimate().to_vec(), split.estimate().to_vec());
             assert!(refused(whole.update(Some(&wild), u)), "step {n}: the whole update took the reading");
-            assert_eq!(whole.estimate(), &before.0[..], "a refused reading changed the estimate");
-            split.prepare_update(u).unwrap();
-            let prepared = split.estimate().to_vec();
             assert!(refused(split.finish_update(Some(&wild))), "step {n}: the split update took the reading");
+            assert_eq!(whole.estimate(), &before[..], "a refused reading changed the estimate");
             assert_eq!(split.estimate(), &prepared[..], "a refused reading changed the estimate");
             // The caller counts it lost.
             (whole.update(None, u).unwrap(), split.finish_update(None).unwrap())
         } else {
-            split.prepare_update(u).unwrap();
             (whole.update(Some(&ys[n]), u).unwrap(), split.finish_update(Some(&ys[n])).unwrap())
         };
         assert!(a.step.step_taken && b.step.step_taken, "step {n}: {a:?} {b:?}");
@@ -310,37 +311,18 @@ fn a_reading_whose_weighted_square_overflows_is_refused_by_both_update_forms() {
     }
 }
 
-/// A Huber row's reading so far off (1.7e308 m, finite) that its linear
-/// cost overflows: both update forms refuse it and keep their estimates,
-/// the caller counts it lost, and every later step is taken, the two forms
-/// agreeing. Taken, it failed every update until it left the window.
+/// A least-squares row's reading of 1e300 m, whose weighted square
+/// overflows. Before, the whole update took it, its linearization failed at
+/// every update until the reading left the window (30 samples), and the
+/// split update took a finite tangent step to an estimate 1e299 m away.
+#[test]
+fn a_reading_whose_weighted_square_overflows_is_refused_by_both_update_forms() {
+    overflowing_range_is_refused_by_both_update_forms::<RelativeMhe30>(1e300);
+}
+
+/// A Huber row's reading of 1.7e308 m (finite), whose linear cost
+/// overflows. Taken, it made every update fail until it left the window.
 #[test]
 fn a_huber_reading_whose_cost_overflows_is_refused_by_both_update_forms() {
-    use generated_examples::models::RelativeMhe30Robust;
-    let (_, ys, us) = exact_run(45);
-    let make = || {
-        let mut m = Mhe::<RelativeMhe30Robust>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
-        m.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
-        m
-    };
-    let (mut whole, mut split) = (make(), make());
-    let refused = |r: Result<_, SolverError>| matches!(r, Err(SolverError::NonFinite { index: 0, .. }));
-    for n in 0..ys.len() {
-        let u = if n > 0 { Some(&us[n - 1][..]) } else { None };
-        split.prepare_update(u).unwrap();
-        let (a, b) = if n == 35 {
-            let wild = [1.7e308, ys[n][1], ys[n][2]];
-            let (before, prepared) = (whole.estimate().to_vec(), split.estimate().to_vec());
-            assert!(refused(whole.update(Some(&wild), u)), "step {n}: the whole update took the reading");
-            assert!(refused(split.finish_update(Some(&wild))), "step {n}: the split update took the reading");
-            assert_eq!(whole.estimate(), &before[..], "a refused reading changed the estimate");
-            assert_eq!(split.estimate(), &prepared[..], "a refused reading changed the estimate");
-            (whole.update(None, u).unwrap(), split.finish_update(None).unwrap())
-        } else {
-            (whole.update(Some(&ys[n]), u).unwrap(), split.finish_update(Some(&ys[n])).unwrap())
-        };
-        assert!(a.step.step_taken && b.step.step_taken, "step {n}: {a:?} {b:?}");
-        let diff = (0..4).map(|i| (split.estimate()[i] - whole.estimate()[i]).abs()).fold(0.0, f64::max);
-        assert!(diff < 1e-5, "step {n}: split {:?}, whole {:?}", split.estimate(), whole.estimate());
-    }
+    overflowing_range_is_refused_by_both_update_forms::<generated_examples::models::RelativeMhe30Robust>(1.7e308);
 }
