@@ -432,7 +432,12 @@ fn warm_started_ipm_follows_the_reference_closed_loop() {
 /// closed loop of 60 steps on S1 with the collision rows active: each step
 /// clarabel takes the IPM's guess and solves the same QP. Where the
 /// speculation converges (one or two Newton steps) it lands on clarabel's
-/// solution; once the robots have met it does so on most steps.
+/// solution; once the robots have met it does so on every step: where the
+/// active set moves there (a row of the steps between 30 and 43 enters or
+/// leaves), the active-set corrections of
+/// `ocp_runtime::qp::riccati_ipm::SPECULATIVE_CORRECTIONS` find the new
+/// one in the same step (without them, 6 of those 30 steps took 5 to 7
+/// iterations).
 #[test]
 fn speculative_start_agrees_with_clarabel_on_its_own_loop() {
     use generated_examples::models::AerialMpcS1;
@@ -475,5 +480,5 @@ fn speculative_start_agrees_with_clarabel_on_its_own_loop() {
         "speculative start: largest control difference {worst:e} ({worst_short:e} on steps of one or two Newton \
          steps); {short} of the last {counted} steps took one or two"
     );
-    assert!(short * 3 >= counted * 2, "only {short} of {counted} steps took one or two Newton steps");
+    assert!(short == counted, "only {short} of {counted} steps took one or two Newton steps");
 }

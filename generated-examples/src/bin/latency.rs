@@ -106,6 +106,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (m, _, x) = percentiles(&its);
     let (_, p99, _) = percentiles(&its);
     println!("QP iterations: median {m}, p99 {p99}, max {x}, total {}; failed steps {}", r.qp_iterations.iter().sum::<u32>(), r.failures);
+    // The first step's QP starts cold (nothing to warm-start from): its
+    // time apart from the worst of the warm-started steps after it.
+    if let Some((k, t)) = r.step.iter().enumerate().skip(1).max_by(|a, b| a.1.total_cmp(b.1)) {
+        println!(
+            "worst whole step: the first (cold start, {} QP iterations) {:.1} us; after it, step {k} ({} QP iterations) {:.1} us",
+            r.qp_iterations[0],
+            1e6 * r.step[0],
+            r.qp_iterations[k],
+            1e6 * t
+        );
+    }
     println!(
         "closed-loop cost {:.1}; min pairwise distance {:.4} (>= 0.45), min distance to the observer {:.4} (>= 0.525)",
         r.closed_loop_cost, r.min_pair_distance, r.min_observer_distance

@@ -132,12 +132,41 @@ pub const SPECULATIVE_TARGET: f64 = 1e-9;
 /// with one; 1,290 without the speculative start), and three added nothing.
 pub const SPECULATIVE_STEPS: usize = 2;
 /// A speculative step shorter than this gives way to the ordinary warm
-/// start at once. With it, and with one ordinary warm start after each
+/// start at once (once the corrections of [`SPECULATIVE_CORRECTIONS`] are
+/// spent or refused). With it, and with one ordinary warm start after each
 /// failed speculation, S1's run took 610 iterations instead of 638, S2's
 /// 1,146 instead of 1,173, and the closed loop through the other robots of
 /// `rti_reference` (its active set moves every step) 328 instead of 367,
 /// against 325 without speculation.
 pub const SPECULATIVE_LEAST_STEP: f64 = 0.9;
+/// Primal-dual active-set corrections a speculative start gets before the
+/// ordinary warm start takes over. Where a boundary cuts a speculative step
+/// (the active set moved), the full step is taken instead and every row is
+/// guessed anew for the next one (`guess_active_set`: active where its
+/// multiplier exceeds its slack). That costs a factorization and one solve
+/// per guess, against two solves for an interior-point iteration, and it
+/// starts from a guess near the solution, where the ordinary warm start
+/// backs away from it. The guesses stop where one
+/// sends more than twice as many rows across their bounds as the fewest
+/// before it (they diverge there), and the warm start takes over from the
+/// shifted multipliers. Chosen on S1 and S2 (`latency`): without, S1's
+/// steps took up to 12 iterations after the first (607 in all; 21 steps
+/// over 300 us), S2's up to 13 (1,155; 64 steps); with 8, S1's took 7 at
+/// most (474) and S2's 5 (907), the closed loops the same (6 and 12 gave
+/// the same counts; 3 to 5 left some steps to the warm start after their
+/// corrections). The loop through the other robots of `rti_reference`
+/// took 268 iterations instead of 328, its worst step 37 instead of 34
+/// (the guesses diverge there, and the warm start then stalls and starts
+/// cold, as it did before).
+pub const SPECULATIVE_CORRECTIONS: usize = 8;
+/// A row a correction guesses active keeps its slack at
+/// [`SPECULATIVE_FLOOR`] and its multiplier at least this, so that its
+/// `lambda / t` makes it an equality in the next step; one guessed
+/// inactive, the reverse with [`CORRECTION_SLACK`]. 1e-4 to 1e-1 for
+/// either changed S1's iterations by 3% at most.
+pub const CORRECTION_MULTIPLIER: f64 = 1e-3;
+/// See [`CORRECTION_MULTIPLIER`].
+pub const CORRECTION_SLACK: f64 = 1e-3;
 
 /// How a solve's start point is taken.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -1378,16 +1407,23 @@ impl<D: StageDims> RiccatiIpm<D> {
 
     /// The interior-point iterations from the start point in place
     /// (`factorized`: its Newton system is factorized already), at most
-    /// `limit` of them.
-    fn iterate(&mut self, lin: &Linearization, b: &DVector<f64>, mut factorized: bool, limit: usize) -> IpmStatus {
+    /// `limit` of them, and one more per active-set correction of a
+    /// speculative start.
+    fn iterate(&mut self, lin: &Linearization, b: &DVector<f64>, mut factorized: bool, mut limit: usize) -> IpmStatus {
         let m = self.t.len();
         let tol = self.settings.tolerance;
         self.status = IpmStatus::MaxIterations;
         let mut short_steps = 0;
         let mut full_primal_step = false;
+        let mut corrections = if self.start == Start::Speculative { SPECULATIVE_CORRECTIONS } else { 0 };
+        let mut fewest_crossing = usize::MAX / 2;
         // The scale of stationarity's tolerance, for this QP.
         let scale = 1.0 + max_abs(lin.q_x.as_slice()).max(max_abs(lin.r_u.as_slice()));
-        for it in 0..limit {
+        // `limit` grows with the corrections.
+        for it in 0.. {
+            if it >= limit {
+                break;
+            }
             self.iterations = it as u32;
             // After a full primal step the rows' and the dynamics' residuals
             // are zero up to rounding (the Newton step satisfies both, and
@@ -1400,7 +1436,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 None if partial => self.residuals(lin, b, Residuals::Stationarity),
                 None => self.residuals(lin, b, Residuals::All),
             };
-            let mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
+            let mut mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
             // at tight tolerances ask it for less than the rest, but never
             // for less than 1e-6 relative (at 1e-6 a looser stationarity
@@ -1412,7 +1448,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             // brings them within 1.3e-5 for 4% more iterations. At tight
             // tolerances the mean bounds it already (below 1e-8 for up to
             // 1,000 rows at 1e-11), and the results of S5-S7 stand as they were.
-            let mu_max = max_product(&self.t, &self.lam);
+            let mut mu_max = max_product(&self.t, &self.lam);
             let comp_ok = mu < tol && mu_max < tol.max(1e-8);
             let solved = |stat: f64, rdyn: f64, rprim: f64| stat < stat_tol && rdyn < tol && rprim < tol && comp_ok;
             if partial && !solved(stat, rdyn, rprim) {
@@ -1429,6 +1465,18 @@ impl<D: StageDims> RiccatiIpm<D> {
                 }
                 self.status = IpmStatus::Solved;
                 return self.status;
+            }
+            if corrections > 0 && full_primal_step && mu_max >= tol.max(1e-8) {
+                // A speculative step landed but left rows with both slack
+                // and multiplier away from zero (S2: a row near its corner,
+                // whose products then fell fourfold per step): guess them
+                // from where they are, and take every residual anew.
+                corrections -= 1;
+                limit += 1;
+                self.guess_active_set();
+                (stat, rdyn, rprim) = self.residuals(lin, b, Residuals::All);
+                mu = crate::linalg::dot(&self.t, &self.lam) / m.max(1) as f64;
+                mu_max = max_product(&self.t, &self.lam);
             }
             let almost = stat < 1e3 * stat_tol && rdyn < 1e3 * tol && rprim < 1e3 * tol && mu < 1e3 * tol;
             if it + 1 == limit || (almost && mu < 1e-6 * tol) {
@@ -1481,6 +1529,23 @@ impl<D: StageDims> RiccatiIpm<D> {
                     full_primal_step = true;
                     continue;
                 }
+                // The active set moved: the full step all the same, and the
+                // rows guessed from where it ends, while no step sends more
+                // than twice as many rows across their bounds as the fewest
+                // one did (on the hardest QP of `rti_reference` the guesses
+                // flipped 62, 93, 145, then hundreds of rows, and diverged;
+                // those that converge on S1 and S2 fell, or rose by a
+                // quarter at most, as from 40 to 49).
+                let crossing = if corrections > 0 { self.rows_crossing() } else { usize::MAX };
+                if crossing <= 2 * fewest_crossing {
+                    corrections -= 1;
+                    limit += 1;
+                    fewest_crossing = fewest_crossing.min(crossing);
+                    self.take(1.0, 1.0);
+                    self.guess_active_set();
+                    continue;
+                }
+                corrections = 0;
             }
             // Predictor (affine scaling): mu_t = 0.
             for ((w, sg), rp) in self.w.iter_mut().zip(&self.sigma).zip(&self.rp) {
@@ -1531,6 +1596,33 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
         self.iterations = limit as u32;
         self.status
+    }
+
+    /// The rows whose slack or multiplier the full step along `dt, dl`
+    /// takes below zero.
+    fn rows_crossing(&self) -> usize {
+        let rows = self.t.iter().zip(&self.dt).zip(self.lam.iter().zip(&self.dl));
+        rows.filter(|((t, dt), (l, dl))| (*t + *dt < 0.0) | (*l + *dl < 0.0)).count()
+    }
+
+    /// A primal-dual active-set guess from the rows' slacks and multipliers
+    /// as they are (either may be negative after a full step): a row is
+    /// active where its multiplier exceeds its slack (slack to
+    /// [`SPECULATIVE_FLOOR`], multiplier at least [`CORRECTION_MULTIPLIER`]),
+    /// else inactive (the reverse, [`CORRECTION_SLACK`]). The next
+    /// speculative step solves the QP with that active set as equalities;
+    /// where the guess holds it lands on the solution.
+    // Not inlined: one symbol per phase in a profile.
+    #[inline(never)]
+    fn guess_active_set(&mut self) {
+        let rows = self.t.iter_mut().zip(&mut self.lam).zip(&mut self.inv_t).zip(&mut self.sigma);
+        for (((t, l), it), sg) in rows {
+            let active = *l > *t;
+            *t = if active { SPECULATIVE_FLOOR } else { t.max(CORRECTION_SLACK) };
+            *l = if active { l.max(CORRECTION_MULTIPLIER) } else { SPECULATIVE_FLOOR };
+            *it = 1.0 / *t;
+            *sg = *l * *it;
+        }
     }
 
     /// Takes the primal step `ap` along `(xp, up, sp, dt)` and the dual
