@@ -25,6 +25,7 @@ for scen in S1 S2; do
       echo "== $scen case 1"
       echo "$ours"
       echo "OpEn (ALM, eps 1e-4), per-step min over 3 repeats: median ${peer_median} us"
+      echo "$peer" | grep 'per-step min over 3 reps' | sed 's/^ */OpEn: /'
       echo "$peer" | grep 'closed-loop cost sum' | sed 's/^ */OpEn: /'
     fi
     ratio=$(awk -v a="$ours_median" -v b="$peer_median" 'BEGIN { printf "%.2f", a / b }')
@@ -45,4 +46,8 @@ for scen in S1 S2; do
   split_feedback=$(echo "$split" | awk '/^feedback/ {print $2}')
   awk -v a="$split_whole" -v b="$peer_median" -v f="$split_feedback" \
     'BEGIN { printf "advanced step: feedback %.1f us; ratio ours / OpEn (median whole step): %.1f\n", f, a / b }'
+  # The first step's QP starts cold; with --warm-up the first step's problem
+  # is solved before the loop, as a controller does before its first deadline.
+  echo "-- ours, with --warm-up"
+  "$here/target/release/latency" $flag --repeats 3 --warm-up | grep -E '^whole step|^worst|^warm-up|^closed-loop'
 done

@@ -33,6 +33,12 @@ struct Args {
     /// The QP tolerance (`SolverSettings::qp_tolerance`; default 1e-6).
     #[arg(long)]
     qp_tolerance: Option<f64>,
+    /// Before the loop, solve the first step's problem at the initial state
+    /// (`RtiSolver::solve`), as a controller does before its first deadline:
+    /// the first step's QP then starts warm, not cold. Its time is printed
+    /// apart.
+    #[arg(long)]
+    warm_up: bool,
     /// Also write every step's times and QP iterations to this CSV file.
     #[arg(long)]
     csv: Option<std::path::PathBuf>,
@@ -56,9 +62,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         settings = settings.qp_tolerance(tol);
     }
     settings.validate()?;
-    let mut r = run(a.s2, a.case, a.steps, settings.clone(), split)?;
+    let mut r = run(a.s2, a.case, a.steps, settings.clone(), split, a.warm_up)?;
     for _ in 1..a.repeats.max(1) {
-        let again = run(a.s2, a.case, a.steps, settings.clone(), split)?;
+        let again = run(a.s2, a.case, a.steps, settings.clone(), split, a.warm_up)?;
         for (mine, other) in [
             (&mut r.preparation, &again.preparation),
             (&mut r.feedback, &again.feedback),
@@ -106,16 +112,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (m, _, x) = percentiles(&its);
     let (_, p99, _) = percentiles(&its);
     println!("QP iterations: median {m}, p99 {p99}, max {x}, total {}; failed steps {}", r.qp_iterations.iter().sum::<u32>(), r.failures);
-    // The first step's QP starts cold (nothing to warm-start from): its
-    // time apart from the worst of the warm-started steps after it.
+    // Without a warm-up the first step's QP starts cold (nothing to
+    // warm-start from): its time apart from the worst of the steps after it.
     if let Some((k, t)) = r.step.iter().enumerate().skip(1).max_by(|a, b| a.1.total_cmp(b.1)) {
         println!(
-            "worst whole step: the first (cold start, {} QP iterations) {:.1} us; after it, step {k} ({} QP iterations) {:.1} us",
+            "worst whole step: the first ({}, {} QP iterations) {:.1} us; after it, step {k} ({} QP iterations) {:.1} us",
+            if a.warm_up { "after the warm-up" } else { "cold start" },
             r.qp_iterations[0],
             1e6 * r.step[0],
             r.qp_iterations[k],
             1e6 * t
         );
+    }
+    if let Some((t, its)) = r.warm_up {
+        println!("warm-up before the loop: {:.1} us, {its} SQP iterations", 1e6 * t);
     }
     println!(
         "closed-loop cost {:.1}; min pairwise distance {:.4} (>= 0.45), min distance to the observer {:.4} (>= 0.525)",

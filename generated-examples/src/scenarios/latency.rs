@@ -34,6 +34,9 @@ pub struct LatencyRun {
     pub min_observer_distance: f64,
     /// Steps whose QP failed.
     pub failures: usize,
+    /// With a warm-up ([`run`]'s `warm_up`): its time \[s\] and its SQP
+    /// iterations.
+    pub warm_up: Option<(f64, usize)>,
 }
 
 /// Mean of a series.
@@ -61,15 +64,18 @@ pub enum StepSplit {
 
 /// S1 (`s2 = false`, 375 steps) or S2 (750 steps), case `case`, with the
 /// MPC's `settings` (`SolverSettings::default()` is the shipped solver).
-pub fn run(s2: bool, case: usize, steps: Option<usize>, settings: SolverSettings, split: StepSplit) -> Result<LatencyRun, SolverError> {
+/// `warm_up`: before the loop, [`RtiSolver::solve`] at the initial state
+/// with the first step's references, as a controller does before its
+/// first deadline; the first step's QP then starts warm instead of cold.
+pub fn run(s2: bool, case: usize, steps: Option<usize>, settings: SolverSettings, split: StepSplit, warm_up: bool) -> Result<LatencyRun, SolverError> {
     if s2 {
-        run_with::<AerialMpcS2>(0.1, case, steps.unwrap_or(750), settings, split)
+        run_with::<AerialMpcS2>(0.1, case, steps.unwrap_or(750), settings, split, warm_up)
     } else {
-        run_with::<AerialMpcS1>(0.2, case, steps.unwrap_or(375), settings, split)
+        run_with::<AerialMpcS1>(0.2, case, steps.unwrap_or(375), settings, split, warm_up)
     }
 }
 
-fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, settings: SolverSettings, split: StepSplit) -> Result<LatencyRun, SolverError> {
+fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, settings: SolverSettings, split: StepSplit, warm_up: bool) -> Result<LatencyRun, SolverError> {
     let refs = s1_references(case);
     let o = s1_observer(case);
     let mut mpc = RtiSolver::<M>::new(settings)?;
@@ -124,13 +130,22 @@ fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, settings: Solver
     // the same Euler model, so here it is exact; the feedback still takes
     // the tangent step to the state that arrives.
     let mut predicted = x.clone();
-    for step in 0..steps {
+    let mut set_references = |mpc: &mut RtiSolver<M>, step: usize| -> Result<(), SolverError> {
         for k in 0..n {
             yref[..12].copy_from_slice(&xr[step + k]);
             yref[12..].copy_from_slice(&ur[step + k]);
             mpc.set_reference(k, &yref)?;
         }
-        mpc.set_terminal_reference(&xr[step + n])?;
+        mpc.set_terminal_reference(&xr[step + n])
+    };
+    if warm_up {
+        set_references(&mut mpc, 0)?;
+        let t = Instant::now();
+        let r = mpc.solve(&x)?;
+        run.warm_up = Some((t.elapsed().as_secs_f64(), r.iterations));
+    }
+    for step in 0..steps {
+        set_references(&mut mpc, step)?;
         let t0 = Instant::now();
         match split {
             StepSplit::Rti => mpc.prepare()?,
