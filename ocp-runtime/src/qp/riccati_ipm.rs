@@ -1543,6 +1543,9 @@ impl<D: StageDims> RiccatiIpm<D> {
                     fewest_crossing = fewest_crossing.min(crossing);
                     self.take(1.0, 1.0);
                     self.guess_active_set();
+                    // Not a full step for the residuals' test: the guess
+                    // moved the slacks of the rows that crossed.
+                    full_primal_step = false;
                     continue;
                 }
                 corrections = 0;
