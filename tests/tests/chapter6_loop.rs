@@ -120,3 +120,15 @@ fn outliers_with_a_least_squares_mhe_fail_no_qp() {
     assert!(s.outliers > 50, "{} outliers", s.outliers);
     assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
 }
+
+/// The control applied is inside its hard bounds exactly, not only to the
+/// QP's tolerance: S2 case 2 applied one 3.8e-9 beyond its bound (after an
+/// active-set correction of the Riccati IPM) before the RTI step clipped
+/// the QP's solution into the bounds.
+#[test]
+fn s2_case_2_loop_applies_controls_exactly_inside_their_bounds() {
+    let cfg = LoopConfig { case: 2, ..LoopConfig::new(Scenario::S2) };
+    let (_, s) = run(&cfg, |_, _| {}).unwrap();
+    assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
+    assert!(s.worst_control_violation <= 0.0, "control bound violated by {:e}", s.worst_control_violation);
+}

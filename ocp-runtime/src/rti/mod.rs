@@ -682,6 +682,10 @@ impl<M: OcpModel> RtiSolver<M> {
             self.timings.qp = tq.elapsed();
             if status.is_usable() && finite {
                 self.take_step();
+                // The QP meets a hard bound to its tolerance; the control
+                // applied meets it exactly (S2 case 2 of Chapter 6: 3.8e-9
+                // beyond it after an active-set correction).
+                self.clip_controls();
                 let (kkt, max_slack) = self.kkt_and_slack();
                 StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
             } else {
@@ -778,7 +782,8 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Every control into its bounds: the tangent of a step does not see a
     /// bound inactive at the solution (Chapter 6 with estimates: a control
-    /// 0.39 beyond its bound without this).
+    /// 0.39 beyond its bound without this), and a QP's solution meets them
+    /// only to its tolerance.
     fn clip_controls(&mut self) {
         for k in 0..self.n {
             for i in 0..M::NU {
