@@ -1448,7 +1448,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             // brings them within 1.3e-5 for 4% more iterations. At tight
             // tolerances the mean bounds it already (below 1e-8 for up to
             // 1,000 rows at 1e-11), and the results of S5-S7 stand as they were.
-            let mut mu_max = max_product(&self.t, &self.lam);
+            let mu_max = max_product(&self.t, &self.lam);
             let comp_ok = mu < tol && mu_max < tol.max(1e-8);
             let solved = |stat: f64, rdyn: f64, rprim: f64| stat < stat_tol && rdyn < tol && rprim < tol && comp_ok;
             if partial && !solved(stat, rdyn, rprim) {
@@ -1476,7 +1476,6 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.guess_active_set();
                 (stat, rdyn, rprim) = self.residuals(lin, b, Residuals::All);
                 mu = crate::linalg::dot(&self.t, &self.lam) / m.max(1) as f64;
-                mu_max = max_product(&self.t, &self.lam);
             }
             let almost = stat < 1e3 * stat_tol && rdyn < 1e3 * tol && rprim < 1e3 * tol && mu < 1e3 * tol;
             if it + 1 == limit || (almost && mu < 1e-6 * tol) {
