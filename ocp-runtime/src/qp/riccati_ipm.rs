@@ -146,10 +146,10 @@ pub const SPECULATIVE_LEAST_STEP: f64 = 0.9;
 /// multiplier exceeds its slack). That costs a factorization and one solve
 /// per guess, against two solves for an interior-point iteration, and it
 /// starts from a guess near the solution, where the ordinary warm start
-/// backs away from it. The guesses stop where one
-/// sends more than twice as many rows across their bounds as the fewest
-/// before it (they diverge there), and the warm start takes over from the
-/// shifted multipliers. Chosen on S1 and S2 (`latency`): without, S1's
+/// backs away from it. The guesses stop where one sends more than twice as
+/// many rows across their bounds as the fewest before it (they diverge
+/// there), and the warm start takes over from the shifted multipliers.
+/// Chosen on S1 and S2 (`latency`): without, S1's
 /// steps took up to 12 iterations after the first (607 in all; 21 steps
 /// over 300 us), S2's up to 13 (1,155; 64 steps); with 8, S1's took 7 at
 /// most (474) and S2's 5 (907), the closed loops the same (6 and 12 gave
