@@ -671,7 +671,6 @@ impl<M: OcpModel> RtiSolver<M> {
             // A state far enough from the prediction can overflow the step.
             if report.step_taken && self.dx.iter().chain(self.du.iter()).all(|v| v.is_finite()) {
                 self.apply_step();
-                self.clip_controls();
                 report
             } else {
                 StepReport::not_taken(report.qp_status, report.qp_iterations)
@@ -682,10 +681,6 @@ impl<M: OcpModel> RtiSolver<M> {
             self.timings.qp = tq.elapsed();
             if status.is_usable() && finite {
                 self.take_step();
-                // The QP meets a hard bound to its tolerance; the control
-                // applied meets it exactly (S2 case 2 of Chapter 6: 3.8e-9
-                // beyond it after an active-set correction).
-                self.clip_controls();
                 let (kkt, max_slack) = self.kkt_and_slack();
                 StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
             } else {
@@ -747,7 +742,10 @@ impl<M: OcpModel> RtiSolver<M> {
         }
     }
 
-    /// `x += dx`, `u += du`, and the first state the measured one.
+    /// `x += dx`, `u += du`, the first state the measured one, and the
+    /// controls clipped into their bounds: a QP meets a hard bound only to
+    /// its tolerance (S2 case 2 of Chapter 6: 3.8e-9 beyond it after an
+    /// active-set correction), a tangent step not at all.
     fn apply_step(&mut self) {
         self.x += &self.dx;
         self.u += &self.du;
@@ -757,6 +755,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 self.x[(i, 0)] = self.x[(i, 0)] - self.dx[(i, 0)] + self.dx0[i];
             }
         }
+        self.clip_controls();
     }
 
     /// For an estimator after a taken step: moves the solution, to first
