@@ -10,7 +10,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use generated_examples::models::{RelativeMhe20, RelativeMhe30};
-use ocp_benches::{mhe, s1, s2, s3, s5, PATHS};
+use ocp_benches::{mhe, paths, s1, s2, s3, s5};
 use ocp_runtime::{OcpModel, RtiSolver};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -137,11 +137,11 @@ fn mhe_update<M: OcpModel>(c: &mut Criterion, name: &str) {
 }
 
 fn bench(c: &mut Criterion) {
-    for (label, form, kind) in PATHS {
-        phases(c, "s5", label, || s5(form, kind));
-        phases(c, "s1", label, || s1(form, kind));
-        phases(c, "s2", label, || s2(form, kind));
-        phases(c, "s3", label, || s3(form, kind));
+    for (label, qp) in paths() {
+        phases(c, "s5", label, || s5(qp.clone()));
+        phases(c, "s1", label, || s1(qp.clone()));
+        phases(c, "s2", label, || s2(qp.clone()));
+        phases(c, "s3", label, || s3(qp.clone()));
     }
     mhe_update::<RelativeMhe20>(c, "mhe-s1");
     mhe_update::<RelativeMhe30>(c, "mhe-s2");

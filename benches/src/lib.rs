@@ -5,15 +5,17 @@ use generated_examples::models::unicycle::s5_weights;
 use generated_examples::scenarios::loop6::stacked_weights;
 use generated_examples::models::relative::{input_weights, measurement_weights, NOISE_CASES};
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GroundMpcS3, UnicycleQuartic};
-use ocp_runtime::{Mhe, MheSettings, OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Mhe, MheSettings, OcpModel, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
 use std::f64::consts::FRAC_PI_2;
 
-/// The QP paths: (label, form, solver).
-pub const PATHS: [(&str, QpForm, QpSolverKind); 3] = [
-    ("condensed-clarabel", QpForm::Condensed, QpSolverKind::Clarabel),
-    ("sparse-clarabel", QpForm::Sparse, QpSolverKind::Clarabel),
-    ("sparse-riccati", QpForm::Sparse, QpSolverKind::RiccatiIpm),
-];
+/// The QP paths: (label, back end).
+pub fn paths() -> [(&'static str, QpSettings); 3] {
+    [
+        ("condensed-clarabel", ClarabelSettings::condensed().into()),
+        ("sparse-clarabel", ClarabelSettings::sparse().into()),
+        ("sparse-riccati", RiccatiSettings::default().into()),
+    ]
+}
 
 /// S1/S2 initial state (x[0..3], y[0..3], z[0..3], theta[0..3]).
 pub const S1_X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, FRAC_PI_2, 0.0, -FRAC_PI_2];
@@ -36,14 +38,13 @@ fn aerial_weights<M: OcpModel>(s: &mut RtiSolver<M>) {
 /// A solver for `M` on the given path, warmed up by `warm` closed-loop
 /// steps; returns it with the current plant state.
 fn warmed<M: OcpModel>(
-    form: QpForm,
-    kind: QpSolverKind,
+    qp: QpSettings,
     x0: &[f64],
     p: &[f64],
     configure: impl Fn(&mut RtiSolver<M>),
     warm: usize,
 ) -> (RtiSolver<M>, Vec<f64>) {
-    let mut s = RtiSolver::<M>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
+    let mut s = RtiSolver::<M>::new(SolverSettings::default().qp(qp)).unwrap();
     s.set_parameters_all(p).unwrap();
     configure(&mut s);
     s.initialize_by_simulation(x0, &vec![0.0; M::NU]).unwrap();
@@ -60,13 +61,13 @@ fn warmed<M: OcpModel>(
 }
 
 /// S1's MPC (N = 20) after 10 closed-loop steps.
-pub fn s1(form: QpForm, kind: QpSolverKind) -> (RtiSolver<AerialMpcS1>, Vec<f64>) {
-    warmed::<AerialMpcS1>(form, kind, &S1_X0, &S1_P, aerial_weights, 10)
+pub fn s1(qp: QpSettings) -> (RtiSolver<AerialMpcS1>, Vec<f64>) {
+    warmed::<AerialMpcS1>(qp, &S1_X0, &S1_P, aerial_weights, 10)
 }
 
 /// S2's MPC (N = 30) after 10 closed-loop steps.
-pub fn s2(form: QpForm, kind: QpSolverKind) -> (RtiSolver<AerialMpcS2>, Vec<f64>) {
-    warmed::<AerialMpcS2>(form, kind, &S1_X0, &S1_P, aerial_weights, 10)
+pub fn s2(qp: QpSettings) -> (RtiSolver<AerialMpcS2>, Vec<f64>) {
+    warmed::<AerialMpcS2>(qp, &S1_X0, &S1_P, aerial_weights, 10)
 }
 
 /// S3 initial state (x[0..2], y[0..2], theta[0..2]) of the two ground robots.
@@ -85,8 +86,8 @@ fn ground_weights(s: &mut RtiSolver<GroundMpcS3>) {
 }
 
 /// S3's MPC (two ground robots, N = 30) after 10 closed-loop steps.
-pub fn s3(form: QpForm, kind: QpSolverKind) -> (RtiSolver<GroundMpcS3>, Vec<f64>) {
-    warmed::<GroundMpcS3>(form, kind, &S3_X0, &S1_P, ground_weights, 10)
+pub fn s3(qp: QpSettings) -> (RtiSolver<GroundMpcS3>, Vec<f64>) {
+    warmed::<GroundMpcS3>(qp, &S3_X0, &S1_P, ground_weights, 10)
 }
 
 /// The range, bearing and elevation of a relative position.
@@ -116,10 +117,9 @@ pub fn mhe<M: OcpModel>(warm: usize) -> (Mhe<M>, [f64; 3], [f64; 6]) {
 }
 
 /// S5's quartic MPC (N = 37) after 10 closed-loop steps from (0, 0.1, 0).
-pub fn s5(form: QpForm, kind: QpSolverKind) -> (RtiSolver<UnicycleQuartic>, Vec<f64>) {
+pub fn s5(qp: QpSettings) -> (RtiSolver<UnicycleQuartic>, Vec<f64>) {
     warmed::<UnicycleQuartic>(
-        form,
-        kind,
+        qp,
         &[0.0, 0.1, 0.0],
         &[],
         |s| {

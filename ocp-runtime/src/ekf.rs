@@ -6,7 +6,7 @@
 use crate::error::{check_input, SolverError};
 use crate::linalg::{gemm, gemm_nt, spd_inverse_in_place};
 use crate::model::OcpModel;
-use crate::rti::wrap_angle;
+use crate::model::wrap_angle;
 use nalgebra::{DMatrix, DVector};
 
 /// An EKF for the `mhe!` model `M`.

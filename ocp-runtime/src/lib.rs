@@ -11,21 +11,21 @@
 //! moves the solution along its tangent ([`RtiSolver::prepare_advanced`],
 //! [`Mhe::prepare_update`] and [`Mhe::finish_update`]).
 
-pub mod error;
-pub mod ekf;
-pub mod linalg;
-pub mod mhe;
+mod ekf;
+mod error;
+mod linalg;
+mod mhe;
 pub mod model;
-pub mod qp;
-pub mod rti;
-pub mod settings;
-pub mod timing;
+mod qp;
+mod rti;
+mod settings;
+mod timing;
 
 pub use ekf::Ekf;
 pub use error::SolverError;
 pub use mhe::{Mhe, MheReport, MheSettings};
-pub use model::{CodegenStats, ModelError, OcpModel, SoftPenalty};
+pub use model::{wrap_angle, CodegenStats, ModelError, OcpModel, SoftPenalty};
 pub use qp::QpStatus;
 pub use rti::{RtiSolver, SolveReport, StepReport};
-pub use settings::{QpForm, QpSolverKind, SolverSettings};
+pub use settings::{ClarabelSettings, IpmTuning, QpForm, QpSettings, RiccatiSettings, SolverSettings};
 pub use timing::Timings;

@@ -10,6 +10,20 @@ use nalgebra::{DMatrix, Dyn, Matrix, RawStorage, RawStorageMut};
 
 type M<S> = Matrix<f64, Dyn, Dyn, S>;
 
+/// Column `k` of a column-major matrix as a slice.
+#[inline]
+pub fn col(m: &DMatrix<f64>, k: usize) -> &[f64] {
+    let r = m.nrows();
+    &m.as_slice()[k * r..(k + 1) * r]
+}
+
+/// Column `k` of a column-major matrix as a mutable slice.
+#[inline]
+pub fn col_mut(m: &mut DMatrix<f64>, k: usize) -> &mut [f64] {
+    let r = m.nrows();
+    &mut m.as_mut_slice()[k * r..(k + 1) * r]
+}
+
 /// `c = alpha a b + beta c`.
 pub fn gemm<SA, SB, SC>(alpha: f64, a: &M<SA>, b: &M<SB>, beta: f64, c: &mut M<SC>)
 where
@@ -599,6 +613,7 @@ impl SparseCols {
 
     /// Takes the nonzeros of `m` (same shape). Returns whether they are
     /// all finite (see [`SparseCols::gather_sized`]).
+    #[cfg(test)]
     pub fn gather(&mut self, m: &DMatrix<f64>) -> bool {
         self.gather_sized(m.as_slice(), m.shape())
     }

@@ -23,8 +23,9 @@
 use crate::error::{check_input, check_len, SolverError};
 use crate::linalg::{copy_matrix, gemm_sized, householder_qr_in_place, spd_inverse_in_place, spd_inverse_sized};
 use crate::model::OcpModel;
-use crate::rti::{wrap_angle, RtiSolver, StepReport};
-use crate::settings::{QpForm, QpSolverKind, SolverSettings};
+use crate::model::wrap_angle;
+use crate::rti::{RtiSolver, StepReport};
+use crate::settings::{RiccatiSettings, SolverSettings};
 use nalgebra::{DMatrix, DVector};
 
 /// Weight that holds padded inputs at zero during start-up.
@@ -140,8 +141,7 @@ impl<M: OcpModel> Mhe<M> {
         check_input("measurement weights", nm, meas_weight)?;
         check_input("input weights", nu, input_weight)?;
         let s = SolverSettings::default()
-            .qp_form(QpForm::Sparse)
-            .qp_solver(QpSolverKind::RiccatiIpm)
+            .qp(RiccatiSettings::default())
             .free_initial_state(true)
             .levenberg_marquardt(settings.levenberg_marquardt);
         let solver = RtiSolver::<M>::new(s)?;
@@ -683,8 +683,8 @@ impl<M: OcpModel> Mhe<M> {
         let lin = self.solver.linearization();
         let (p, p2, tmp_xx, tmp_xu) =
             (self.p.as_mut_slice(), self.p2.as_mut_slice(), self.tmp_xx.as_mut_slice(), self.tmp_xu.as_mut_slice());
-        // P = (A + H_0' B H_0)^-1: lin.q_xx[0] holds both (and the LM term).
-        p.copy_from_slice(lin.q_xx[0].as_slice());
+        // P = (A + H_0' B H_0)^-1: lin.qp.q_xx[0] holds both (and the LM term).
+        p.copy_from_slice(lin.qp.q_xx[0].as_slice());
         if !spd_inverse_sized(p, tmp_xx, nx) {
             return;
         }
@@ -692,7 +692,7 @@ impl<M: OcpModel> Mhe<M> {
             // Predict: P = X P X' + U R^-1 U'. R is diagonal for diagonal
             // input weights (the usual case): its inverse is the reciprocals
             // (the general inverse was a fifth of an update's time).
-            copy_matrix(&mut self.rinv, &lin.r_uu[k]);
+            copy_matrix(&mut self.rinv, &lin.qp.r_uu[k]);
             if crate::rti::is_diagonal(&self.rinv) {
                 let r = self.rinv.as_mut_slice();
                 for i in 0..nu {
@@ -705,7 +705,7 @@ impl<M: OcpModel> Mhe<M> {
             } else if !spd_inverse_in_place(&mut self.rinv, &mut self.work_u) {
                 return;
             }
-            let (a, b) = (lin.a[k].as_slice(), lin.b[k].as_slice());
+            let (a, b) = (lin.qp.a[k].as_slice(), lin.qp.b[k].as_slice());
             gemm_sized(a, (nx, nx), p, nx, false, 0.0, tmp_xx);
             gemm_sized(tmp_xx, (nx, nx), a, nx, true, 0.0, p2);
             gemm_sized(b, (nx, nu), self.rinv.as_slice(), nu, false, 0.0, tmp_xu);
@@ -714,7 +714,7 @@ impl<M: OcpModel> Mhe<M> {
             if !spd_inverse_sized(p2, tmp_xx, nx) {
                 return;
             }
-            for (v, q) in p2.iter_mut().zip(lin.q_xx[k + 1].as_slice()) {
+            for (v, q) in p2.iter_mut().zip(lin.qp.q_xx[k + 1].as_slice()) {
                 *v += q;
             }
             p.copy_from_slice(p2);

@@ -76,7 +76,7 @@ pub struct CodegenStats {
 /// Stage `k` of the horizon has state `x_k` (length `NX`), control `u_k`
 /// (`NU`) and online parameters `p_k` (`NP`). The cost is
 /// `sum_k ||r(x_k, u_k, p_k) - yref_k||^2_W + ||r_N(x_N, p_N) - yref_N||^2_WN`.
-pub trait OcpModel {
+pub trait OcpModel: 'static {
     /// The declared type's name.
     const NAME: &'static str;
     /// Number of states.
@@ -214,4 +214,20 @@ pub trait OcpModel {
     fn terminal_constraints(x: &[f64], p: &[f64], g: &mut [f64]) -> Result<(), ModelError>;
     /// Terminal constraints with `dg_N/dx` (`NGN x NX`).
     fn terminal_constraints_jac(x: &[f64], p: &[f64], g: &mut [f64], jac_x: &mut [f64]) -> Result<(), ModelError>;
+}
+
+/// Wraps an angle difference into `(-pi, pi]` (the residual rows a model
+/// declares as angles are wrapped so).
+#[inline]
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    if (-PI..=PI).contains(&a) {
+        return a;
+    }
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w == -PI {
+        PI
+    } else {
+        w
+    }
 }

@@ -5,7 +5,7 @@
 
 use generated_examples::models::AerialMpcS1;
 use generated_examples::scenarios::loop6::stacked_weights;
-use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{ClarabelSettings, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 const X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];
 const P: [f64; 5] = [0.1, 0.0, 0.0, 0.0, 0.0];
@@ -92,7 +92,7 @@ fn tangent_step_equals_the_qp_at_the_measured_state() {
 /// makes the feedback prepare and solve as usual: its step is the usual one.
 #[test]
 fn changed_data_falls_back_to_the_usual_feedback() {
-    let settings = SolverSettings::default().qp_tolerance(1e-10);
+    let settings = SolverSettings::default().qp(RiccatiSettings::default().tolerance(1e-10));
     let mut s = solver(settings.clone());
     let predicted = run(&mut s, 8);
     let measured: Vec<f64> = predicted.iter().map(|v| v + 1e-3).collect();
@@ -128,7 +128,7 @@ fn bad_input_and_other_back_ends_are_refused() {
     let r = s.feedback(&x).unwrap();
     assert!(r.step_taken, "{r:?}");
 
-    let mut c = solver(SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel));
+    let mut c = solver(SolverSettings::default().qp(ClarabelSettings::sparse()));
     assert!(matches!(c.prepare_advanced(&X0), Err(SolverError::Settings(_))));
     let mut e = RtiSolver::<AerialMpcS1>::new(SolverSettings::default().free_initial_state(true)).unwrap();
     assert!(matches!(e.prepare_advanced(&X0), Err(SolverError::Settings(_))));

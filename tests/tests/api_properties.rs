@@ -8,7 +8,7 @@
 use generated_examples::models::grid_robot::stage_parameters;
 use generated_examples::models::relative::{input_weights, measurement_weights};
 use generated_examples::models::{GridRobot, RelativeMhe30Robust, UnicycleQuartic};
-use ocp_runtime::{Mhe, MheSettings, OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
+use ocp_runtime::{Mhe, MheSettings, OcpModel, ClarabelSettings, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -128,8 +128,8 @@ fn random_call<M: OcpModel>(s: &mut RtiSolver<M>, rng: &mut StdRng, sane_params:
 }
 
 fn check_solver<M: OcpModel>(name: &str, x0: &[f64], params: &[f64], weights: &[f64], seed: u64) {
-    for (form, kind) in [(QpForm::Sparse, QpSolverKind::RiccatiIpm), (QpForm::Condensed, QpSolverKind::Clarabel)] {
-        let settings = SolverSettings::default().qp_form(form).qp_solver(kind);
+    for qp in [QpSettings::from(RiccatiSettings::default()), ClarabelSettings::condensed().into()] {
+        let settings = SolverSettings::default().qp(qp.clone());
         for run in 0..runs() {
             let mut rng = StdRng::seed_from_u64(seed ^ (run as u64) << 8);
             let mut s = RtiSolver::<M>::new(settings.clone()).unwrap();
@@ -142,7 +142,7 @@ fn check_solver<M: OcpModel>(name: &str, x0: &[f64], params: &[f64], weights: &[
                 let outcome = catch_unwind(AssertUnwindSafe(|| random_call(&mut s, &mut rng, params)));
                 match outcome {
                     Ok(call) => log.push(call),
-                    Err(e) => panic!("{name} {form:?}/{kind:?} run {run}: a call panicked after {log:#?}: {e:?}"),
+                    Err(e) => panic!("{name} {qp:?} run {run}: a call panicked after {log:#?}: {e:?}"),
                 }
             }
             // Recovery: sane references, weights, parameters and guesses.
@@ -155,7 +155,7 @@ fn check_solver<M: OcpModel>(name: &str, x0: &[f64], params: &[f64], weights: &[
             }
             s.initialize_by_simulation(x0, &vec![0.0; M::NU]).unwrap();
             let r = s.feedback(x0).unwrap_or_else(|e| panic!("{name} run {run}: recovery failed with {e:?} after {log:#?}"));
-            assert!(r.step_taken && r.qp_status.is_usable(), "{name} {form:?}/{kind:?} run {run}: no recovery, {r:?} after {log:#?}");
+            assert!(r.step_taken && r.qp_status.is_usable(), "{name} {qp:?} run {run}: no recovery, {r:?} after {log:#?}");
             assert!(s.control().iter().all(|v| v.is_finite()));
         }
     }

@@ -3,7 +3,7 @@
 //! fallback control, and the next feasible step works again.
 
 use ocp_macros::ocp;
-use ocp_runtime::{OcpModel, QpForm, QpSolverKind, QpStatus, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{OcpModel, ClarabelSettings, QpSettings, RiccatiSettings, QpStatus, RtiSolver, SolverError, SolverSettings};
 
 ocp! {
     /// A double integrator with a hard bound on the position.
@@ -50,18 +50,18 @@ ocp! {
     path_constraints { sqrt(p * p) + a <= 2.0; }
 }
 
-fn paths() -> [(QpForm, QpSolverKind); 3] {
+fn paths() -> [QpSettings; 3] {
     [
-        (QpForm::Sparse, QpSolverKind::RiccatiIpm),
-        (QpForm::Sparse, QpSolverKind::Clarabel),
-        (QpForm::Condensed, QpSolverKind::Clarabel),
+        RiccatiSettings::default().into(),
+        ClarabelSettings::sparse().into(),
+        ClarabelSettings::condensed().into(),
     ]
 }
 
 #[test]
 fn non_finite_and_misshapen_input_is_refused_and_changes_nothing() {
-    for (form, kind) in paths() {
-        let mut s = RtiSolver::<Bounded>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
+    for qp in paths() {
+        let mut s = RtiSolver::<Bounded>::new(SolverSettings::default().qp(qp.clone())).unwrap();
         s.feedback(&[1.0, 0.0]).unwrap();
         let before = s.controls().clone();
         let err = s.feedback(&[f64::NAN, 0.0]).unwrap_err();
@@ -72,7 +72,7 @@ fn non_finite_and_misshapen_input_is_refused_and_changes_nothing() {
         assert!(matches!(s.set_weight(0, &[1.0, 2.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]), Err(SolverError::NotSymmetric { .. })));
         assert!(matches!(s.set_state_bounds(&[-0.5, f64::NEG_INFINITY], &[-1.0, f64::INFINITY]), Err(SolverError::Bound { .. })));
         assert!(matches!(s.set_control_bounds(&[f64::NEG_INFINITY], &[1.0]), Err(SolverError::Bound { .. })));
-        assert_eq!(s.controls(), &before, "{form:?}/{kind:?}: refused input changed the solution");
+        assert_eq!(s.controls(), &before, "{qp:?}: refused input changed the solution");
         // The next step works.
         let r = s.feedback(&[1.0, 0.0]).unwrap();
         assert!(r.step_taken && r.qp_status.is_usable(), "{r:?}");
@@ -81,28 +81,35 @@ fn non_finite_and_misshapen_input_is_refused_and_changes_nothing() {
 
 #[test]
 fn an_infeasible_qp_reports_and_falls_back_then_recovers() {
-    for (form, kind) in paths() {
-        let mut s = RtiSolver::<Bounded>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
+    for qp in paths() {
+        let mut s = RtiSolver::<Bounded>::new(SolverSettings::default().qp(qp.clone())).unwrap();
         s.feedback(&[1.0, 0.5]).unwrap();
         s.shift();
         let fallback = s.control().to_vec();
         // From p = -3 no admissible control brings p above -0.5 at the next stage.
         let r = s.feedback(&[-3.0, 0.0]).unwrap();
-        assert!(!r.step_taken, "{form:?}/{kind:?}: {r:?}");
+        assert!(!r.step_taken, "{qp:?}: {r:?}");
         assert!(matches!(r.qp_status, QpStatus::Infeasible | QpStatus::Failed | QpStatus::MaxIterations), "{r:?}");
         assert_eq!(s.control(), &fallback[..], "the fallback is the shifted previous plan");
         // A feasible state next: the solver works again.
         let r = s.feedback(&[1.0, 0.5]).unwrap();
-        assert!(r.step_taken, "{form:?}/{kind:?} after the infeasible step: {r:?}");
+        assert!(r.step_taken, "{qp:?} after the infeasible step: {r:?}");
         assert!(s.control()[0].abs() <= 1.0 + 1e-9);
     }
 }
 
 #[test]
 fn settings_that_would_be_ignored_are_refused() {
-    let bad = SolverSettings::default().qp_form(QpForm::Condensed).qp_solver(QpSolverKind::RiccatiIpm);
+    // Each back end's options live in its own settings: one it would ignore
+    // cannot be written, and a value out of range is refused.
+    let bad = SolverSettings::default().qp(RiccatiSettings::default().tolerance(-1.0));
     assert!(matches!(RtiSolver::<Bounded>::new(bad), Err(SolverError::Settings(_))));
-    let bad = SolverSettings::default().qp_solver(QpSolverKind::Clarabel).free_initial_state(true);
+    let bad = SolverSettings::default().qp(ClarabelSettings::condensed().tolerance(f64::NAN));
+    assert!(matches!(RtiSolver::<Bounded>::new(bad), Err(SolverError::Settings(_))));
+    let mut tuning = RiccatiSettings::default();
+    tuning.tuning.fraction_to_boundary = 1.5;
+    assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().qp(tuning)), Err(SolverError::Settings(_))));
+    let bad = SolverSettings::default().qp(ClarabelSettings::sparse()).free_initial_state(true);
     assert!(matches!(RtiSolver::<Bounded>::new(bad), Err(SolverError::Settings(_))));
     assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().kkt_tolerance(f64::NAN)), Err(SolverError::Settings(_))));
     assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().horizon(0)), Err(SolverError::Settings(_))));
@@ -110,22 +117,22 @@ fn settings_that_would_be_ignored_are_refused() {
 
 /// At `p = 0` the linearization of `M` has a NaN in a matrix alone.
 fn no_step_at_the_kink<M: OcpModel>() {
-    for (form, kind) in paths() {
+    for qp in paths() {
         let name = M::NAME;
-        let mut s = RtiSolver::<M>::new(SolverSettings::default().qp_form(form).qp_solver(kind)).unwrap();
+        let mut s = RtiSolver::<M>::new(SolverSettings::default().qp(qp.clone())).unwrap();
         s.initialize_by_simulation(&[1.0], &[0.0]).unwrap();
         let r = s.feedback(&[1.0]).unwrap();
-        assert!(r.step_taken && r.qp_status.is_usable(), "{name} {form:?}/{kind:?}: {r:?}");
+        assert!(r.step_taken && r.qp_status.is_usable(), "{name} {qp:?}: {r:?}");
         let before = s.controls().clone();
         // The Riccati back end checks the matrices as it gathers them: no
         // step, nothing changed.
         s.set_state_guess(0, &[0.0]).unwrap();
         let r = s.feedback(&[0.0]).unwrap();
-        assert!(!r.step_taken && r.qp_status == QpStatus::Failed, "{name} {form:?}/{kind:?}: {r:?}");
-        assert_eq!(s.controls(), &before, "{name} {form:?}/{kind:?}");
+        assert!(!r.step_taken && r.qp_status == QpStatus::Failed, "{name} {qp:?}: {r:?}");
+        assert_eq!(s.controls(), &before, "{name} {qp:?}");
         s.set_state_guess(0, &[1.0]).unwrap();
         let r = s.feedback(&[1.0]).unwrap();
-        assert!(r.step_taken && r.qp_status.is_usable(), "{name} {form:?}/{kind:?}: {r:?}");
+        assert!(r.step_taken && r.qp_status.is_usable(), "{name} {qp:?}: {r:?}");
     }
 }
 

@@ -9,7 +9,7 @@
 
 use generated_examples::models::grid_robot::stage_parameters;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GridRobot, PathFollowing, UnicycleQuartic};
-use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, OcpModel, RiccatiSettings, RtiSolver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -114,33 +114,34 @@ const S1_P: [f64; 5] = [0.1, 0.0, 0.0, 0.0, 0.0];
 
 #[test]
 fn clarabel_condensed_s1_adds_no_allocation() {
-    let s = SolverSettings::default().qp_form(QpForm::Condensed).qp_solver(QpSolverKind::Clarabel);
+    let s = SolverSettings::default().qp(ClarabelSettings::condensed());
     assert_only_clarabel_timers("condensed S1", loop_allocations::<AerialMpcS1>(s, &S1_X0, &S1_P), 5);
 }
 
 #[test]
 fn clarabel_sparse_s1_adds_no_allocation() {
-    let s = SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel);
+    let s = SolverSettings::default().qp(ClarabelSettings::sparse());
     assert_only_clarabel_timers("sparse S1", loop_allocations::<AerialMpcS1>(s, &S1_X0, &S1_P), 5);
 }
 
 #[test]
 fn clarabel_condensed_s2_adds_no_allocation() {
-    let s = SolverSettings::default().qp_form(QpForm::Condensed).qp_solver(QpSolverKind::Clarabel);
+    let s = SolverSettings::default().qp(ClarabelSettings::condensed());
     assert_only_clarabel_timers("condensed S2", loop_allocations::<AerialMpcS2>(s, &S1_X0, &S1_P), 5);
 }
 
 #[test]
 fn clarabel_unicycle_adds_no_allocation() {
-    for form in [QpForm::Condensed, QpForm::Sparse] {
-        let s = SolverSettings::default().qp_form(form).qp_solver(QpSolverKind::Clarabel);
-        assert_only_clarabel_timers(&format!("unicycle {form:?}"), loop_allocations::<UnicycleQuartic>(s, &[0.0, 0.1, 0.0], &[]), 5);
+    for qp in [ClarabelSettings::condensed(), ClarabelSettings::sparse()] {
+        let label = format!("unicycle {:?}", qp.form);
+        let s = SolverSettings::default().qp(qp);
+        assert_only_clarabel_timers(&label, loop_allocations::<UnicycleQuartic>(s, &[0.0, 0.1, 0.0], &[]), 5);
     }
 }
 
 #[test]
 fn riccati_ipm_allocates_nothing() {
-    let riccati = || SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::RiccatiIpm);
+    let riccati = || SolverSettings::default().qp(RiccatiSettings::default());
     let (n, bytes) = loop_allocations::<AerialMpcS1>(riccati(), &S1_X0, &S1_P);
     assert_eq!((n, bytes), (0, 0), "S1");
     let (n, bytes) = loop_allocations::<AerialMpcS2>(riccati(), &S1_X0, &S1_P);
@@ -156,7 +157,7 @@ fn riccati_ipm_allocates_nothing() {
 
 #[test]
 fn advanced_step_allocates_nothing() {
-    let riccati = || SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::RiccatiIpm);
+    let riccati = || SolverSettings::default().qp(RiccatiSettings::default());
     let (n, bytes) = loop_allocations_split::<AerialMpcS1>(riccati(), &S1_X0, &S1_P, true);
     assert_eq!((n, bytes), (0, 0), "S1");
     let (n, bytes) = loop_allocations_split::<AerialMpcS2>(riccati(), &S1_X0, &S1_P, true);
@@ -169,8 +170,7 @@ fn advanced_step_allocates_nothing() {
 fn solve_with_line_search_allocates_nothing() {
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
     let settings = SolverSettings::default()
-        .qp_form(QpForm::Sparse)
-        .qp_solver(QpSolverKind::RiccatiIpm)
+        .qp(RiccatiSettings::default())
         .line_search(true)
         .levenberg_marquardt(1e-9);
     let mut s = RtiSolver::<UnicycleQuartic>::new(settings).unwrap();

@@ -4,15 +4,23 @@
 
 use nalgebra::{DMatrix, DVector};
 use ocp_macros::ocp;
-use ocp_runtime::{OcpModel, QpForm, QpSolverKind, RtiSolver, SolverSettings};
+use ocp_runtime::{OcpModel, ClarabelSettings, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
 
 /// Every QP path we ship.
-fn all_paths() -> [(QpForm, QpSolverKind); 3] {
+fn all_paths() -> [QpSettings; 3] {
     [
-        (QpForm::Condensed, QpSolverKind::Clarabel),
-        (QpForm::Sparse, QpSolverKind::Clarabel),
-        (QpForm::Sparse, QpSolverKind::RiccatiIpm),
+        ClarabelSettings::condensed().into(),
+        ClarabelSettings::sparse().into(),
+        RiccatiSettings::default().into(),
     ]
+}
+
+/// The Riccati back end at tolerance `tol`; clarabel keeps its own (1e-10).
+fn with_tolerance(qp: QpSettings, tol: f64) -> QpSettings {
+    match qp {
+        QpSettings::Riccati(r) => r.tolerance(tol).into(),
+        other => other,
+    }
 }
 
 const A: [[f64; 3]; 3] = [[1.0, 0.1, 0.0], [0.0, 1.0, 0.1], [0.05, 0.0, 0.98]];
@@ -101,7 +109,7 @@ fn unconstrained_rti_equals_lqr() {
     let n = Linear::HORIZON;
     let (xs, us) = lqr_controls(n);
     for form in all_paths() {
-        let mut s = RtiSolver::<Linear>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1).qp_tolerance(1e-11)).unwrap();
+        let mut s = RtiSolver::<Linear>::new(SolverSettings::default().qp(with_tolerance(form.clone(), 1e-11))).unwrap();
         configure(&mut s);
         // A linear-quadratic problem is solved by one Gauss-Newton step, from any guess.
         s.set_control_guess(3, &[0.7, -0.2]).unwrap();
@@ -228,7 +236,7 @@ fn active_bounds_condensed_equals_sparse_equals_dense_reference() {
     assert!(active >= 2, "the reference should have active control bounds, has {active}");
     let mut sols = Vec::new();
     for form in all_paths() {
-        let mut s = RtiSolver::<LinearBounded>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1).qp_tolerance(1e-11)).unwrap();
+        let mut s = RtiSolver::<LinearBounded>::new(SolverSettings::default().qp(with_tolerance(form.clone(), 1e-11))).unwrap();
         configure(&mut s);
         let rep = s.solve(&X0).unwrap();
         assert!(rep.last.step_taken, "{form:?}: {rep:?}");
@@ -283,14 +291,14 @@ ocp! {
 /// A closed loop on the condensed path; at every step the other paths get
 /// the same guess and state, so each step compares them on the same QP.
 fn assert_paths_agree<M: OcpModel>(x0: &[f64], p: &[f64], setup: &dyn Fn(&mut RtiSolver<M>), tol: f64) {
-    let make = |form: (QpForm, QpSolverKind)| {
-        let mut s = RtiSolver::<M>::new(SolverSettings::default().qp_form(form.0).qp_solver(form.1).qp_tolerance(1e-11)).unwrap();
+    let make = |form: &QpSettings| {
+        let mut s = RtiSolver::<M>::new(SolverSettings::default().qp(with_tolerance(form.clone(), 1e-11))).unwrap();
         s.set_parameters_all(p).unwrap();
         setup(&mut s);
         s
     };
     let paths = all_paths();
-    let mut solvers: Vec<_> = paths.iter().map(|&f| make(f)).collect();
+    let mut solvers: Vec<_> = paths.iter().map(make).collect();
     solvers[0].initialize_by_simulation(x0, &vec![0.0; M::NU]).unwrap();
     let mut x = x0.to_vec();
     let mut worst = vec![0.0f64; paths.len()];
@@ -384,9 +392,9 @@ fn warm_started_ipm_follows_the_reference_closed_loop() {
     use generated_examples::models::AerialMpcS1;
     let (x0, p) = (S1_X0, S1_P);
     let make = s1_solver_through_the_others;
-    let mut lead = make(SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel));
+    let mut lead = make(SolverSettings::default().qp(ClarabelSettings::sparse()));
     let mut warm = make(SolverSettings::default());
-    let mut cold = make(SolverSettings::default().qp_warm_start(false));
+    let mut cold = make(SolverSettings::default().qp(RiccatiSettings::default().warm_start(false)));
     let mut x = x0.to_vec();
     let (mut worst, mut its_warm, mut its_cold, mut worst_step) = (0.0f64, 0, 0, 0);
     let mut next = vec![0.0; 12];
@@ -444,7 +452,7 @@ fn speculative_start_agrees_with_clarabel_on_its_own_loop() {
     let (x0, p) = (S1_X0, S1_P);
     let make = s1_solver_through_the_others;
     let mut ipm = make(SolverSettings::default());
-    let mut reference = make(SolverSettings::default().qp_form(QpForm::Sparse).qp_solver(QpSolverKind::Clarabel));
+    let mut reference = make(SolverSettings::default().qp(ClarabelSettings::sparse()));
     let mut x = x0.to_vec();
     let mut next = vec![0.0; 12];
     let (mut worst, mut worst_short, mut short, mut counted) = (0.0f64, 0.0f64, 0, 0);

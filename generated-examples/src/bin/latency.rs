@@ -4,7 +4,7 @@
 
 use clap::Parser;
 use generated_examples::scenarios::latency::{mean, percentiles, run, StepSplit};
-use ocp_runtime::{QpSolverKind, SolverSettings};
+use ocp_runtime::{ClarabelSettings, QpSettings, RiccatiSettings, SolverSettings};
 
 #[derive(Parser)]
 #[command(about = "RTI latency of the S1/S2 MPC, true-state feedback and Euler plant (issue 8's setting)")]
@@ -30,7 +30,8 @@ struct Args {
     /// state, the feedback is its tangent step to the measured one.
     #[arg(long)]
     advanced_step: bool,
-    /// The QP tolerance (`SolverSettings::qp_tolerance`; default 1e-6).
+    /// The QP tolerance (`RiccatiSettings::tolerance`, default 1e-6, or
+    /// `ClarabelSettings::tolerance`, default 1e-10).
     #[arg(long)]
     qp_tolerance: Option<f64>,
     /// Before the loop, solve the first step's problem at the initial state
@@ -55,12 +56,18 @@ fn machine() -> String {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a = Args::parse();
-    let solver = if a.clarabel { QpSolverKind::Clarabel } else { QpSolverKind::RiccatiIpm };
     let split = if a.advanced_step { StepSplit::AdvancedStep } else { StepSplit::Rti };
-    let mut settings = SolverSettings::default().qp_solver(solver);
-    if let Some(tol) = a.qp_tolerance {
-        settings = settings.qp_tolerance(tol);
-    }
+    let qp = match (a.clarabel, a.qp_tolerance) {
+        (false, None) => QpSettings::from(RiccatiSettings::default()),
+        (false, Some(tol)) => RiccatiSettings::default().tolerance(tol).into(),
+        (true, None) => ClarabelSettings::sparse().into(),
+        (true, Some(tol)) => ClarabelSettings::sparse().tolerance(tol).into(),
+    };
+    let (solver, tolerance) = match &qp {
+        QpSettings::Riccati(r) => ("Riccati IPM", r.tolerance),
+        QpSettings::Clarabel(c) => ("clarabel, sparse", c.tolerance),
+    };
+    let settings = SolverSettings::default().qp(qp);
     settings.validate()?;
     let mut r = run(a.s2, a.case, a.steps, settings.clone(), split, a.warm_up)?;
     for _ in 1..a.repeats.max(1) {
@@ -77,12 +84,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!(
-        "{} case {}, {} steps, {:?} (QP tolerance {:e}){} on {}{}",
+        "{} case {}, {} steps, {} (QP tolerance {:e}){} on {}{}",
         if a.s2 { "S2" } else { "S1" },
         a.case,
         r.step.len(),
         solver,
-        settings.qp_tolerance,
+        tolerance,
         if a.advanced_step { ", advanced step (QP in the preparation)" } else { "" },
         machine(),
         if a.repeats > 1 { format!("; per-step min over {} repeats", a.repeats) } else { String::new() }

@@ -4,7 +4,7 @@
 //! and the noisy odometry and range/bearing readings.
 
 use crate::models::RelativeMhe30;
-use ocp_runtime::rti::wrap_angle;
+use ocp_runtime::wrap_angle;
 use ocp_runtime::OcpModel;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};

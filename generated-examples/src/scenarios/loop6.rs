@@ -8,7 +8,7 @@ use super::chapter6::{plant_step, s1_observer, s1_references, Circle, Noise, Obs
 use std::f64::consts::{FRAC_PI_2, PI};
 use crate::models::relative::{huber_thresholds, initial_guess, input_weights, measurement_weights, NOISE_CASES};
 use crate::models::{AerialMpcS1, AerialMpcS2, GroundMhe30, GroundMpcS3, RelativeMhe20, RelativeMhe20Robust, RelativeMhe30, RelativeMhe30Robust};
-use ocp_runtime::rti::wrap_angle;
+use ocp_runtime::wrap_angle;
 use ocp_runtime::{Ekf, Mhe, MheSettings, OcpModel, QpStatus, RtiSolver, SolverError, SolverSettings};
 use rand::rngs::StdRng;
 use rand::SeedableRng;

@@ -7,7 +7,7 @@ use super::chapter6::{plant_step, s1_observer, s1_references, Noise};
 use super::latency::mean;
 use crate::models::relative::{initial_guess, input_weights, measurement_weights, INPUT_STD, NOISE_CASES};
 use crate::models::RelativeMhe30;
-use ocp_runtime::rti::wrap_angle;
+use ocp_runtime::wrap_angle;
 use ocp_runtime::{Ekf, Mhe, MheSettings, SolverError};
 use rand::rngs::StdRng;
 use rand::SeedableRng;

@@ -1,101 +1,19 @@
-//! The QP that one RTI step solves, in one form for every back end:
-//!
-//! `min 1/2 z' P z + q' z  s.t.  A_eq z = b_eq,  A_in z <= b_in`
-//!
-//! with the rows of `A` stacked (equalities first). Values live in dense
-//! scratch matrices that the condensing or the sparse builder writes; the
-//! sparsity pattern is fixed when the QP is created, and only entries inside
-//! it are ever written, so every update keeps the pattern.
+//! The stagewise QP of each step ([`OcpQp`], over the row catalog
+//! [`Rows`]) and the back ends that solve it, behind one trait,
+//! [`OcpQpSolver`]: the Riccati interior-point method on the stage
+//! structure, and general QP solvers (clarabel) on the sparse or the
+//! condensed QP through [`matrix::MatrixSolver`]. Nothing here knows the
+//! RTI solver that forms the QP.
 
-pub mod clarabel;
-pub mod riccati_ipm;
+pub(crate) mod matrix;
+pub(crate) mod ocp_qp;
+pub(crate) mod riccati;
+pub(crate) mod rows;
 
+pub(crate) use ocp_qp::OcpQp;
+pub(crate) use rows::{RowKind, Rows};
 
-use nalgebra::{DMatrix, DVector};
-
-/// A QP with fixed dimensions and sparsity pattern.
-pub struct Qp {
-    /// Number of variables.
-    pub n: usize,
-    /// Number of equality rows (the first rows of `a`).
-    pub m_eq: usize,
-    /// Hessian, `n x n`; the upper triangle is what back ends read.
-    pub p: DMatrix<f64>,
-    /// Gradient.
-    pub q: DVector<f64>,
-    /// Constraint matrix, `m x n`.
-    pub a: DMatrix<f64>,
-    /// Right-hand sides.
-    pub b: DVector<f64>,
-    /// Column-major `(row, col)` of the upper triangle of `p` inside the pattern.
-    pub p_pattern: Vec<(usize, usize)>,
-    /// Column-major `(row, col)` of `a` inside the pattern.
-    pub a_pattern: Vec<(usize, usize)>,
-}
-
-/// Builds a pattern from rectangular blocks.
-pub struct PatternBuilder {
-    rows: usize,
-    cols: usize,
-    mask: Vec<bool>,
-}
-
-impl PatternBuilder {
-    /// An empty `rows x cols` pattern.
-    pub fn new(rows: usize, cols: usize) -> Self {
-        PatternBuilder { rows, cols, mask: vec![false; rows * cols] }
-    }
-
-    /// Marks the block at `(r0, c0)` of size `nr x nc`.
-    pub fn block(&mut self, r0: usize, c0: usize, nr: usize, nc: usize) {
-        for c in c0..c0 + nc {
-            for r in r0..r0 + nr {
-                self.mask[r + c * self.rows] = true;
-            }
-        }
-    }
-
-    /// Marks one entry.
-    pub fn entry(&mut self, r: usize, c: usize) {
-        self.mask[r + c * self.rows] = true;
-    }
-
-    /// The marked entries in column-major order; `upper` keeps `row <= col` only.
-    pub fn entries(&self, upper: bool) -> Vec<(usize, usize)> {
-        let mut out = Vec::new();
-        for c in 0..self.cols {
-            for r in 0..self.rows {
-                if self.mask[r + c * self.rows] && (!upper || r <= c) {
-                    out.push((r, c));
-                }
-            }
-        }
-        out
-    }
-}
-
-impl Qp {
-    /// A QP of `n` variables, `m_eq` equality and `m_in` inequality rows,
-    /// with the given patterns (a `PatternBuilder` each).
-    pub fn new(n: usize, m_eq: usize, m_in: usize, p: &PatternBuilder, a: &PatternBuilder) -> Self {
-        let m = m_eq + m_in;
-        Qp {
-            n,
-            m_eq,
-            p: DMatrix::zeros(n, n),
-            q: DVector::zeros(n),
-            a: DMatrix::zeros(m, n),
-            b: DVector::zeros(m),
-            p_pattern: p.entries(true),
-            a_pattern: a.entries(false),
-        }
-    }
-
-    /// Total number of rows.
-    pub fn m(&self) -> usize {
-        self.a.nrows()
-    }
-}
+use nalgebra::DMatrix;
 
 /// What a QP solve ended with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -119,17 +37,60 @@ impl QpStatus {
     }
 }
 
-/// A QP solver that is created once for a QP's dimensions and pattern, then
-/// called every step.
-pub trait QpBackend {
-    /// Takes the new values of `P` and `A` (preparation).
-    fn update_matrices(&mut self, qp: &Qp);
-    /// Takes `q` and `b` and solves (feedback).
-    fn solve(&mut self, qp: &Qp) -> QpStatus;
-    /// The primal solution.
-    fn primal(&self) -> &[f64];
-    /// The multipliers of the rows (nonnegative on inequality rows).
-    fn dual(&self) -> &[f64];
+/// A solver of the stagewise QP, created once for a problem's sizes and
+/// row catalog, then called every step. The RTI solver talks to every back
+/// end through it alone.
+pub(crate) trait OcpQpSolver {
+    /// The preparation: takes the QP's values, everything but the initial
+    /// state, and does what it can before that arrives. False, with its
+    /// warm start as it was, when a value it reads is not finite: no
+    /// [`OcpQpSolver::solve`] may follow before the next preparation.
+    fn prepare(&mut self, qp: &OcpQp) -> bool;
+
+    /// Solves the prepared QP with the initial step `dx0` (zero for a free
+    /// initial state). A usable status means a finite solution.
+    fn solve(&mut self, qp: &OcpQp, dx0: &[f64]) -> QpStatus;
+
     /// Iterations of the last solve.
     fn iterations(&self) -> u32;
+
+    /// The last solution's step `(dx, du)` (`nx x (N + 1)`, `nu x N`).
+    fn step_into(&self, qp: &OcpQp, dx0: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>);
+
+    /// ACADO's KKT value `|g' z| + sum |lambda_i b_i|` of the last solution,
+    /// and its largest slack of a soft row.
+    fn kkt_and_slack(&self, qp: &OcpQp) -> (f64, f64);
+
+    /// Moves the warm start one stage forward, as the guess is shifted.
+    fn shift_warm_start(&mut self) {}
+
+    /// The next solve starts cold.
+    fn forget_warm_start(&mut self) {}
+
+    /// `(variables, rows)` of the QP as this back end sees it.
+    fn size(&self) -> (usize, usize);
+
+    /// The tangent steps of the advanced-step split, where the back end
+    /// has them.
+    fn tangents(&mut self) -> Option<&mut dyn Tangents> {
+        None
+    }
+}
+
+/// First-order moves of the last solution, on the factorization that the
+/// last solve left (the advanced-step split of the MPC and of the MHE).
+pub(crate) trait Tangents {
+    /// Whether [`Tangents::move_initial_state`] can run.
+    fn initial_state_ready(&self) -> bool;
+
+    /// The last solution moved to first order by `delta` on the initial
+    /// state, into `(dx, du)`.
+    fn move_initial_state(&self, delta: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>);
+
+    /// Whether [`Tangents::move_state_gradient`] can run.
+    fn gradient_ready(&self) -> bool;
+
+    /// The last solution's change, to first order, when the state gradient
+    /// of `stage` moves by `dq`, into `(dx, du)`.
+    fn move_state_gradient(&mut self, stage: usize, dq: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>);
 }

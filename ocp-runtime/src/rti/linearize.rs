@@ -1,55 +1,20 @@
 //! Multiple-shooting linearization around the current guess, and the
 //! Gauss-Newton blocks of the cost.
 
-use crate::model::{ModelError, OcpModel};
-use crate::linalg::{gemm, gemm_tn};
+use crate::linalg::{col, col_mut, gemm, gemm_tn};
+use crate::model::{wrap_angle, ModelError, OcpModel};
+use crate::qp::{OcpQp, Rows};
 use nalgebra::{DMatrix, DVector};
 
-/// Column `k` of a column-major matrix as a slice.
-#[inline]
-pub fn col(m: &DMatrix<f64>, k: usize) -> &[f64] {
-    let r = m.nrows();
-    &m.as_slice()[k * r..(k + 1) * r]
-}
-
-/// Column `k` of a column-major matrix as a mutable slice.
-#[inline]
-pub fn col_mut(m: &mut DMatrix<f64>, k: usize) -> &mut [f64] {
-    let r = m.nrows();
-    &mut m.as_mut_slice()[k * r..(k + 1) * r]
-}
-
-/// The data the QP builders read: per stage `k` the dynamics
-/// `dx_{k+1} = A_k dx_k + B_k du_k + d_k`, the Gauss-Newton cost blocks
-/// `1/2 [dx; du]' [Q S; S' R] [dx; du] + [q; s]' [dx; du]`, and the
-/// constraint linearizations `g + Gx dx + Gu du`.
+/// The linearization around the guess: the stagewise QP it makes (per
+/// stage `k` the dynamics `dx_{k+1} = A_k dx_k + B_k du_k + d_k`, the
+/// Gauss-Newton cost blocks, the constraint linearizations
+/// `g + Gx dx + Gu du`), the cost, and the buffers the model's functions
+/// write into.
 pub struct Linearization {
-    /// `A_k = dF/dx` per stage.
-    pub a: Vec<DMatrix<f64>>,
-    /// `B_k = dF/du` per stage.
-    pub b: Vec<DMatrix<f64>>,
-    /// Defects `F(x_k, u_k) - x_{k+1}`, one column per stage.
-    pub d: DMatrix<f64>,
-    /// `Q_k = Jx' W Jx` per stage `0..=N` (with the arrival cost at 0).
-    pub q_xx: Vec<DMatrix<f64>>,
-    /// `S_k = Jx' W Ju` per stage.
-    pub s_xu: Vec<DMatrix<f64>>,
-    /// `R_k = Ju' W Ju` per stage.
-    pub r_uu: Vec<DMatrix<f64>>,
-    /// Gradient in x, one column per stage `0..=N`.
-    pub q_x: DMatrix<f64>,
-    /// Gradient in u, one column per stage.
-    pub r_u: DMatrix<f64>,
-    /// Path constraint values, one column per stage.
-    pub g: DMatrix<f64>,
-    /// `dg/dx` of the path constraints per stage.
-    pub g_x: Vec<DMatrix<f64>>,
-    /// `dg/du` of the path constraints per stage.
-    pub g_u: Vec<DMatrix<f64>>,
-    /// Terminal constraint values and Jacobian.
-    pub g_n: DVector<f64>,
-    /// `dg_N/dx` of the terminal constraints.
-    pub g_n_x: DMatrix<f64>,
+    /// The stagewise QP: dynamics, Gauss-Newton blocks and gradients,
+    /// constraint values and Jacobians, the rows' right-hand sides.
+    pub qp: OcpQp,
     /// The cost at the linearization point.
     pub cost: f64,
     /// `dr_N/dx` of the terminal residual at the linearization point (an
@@ -86,21 +51,6 @@ pub struct ArrivalCost<'a> {
     pub weight: &'a DMatrix<f64>,
 }
 
-/// Wraps an angle difference into `(-pi, pi]`.
-#[inline]
-pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::PI;
-    if (-PI..=PI).contains(&a) {
-        return a;
-    }
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w == -PI {
-        PI
-    } else {
-        w
-    }
-}
-
 /// What a linearization reads.
 pub struct Point<'a> {
     pub x: &'a DMatrix<f64>,
@@ -118,23 +68,11 @@ pub struct Point<'a> {
 
 impl Linearization {
     /// Buffers for `n` stages of `M`.
-    pub fn new<M: OcpModel>(n: usize) -> Self {
+    pub fn new<M: OcpModel>(n: usize, rows: &Rows) -> Self {
         let (nx, nu, ny, nyn, ng, ngn) = (M::NX, M::NU, M::NY, M::NYN, M::NG, M::NGN);
         let mats = |r: usize, c: usize, k: usize| (0..k).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
         Linearization {
-            a: mats(nx, nx, n),
-            b: mats(nx, nu, n),
-            d: DMatrix::zeros(nx, n),
-            q_xx: mats(nx, nx, n + 1),
-            s_xu: mats(nx, nu, n),
-            r_uu: mats(nu, nu, n),
-            q_x: DMatrix::zeros(nx, n + 1),
-            r_u: DMatrix::zeros(nu, n),
-            g: DMatrix::zeros(ng, n),
-            g_x: mats(ng, nx, n),
-            g_u: mats(ng, nu, n),
-            g_n: DVector::zeros(ngn),
-            g_n_x: DMatrix::zeros(ngn, nx),
+            qp: OcpQp::new((nx, nu, ng, ngn), n, rows),
             cost: 0.0,
             jac_x: mats(ny, nx, n),
             jac_u: mats(ny, nu, n),
@@ -158,13 +96,13 @@ impl Linearization {
     /// Linearizes around `pt`, adding `lm I` to every Hessian block.
     /// Allocation-free.
     pub fn compute<M: OcpModel>(&mut self, pt: &Point, lm: f64) -> Result<(), ModelError> {
-        let n = self.a.len();
+        let n = self.qp.a.len();
         let mut cost = 0.0;
         for k in 0..n {
             let (xk, uk, pk) = (col(pt.x, k), col(pt.u, k), col(pt.p, k));
-            M::dynamics_jac(xk, uk, pk, self.f.as_mut_slice(), self.a[k].as_mut_slice(), self.b[k].as_mut_slice())?;
+            M::dynamics_jac(xk, uk, pk, self.f.as_mut_slice(), self.qp.a[k].as_mut_slice(), self.qp.b[k].as_mut_slice())?;
             let next = col(pt.x, k + 1);
-            for (i, di) in col_mut(&mut self.d, k).iter_mut().enumerate() {
+            for (i, di) in col_mut(&mut self.qp.d, k).iter_mut().enumerate() {
                 *di = self.f[i] - next[i];
             }
 
@@ -185,26 +123,26 @@ impl Linearization {
             }
             cost += self.res.dot(&self.w_res);
             if pt.w_diagonal[k] {
-                let blocks = (&mut self.q_xx[k], &mut self.s_xu[k], &mut self.r_uu[k]);
+                let blocks = (&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
                 gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, &self.stage_pattern);
                 // The gradients `J' W r` over the Jacobians' structural nonzeros.
-                sparse_tr_mul(&self.jac_x[k], &self.stage_pattern.x, &self.w_res, col_mut(&mut self.q_x, k));
-                sparse_tr_mul(&self.jac_u[k], &self.stage_pattern.u, &self.w_res, col_mut(&mut self.r_u, k));
+                sparse_tr_mul(&self.jac_x[k], &self.stage_pattern.x, &self.w_res, col_mut(&mut self.qp.q_x, k));
+                sparse_tr_mul(&self.jac_u[k], &self.stage_pattern.u, &self.w_res, col_mut(&mut self.qp.r_u, k));
             } else {
                 gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
                 gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
-                gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.q_xx[k]);
-                gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.s_xu[k]);
-                gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.r_uu[k]);
-                self.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x[k], &self.w_res, 0.0);
-                self.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u[k], &self.w_res, 0.0);
+                gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.qp.q_xx[k]);
+                gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.qp.s_xu[k]);
+                gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.qp.r_uu[k]);
+                self.qp.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x[k], &self.w_res, 0.0);
+                self.qp.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u[k], &self.w_res, 0.0);
             }
             if lm > 0.0 {
-                for i in 0..self.q_xx[k].nrows() {
-                    self.q_xx[k][(i, i)] += lm;
+                for i in 0..self.qp.q_xx[k].nrows() {
+                    self.qp.q_xx[k][(i, i)] += lm;
                 }
-                for i in 0..self.r_uu[k].nrows() {
-                    self.r_uu[k][(i, i)] += lm;
+                for i in 0..self.qp.r_uu[k].nrows() {
+                    self.qp.r_uu[k][(i, i)] += lm;
                 }
             }
 
@@ -213,9 +151,9 @@ impl Linearization {
                     xk,
                     uk,
                     pk,
-                    col_mut(&mut self.g, k),
-                    self.g_x[k].as_mut_slice(),
-                    self.g_u[k].as_mut_slice(),
+                    col_mut(&mut self.qp.g, k),
+                    self.qp.g_x[k].as_mut_slice(),
+                    self.qp.g_u[k].as_mut_slice(),
                 )?;
             }
         }
@@ -229,27 +167,27 @@ impl Linearization {
         }
         cost += self.res_n.dot(&self.w_res_n);
         if pt.w_n_diagonal {
-            let blocks = (&mut self.q_xx[n], &mut self.no_s, &mut self.no_uu);
+            let blocks = (&mut self.qp.q_xx[n], &mut self.no_s, &mut self.no_uu);
             gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, &self.terminal_pattern);
-            sparse_tr_mul(&self.jac_x_n, &self.terminal_pattern.x, &self.w_res_n, col_mut(&mut self.q_x, n));
+            sparse_tr_mul(&self.jac_x_n, &self.terminal_pattern.x, &self.w_res_n, col_mut(&mut self.qp.q_x, n));
         } else {
             gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
-            gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.q_xx[n]);
-            self.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
+            gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.qp.q_xx[n]);
+            self.qp.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
         }
-        for i in 0..self.q_xx[n].nrows() {
-            self.q_xx[n][(i, i)] += lm;
+        for i in 0..self.qp.q_xx[n].nrows() {
+            self.qp.q_xx[n][(i, i)] += lm;
         }
         if M::NGN > 0 {
-            M::terminal_constraints_jac(xn, pn, self.g_n.as_mut_slice(), self.g_n_x.as_mut_slice())?;
+            M::terminal_constraints_jac(xn, pn, self.qp.g_n.as_mut_slice(), self.qp.g_n_x.as_mut_slice())?;
         }
         if let Some(arr) = &pt.arrival {
             // ||x_0 - x_hat||^2_A: Hessian A, gradient A (x_0 - x_hat) (QP units: half the cost).
             for i in 0..self.f.len() {
                 self.f[i] = pt.x[(i, 0)] - arr.x_hat[i];
             }
-            self.q_xx[0] += arr.weight;
-            self.q_x.column_mut(0).gemv(1.0, arr.weight, &self.f, 1.0);
+            self.qp.q_xx[0] += arr.weight;
+            self.qp.q_x.column_mut(0).gemv(1.0, arr.weight, &self.f, 1.0);
             for j in 0..self.f.len() {
                 for i in 0..self.f.len() {
                     cost += self.f[i] * arr.weight[(i, j)] * self.f[j];
@@ -263,7 +201,7 @@ impl Linearization {
     /// The cost `sum ||r_k - yref_k||^2_W + ||r_N - yref_N||^2_WN` at `pt`,
     /// without derivatives. Allocation-free.
     pub fn cost_at<M: OcpModel>(&mut self, pt: &Point) -> Result<f64, ModelError> {
-        let n = self.a.len();
+        let n = self.qp.a.len();
         let mut cost = 0.0;
         for k in 0..n {
             M::stage_residual(col(pt.x, k), col(pt.u, k), col(pt.p, k), self.res.as_mut_slice())?;
@@ -290,34 +228,11 @@ impl Linearization {
         Ok(cost)
     }
 
-    /// Whether every number the QP is built from is finite.
-    pub fn is_finite(&self) -> bool {
-        let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| crate::linalg::all_finite(m.as_slice()));
-        self.vectors_are_finite()
-            && all(&self.a)
-            && all(&self.b)
-            && all(&self.q_xx)
-            && all(&self.s_xu)
-            && all(&self.r_uu)
-            && all(&self.g_x)
-            && all(&self.g_u)
-            && crate::linalg::all_finite(self.g_n_x.as_slice())
-    }
-
-    /// [`Linearization::is_finite`] for the cost and the vectors alone
-    /// (defects, gradients, constraint values): for a QP back end that
-    /// checks the matrices' entries as it gathers those it reads (the
-    /// Riccati IPM; the matrices are over 90% of the data, and of this
-    /// check's time).
+    /// Whether the cost and the QP's vectors (defects, gradients,
+    /// constraint values) are finite; each back end checks the matrices
+    /// it reads in its own preparation.
     pub fn vectors_are_finite(&self) -> bool {
-        // This runs in every preparation.
-        let finite = crate::linalg::all_finite;
-        self.cost.is_finite()
-            && finite(self.d.as_slice())
-            && finite(self.q_x.as_slice())
-            && finite(self.r_u.as_slice())
-            && finite(self.g.as_slice())
-            && finite(self.g_n.as_slice())
+        self.cost.is_finite() && self.qp.vectors_are_finite()
     }
 }
 

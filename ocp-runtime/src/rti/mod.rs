@@ -2,67 +2,24 @@
 //! condensed or sparse QP, a preparation/feedback split, and no heap
 //! allocation after [`RtiSolver::new`].
 
-mod condensed;
 pub(crate) mod linearize;
-mod qp_form;
-pub(crate) mod rows;
-mod sparse;
+mod row_rhs;
 
-pub use linearize::{col, col_mut, wrap_angle, Linearization};
-pub(crate) use linearize::is_diagonal;
-pub use rows::{Row, RowKind, Rows};
+pub(crate) use linearize::{is_diagonal, Linearization};
 
 use crate::error::{check_finite, check_len, SolverError};
-use crate::linalg::{copy_matrix, dot};
+use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
-use crate::qp::clarabel::{default_settings, ClarabelBackend};
-use crate::qp::riccati_ipm::{IpmSettings, IpmStatus, RiccatiIpm};
-use crate::qp::{QpBackend, QpStatus};
-use crate::settings::{QpForm, QpSolverKind, SolverSettings};
+use crate::qp::matrix::MatrixSolver;
+use crate::qp::riccati::RiccatiIpm;
+use crate::qp::{OcpQpSolver, QpStatus, Rows};
+use crate::settings::{QpSettings, SolverSettings};
 use crate::timing::Timings;
-use condensed::Condensed;
 use linearize::{ArrivalCost, Point};
 use nalgebra::{DMatrix, DVector};
-use qp_form::{Around, QpWithX0};
-use sparse::Sparse;
+use row_rhs::{row_rhs_into, Around};
 use std::marker::PhantomData;
 use std::time::Instant;
-
-/// A QP assembled into matrices, for a general QP solver.
-enum Builder {
-    Condensed(Condensed),
-    Sparse(Sparse),
-}
-
-impl Builder {
-    fn out(&self) -> &QpWithX0 {
-        match self {
-            Builder::Condensed(c) => &c.out,
-            Builder::Sparse(s) => &s.out,
-        }
-    }
-    fn out_mut(&mut self) -> &mut QpWithX0 {
-        match self {
-            Builder::Condensed(c) => &mut c.out,
-            Builder::Sparse(s) => &mut s.out,
-        }
-    }
-    fn slack_offset(&self) -> usize {
-        match self {
-            Builder::Condensed(c) => c.slack_offset(),
-            Builder::Sparse(s) => s.slack_offset(),
-        }
-    }
-}
-
-/// What solves the QP of each step.
-enum Engine<M: OcpModel> {
-    /// Matrices, then a general back end (clarabel).
-    Matrix { builder: Builder, backend: Box<dyn QpBackend> },
-    /// The stagewise QP straight from the linearization, by the Riccati
-    /// interior-point method; `b` holds the rows' right-hand sides.
-    Riccati { ipm: Box<RiccatiIpm<M>>, b: DVector<f64> },
-}
 
 /// What one feedback step did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -146,7 +103,7 @@ pub struct RtiSolver<M: OcpModel> {
     u_upper: DVector<f64>,
     lin: Linearization,
     rows: Rows,
-    engine: Engine<M>,
+    qp_solver: Box<dyn OcpQpSolver>,
     dx0: DVector<f64>,
     dx: DMatrix<f64>,
     du: DMatrix<f64>,
@@ -198,36 +155,13 @@ impl<M: OcpModel> RtiSolver<M> {
         let n = settings.horizon.unwrap_or(M::HORIZON);
         let (nx, nu, np, ny, nyn) = (M::NX, M::NU, M::NP, M::NY, M::NYN);
         let rows = Rows::new::<M>(n, settings.free_initial_state);
-        let engine = match (settings.qp_solver, settings.qp_form) {
-            (QpSolverKind::Clarabel, form) => {
-                let builder = match form {
-                    QpForm::Condensed => Builder::Condensed(Condensed::new(nx, nu, M::NG, M::NGN, n, &rows)),
-                    QpForm::Sparse => Builder::Sparse(Sparse::new(nx, nu, n, &rows)),
-                };
-                let backend = Box::new(
-                    ClarabelBackend::new(&builder.out().qp, default_settings()).map_err(|_| SolverError::QpSetup)?,
-                );
-                Engine::Matrix { builder, backend }
+        let qp_solver: Box<dyn OcpQpSolver> = match &settings.qp {
+            QpSettings::Riccati(r) => {
+                Box::new(RiccatiIpm::<M>::new(n, &rows, rows.nonzeros::<M>(), *r, settings.free_initial_state))
             }
-            (QpSolverKind::RiccatiIpm, QpForm::Sparse) => Engine::Riccati {
-                ipm: Box::new(RiccatiIpm::new(
-                    n,
-                    &rows,
-                    rows.nonzeros::<M>(),
-                    IpmSettings {
-                        tolerance: settings.qp_tolerance,
-                        warm_start: settings.qp_warm_start,
-                        ..IpmSettings::default()
-                    },
-                    settings.free_initial_state,
-                )),
-                b: DVector::zeros(rows.len()),
-            },
-            (QpSolverKind::RiccatiIpm, QpForm::Condensed) => {
-                return Err(SolverError::Settings(
-                    "the Riccati interior-point solver works on the stage structure: use QpForm::Sparse",
-                ))
-            }
+            QpSettings::Clarabel(c) => Box::new(
+                MatrixSolver::clarabel((nx, nu, M::NG, M::NGN), n, rows.clone(), c).map_err(|_| SolverError::QpSetup)?,
+            ),
         };
         Ok(RtiSolver {
             n,
@@ -245,9 +179,9 @@ impl<M: OcpModel> RtiSolver<M> {
             x_upper: DVector::from_column_slice(M::STATE_UPPER),
             u_lower: DVector::from_column_slice(M::CONTROL_LOWER),
             u_upper: DVector::from_column_slice(M::CONTROL_UPPER),
-            lin: Linearization::new::<M>(n),
+            lin: Linearization::new::<M>(n, &rows),
             rows,
-            engine,
+            qp_solver,
             dx0: DVector::zeros(nx),
             dx: DMatrix::zeros(nx, n + 1),
             du: DMatrix::zeros(nu, n),
@@ -480,9 +414,7 @@ impl<M: OcpModel> RtiSolver<M> {
             M::dynamics(col(&self.x, k), u, col(&self.p, k), self.sim.as_mut_slice())?;
             col_mut(&mut self.x, k + 1).copy_from_slice(self.sim.as_slice());
         }
-        if let Engine::Riccati { ipm, .. } = &mut self.engine {
-            ipm.forget_warm_start();
-        }
+        self.qp_solver.forget_warm_start();
         self.prepared = false;
         Ok(())
     }
@@ -509,7 +441,7 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// The linearization of the last preparation (for estimators built on
     /// the solver: covariances, arrival-cost updates).
-    pub fn linearization(&self) -> &Linearization {
+    pub(crate) fn linearization(&self) -> &Linearization {
         &self.lin
     }
 
@@ -547,11 +479,7 @@ impl<M: OcpModel> RtiSolver<M> {
         };
         self.lin.compute::<M>(&pt, self.settings.levenberg_marquardt)?;
         let t1 = Instant::now();
-        // The Riccati back end checks the matrices as it gathers them.
-        self.linearization_ok = match self.engine {
-            Engine::Matrix { .. } => self.lin.is_finite(),
-            Engine::Riccati { .. } => self.lin.vectors_are_finite(),
-        };
+        self.linearization_ok = self.lin.vectors_are_finite();
         if self.linearization_ok {
             let at = Around {
                 x: &self.x,
@@ -565,19 +493,9 @@ impl<M: OcpModel> RtiSolver<M> {
                 terminal_lower: M::TERMINAL_LOWER,
                 terminal_upper: M::TERMINAL_UPPER,
             };
-            match &mut self.engine {
-                Engine::Matrix { builder, backend } => {
-                    match builder {
-                        Builder::Condensed(c) => c.build(&self.lin, &self.rows, &at),
-                        Builder::Sparse(s) => s.build(&self.lin, &self.rows, &at),
-                    }
-                    backend.update_matrices(&builder.out().qp);
-                }
-                Engine::Riccati { ipm, b } => {
-                    qp_form::row_rhs_into(&self.rows, &self.lin, &at, b.as_mut_slice());
-                    self.linearization_ok = ipm.prepare(&self.lin, b);
-                }
-            }
+            row_rhs_into(&self.rows, &at, &mut self.lin.qp);
+            // The back end checks the matrices it reads.
+            self.linearization_ok = self.qp_solver.prepare(&self.lin.qp);
         }
         let t2 = Instant::now();
         self.timings.linearize = t1 - t0;
@@ -607,8 +525,8 @@ impl<M: OcpModel> RtiSolver<M> {
         if self.settings.free_initial_state {
             return Err(SolverError::Settings("an estimator's initial state is free: there is no state to predict"));
         }
-        if !matches!(self.engine, Engine::Riccati { .. }) {
-            return Err(SolverError::Settings("prepare_advanced needs the Riccati back end (QpSolverKind::RiccatiIpm)"));
+        if self.qp_solver.tangents().is_none() {
+            return Err(SolverError::Settings("prepare_advanced needs the Riccati back end (QpSettings::Riccati)"));
         }
         check_len("predicted initial state", M::NX, x0_predicted)?;
         check_finite("predicted initial state", 0, x0_predicted)?;
@@ -617,11 +535,8 @@ impl<M: OcpModel> RtiSolver<M> {
         let t0 = Instant::now();
         self.dx0.fill(0.0);
         let report = if self.linearization_ok {
-            let (status, iterations, finite) = self.solve_qp();
-            let tangent_ok = match &self.engine {
-                Engine::Riccati { ipm, .. } => status.is_usable() && finite && ipm.tangent_ready(),
-                Engine::Matrix { .. } => false,
-            };
+            let (status, iterations) = self.solve_qp();
+            let tangent_ok = status.is_usable() && self.qp_solver.tangents().is_some_and(|t| t.initial_state_ready());
             if tangent_ok {
                 let (kkt, max_slack) = self.kkt_and_slack();
                 StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
@@ -664,8 +579,8 @@ impl<M: OcpModel> RtiSolver<M> {
         }
         let report = if let Some(report) = advanced {
             if report.step_taken {
-                if let Engine::Riccati { ipm, .. } = &self.engine {
-                    ipm.tangent_into(self.dx0.as_slice(), &mut self.dx, &mut self.du);
+                if let Some(t) = self.qp_solver.tangents() {
+                    t.move_initial_state(self.dx0.as_slice(), &mut self.dx, &mut self.du);
                 }
             }
             // A state far enough from the prediction can overflow the step.
@@ -677,9 +592,9 @@ impl<M: OcpModel> RtiSolver<M> {
             }
         } else if self.linearization_ok {
             let tq = Instant::now();
-            let (status, iterations, finite) = self.solve_qp();
+            let (status, iterations) = self.solve_qp();
             self.timings.qp = tq.elapsed();
-            if status.is_usable() && finite {
+            if status.is_usable() {
                 self.take_step();
                 let (kkt, max_slack) = self.kkt_and_slack();
                 StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
@@ -697,49 +612,17 @@ impl<M: OcpModel> RtiSolver<M> {
         Ok(report)
     }
 
-    /// Inserts `dx0` and solves the QP: status, iterations, and whether the
-    /// solution is finite.
-    fn solve_qp(&mut self) -> (QpStatus, u32, bool) {
-        match &mut self.engine {
-            Engine::Matrix { builder, backend } => {
-                builder.out_mut().insert_x0(&self.dx0);
-                let status = backend.solve(&builder.out().qp);
-                (status, backend.iterations(), backend.primal().iter().all(|v| v.is_finite()))
-            }
-            Engine::Riccati { ipm, b } => {
-                let status = match ipm.solve(&self.lin, b, &self.dx0) {
-                    IpmStatus::Solved => QpStatus::Solved,
-                    IpmStatus::AlmostSolved => QpStatus::AlmostSolved,
-                    IpmStatus::MaxIterations => QpStatus::MaxIterations,
-                    IpmStatus::Infeasible => QpStatus::Infeasible,
-                    IpmStatus::Failed => QpStatus::Failed,
-                };
-                let finite = ipm.x.iter().chain(ipm.u.iter()).all(|v| v.is_finite());
-                (status, ipm.iterations, finite)
-            }
-        }
+    /// Solves the QP with the initial step `dx0`: status and iterations
+    /// (a usable status has a finite solution).
+    fn solve_qp(&mut self) -> (QpStatus, u32) {
+        let status = self.qp_solver.solve(&self.lin.qp, self.dx0.as_slice());
+        (status, self.qp_solver.iterations())
     }
 
+    /// The QP's solution into `dx`, `du`, then the step.
     fn take_step(&mut self) {
-        self.fill_step();
+        self.qp_solver.step_into(&self.lin.qp, self.dx0.as_slice(), &mut self.dx, &mut self.du);
         self.apply_step();
-    }
-
-    /// The QP's solution into `dx`, `du`.
-    fn fill_step(&mut self) {
-        match &self.engine {
-            Engine::Matrix { builder, backend } => {
-                let z = backend.primal();
-                match builder {
-                    Builder::Condensed(c) => c.expand(z, &self.lin, &self.dx0, &mut self.dx, &mut self.du),
-                    Builder::Sparse(s) => s.expand(z, &mut self.dx, &mut self.du),
-                }
-            }
-            Engine::Riccati { ipm, .. } => {
-                copy_matrix(&mut self.dx, &ipm.x);
-                copy_matrix(&mut self.du, &ipm.u);
-            }
-        }
     }
 
     /// `x += dx`, `u += du`, the first state the measured one, and the
@@ -764,11 +647,9 @@ impl<M: OcpModel> RtiSolver<M> {
     /// QP's last factorization. False, changing nothing, when there is none
     /// (another back end, a failed step) or the move is not finite.
     pub(crate) fn apply_gradient_tangent(&mut self, stage: usize, dq: &[f64]) -> bool {
-        let Engine::Riccati { ipm, .. } = &mut self.engine else { return false };
-        if !self.last.is_some_and(|r| r.step_taken) || !ipm.has_factorization() {
-            return false;
-        }
-        ipm.gradient_tangent_into(stage, dq, &mut self.dx, &mut self.du);
+        let taken = self.last.is_some_and(|r| r.step_taken);
+        let Some(t) = self.qp_solver.tangents().filter(|t| taken && t.gradient_ready()) else { return false };
+        t.move_state_gradient(stage, dq, &mut self.dx, &mut self.du);
         if !self.dx.iter().chain(self.du.iter()).all(|v| v.is_finite()) {
             return false;
         }
@@ -794,27 +675,7 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// ACADO's KKT value `|g' z| + sum |lambda_i b_i|`, and the largest slack.
     fn kkt_and_slack(&self) -> (f64, f64) {
-        match &self.engine {
-            Engine::Matrix { builder, backend } => {
-                let qp = &builder.out().qp;
-                let z = backend.primal();
-                let mut kkt: f64 = qp.q.iter().zip(z).map(|(q, z)| q * z).sum::<f64>().abs();
-                for (l, b) in backend.dual().iter().zip(qp.b.iter()) {
-                    kkt += (l * b).abs();
-                }
-                let so = builder.slack_offset();
-                (kkt, z[so..].iter().fold(0.0f64, |m, &s| m.max(s)))
-            }
-            Engine::Riccati { ipm, b } => {
-                // On slices: nalgebra's matrix `dot` and iterators go entry by entry.
-                let mut g = dot(self.lin.q_x.as_slice(), ipm.x.as_slice()) + dot(self.lin.r_u.as_slice(), ipm.u.as_slice());
-                for (j, s) in self.rows.slacks.iter().enumerate() {
-                    g += 0.5 * s.penalty.l1 * ipm.s[j];
-                }
-                let kkt = g.abs() + crate::linalg::sum_abs_products(ipm.multipliers(), b.as_slice());
-                (kkt, ipm.s.iter().fold(0.0f64, |m, &s| m.max(s)))
-            }
-        }
+        self.qp_solver.kkt_and_slack(&self.lin.qp)
     }
 
     /// Iterates preparation and feedback from `x0` until the KKT value is
@@ -905,9 +766,7 @@ impl<M: OcpModel> RtiSolver<M> {
         if ok.is_ok() && self.sim.iter().all(|v| v.is_finite()) {
             col_mut(&mut self.x, n).copy_from_slice(self.sim.as_slice());
         }
-        if let Engine::Riccati { ipm, .. } = &mut self.engine {
-            ipm.shift_multipliers();
-        }
+        self.qp_solver.shift_warm_start();
         self.prepared = false;
     }
 
@@ -972,12 +831,6 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Number of QP variables and rows (for diagnostics).
     pub fn qp_size(&self) -> (usize, usize) {
-        match &self.engine {
-            Engine::Matrix { builder, .. } => (builder.out().qp.n, builder.out().qp.m()),
-            Engine::Riccati { .. } => (
-                (self.n + 1) * M::NX + self.n * M::NU + self.rows.slacks.len(),
-                (self.n + 1) * M::NX + self.rows.len(),
-            ),
-        }
+        self.qp_solver.size()
     }
 }

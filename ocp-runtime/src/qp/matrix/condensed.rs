@@ -3,14 +3,14 @@
 //! `dU` (and the slacks). The Hessian is built column block by column block
 //! with a backward recursion, O(N^2) block products, as ACADO does.
 
-use super::linearize::Linearization;
-use super::qp_form::{rhs, sign, simple_bound, slack_objective, slack_rows, Around, QpWithX0};
-use super::rows::{RowKind, Rows};
-use crate::qp::{PatternBuilder, Qp};
+use super::dense::{sign, slack_objective, slack_rows, PatternBuilder, Qp, QpWithX0};
 use crate::linalg::{gemm, gemm_tn};
+use crate::qp::{OcpQp, RowKind, Rows};
 use nalgebra::{DMatrix, DVector};
 
+/// The condensed QP's matrices and the condensing's workspace.
 pub struct Condensed {
+    /// The QP.
     pub out: QpWithX0,
     nx: usize,
     nu: usize,
@@ -28,7 +28,7 @@ pub struct Condensed {
     w2: DVector<f64>,
     mx: DMatrix<f64>,
     mx2: DMatrix<f64>,
-    /// Per stage: `Gx_k Gamma_k`, `Gx_k G_k`, `g_k + Gx_k c_k`.
+    /// Per stage: `Gx_k Gamma_k`, `Gx_k G_k`, `Gx_k c_k`.
     lg: DMatrix<f64>,
     gg: DMatrix<f64>,
     gc: DVector<f64>,
@@ -38,6 +38,7 @@ pub struct Condensed {
 }
 
 impl Condensed {
+    /// The QP's pattern for `n` stages and the catalog `rows`.
     pub fn new(nx: usize, nu: usize, ng: usize, ngn: usize, n: usize, rows: &Rows) -> Self {
         let nv = n * nu + rows.slacks.len();
         let m = rows.len();
@@ -88,79 +89,82 @@ impl Condensed {
     }
 
     /// Preparation: condense the linearization into the dense QP.
-    pub fn build(&mut self, lin: &Linearization, rows: &Rows, at: &Around) {
+    pub fn build(&mut self, ocp: &OcpQp, rows: &Rows) {
         let (nx, nu, n) = (self.nx, self.nu, self.n);
-        self.propagate(lin);
+        self.propagate(ocp);
 
         // Hessian, one block column j at a time: V_{i+1} carries
         // sum_{l > i} Phi(l, i+1)' Q_l Gamma_{l,j} backwards.
         let p = &mut self.out.qp.p;
         for j in 0..n {
-            gemm(1.0, &lin.q_xx[n], &self.gamma.view((n * nx, j * nu), (nx, nu)), 0.0, &mut self.v);
+            gemm(1.0, &ocp.q_xx[n], &self.gamma.view((n * nx, j * nu), (nx, nu)), 0.0, &mut self.v);
             for i in (j..n).rev() {
-                gemm_tn(1.0, &lin.b[i], &self.v, 0.0, &mut self.h_block);
+                gemm_tn(1.0, &ocp.b[i], &self.v, 0.0, &mut self.h_block);
                 if i > j {
-                    gemm_tn(1.0, &lin.s_xu[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 1.0, &mut self.h_block);
+                    gemm_tn(1.0, &ocp.s_xu[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 1.0, &mut self.h_block);
                 } else {
-                    self.h_block += &lin.r_uu[j];
+                    self.h_block += &ocp.r_uu[j];
                 }
                 p.view_mut((i * nu, j * nu), (nu, nu)).copy_from(&self.h_block);
                 p.view_mut((j * nu, i * nu), (nu, nu)).tr_copy_from(&self.h_block);
                 if i > j {
-                    gemm(1.0, &lin.q_xx[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 0.0, &mut self.v2);
-                    gemm_tn(1.0, &lin.a[i], &self.v, 1.0, &mut self.v2);
+                    gemm(1.0, &ocp.q_xx[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 0.0, &mut self.v2);
+                    gemm_tn(1.0, &ocp.a[i], &self.v, 1.0, &mut self.v2);
                     std::mem::swap(&mut self.v, &mut self.v2);
                 }
             }
         }
 
         // Gradient and its dependence on dx0, by the same recursion.
-        self.w.copy_from(&lin.q_x.column(n));
-        self.w.gemv(1.0, &lin.q_xx[n], &self.c.column(n), 1.0);
-        gemm(1.0, &lin.q_xx[n], &self.g.view((n * nx, 0), (nx, nx)), 0.0, &mut self.mx);
+        self.w.copy_from(&ocp.q_x.column(n));
+        self.w.gemv(1.0, &ocp.q_xx[n], &self.c.column(n), 1.0);
+        gemm(1.0, &ocp.q_xx[n], &self.g.view((n * nx, 0), (nx, nx)), 0.0, &mut self.mx);
         for i in (0..n).rev() {
             let mut gi = self.out.q_c.rows_mut(i * nu, nu);
-            gi.copy_from(&lin.r_u.column(i));
-            gi.gemv_tr(1.0, &lin.s_xu[i], &self.c.column(i), 1.0);
-            gi.gemv_tr(1.0, &lin.b[i], &self.w, 1.0);
+            gi.copy_from(&ocp.r_u.column(i));
+            gi.gemv_tr(1.0, &ocp.s_xu[i], &self.c.column(i), 1.0);
+            gi.gemv_tr(1.0, &ocp.b[i], &self.w, 1.0);
             let mut gqi = self.out.gq.view_mut((i * nu, 0), (nu, nx));
-            gemm_tn(1.0, &lin.s_xu[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut gqi);
-            gemm_tn(1.0, &lin.b[i], &self.mx, 1.0, &mut gqi);
+            gemm_tn(1.0, &ocp.s_xu[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut gqi);
+            gemm_tn(1.0, &ocp.b[i], &self.mx, 1.0, &mut gqi);
             if i > 0 {
-                self.w2.copy_from(&lin.q_x.column(i));
-                self.w2.gemv(1.0, &lin.q_xx[i], &self.c.column(i), 1.0);
-                self.w2.gemv_tr(1.0, &lin.a[i], &self.w, 1.0);
+                self.w2.copy_from(&ocp.q_x.column(i));
+                self.w2.gemv(1.0, &ocp.q_xx[i], &self.c.column(i), 1.0);
+                self.w2.gemv_tr(1.0, &ocp.a[i], &self.w, 1.0);
                 std::mem::swap(&mut self.w, &mut self.w2);
-                gemm(1.0, &lin.q_xx[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut self.mx2);
-                gemm_tn(1.0, &lin.a[i], &self.mx, 1.0, &mut self.mx2);
+                gemm(1.0, &ocp.q_xx[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut self.mx2);
+                gemm_tn(1.0, &ocp.a[i], &self.mx, 1.0, &mut self.mx2);
                 std::mem::swap(&mut self.mx, &mut self.mx2);
             }
         }
 
-        self.constraint_rows(lin, rows, at);
+        self.constraint_rows(ocp, rows);
     }
 
     /// `Gamma`, `G` and `c` forward through the linearized dynamics.
-    fn propagate(&mut self, lin: &Linearization) {
+    fn propagate(&mut self, ocp: &OcpQp) {
         let (nx, nu, n) = (self.nx, self.nu, self.n);
         self.g.view_mut((0, 0), (nx, nx)).fill_with_identity();
         self.c.column_mut(0).fill(0.0);
         for k in 0..n {
             let (prev, next) = self.gamma.rows_range_pair_mut(k * nx..(k + 1) * nx, (k + 1) * nx..(k + 2) * nx);
             let mut next = next;
-            gemm(1.0, &lin.a[k], &prev.columns(0, k * nu), 0.0, &mut next.columns_mut(0, k * nu));
-            next.columns_mut(k * nu, nu).copy_from(&lin.b[k]);
+            gemm(1.0, &ocp.a[k], &prev.columns(0, k * nu), 0.0, &mut next.columns_mut(0, k * nu));
+            next.columns_mut(k * nu, nu).copy_from(&ocp.b[k]);
             let (gp, gn) = self.g.rows_range_pair_mut(k * nx..(k + 1) * nx, (k + 1) * nx..(k + 2) * nx);
             let mut gn = gn;
-            gemm(1.0, &lin.a[k], &gp, 0.0, &mut gn);
+            gemm(1.0, &ocp.a[k], &gp, 0.0, &mut gn);
             let (cp, cn) = self.c.columns_range_pair_mut(k, k + 1);
             let mut cn = cn;
-            cn.copy_from(&lin.d.column(k));
-            cn.gemv(1.0, &lin.a[k], &cp, 1.0);
+            cn.copy_from(&ocp.d.column(k));
+            cn.gemv(1.0, &ocp.a[k], &cp, 1.0);
         }
     }
 
-    fn constraint_rows(&mut self, lin: &Linearization, rows: &Rows, at: &Around) {
+    /// The rows in the controls: coefficients through `Gamma`, right-hand
+    /// sides those of the stagewise QP less the rows' values at the
+    /// condensed states' constant part `c`, and their dependence on `dx0`.
+    fn constraint_rows(&mut self, ocp: &OcpQp, rows: &Rows) {
         let (nx, nu, n) = (self.nx, self.nu, self.n);
         let qp = &mut self.out.qp;
         for k in 0..=n {
@@ -170,33 +174,29 @@ impl Condensed {
                 let gamma_k = self.gamma.view((k * nx, 0), (nx, n * nu));
                 let g_k = self.g.view((k * nx, 0), (nx, nx));
                 if k < n {
-                    gemm(1.0, &lin.g_x[k], &gamma_k, 0.0, &mut self.lg);
-                    self.lg.columns_mut(k * nu, nu).copy_from(&lin.g_u[k]);
-                    gemm(1.0, &lin.g_x[k], &g_k, 0.0, &mut self.gg);
-                    self.gc.copy_from(&lin.g.column(k));
-                    self.gc.gemv(1.0, &lin.g_x[k], &self.c.column(k), 1.0);
+                    gemm(1.0, &ocp.g_x[k], &gamma_k, 0.0, &mut self.lg);
+                    self.lg.columns_mut(k * nu, nu).copy_from(&ocp.g_u[k]);
+                    gemm(1.0, &ocp.g_x[k], &g_k, 0.0, &mut self.gg);
+                    self.gc.gemv(1.0, &ocp.g_x[k], &self.c.column(k), 0.0);
                 } else {
-                    gemm(1.0, &lin.g_n_x, &gamma_k, 0.0, &mut self.lg_n);
-                    gemm(1.0, &lin.g_n_x, &g_k, 0.0, &mut self.gg_n);
-                    self.gc_n.copy_from(&lin.g_n);
-                    self.gc_n.gemv(1.0, &lin.g_n_x, &self.c.column(n), 1.0);
+                    gemm(1.0, &ocp.g_n_x, &gamma_k, 0.0, &mut self.lg_n);
+                    gemm(1.0, &ocp.g_n_x, &g_k, 0.0, &mut self.gg_n);
+                    self.gc_n.gemv(1.0, &ocp.g_n_x, &self.c.column(n), 0.0);
                 }
             }
             for r in range {
                 let row = rows.rows[r];
-                let s = sign(row.upper);
+                let (s, b) = (sign(row.upper), ocp.rhs[r]);
                 match row.kind {
                     RowKind::Control { k, i } => {
-                        let (lo, hi, v) = simple_bound(row.kind, at);
                         qp.a[(r, k * nu + i)] = s;
-                        self.out.b_c[r] = rhs(row.upper, v, lo, hi);
+                        self.out.b_c[r] = b;
                     }
                     RowKind::State { k, i } => {
-                        let (lo, hi, v) = simple_bound(row.kind, at);
                         for c in 0..k * nu {
                             qp.a[(r, c)] = s * self.gamma[(k * nx + i, c)];
                         }
-                        self.out.b_c[r] = rhs(row.upper, v + self.c[(i, k)], lo, hi);
+                        self.out.b_c[r] = b - s * self.c[(i, k)];
                         for c in 0..nx {
                             self.out.gb[(r, c)] = -s * self.g[(k * nx + i, c)];
                         }
@@ -205,7 +205,7 @@ impl Condensed {
                         for c in 0..(k + 1) * nu {
                             qp.a[(r, c)] = s * self.lg[(i, c)];
                         }
-                        self.out.b_c[r] = rhs(row.upper, self.gc[i], at.path_lower[i], at.path_upper[i]);
+                        self.out.b_c[r] = b - s * self.gc[i];
                         for c in 0..nx {
                             self.out.gb[(r, c)] = -s * self.gg[(i, c)];
                         }
@@ -214,7 +214,7 @@ impl Condensed {
                         for c in 0..n * nu {
                             qp.a[(r, c)] = s * self.lg_n[(i, c)];
                         }
-                        self.out.b_c[r] = rhs(row.upper, self.gc_n[i], at.terminal_lower[i], at.terminal_upper[i]);
+                        self.out.b_c[r] = b - s * self.gc_n[i];
                         for c in 0..nx {
                             self.out.gb[(r, c)] = -s * self.gg_n[(i, c)];
                         }
@@ -227,16 +227,16 @@ impl Condensed {
 
     /// The full step from the QP's solution: `du` from `z`, `dx` forward
     /// through the linearized dynamics from `dx0`.
-    pub fn expand(&self, z: &[f64], lin: &Linearization, dx0: &DVector<f64>, dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
+    pub fn expand(&self, z: &[f64], ocp: &OcpQp, dx0: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
         let (nu, n) = (self.nu, self.n);
         du.as_mut_slice().copy_from_slice(&z[..n * nu]);
-        dx.column_mut(0).copy_from(dx0);
+        dx.column_mut(0).copy_from_slice(dx0);
         for k in 0..n {
             let (prev, next) = dx.columns_range_pair_mut(k, k + 1);
             let mut next = next;
-            next.copy_from(&lin.d.column(k));
-            next.gemv(1.0, &lin.a[k], &prev, 1.0);
-            next.gemv(1.0, &lin.b[k], &du.column(k), 1.0);
+            next.copy_from(&ocp.d.column(k));
+            next.gemv(1.0, &ocp.a[k], &prev, 1.0);
+            next.gemv(1.0, &ocp.b[k], &du.column(k), 1.0);
         }
     }
 

@@ -1,36 +1,19 @@
-//! Solver settings: a builder with defaults and a `validate()`.
+//! Solver settings: a builder with defaults and a `validate()`; the QP
+//! back end's own settings are in [`QpSettings`].
+
+mod qp;
+
+pub use qp::{ClarabelSettings, IpmTuning, QpForm, QpSettings, RiccatiSettings};
 
 use crate::error::SolverError;
-
-/// How the QP of each step is formed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum QpForm {
-    /// Full condensing: the states are eliminated, leaving a dense QP in the
-    /// controls (and slacks), built by an O(N^2) algorithm as ACADO does.
-    Condensed,
-    /// The uncondensed multiple-shooting QP, states and controls of every stage.
-    Sparse,
-}
-
-/// Which QP solver runs the QP.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum QpSolverKind {
-    /// `clarabel`, the general interior-point reference.
-    Clarabel,
-    /// Our structure-exploiting interior-point method: Riccati recursion
-    /// over the stages (HPIPM's approach); needs [`QpForm::Sparse`].
-    RiccatiIpm,
-}
 
 /// Settings of an [`RtiSolver`](crate::RtiSolver).
 #[derive(Clone, Debug)]
 pub struct SolverSettings {
     /// Number of intervals `N`; `None` takes the declared horizon.
     pub horizon: Option<usize>,
-    /// Condensed or sparse QP.
-    pub qp_form: QpForm,
-    /// The QP solver.
-    pub qp_solver: QpSolverKind,
+    /// The QP back end and its settings.
+    pub qp: QpSettings,
     /// Bound on iterations of [`RtiSolver::solve`](crate::RtiSolver::solve).
     pub max_iterations: usize,
     /// KKT tolerance of [`RtiSolver::solve`](crate::RtiSolver::solve).
@@ -48,36 +31,22 @@ pub struct SolverSettings {
     pub line_search: bool,
     /// Estimation: the initial state is a variable, weighted by the arrival
     /// cost ([`RtiSolver::set_arrival_cost`](crate::RtiSolver::set_arrival_cost)),
-    /// as in moving horizon estimation. Needs [`QpSolverKind::RiccatiIpm`].
+    /// as in moving horizon estimation. Needs [`QpSettings::Riccati`].
     pub free_initial_state: bool,
-    /// Tolerance of the Riccati interior-point method on its residuals and
-    /// complementarity (the mean below it, the largest below the larger of
-    /// it and 1e-8). An RTI step needs no more than the accuracy of its
-    /// linearization; tighten it to compare QP back ends.
-    pub qp_tolerance: f64,
-    /// Warm start of the Riccati interior-point method from the previous
-    /// step's multipliers, shifted with the guess: first speculatively,
-    /// with the last active set kept (one or two Newton steps where it has
-    /// not moved), then, if that does not converge, moved away from the
-    /// boundary (`qp::riccati_ipm::SPECULATIVE_FLOOR`, `WARM_START_FLOOR`).
-    pub qp_warm_start: bool,
 }
 
 impl Default for SolverSettings {
-    /// The sparse QP with the Riccati interior-point method (allocation-free),
-    /// and the thesis's 10 iterations at 1e-4.
+    /// The Riccati interior-point method (allocation-free), and the
+    /// thesis's 10 iterations at 1e-4.
     fn default() -> Self {
         SolverSettings {
             horizon: None,
-            qp_form: QpForm::Sparse,
-            qp_solver: QpSolverKind::RiccatiIpm,
+            qp: QpSettings::default(),
             max_iterations: 10,
             kkt_tolerance: 1e-4,
             levenberg_marquardt: 0.0,
             line_search: false,
             free_initial_state: false,
-            qp_tolerance: 1e-6,
-            qp_warm_start: true,
         }
     }
 }
@@ -88,14 +57,10 @@ impl SolverSettings {
         self.horizon = Some(n);
         self
     }
-    /// Sets the QP form.
-    pub fn qp_form(mut self, form: QpForm) -> Self {
-        self.qp_form = form;
-        self
-    }
-    /// Sets the QP solver.
-    pub fn qp_solver(mut self, kind: QpSolverKind) -> Self {
-        self.qp_solver = kind;
+    /// Sets the QP back end and its settings: a [`RiccatiSettings`] or a
+    /// [`ClarabelSettings`].
+    pub fn qp(mut self, qp: impl Into<QpSettings>) -> Self {
+        self.qp = qp.into();
         self
     }
     /// Sets the iteration bound of `solve`.
@@ -127,18 +92,6 @@ impl SolverSettings {
         self
     }
 
-    /// Sets the Riccati interior-point method's tolerance.
-    pub fn qp_tolerance(mut self, tol: f64) -> Self {
-        self.qp_tolerance = tol;
-        self
-    }
-
-    /// Turns the Riccati interior-point method's warm start on or off.
-    pub fn qp_warm_start(mut self, on: bool) -> Self {
-        self.qp_warm_start = on;
-        self
-    }
-
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SolverError> {
         if self.horizon == Some(0) {
@@ -150,12 +103,10 @@ impl SolverSettings {
         if !(self.kkt_tolerance.is_finite() && self.kkt_tolerance > 0.0) {
             return Err(SolverError::Settings("kkt_tolerance must be positive and finite"));
         }
-        if self.free_initial_state && self.qp_solver != QpSolverKind::RiccatiIpm {
-            return Err(SolverError::Settings("a free initial state needs QpSolverKind::RiccatiIpm"));
+        if self.free_initial_state && !matches!(self.qp, QpSettings::Riccati(_)) {
+            return Err(SolverError::Settings("a free initial state needs the Riccati back end (QpSettings::Riccati)"));
         }
-        if !(self.qp_tolerance.is_finite() && self.qp_tolerance > 0.0) {
-            return Err(SolverError::Settings("qp_tolerance must be positive and finite"));
-        }
+        self.qp.validate()?;
         if !(self.levenberg_marquardt.is_finite() && self.levenberg_marquardt >= 0.0) {
             return Err(SolverError::Settings("levenberg_marquardt must be finite and not negative"));
         }

@@ -2,7 +2,9 @@
 //! (presolve, zero dropping and chordal decomposition off, so every update
 //! is accepted), then updated in place with `update_P/A/q/b`.
 
-use super::{Qp, QpBackend, QpStatus};
+use super::dense::{Qp, QpBackend};
+use crate::qp::QpStatus;
+use crate::settings::ClarabelSettings;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
@@ -33,26 +35,25 @@ fn csc(rows: usize, cols: usize, pattern: &[(usize, usize)], values: &[f64]) -> 
     CscMatrix::new(rows, cols, colptr, rowval, values.to_vec())
 }
 
-/// Settings for solving RTI QPs: structure kept for in-place updates, and
-/// tolerances tighter than clarabel's defaults (1e-8, relative to costs of
-/// order 1e4 in S1) because it is the reference the other back ends are
-/// tested against.
-pub fn default_settings() -> DefaultSettings<f64> {
+/// clarabel's settings for RTI QPs: the structure kept for in-place
+/// updates (presolve and zero dropping off), the tolerances as asked.
+fn clarabel_settings(s: &ClarabelSettings) -> Result<DefaultSettings<f64>, String> {
     DefaultSettingsBuilder::default()
         .verbose(false)
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
+        .tol_gap_abs(s.tolerance)
+        .tol_gap_rel(s.tolerance)
+        .tol_feas(s.tolerance)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
-        .max_iter(100)
+        .max_iter(s.max_iterations)
         .build()
-        .expect("valid clarabel settings")
+        .map_err(|e| format!("clarabel refused the settings: {e:?}"))
 }
 
 impl ClarabelBackend {
     /// Creates the solver for `qp`'s dimensions and pattern, with its current values.
-    pub fn new(qp: &Qp, settings: DefaultSettings<f64>) -> Result<Self, String> {
+    pub fn new(qp: &Qp, settings: &ClarabelSettings) -> Result<Self, String> {
+        let settings = clarabel_settings(settings)?;
         let p_values: Vec<f64> = qp.p_pattern.iter().map(|&(r, c)| qp.p[(r, c)]).collect();
         let a_values: Vec<f64> = qp.a_pattern.iter().map(|&(r, c)| qp.a[(r, c)]).collect();
         let p = csc(qp.n, qp.n, &qp.p_pattern, &p_values);

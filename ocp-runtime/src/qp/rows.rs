@@ -64,6 +64,7 @@ pub struct Slack {
 }
 
 /// The catalog of a problem's inequality rows and slacks.
+#[derive(Clone)]
 pub struct Rows {
     /// The rows, stage by stage.
     pub rows: Vec<Row>,
@@ -91,7 +92,7 @@ pub(crate) struct RhsEntry {
 /// The rows grouped by kind: each group's right-hand sides are one loop
 /// without a match per row (a match and 2-D indexing per row made
 /// `row_rhs_into` 4% of S1's step).
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(crate) struct RowsByKind {
     pub control: Vec<RhsEntry>,
     pub state: Vec<RhsEntry>,
@@ -183,11 +184,6 @@ impl Rows {
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.rows.len()
-    }
-
-    /// Whether there is no row.
-    pub fn is_empty(&self) -> bool {
-        self.rows.is_empty()
     }
 
     /// Per row, the entries of `(x_k, u_k)` (indices `0..NX`, then `NX..NX+NU`)

@@ -1,13 +1,13 @@
 //! The uncondensed multiple-shooting QP: `z = (dx_0..dx_N, du_0..du_{N-1}, s)`
 //! with the linearized dynamics as equality rows.
 
-use super::linearize::Linearization;
-use super::qp_form::{row_rhs_into, sign, slack_objective, slack_rows, Around, QpWithX0};
-use super::rows::{RowKind, Rows};
-use crate::qp::{PatternBuilder, Qp};
+use super::dense::{sign, slack_objective, slack_rows, PatternBuilder, Qp, QpWithX0};
+use crate::qp::{OcpQp, RowKind, Rows};
 use nalgebra::DMatrix;
 
+/// The sparse QP's matrices, and where its variables sit.
 pub struct Sparse {
+    /// The QP.
     pub out: QpWithX0,
     nx: usize,
     nu: usize,
@@ -19,6 +19,7 @@ impl Sparse {
         (self.n + 1) * self.nx
     }
 
+    /// The QP's pattern for `n` stages and the catalog `rows`.
     pub fn new(nx: usize, nu: usize, n: usize, rows: &Rows) -> Self {
         let uo = (n + 1) * nx;
         let nv = uo + n * nu + rows.slacks.len();
@@ -72,28 +73,28 @@ impl Sparse {
         Sparse { out, nx, nu, n }
     }
 
-    /// Preparation: the QP's blocks from the linearization.
-    pub fn build(&mut self, lin: &Linearization, rows: &Rows, at: &Around) {
+    /// Preparation: the QP's blocks from the stagewise QP.
+    pub fn build(&mut self, ocp: &OcpQp, rows: &Rows) {
         let (nx, nu, n) = (self.nx, self.nu, self.n);
         let uo = self.u_offset();
         let out = &mut self.out;
         for k in 0..=n {
-            out.qp.p.view_mut((k * nx, k * nx), (nx, nx)).copy_from(&lin.q_xx[k]);
-            out.q_c.rows_mut(k * nx, nx).copy_from(&lin.q_x.column(k));
+            out.qp.p.view_mut((k * nx, k * nx), (nx, nx)).copy_from(&ocp.q_xx[k]);
+            out.q_c.rows_mut(k * nx, nx).copy_from(&ocp.q_x.column(k));
         }
         for k in 0..n {
-            out.qp.p.view_mut((k * nx, uo + k * nu), (nx, nu)).copy_from(&lin.s_xu[k]);
-            out.qp.p.view_mut((uo + k * nu, k * nx), (nu, nx)).tr_copy_from(&lin.s_xu[k]);
-            out.qp.p.view_mut((uo + k * nu, uo + k * nu), (nu, nu)).copy_from(&lin.r_uu[k]);
-            out.q_c.rows_mut(uo + k * nu, nu).copy_from(&lin.r_u.column(k));
+            out.qp.p.view_mut((k * nx, uo + k * nu), (nx, nu)).copy_from(&ocp.s_xu[k]);
+            out.qp.p.view_mut((uo + k * nu, k * nx), (nu, nx)).tr_copy_from(&ocp.s_xu[k]);
+            out.qp.p.view_mut((uo + k * nu, uo + k * nu), (nu, nu)).copy_from(&ocp.r_uu[k]);
+            out.q_c.rows_mut(uo + k * nu, nu).copy_from(&ocp.r_u.column(k));
             let r0 = (k + 1) * nx;
-            out.qp.a.view_mut((r0, k * nx), (nx, nx)).copy_from(&lin.a[k]);
+            out.qp.a.view_mut((r0, k * nx), (nx, nx)).copy_from(&ocp.a[k]);
             out.qp.a.view_mut((r0, k * nx), (nx, nx)).neg_mut();
             let mut id = out.qp.a.view_mut((r0, (k + 1) * nx), (nx, nx));
             id.fill_with_identity();
-            out.qp.a.view_mut((r0, uo + k * nu), (nx, nu)).copy_from(&lin.b[k]);
+            out.qp.a.view_mut((r0, uo + k * nu), (nx, nu)).copy_from(&ocp.b[k]);
             out.qp.a.view_mut((r0, uo + k * nu), (nx, nu)).neg_mut();
-            out.b_c.rows_mut(r0, nx).copy_from(&lin.d.column(k));
+            out.b_c.rows_mut(r0, nx).copy_from(&ocp.d.column(k));
         }
         let m_eq = out.qp.m_eq;
         for (ri, row) in rows.rows.iter().enumerate() {
@@ -104,22 +105,21 @@ impl Sparse {
                 RowKind::State { k, i } => out.qp.a[(r, k * nx + i)] = s,
                 RowKind::Path { k, i } => {
                     for c in 0..nx {
-                        out.qp.a[(r, k * nx + c)] = s * lin.g_x[k][(i, c)];
+                        out.qp.a[(r, k * nx + c)] = s * ocp.g_x[k][(i, c)];
                     }
                     for c in 0..nu {
-                        out.qp.a[(r, uo + k * nu + c)] = s * lin.g_u[k][(i, c)];
+                        out.qp.a[(r, uo + k * nu + c)] = s * ocp.g_u[k][(i, c)];
                     }
                 }
                 RowKind::Terminal { i } => {
                     for c in 0..nx {
-                        out.qp.a[(r, n * nx + c)] = s * lin.g_n_x[(i, c)];
+                        out.qp.a[(r, n * nx + c)] = s * ocp.g_n_x[(i, c)];
                     }
                 }
                 RowKind::Slack { .. } => {}
             }
         }
-        let mut b_in = out.b_c.rows_mut(m_eq, rows.len());
-        row_rhs_into(rows, lin, at, b_in.as_mut_slice());
+        out.b_c.rows_mut(m_eq, rows.len()).copy_from(&ocp.rhs);
     }
 
     /// The step, read off the QP's solution.

@@ -1,0 +1,422 @@
+//! The rows' data layout for the iterations: their coefficients gathered
+//! into one compressed-row matrix over each stage's `(x_k, u_k)`, with flat
+//! entry lists for the passes over all rows, and per stage the terms the
+//! assembly adds to the modified Hessian.
+
+use crate::linalg::axpy;
+use crate::qp::{OcpQp, RowKind, Rows};
+
+/// Where a row's coefficients come from.
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    /// A bound: coefficient 1 on one variable.
+    Unit,
+    /// Path constraint `i` of stage `k`.
+    Path { k: usize, i: usize },
+    /// Terminal constraint `i`.
+    Terminal { i: usize },
+    /// A slack's own row `-s <= 0`: no stage variable.
+    Nothing,
+}
+
+/// Stage sizes up to which [`RowMatrix::add_outer`] expands a row into
+/// dense vectors in registers.
+const DENSE_ROW: usize = 16;
+
+/// The rows `C` over the stage variables, in compressed rows. Row `r` has
+/// its entries `ptr[r]..ptr[r + 1]`, those on `x_k` first (up to `mid[r]`),
+/// each with its column in `(x_k, u_k)` and its value, the row's sign (`-1`
+/// for a lower side) included; the flat lists hold each entry's offset into
+/// the column-major storage of `x` (`nx x (N + 1)`) or `u` (`nu x N`). A
+/// row's slack enters as `-s_j` (`soft`).
+pub(super) struct RowMatrix {
+    /// Every entry on an `x`, then every entry on a `u`, as flat lists of
+    /// (row, storage offset, value), for the passes over all rows at once.
+    flat_x: Flat,
+    flat_u: Flat,
+    /// The rows with a slack, and the slack.
+    pub(super) soft: Vec<(usize, usize)>,
+    ptr: Vec<usize>,
+    mid: Vec<usize>,
+    col: Vec<usize>,
+    pub(super) val: Vec<f64>,
+    sign: Vec<f64>,
+    source: Vec<Source>,
+    /// The rows whose coefficients change with the linearization (path and
+    /// terminal constraints, except those the macro found linear with
+    /// constant coefficients); a bound's or a slack's never change, so after
+    /// the first gather only these are taken (most of S1's rows are bounds).
+    varying_rows: Vec<usize>,
+    gathered_once: bool,
+    /// Storage lengths of `x` and `u`, which the offsets index.
+    x_len: usize,
+    u_len: usize,
+}
+
+/// Entries of the rows as flat lists (see [`RowMatrix`]).
+#[derive(Default)]
+struct Flat {
+    pub(super) row: Vec<usize>,
+    pub(super) off: Vec<usize>,
+    /// Index into `RowMatrix::val`, for the gather.
+    pub(super) entry: Vec<usize>,
+    /// The places of this list whose row is a varying one.
+    pub(super) varying: Vec<usize>,
+    pub(super) val: Vec<f64>,
+}
+
+impl Flat {
+    /// `out[row] += val * z[off]` over the entries.
+    #[inline]
+    fn mul_add(&self, z: &[f64], out: &mut [f64]) {
+        for ((&r, &o), &v) in self.row.iter().zip(&self.off).zip(&self.val) {
+            // SAFETY: `RiccatiIpm::new` checks rows below the row count (the
+            // length of every per-row buffer) and offsets below the storage
+            // length of `x` or `u`, the only slices passed here.
+            unsafe { *out.get_unchecked_mut(r) += v * z.get_unchecked(o) };
+        }
+    }
+
+    /// `g[off] += w[row] * val` over the entries.
+    #[inline]
+    fn tr_mul_add(&self, w: &[f64], g: &mut [f64]) {
+        for ((&r, &o), &v) in self.row.iter().zip(&self.off).zip(&self.val) {
+            // SAFETY: as in `mul_add`.
+            unsafe { *g.get_unchecked_mut(o) += v * w.get_unchecked(r) };
+        }
+    }
+}
+
+impl RowMatrix {
+    /// `cz = C z - s` over every row.
+    pub(super) fn apply(&self, xs: &[f64], us: &[f64], s: &[f64], cz: &mut [f64]) {
+        self.apply_without_slacks(xs, us, cz);
+        self.subtract_slacks(s, cz);
+    }
+
+    /// `cz = C z` over every row, the slacks apart.
+    pub(super) fn apply_without_slacks(&self, xs: &[f64], us: &[f64], cz: &mut [f64]) {
+        assert!(cz.len() == self.sign.len() && xs.len() >= self.x_len && us.len() >= self.u_len);
+        cz.fill(0.0);
+        self.flat_x.mul_add(xs, cz);
+        self.flat_u.mul_add(us, cz);
+    }
+
+    /// `cz -= s` on the soft rows.
+    pub(super) fn subtract_slacks(&self, s: &[f64], cz: &mut [f64]) {
+        for &(r, j) in &self.soft {
+            cz[r] -= s[j];
+        }
+    }
+
+    /// `g += C' w` over every row (the slack parts apart).
+    pub(super) fn apply_tr(&self, w: &[f64], gx: &mut [f64], gu: &mut [f64]) {
+        assert!(w.len() == self.sign.len() && gx.len() >= self.x_len && gu.len() >= self.u_len);
+        self.flat_x.tr_mul_add(w, gx);
+        self.flat_u.tr_mul_add(w, gu);
+    }
+
+    /// `H += alpha C_r' C_r` on a stage's blocks `Q`, `S`, `R` (the block
+    /// below `S` is not kept: the Riccati recursion does not read it).
+    #[inline(always)]
+    pub(super) fn add_outer(&self, r: usize, alpha: f64, h: &mut StageBlocks, (nx, nu): (usize, usize)) {
+        let (a, m, e) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
+        let (cx, vx) = (&self.col[a..m], &self.val[a..m]);
+        let (cu, vu) = (&self.col[m..e], &self.val[m..e]);
+        if nx <= DENSE_ROW && nu <= DENSE_ROW {
+            // The row's parts as dense vectors: each column of a block
+            // gains a multiple of one, a vector operation, where entry by
+            // entry it took a checked scalar update per pair (S1's distance
+            // rows have 6 entries: 36 of them per row, a quarter of the
+            // assembly). The zeros add nothing, so the sums are the same.
+            let (mut gx, mut gu) = ([0.0; DENSE_ROW], [0.0; DENSE_ROW]);
+            let (gx, gu) = (&mut gx[..nx], &mut gu[..nu]);
+            for (&c, &v) in cx.iter().zip(vx) {
+                gx[c] = v;
+            }
+            for (&c, &v) in cu.iter().zip(vu) {
+                gu[c - nx] = v;
+            }
+            for (&c1, &v1) in cx.iter().zip(vx) {
+                axpy(alpha * v1, gx, &mut h.q[c1 * nx..(c1 + 1) * nx]);
+            }
+            for (&c1, &v1) in cu.iter().zip(vu) {
+                let (v1, c1) = (alpha * v1, c1 - nx);
+                axpy(v1, gx, &mut h.s[c1 * nx..(c1 + 1) * nx]);
+                axpy(v1, gu, &mut h.r[c1 * nu..(c1 + 1) * nu]);
+            }
+            return;
+        }
+        for (&c1, &v1) in cx.iter().zip(vx) {
+            let v1 = alpha * v1;
+            let qc = &mut h.q[c1 * nx..(c1 + 1) * nx];
+            for (&c2, &v2) in cx.iter().zip(vx) {
+                qc[c2] += v1 * v2;
+            }
+        }
+        for (&c1, &v1) in cu.iter().zip(vu) {
+            let (v1, c1) = (alpha * v1, c1 - nx);
+            let sc = &mut h.s[c1 * nx..(c1 + 1) * nx];
+            for (&c2, &v2) in cx.iter().zip(vx) {
+                sc[c2] += v1 * v2;
+            }
+            let rc = &mut h.r[c1 * nu..(c1 + 1) * nu];
+            for (&c2, &v2) in cu.iter().zip(vu) {
+                rc[c2 - nx] += v1 * v2;
+            }
+        }
+    }
+
+    /// Takes the coefficients of the linearization.
+    /// Returns whether the coefficients taken are finite (those kept from
+    /// an earlier gather are).
+    pub(super) fn gather(&mut self, lin: &OcpQp, nx: usize) -> bool {
+        let mut finite = true;
+        if !self.gathered_once {
+            self.gathered_once = true;
+            for r in 0..self.sign.len() {
+                finite &= self.gather_row(lin, nx, r);
+            }
+            for flat in [&mut self.flat_x, &mut self.flat_u] {
+                for (v, &e) in flat.val.iter_mut().zip(&flat.entry) {
+                    *v = self.val[e];
+                }
+            }
+            return finite;
+        }
+        for p in 0..self.varying_rows.len() {
+            finite &= self.gather_row(lin, nx, self.varying_rows[p]);
+        }
+        for flat in [&mut self.flat_x, &mut self.flat_u] {
+            for &p in &flat.varying {
+                flat.val[p] = self.val[flat.entry[p]];
+            }
+        }
+        finite
+    }
+
+    /// Takes the coefficients of row `r` from the linearization; whether
+    /// they are finite.
+    fn gather_row(&mut self, lin: &OcpQp, nx: usize, r: usize) -> bool {
+        let sg = self.sign[r];
+        let entries = self.ptr[r]..self.ptr[r + 1];
+        let (cols, vals) = (&self.col[entries.clone()], &mut self.val[entries]);
+        // One match per row, not per entry (a path row has up to nx + nu).
+        match self.source[r] {
+            Source::Unit => vals.fill(sg),
+            Source::Path { k, i } => {
+                for (v, &j) in vals.iter_mut().zip(cols) {
+                    *v = sg * if j < nx { lin.g_x[k][(i, j)] } else { lin.g_u[k][(i, j - nx)] };
+                }
+            }
+            Source::Terminal { i } => {
+                for (v, &j) in vals.iter_mut().zip(cols) {
+                    *v = sg * lin.g_n_x[(i, j)];
+                }
+            }
+            Source::Nothing => vals.fill(0.0),
+        }
+        crate::linalg::all_finite(vals)
+    }
+}
+
+/// A stage's rows as [`RiccatiIpm::factorize`] adds them to its blocks:
+/// a row with one entry (a bound, a bound written as a constraint) as one
+/// term on the diagonal of `Q` or `R`, any other row as an outer product.
+/// Each soft row enters once, with its slack eliminated. Most of S1's rows
+/// have one entry, and an outer product's set-up per row (its entries'
+/// ranges, checked) cost more than its one product.
+#[derive(Clone, Default)]
+pub(super) struct StageTerms {
+    /// Rows without a slack: one-entry rows onto `Q`, onto `R`, the others.
+    pub(super) plain_q: Vec<DiagonalTerm>,
+    pub(super) plain_r: Vec<DiagonalTerm>,
+    pub(super) plain_outer: Vec<usize>,
+    /// The stage's slacks; their rows as above.
+    pub(super) slacks: Vec<usize>,
+    pub(super) slack_q: Vec<DiagonalTerm>,
+    pub(super) slack_r: Vec<DiagonalTerm>,
+    pub(super) slack_outer: Vec<usize>,
+}
+
+/// `block[offset] += w v^2`, with the weight `w` of row or slack `weight`
+/// and `v` the row's entry `entry` (in [`RowMatrix::val`]).
+#[derive(Clone, Copy)]
+pub(super) struct DiagonalTerm {
+    pub(super) weight: usize,
+    pub(super) entry: usize,
+    pub(super) offset: usize,
+}
+
+impl DiagonalTerm {
+    #[inline(always)]
+    pub(super) fn add(&self, weights: &[f64], val: &[f64], block: &mut [f64]) {
+        let v = val[self.entry];
+        // As `RowMatrix::add_outer` rounds it: (w v) v.
+        block[self.offset] += weights[self.weight] * v * v;
+    }
+}
+
+/// A stage's blocks of the modified Hessian, each assembled in the buffer
+/// the recursion then works on: `Q` in `P_k`, `S` in `Y_k'`, `R` in `L_k`
+/// (the terminal stage has no `S`, `R`).
+pub(super) struct StageBlocks<'a> {
+    pub(super) q: &'a mut [f64],
+    pub(super) s: &'a mut [f64],
+    pub(super) r: &'a mut [f64],
+}
+
+/// The catalog's rows laid out for the iterations, built once.
+pub(super) struct RowLayout {
+    pub(super) c: RowMatrix,
+    pub(super) stage_terms: Vec<StageTerms>,
+    pub(super) slack_upper: Vec<Option<usize>>,
+    pub(super) slack_lower: Vec<Option<usize>>,
+    pub(super) slack_row: Vec<usize>,
+    pub(super) slack_ref: Vec<usize>,
+    pub(super) slack_ref_sign: Vec<f64>,
+    pub(super) rows_see_x0: bool,
+}
+
+impl RowLayout {
+    /// The layout of `rows` over `n` stages of `(nx, nu)`, with each row's
+    /// structural nonzeros in `(x_k, u_k)` (`Rows::nonzeros`).
+    pub(super) fn new(rows: &Rows, row_nz: Vec<Vec<usize>>, n: usize, (nx, nu): (usize, usize)) -> Self {
+        let m = rows.len();
+        let ns = rows.slacks.len();
+        let mut row_stage = vec![0; m];
+        let mut slack_stage = vec![0; ns];
+        let mut slack_upper = vec![None; ns];
+        let mut slack_lower = vec![None; ns];
+        let mut slack_row = vec![0; ns];
+        let mut stage_plain_rows = vec![Vec::new(); n + 1];
+        let mut stage_slacks: Vec<Vec<usize>> = vec![Vec::new(); n + 1];
+        let mut source = vec![Source::Nothing; m];
+        for (r, row) in rows.rows.iter().enumerate() {
+            let k = match row.kind {
+                RowKind::Control { k, .. } | RowKind::State { k, .. } => {
+                    source[r] = Source::Unit;
+                    k
+                }
+                RowKind::Path { k, i } => {
+                    source[r] = Source::Path { k, i };
+                    k
+                }
+                RowKind::Terminal { i } => {
+                    source[r] = Source::Terminal { i };
+                    n
+                }
+                RowKind::Slack { .. } => continue,
+            };
+            row_stage[r] = k;
+            match row.slack {
+                Some(j) => {
+                    slack_stage[j] = k;
+                    if row.upper {
+                        slack_upper[j] = Some(r);
+                    } else {
+                        slack_lower[j] = Some(r);
+                    }
+                }
+                None => stage_plain_rows[k].push(r),
+            }
+        }
+        for (r, row) in rows.rows.iter().enumerate() {
+            if let RowKind::Slack { j } = row.kind {
+                row_stage[r] = slack_stage[j];
+                slack_row[j] = r;
+                stage_slacks[slack_stage[j]].push(j);
+            }
+        }
+        // Compressed rows; a slack's defining row is its upper one if it has both.
+        let (mut ptr, mut mid, mut col, mut off) = (vec![0], Vec::with_capacity(m), Vec::new(), Vec::new());
+        for (r, nzs) in row_nz.iter().enumerate() {
+            let k = row_stage[r];
+            let mut sorted = nzs.clone();
+            sorted.sort_unstable();
+            let mut first_u = None;
+            for &j in &sorted {
+                if j >= nx && first_u.is_none() {
+                    first_u = Some(col.len());
+                }
+                col.push(j);
+                off.push(if j < nx { j + k * nx } else { j - nx + k * nu });
+            }
+            mid.push(first_u.unwrap_or(col.len()));
+            ptr.push(col.len());
+        }
+        let slack_ref: Vec<usize> = (0..ns).map(|j| slack_upper[j].or(slack_lower[j]).unwrap_or(slack_row[j])).collect();
+        // Row `r`'s term on the diagonal of Q (true) or R, if it has one entry.
+        let diagonal = |r: usize, weight: usize| -> Option<(bool, DiagonalTerm)> {
+            (ptr[r + 1] - ptr[r] == 1).then(|| {
+                let (entry, c) = (ptr[r], col[ptr[r]]);
+                let on_q = c < nx;
+                let offset = if on_q { c + c * nx } else { (c - nx) * (nu + 1) };
+                (on_q, DiagonalTerm { weight, entry, offset })
+            })
+        };
+        let stage_terms = (0..=n)
+            .map(|k| {
+                let mut t = StageTerms { slacks: stage_slacks[k].clone(), ..StageTerms::default() };
+                for &r in &stage_plain_rows[k] {
+                    match diagonal(r, r) {
+                        Some((true, d)) => t.plain_q.push(d),
+                        Some((false, d)) => t.plain_r.push(d),
+                        None => t.plain_outer.push(r),
+                    }
+                }
+                for &j in &stage_slacks[k] {
+                    match diagonal(slack_ref[j], j) {
+                        Some((true, d)) => t.slack_q.push(d),
+                        Some((false, d)) => t.slack_r.push(d),
+                        None => t.slack_outer.push(j),
+                    }
+                }
+                t
+            })
+            .collect();
+        let slack_ref_sign = (0..ns).map(|j| if slack_upper[j].is_some() { 1.0 } else { -1.0 }).collect();
+        // What the flat lists' products rely on to index without checks.
+        for r in 0..m {
+            assert!(mid[r] >= ptr[r] && mid[r] <= ptr[r + 1]);
+            assert!(off[ptr[r]..mid[r]].iter().all(|&o| o < nx * (n + 1)));
+            assert!(off[mid[r]..ptr[r + 1]].iter().all(|&o| o < nu * n));
+        }
+        let rows_see_x0 = (0..m).any(|r| off[ptr[r]..mid[r]].iter().any(|&o| o < nx));
+        let nnz = col.len();
+        // S1's soft bounds on the states are path constraints, but with
+        // constant coefficients: 360 of its 480 path rows per preparation.
+        let varies = |r: usize| !rows.rows[r].constant_coefficients;
+        let varying_rows: Vec<usize> = (0..m).filter(|&r| varies(r)).collect();
+        let (mut flat_x, mut flat_u) = (Flat::default(), Flat::default());
+        for r in 0..m {
+            for e in ptr[r]..ptr[r + 1] {
+                let flat = if e < mid[r] { &mut flat_x } else { &mut flat_u };
+                if varies(r) {
+                    flat.varying.push(flat.row.len());
+                }
+                flat.row.push(r);
+                flat.off.push(off[e]);
+                flat.entry.push(e);
+                flat.val.push(0.0);
+            }
+        }
+        let soft = rows.rows.iter().enumerate().filter_map(|(r, row)| row.slack.map(|j| (r, j))).collect();
+        let c = RowMatrix {
+            flat_x,
+            flat_u,
+            soft,
+            x_len: nx * (n + 1),
+            u_len: nu * n,
+            ptr,
+            mid,
+            col,
+            val: vec![0.0; nnz],
+            sign: rows.rows.iter().map(|row| if row.upper { 1.0 } else { -1.0 }).collect(),
+            varying_rows,
+            gathered_once: false,
+            source,
+        };
+        RowLayout { c, stage_terms, slack_upper, slack_lower, slack_row, slack_ref, slack_ref_sign, rows_see_x0 }
+    }
+}
