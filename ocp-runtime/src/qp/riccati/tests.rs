@@ -1,1 +1,421 @@
-//! Unit tests of the Riccati IPM (see below).
+//! The Riccati IPM on small random stagewise QPs (bounds, soft rows with
+//! both sides, redundant rows, a free initial state, infeasible rows),
+//! against a dense KKT solve on the active set it finds, which is then
+//! checked to satisfy every optimality condition on its own: so the
+//! reference is the QP's solution whether or not the IPM found the right
+//! active set.
+
+use super::{RiccatiIpm, StageDims};
+use crate::model::SoftPenalty;
+use crate::qp::matrix::MatrixSolver;
+use crate::qp::rows::{Row, RowsByKind, Slack};
+use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows};
+use crate::settings::{ClarabelSettings, RiccatiSettings};
+use nalgebra::{DMatrix, DVector};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+const NX: usize = 3;
+const NU: usize = 2;
+
+struct Dims;
+impl StageDims for Dims {
+    const NX: usize = NX;
+    const NU: usize = NU;
+}
+
+/// The rows of a test QP.
+#[derive(Clone)]
+struct Shape {
+    n: usize,
+    /// Path rows per stage; `soft[i]`: row `i` is soft, with both sides.
+    soft: Vec<bool>,
+    /// Terminal rows (upper sides).
+    ngn: usize,
+    /// The first hard path row appears twice at every stage.
+    duplicate: bool,
+    /// The initial state is a variable, with an upper bound on its first entry.
+    free_x0: bool,
+}
+
+impl Shape {
+    fn ng(&self) -> usize {
+        self.soft.len()
+    }
+}
+
+/// The catalog in the order `Rows::new` lays it out: per stage the control
+/// bounds (both sides), an upper bound on state 0 (stages `1..=N`, and 0
+/// when free), the path rows; the terminal rows at stage `N`; the slack
+/// rows last.
+fn catalog(sh: &Shape) -> Rows {
+    let (mut rows, mut slacks, mut stage_start) = (Vec::new(), Vec::new(), Vec::new());
+    let row = |kind, upper, slack| Row { kind, upper, slack, constant_coefficients: false };
+    for k in 0..=sh.n {
+        stage_start.push(rows.len());
+        if k < sh.n {
+            for i in 0..NU {
+                rows.push(row(RowKind::Control { k, i }, false, None));
+                rows.push(row(RowKind::Control { k, i }, true, None));
+            }
+        }
+        if k > 0 || sh.free_x0 {
+            rows.push(row(RowKind::State { k, i: 0 }, true, None));
+        }
+        if k < sh.n {
+            for (i, &soft) in sh.soft.iter().enumerate() {
+                if soft {
+                    slacks.push(Slack { penalty: SoftPenalty { l1: 2.0, l2: 5.0 } });
+                    let j = Some(slacks.len() - 1);
+                    rows.push(row(RowKind::Path { k, i }, false, j));
+                    rows.push(row(RowKind::Path { k, i }, true, j));
+                } else {
+                    rows.push(row(RowKind::Path { k, i }, true, None));
+                    if sh.duplicate && i == 0 {
+                        rows.push(row(RowKind::Path { k, i }, true, None));
+                    }
+                }
+            }
+        } else {
+            for i in 0..sh.ngn {
+                rows.push(row(RowKind::Terminal { i }, true, None));
+            }
+        }
+    }
+    stage_start.push(rows.len());
+    for j in 0..slacks.len() {
+        rows.push(Row { kind: RowKind::Slack { j }, upper: true, slack: Some(j), constant_coefficients: true });
+    }
+    Rows { rows, slacks, stage_start, by_kind: RowsByKind::default() }
+}
+
+/// Each row's entries in `(x_k, u_k)`: path rows are dense.
+fn nonzeros(rows: &Rows) -> Vec<Vec<usize>> {
+    let row_nz = |r: &Row| match r.kind {
+        RowKind::Control { i, .. } => vec![NX + i],
+        RowKind::State { i, .. } => vec![i],
+        RowKind::Path { .. } => (0..NX + NU).collect(),
+        RowKind::Terminal { .. } => (0..NX).collect(),
+        RowKind::Slack { .. } => vec![],
+    };
+    rows.rows.iter().map(row_nz).collect()
+}
+
+/// The dense form of a stagewise QP in `y = (x_0..x_N, u_0..u_{N-1}, s)`:
+/// `min 1/2 y'Hy + g'y  s.t.  E y = e,  C y <= b`.
+struct Dense {
+    h: DMatrix<f64>,
+    g: DVector<f64>,
+    e_mat: DMatrix<f64>,
+    e: DVector<f64>,
+    c: DMatrix<f64>,
+    b: DVector<f64>,
+}
+
+fn dense(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64]) -> Dense {
+    let n = sh.n;
+    let (uo, so) = ((n + 1) * NX, (n + 1) * NX + n * NU);
+    let ny = so + rows.slacks.len();
+    let (xi, ui) = (|k: usize| k * NX, |k: usize| uo + k * NU);
+    let mut h = DMatrix::zeros(ny, ny);
+    let mut g = DVector::zeros(ny);
+    for k in 0..=n {
+        h.view_mut((xi(k), xi(k)), (NX, NX)).copy_from(&qp.q_xx[k]);
+        g.rows_mut(xi(k), NX).copy_from(&qp.q_x.column(k));
+    }
+    for k in 0..n {
+        h.view_mut((xi(k), ui(k)), (NX, NU)).copy_from(&qp.s_xu[k]);
+        h.view_mut((ui(k), xi(k)), (NU, NX)).copy_from(&qp.s_xu[k].transpose());
+        h.view_mut((ui(k), ui(k)), (NU, NU)).copy_from(&qp.r_uu[k]);
+        g.rows_mut(ui(k), NU).copy_from(&qp.r_u.column(k));
+    }
+    for (j, s) in rows.slacks.iter().enumerate() {
+        h[(so + j, so + j)] = s.penalty.l2;
+        g[so + j] = 0.5 * s.penalty.l1;
+    }
+    let m_eq = n * NX + if sh.free_x0 { 0 } else { NX };
+    let mut e_mat = DMatrix::zeros(m_eq, ny);
+    let mut e = DVector::zeros(m_eq);
+    for k in 0..n {
+        let r = k * NX;
+        e_mat.view_mut((r, xi(k)), (NX, NX)).copy_from(&qp.a[k]);
+        e_mat.view_mut((r, ui(k)), (NX, NU)).copy_from(&qp.b[k]);
+        for i in 0..NX {
+            e_mat[(r + i, xi(k + 1) + i)] = -1.0;
+        }
+        e.rows_mut(r, NX).copy_from(&(-qp.d.column(k)));
+    }
+    if !sh.free_x0 {
+        for i in 0..NX {
+            e_mat[(n * NX + i, i)] = 1.0;
+            e[n * NX + i] = dx0[i];
+        }
+    }
+    let mut c = DMatrix::zeros(rows.len(), ny);
+    for (r, row) in rows.rows.iter().enumerate() {
+        let sign = if row.upper { 1.0 } else { -1.0 };
+        match row.kind {
+            RowKind::Control { k, i } => c[(r, ui(k) + i)] = sign,
+            RowKind::State { k, i } => c[(r, xi(k) + i)] = sign,
+            RowKind::Path { k, i } => {
+                for j in 0..NX {
+                    c[(r, xi(k) + j)] = sign * qp.g_x[k][(i, j)];
+                }
+                for j in 0..NU {
+                    c[(r, ui(k) + j)] = sign * qp.g_u[k][(i, j)];
+                }
+            }
+            RowKind::Terminal { i } => {
+                for j in 0..NX {
+                    c[(r, xi(n) + j)] = sign * qp.g_n_x[(i, j)];
+                }
+            }
+            RowKind::Slack { .. } => {}
+        }
+        if let Some(j) = row.slack {
+            c[(r, so + j)] = -1.0;
+        }
+    }
+    Dense { h, g, e_mat, e, c, b: qp.rhs.clone() }
+}
+
+/// A random convex QP over `rows`, feasible with a margin: its right-hand
+/// sides are those of a trajectory of the dynamics plus 0.05 to 0.5.
+fn random_qp(sh: &Shape, rows: &Rows, rng: &mut StdRng, dx0: &[f64]) -> OcpQp {
+    let n = sh.n;
+    let mut qp = OcpQp::new((NX, NU, sh.ng(), sh.ngn), n, rows);
+    let mut rand = |r: usize, c: usize, scale: f64| DMatrix::from_fn(r, c, |_, _| scale * rng.gen_range(-1.0..1.0));
+    for k in 0..=n {
+        // A positive definite stage Hessian [Q S; S' R], split in blocks.
+        let l = rand(NX + NU, NX + NU, 1.0);
+        let w = &l * l.transpose() + DMatrix::identity(NX + NU, NX + NU) * 0.2;
+        qp.q_xx[k].copy_from(&w.view((0, 0), (NX, NX)));
+        qp.q_x.column_mut(k).copy_from(&rand(NX, 1, 1.0).column(0));
+        if k < n {
+            qp.s_xu[k].copy_from(&w.view((0, NX), (NX, NU)));
+            qp.r_uu[k].copy_from(&w.view((NX, NX), (NU, NU)));
+            qp.r_u.column_mut(k).copy_from(&rand(NU, 1, 1.0).column(0));
+            qp.a[k] = DMatrix::identity(NX, NX) + rand(NX, NX, 0.3);
+            qp.b[k] = rand(NX, NU, 0.5);
+            qp.d.column_mut(k).copy_from(&rand(NX, 1, 0.1).column(0));
+            qp.g_x[k] = rand(sh.ng(), NX, 1.0);
+            qp.g_u[k] = rand(sh.ng(), NU, 1.0);
+        }
+    }
+    qp.g_n_x = rand(sh.ngn, NX, 1.0);
+    // A feasible point: a trajectory under small controls.
+    let mut y = DVector::zeros((n + 1) * NX + n * NU + rows.slacks.len());
+    let free_x0 = rand(NX, 1, 0.2);
+    for i in 0..NX {
+        y[i] = if sh.free_x0 { free_x0[i] } else { dx0[i] };
+    }
+    for k in 0..n {
+        let u = rand(NU, 1, 0.1);
+        y.rows_mut((n + 1) * NX + k * NU, NU).copy_from(&u.column(0));
+        let next = &qp.a[k] * y.rows(k * NX, NX) + &qp.b[k] * u.column(0) + qp.d.column(k);
+        y.rows_mut((k + 1) * NX, NX).copy_from(&next);
+    }
+    qp.rhs.fill(0.0);
+    let cy = &dense(sh, rows, &qp, dx0).c * &y;
+    let mut margin = || rng.gen_range(0.05..0.5);
+    for (r, row) in rows.rows.iter().enumerate() {
+        qp.rhs[r] = if matches!(row.kind, RowKind::Slack { .. }) { 0.0 } else { cy[r] + margin() };
+    }
+    qp
+}
+
+/// The solution of the equality-constrained QP with the rows `active` as
+/// equalities (least squares through an SVD: redundant rows make the KKT
+/// matrix singular, and the primal part stays unique), then the
+/// conditions that make it the inequality QP's solution: every row
+/// satisfied, every active multiplier nonnegative. Returns `y` and the
+/// worst violation of those conditions.
+fn dense_kkt(d: &Dense, active: &[usize]) -> (DVector<f64>, f64) {
+    let (ny, me, ma) = (d.h.nrows(), d.e_mat.nrows(), active.len());
+    let dim = ny + me + ma;
+    let mut k = DMatrix::zeros(dim, dim);
+    let mut rhs = DVector::zeros(dim);
+    k.view_mut((0, 0), (ny, ny)).copy_from(&d.h);
+    k.view_mut((0, ny), (ny, me)).copy_from(&d.e_mat.transpose());
+    k.view_mut((ny, 0), (me, ny)).copy_from(&d.e_mat);
+    rhs.rows_mut(0, ny).copy_from(&(-&d.g));
+    rhs.rows_mut(ny, me).copy_from(&d.e);
+    for (p, &r) in active.iter().enumerate() {
+        let row = d.c.row(r);
+        k.view_mut((ny + me + p, 0), (1, ny)).copy_from(&row);
+        k.view_mut((0, ny + me + p), (ny, 1)).copy_from(&row.transpose());
+        rhs[ny + me + p] = d.b[r];
+    }
+    let sol = k.svd(true, true).solve(&rhs, 1e-12).expect("SVD solve");
+    let y = sol.rows(0, ny).into_owned();
+    let slack = &d.b - &d.c * &y;
+    let mut worst = slack.iter().fold(0.0f64, |w, &s| w.max(-s));
+    for p in 0..ma {
+        worst = worst.max(-sol[ny + me + p]);
+    }
+    (y, worst)
+}
+
+/// The IPM's solution as `y`.
+fn ipm_y(ipm: &RiccatiIpm<Dims>) -> DVector<f64> {
+    let mut y: Vec<f64> = ipm.x.as_slice().to_vec();
+    y.extend_from_slice(ipm.u.as_slice());
+    y.extend_from_slice(&ipm.s);
+    DVector::from_vec(y)
+}
+
+fn new_ipm(sh: &Shape, rows: &Rows, settings: RiccatiSettings) -> RiccatiIpm<Dims> {
+    RiccatiIpm::<Dims>::new(sh.n, rows, nonzeros(rows), settings, sh.free_x0)
+}
+
+/// Solves `qp` with `ipm` from `dx0` and checks it against the dense
+/// reference on the active set it found; returns the largest difference.
+fn check_against_dense(sh: &Shape, rows: &Rows, ipm: &mut RiccatiIpm<Dims>, qp: &OcpQp, dx0: &[f64]) -> f64 {
+    assert!(ipm.prepare(qp));
+    let status = ipm.solve(qp, dx0);
+    assert_eq!(status, QpStatus::Solved, "{} iterations", ipm.iterations);
+    let d = dense(sh, rows, qp, dx0);
+    let active: Vec<usize> = (0..rows.len()).filter(|&r| ipm.lam[r] > ipm.t[r]).collect();
+    let (y_ref, violation) = dense_kkt(&d, &active);
+    assert!(violation < 1e-8, "the dense reference on the IPM's active set is not optimal: {violation:e}");
+    let diff = (ipm_y(ipm) - &y_ref).amax();
+    assert!(diff < 1e-6, "IPM against the dense KKT solve: {diff:e} (active rows {})", active.len());
+    diff
+}
+
+fn shapes() -> Vec<Shape> {
+    vec![
+        Shape { n: 1, soft: vec![], ngn: 0, duplicate: false, free_x0: false },
+        Shape { n: 4, soft: vec![false, true], ngn: 1, duplicate: false, free_x0: false },
+        Shape { n: 6, soft: vec![false, false, true], ngn: 2, duplicate: true, free_x0: false },
+        Shape { n: 5, soft: vec![true, false], ngn: 1, duplicate: false, free_x0: true },
+    ]
+}
+
+#[test]
+fn random_qps_match_a_dense_kkt_solve() {
+    let mut rng = StdRng::seed_from_u64(7);
+    for sh in shapes() {
+        let rows = catalog(&sh);
+        for trial in 0..6 {
+            let dx0: Vec<f64> = (0..NX).map(|_| rng.gen_range(-0.5..0.5)).collect();
+            let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+            // Pull the unconstrained optimum far out, so that rows are active.
+            qp.q_x *= 5.0 * (1 + trial) as f64;
+            qp.r_u *= 5.0 * (1 + trial) as f64;
+            let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10).warm_start(false));
+            let dx0 = if sh.free_x0 { vec![0.0; NX] } else { dx0 };
+            check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+        }
+    }
+}
+
+#[test]
+fn warm_starts_from_the_shifted_multipliers_reach_the_same_solution() {
+    // A sequence of QPs as RTI makes them: each the last one shifted and
+    // perturbed, solved from the last multipliers (speculative start,
+    // active-set corrections, then the ordinary warm start).
+    let mut rng = StdRng::seed_from_u64(11);
+    for sh in shapes().into_iter().filter(|s| !s.free_x0) {
+        let rows = catalog(&sh);
+        let dx0 = vec![0.1; NX];
+        let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+        qp.q_x *= 20.0;
+        let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10));
+        for _ in 0..8 {
+            check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+            ipm.shift_warm_start();
+            for v in qp.q_x.iter_mut().chain(qp.r_u.iter_mut()) {
+                *v += rng.gen_range(-0.5..0.5);
+            }
+            for v in qp.rhs.iter_mut().filter(|v| **v > 0.0) {
+                *v = (*v + rng.gen_range(-0.05..0.05)).max(0.01);
+            }
+        }
+    }
+}
+
+#[test]
+fn every_back_end_solves_the_same_stagewise_qp() {
+    let mut rng = StdRng::seed_from_u64(3);
+    let sh = Shape { n: 5, soft: vec![false, true], ngn: 1, duplicate: false, free_x0: false };
+    let rows = catalog(&sh);
+    let dx0 = vec![0.2, -0.1, 0.3];
+    let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+    qp.q_x *= 10.0;
+    let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10));
+    check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+    let (mut dx, mut du) = (DMatrix::zeros(NX, sh.n + 1), DMatrix::zeros(NU, sh.n));
+    let (mut dx_ref, mut du_ref) = (dx.clone(), du.clone());
+    ipm.step_into(&qp, &dx0, &mut dx_ref, &mut du_ref);
+    for settings in [ClarabelSettings::sparse(), ClarabelSettings::condensed()] {
+        let dims = (NX, NU, sh.ng(), sh.ngn);
+        let mut solver = MatrixSolver::clarabel(dims, sh.n, rows.clone(), &settings).unwrap();
+        assert!(solver.prepare(&qp));
+        assert!(solver.solve(&qp, &dx0).is_usable());
+        solver.step_into(&qp, &dx0, &mut dx, &mut du);
+        let diff = (&dx - &dx_ref).amax().max((&du - &du_ref).amax());
+        assert!(diff < 1e-6, "{:?}: {diff:e}", settings.form);
+    }
+}
+
+#[test]
+fn contradicting_hard_rows_are_reported_infeasible() {
+    let mut rng = StdRng::seed_from_u64(5);
+    let sh = Shape { n: 3, soft: vec![false], ngn: 0, duplicate: false, free_x0: false };
+    let rows = catalog(&sh);
+    let dx0 = vec![0.0; NX];
+    let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+    // u_0,0 <= -1 and u_0,0 >= 1.
+    qp.rhs[0] = -1.0;
+    qp.rhs[1] = -1.0;
+    let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default());
+    assert!(ipm.prepare(&qp));
+    let status = ipm.solve(&qp, &dx0);
+    assert!(!status.is_usable(), "{status:?}");
+    // The next, feasible QP is solved: nothing of the failure stays.
+    let qp = random_qp(&sh, &rows, &mut rng, &dx0);
+    check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+}
+
+#[test]
+fn a_non_finite_coefficient_is_refused_in_the_preparation() {
+    let mut rng = StdRng::seed_from_u64(9);
+    let sh = Shape { n: 3, soft: vec![true], ngn: 0, duplicate: false, free_x0: false };
+    let rows = catalog(&sh);
+    let dx0 = vec![0.0; NX];
+    let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+    let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default());
+    qp.g_u[1][(0, 1)] = f64::NAN;
+    assert!(!ipm.prepare(&qp));
+    qp.g_u[1][(0, 1)] = 0.3;
+    qp.a[2][(1, 1)] = f64::INFINITY;
+    assert!(!ipm.prepare(&qp));
+    qp.a[2][(1, 1)] = 1.0;
+    check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+}
+
+#[test]
+fn the_tangent_step_is_the_first_order_move_of_the_solution() {
+    let mut rng = StdRng::seed_from_u64(13);
+    let sh = Shape { n: 6, soft: vec![false, true], ngn: 1, duplicate: false, free_x0: false };
+    let rows = catalog(&sh);
+    let dx0 = vec![0.1, 0.0, -0.1];
+    let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+    qp.q_x *= 10.0;
+    let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10));
+    check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+    let delta = [1e-4, -2e-4, 1e-4];
+    let (mut dx, mut du) = (DMatrix::zeros(NX, sh.n + 1), DMatrix::zeros(NU, sh.n));
+    assert!(ipm.tangent_ready());
+    ipm.tangent_into(&delta, &mut dx, &mut du);
+    let moved: Vec<f64> = dx0.iter().zip(delta).map(|(a, b)| a + b).collect();
+    let mut again = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10).warm_start(false));
+    check_against_dense(&sh, &rows, &mut again, &qp, &moved);
+    let diff = (&dx - &again.x).amax().max((&du - &again.u).amax());
+    // First order in |delta| = 2e-4: the error is of its square (and the
+    // tolerance), against a move of the size of delta itself.
+    assert!(diff < 1e-6, "tangent against the QP solved at the moved state: {diff:e}");
+    let moved_by = (&again.x - &ipm.x).amax();
+    assert!(moved_by > 1e-5, "the move itself is {moved_by:e}");
+}
