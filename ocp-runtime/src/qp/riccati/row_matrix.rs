@@ -3,7 +3,7 @@
 //! entry lists for the passes over all rows, and per stage the terms the
 //! assembly adds to the modified Hessian.
 
-use crate::linalg::axpy;
+use crate::linalg::{axpy, IndexedEntries};
 use crate::qp::{OcpQp, RowKind, Rows};
 
 /// Where a row's coefficients come from.
@@ -56,34 +56,25 @@ pub(super) struct RowMatrix {
 /// Entries of the rows as flat lists (see [`RowMatrix`]).
 #[derive(Default)]
 struct Flat {
-    pub(super) row: Vec<usize>,
-    pub(super) off: Vec<usize>,
-    /// Index into `RowMatrix::val`, for the gather.
-    pub(super) entry: Vec<usize>,
+    /// `(row, storage offset, value)` of each entry.
+    entries: IndexedEntries,
+    /// Index into `RowMatrix::val` of each entry, for the gather.
+    entry: Vec<usize>,
     /// The places of this list whose row is a varying one.
-    pub(super) varying: Vec<usize>,
-    pub(super) val: Vec<f64>,
+    varying: Vec<usize>,
 }
 
 impl Flat {
     /// `out[row] += val * z[off]` over the entries.
     #[inline]
     fn mul_add(&self, z: &[f64], out: &mut [f64]) {
-        for ((&r, &o), &v) in self.row.iter().zip(&self.off).zip(&self.val) {
-            // SAFETY: `RiccatiIpm::new` checks rows below the row count (the
-            // length of every per-row buffer) and offsets below the storage
-            // length of `x` or `u`, the only slices passed here.
-            unsafe { *out.get_unchecked_mut(r) += v * z.get_unchecked(o) };
-        }
+        self.entries.mul_add(z, out);
     }
 
     /// `g[off] += w[row] * val` over the entries.
     #[inline]
     fn tr_mul_add(&self, w: &[f64], g: &mut [f64]) {
-        for ((&r, &o), &v) in self.row.iter().zip(&self.off).zip(&self.val) {
-            // SAFETY: as in `mul_add`.
-            unsafe { *g.get_unchecked_mut(o) += v * w.get_unchecked(r) };
-        }
+        self.entries.tr_mul_add(w, g);
     }
 }
 
@@ -178,7 +169,7 @@ impl RowMatrix {
                 finite &= self.gather_row(lin, nx, r);
             }
             for flat in [&mut self.flat_x, &mut self.flat_u] {
-                for (v, &e) in flat.val.iter_mut().zip(&flat.entry) {
+                for (v, &e) in flat.entries.values_mut().iter_mut().zip(&flat.entry) {
                     *v = self.val[e];
                 }
             }
@@ -188,8 +179,9 @@ impl RowMatrix {
             finite &= self.gather_row(lin, nx, self.varying_rows[p]);
         }
         for flat in [&mut self.flat_x, &mut self.flat_u] {
+            let vals = flat.entries.values_mut();
             for &p in &flat.varying {
-                flat.val[p] = self.val[flat.entry[p]];
+                vals[p] = self.val[flat.entry[p]];
             }
         }
         finite
@@ -376,11 +368,8 @@ impl RowLayout {
             })
             .collect();
         let slack_ref_sign = (0..ns).map(|j| if slack_upper[j].is_some() { 1.0 } else { -1.0 }).collect();
-        // What the flat lists' products rely on to index without checks.
         for r in 0..m {
             assert!(mid[r] >= ptr[r] && mid[r] <= ptr[r + 1]);
-            assert!(off[ptr[r]..mid[r]].iter().all(|&o| o < nx * (n + 1)));
-            assert!(off[mid[r]..ptr[r + 1]].iter().all(|&o| o < nu * n));
         }
         let rows_see_x0 = (0..m).any(|r| off[ptr[r]..mid[r]].iter().any(|&o| o < nx));
         let nnz = col.len();
@@ -393,12 +382,10 @@ impl RowLayout {
             for e in ptr[r]..ptr[r + 1] {
                 let flat = if e < mid[r] { &mut flat_x } else { &mut flat_u };
                 if varies(r) {
-                    flat.varying.push(flat.row.len());
+                    flat.varying.push(flat.entries.len());
                 }
-                flat.row.push(r);
-                flat.off.push(off[e]);
+                flat.entries.push(r, off[e]);
                 flat.entry.push(e);
-                flat.val.push(0.0);
             }
         }
         let soft = rows.rows.iter().enumerate().filter_map(|(r, row)| row.slack.map(|j| (r, j))).collect();

@@ -1,0 +1,244 @@
+//! Kernels on column-major slices whose sizes are the stage sizes: called
+//! from code generic over a model's `NX`, `NU`, they unroll for them.
+
+use super::vector::{axpy, dot};
+
+/// [`cholesky_in_place`] on a column-major `n x n` slice. Like every
+/// `*_sized` kernel it takes its sizes as arguments and is always inlined:
+/// where they are constants (a solver compiled for one model's stage
+/// sizes), the loops unroll for them.
+#[inline(always)]
+pub fn cholesky_sized(a: &mut [f64], n: usize) -> bool {
+    cholesky_keeping(a, n, |_, _| {})
+}
+
+/// [`cholesky_sized`], also writing the reciprocals of the factor's
+/// diagonal into `inv_diag` for the triangular solves (the factorization
+/// makes them anyway: one division per column).
+#[inline(always)]
+pub fn cholesky_inv_sized(a: &mut [f64], n: usize, inv_diag: &mut [f64]) -> bool {
+    let inv_diag = &mut inv_diag[..n];
+    cholesky_keeping(a, n, |j, v| inv_diag[j] = v)
+}
+
+/// The factorization of [`cholesky_sized`], handing each column's
+/// `1 / L_jj` to `keep`.
+#[inline(always)]
+fn cholesky_keeping(a: &mut [f64], n: usize, mut keep: impl FnMut(usize, f64)) -> bool {
+    assert!(a.len() >= n * n);
+    for j in 0..n {
+        let mut d = a[j + j * n];
+        for k in 0..j {
+            d -= a[j + k * n] * a[j + k * n];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j + j * n] = d;
+        // One division per column, not per entry.
+        let inv_d = 1.0 / d;
+        keep(j, inv_d);
+        for i in j + 1..n {
+            let mut v = a[i + j * n];
+            for k in 0..j {
+                v -= a[i + k * n] * a[j + k * n];
+            }
+            a[i + j * n] = v * inv_d;
+        }
+    }
+    true
+}
+
+/// [`spd_inverse_in_place`] on column-major `n x n` slices (see
+/// [`cholesky_sized`]): `A^-1 = L^-T L^-1` from the explicit inverse of the
+/// Cholesky factor, with `n` divisions where solving `L L' x = e_j` column
+/// by column took `2 n^2`, and exactly symmetric (the MHE's covariance
+/// pass, two 4 x 4 inverses per stage: -11% instructions, -2 to 3% of an
+/// update's time).
+#[inline(always)]
+pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
+    let (s, work) = (&mut s[..n * n], &mut work[..n * n]);
+    work.copy_from_slice(s);
+    if !cholesky_sized(work, n) {
+        return false;
+    }
+    // M = L^-1 (lower triangle of `s`): its diagonal first (the
+    // reciprocals of L's), then column by column.
+    for i in 0..n {
+        s[i + i * n] = 1.0 / work[i + i * n];
+    }
+    for j in 0..n {
+        for i in j + 1..n {
+            let mut acc = 0.0;
+            for k in j..i {
+                acc += work[i + k * n] * s[k + j * n];
+            }
+            s[i + j * n] = -acc * s[i + i * n];
+        }
+    }
+    // A^-1 = M' M: its lower triangle into `work` (the factor is no longer
+    // needed), then both triangles of `s`.
+    for j in 0..n {
+        for i in j..n {
+            let mut acc = 0.0;
+            for k in i..n {
+                acc += s[k + i * n] * s[k + j * n];
+            }
+            work[i + j * n] = acc;
+        }
+    }
+    for j in 0..n {
+        for i in j..n {
+            let v = work[i + j * n];
+            s[i + j * n] = v;
+            s[j + i * n] = v;
+        }
+    }
+    true
+}
+
+/// `dst = src'` for a column-major `src` (`rows x cols`); `dst` is `cols x rows`.
+#[inline(always)]
+pub fn transpose_sized(src: &[f64], (rows, cols): (usize, usize), dst: &mut [f64]) {
+    assert!(src.len() >= rows * cols && dst.len() >= rows * cols);
+    for j in 0..cols {
+        for i in 0..rows {
+            dst[j + i * cols] = src[i + j * rows];
+        }
+    }
+}
+
+/// Averages `s` (column-major `n x n`) with its transpose (see
+/// [`cholesky_sized`]).
+#[inline(always)]
+pub fn symmetrize(s: &mut [f64], n: usize) {
+    for i in 0..n {
+        for j in 0..i {
+            let v = 0.5 * (s[i + j * n] + s[j + i * n]);
+            s[i + j * n] = v;
+            s[j + i * n] = v;
+        }
+    }
+}
+
+/// `c = a b + beta c` for column-major slices: `a` is `m x k`, `b` is
+/// `k x n` (`b_t`: `n x k`, and `c = a b' + beta c`); zero entries of `b`
+/// are skipped, as in [`gemm`] (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn gemm_sized(a: &[f64], (m, k): (usize, usize), b: &[f64], n: usize, b_t: bool, beta: f64, c: &mut [f64]) {
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+    for j in 0..n {
+        let cj = &mut c[j * m..(j + 1) * m];
+        if beta == 0.0 {
+            cj.fill(0.0);
+        } else if beta != 1.0 {
+            cj.iter_mut().for_each(|v| *v *= beta);
+        }
+        for l in 0..k {
+            let blj = if b_t { b[j + l * n] } else { b[l + j * k] };
+            if blj != 0.0 {
+                axpy(blj, &a[l * m..(l + 1) * m], cj);
+            }
+        }
+    }
+}
+
+/// Columns up to this long are held in registers by the `*_sized` kernels
+/// that accumulate a column (longer ones go through memory).
+pub(super) const REGISTER_COLUMN: usize = 16;
+
+/// `P -= Y Y'` for column-major `P` (`n x n`) and `Y` (`n x k`). Each
+/// column of `P` is summed in registers over the `k` columns of `Y`, in the
+/// order of `k` column updates by [`axpy`] (the same rounding), instead of
+/// `n k` loads and stores of it (see [`cholesky_sized`]).
+#[inline(always)]
+pub fn syrk_sub_sized(p: &mut [f64], y: &[f64], n: usize, k: usize) {
+    assert!(p.len() >= n * n && y.len() >= n * k);
+    if n > REGISTER_COLUMN {
+        for yc in y[..n * k].chunks_exact(n) {
+            for (j, pj) in p[..n * n].chunks_exact_mut(n).enumerate() {
+                axpy(-yc[j], yc, pj);
+            }
+        }
+        return;
+    }
+    for j in 0..n {
+        let mut acc = [0.0; REGISTER_COLUMN];
+        acc[..n].copy_from_slice(&p[j * n..(j + 1) * n]);
+        for c in 0..k {
+            let yc = &y[c * n..(c + 1) * n];
+            axpy(-yc[j], yc, &mut acc[..n]);
+        }
+        p[j * n..(j + 1) * n].copy_from_slice(&acc[..n]);
+    }
+}
+
+/// `Y L' = S` for `Y` in place (`S` on entry): `Y` is column-major
+/// `n x k`, `L` the lower triangle of a column-major `k x k` slice and
+/// `inv_diag` the reciprocals of its diagonal (as [`cholesky_inv_sized`]
+/// gives them: no division here, where each was on the recursion's chain).
+/// Column `c` of `Y` is summed in registers from the columns before it, in
+/// the order of [`axpy`] updates (see [`syrk_sub_sized`]).
+#[inline(always)]
+pub fn solve_right_lower_t_sized(y: &mut [f64], l: &[f64], inv_diag: &[f64], n: usize, k: usize) {
+    assert!(y.len() >= n * k && l.len() >= k * k && inv_diag.len() >= k);
+    let mut acc = [0.0; REGISTER_COLUMN];
+    for c in 0..k {
+        let (done, rest) = y.split_at_mut(c * n);
+        let yc = &mut rest[..n];
+        let d = inv_diag[c];
+        if n > REGISTER_COLUMN {
+            for (i, yi) in done.chunks_exact(n).enumerate() {
+                axpy(-l[c + i * k], yi, yc);
+            }
+            yc.iter_mut().for_each(|v| *v *= d);
+            continue;
+        }
+        let acc = &mut acc[..n];
+        acc.copy_from_slice(yc);
+        for (i, yi) in done.chunks_exact(n).enumerate() {
+            axpy(-l[c + i * k], yi, acc);
+        }
+        for (v, a) in yc.iter_mut().zip(acc.iter()) {
+            *v = a * d;
+        }
+    }
+}
+
+/// `y += A x` for a column-major `A` with `rows` rows (`a.len() / rows`
+/// columns) and `y` of length `rows`.
+#[inline(always)]
+pub fn gemv_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    // `rows`, not `y.len()`: a compile-time stage size once inlined, so
+    // the copies to and from the registers below are moves, not calls to
+    // `memcpy` (1% of S2's step).
+    assert_eq!(y.len(), rows);
+    let m = rows;
+    if m > REGISTER_COLUMN {
+        for (col, &xj) in a.chunks_exact(rows).zip(x) {
+            if xj != 0.0 {
+                axpy(xj, col, y);
+            }
+        }
+        return;
+    }
+    // `y` summed in registers, in the same order (see `syrk_sub_sized`).
+    let mut acc = [0.0; REGISTER_COLUMN];
+    let acc = &mut acc[..m];
+    acc.copy_from_slice(&y[..m]);
+    for (col, &xj) in a.chunks_exact(rows).zip(x) {
+        if xj != 0.0 {
+            axpy(xj, col, acc);
+        }
+    }
+    y[..m].copy_from_slice(acc);
+}
+
+/// `y += A' x` for a column-major `A` with `rows` rows.
+#[inline]
+pub fn gemv_t_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    for (col, yj) in a.chunks_exact(rows).zip(y.iter_mut()) {
+        *yj += dot(col, x);
+    }
+}

@@ -1,0 +1,282 @@
+//! The kernels that index without bounds checks, each behind an assert or
+//! a type's invariant that makes it sound: the triangular solves of the
+//! Riccati recursion, the sparse matrix of the dynamics Jacobians, and the
+//! entry lists of the rows' coefficients. No other file has `unsafe`.
+
+use super::sized::REGISTER_COLUMN;
+use super::vector::{all_finite, axpy};
+#[cfg(test)]
+use nalgebra::DMatrix;
+
+/// Solves `L x = b` in place (forward substitution), `L` the lower
+/// triangle of a column-major `n x n` slice from [`cholesky_sized`] and
+/// `inv_diag` the reciprocals of its diagonal ([`cholesky_inv_sized`]): they
+/// multiply where a division would sit in the substitution's dependency
+/// chain (14 cycles where a multiply takes 4; S1's vector pass solves 18
+/// per stage).
+#[inline(always)]
+pub fn solve_lower_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) {
+    assert!(ls.len() >= n * n && x.len() >= n && inv_diag.len() >= n);
+    for j in 0..n {
+        let xj = x[j] * inv_diag[j];
+        x[j] = xj;
+        if xj != 0.0 {
+            // Column j below the diagonal: contiguous. Unchecked, as in
+            // `solve_lower_t_sized`.
+            for i in j + 1..n {
+                // SAFETY: j < i < n, and both lengths are asserted above.
+                unsafe { *x.get_unchecked_mut(i) -= ls.get_unchecked(i + j * n) * xj };
+            }
+        }
+    }
+}
+
+/// Solves `L' x = b` in place (back substitution), `L` and `inv_diag` as
+/// in [`solve_lower_sized`].
+#[inline(always)]
+pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) {
+    assert!(ls.len() >= n * n && x.len() >= n && inv_diag.len() >= n);
+    for i in (0..n).rev() {
+        // Column i below the diagonal against the solved tail of x, in a
+        // plain unchecked loop (with `dot` on subslices the MHE's 4 x 4
+        // solves cost 350 instructions each), from the far end, so that the
+        // entry solved last (`x[i + 1]`) comes in last: the chain from one
+        // entry to the next is then one multiply-add, not the whole sum.
+        let mut acc = 0.0;
+        for k in (i + 1..n).rev() {
+            // SAFETY: i < k < n, and both lengths are asserted above.
+            acc += unsafe { ls.get_unchecked(k + i * n) * x.get_unchecked(k) };
+        }
+        x[i] = (x[i] - acc) * inv_diag[i];
+    }
+}
+
+/// A matrix by its nonzero entries (column by column), rebuilt from a dense
+/// one without allocating (the buffers hold every entry). The Riccati
+/// recursion multiplies by the dynamics Jacobians `A_k`, `B_k` through it:
+/// in S1 they are 80-90% structural zeros. Each product is one flat loop
+/// over the entries: with one to three entries per column, a loop per
+/// column would cost more in its set-up than in its arithmetic.
+#[derive(Clone, Debug)]
+pub struct SparseCols {
+    nrows: usize,
+    ncols: usize,
+    /// Entries `..nnz` of these hold the nonzeros.
+    row: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+    nnz: usize,
+}
+
+impl SparseCols {
+    /// Buffers for an `nrows x ncols` matrix.
+    pub fn new(nrows: usize, ncols: usize) -> Self {
+        let cap = nrows * ncols;
+        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0 }
+    }
+
+    /// Takes the nonzeros of `m` (same shape). Returns whether they are
+    /// all finite (see [`SparseCols::gather_sized`]).
+    #[cfg(test)]
+    pub fn gather(&mut self, m: &DMatrix<f64>) -> bool {
+        self.gather_sized(m.as_slice(), m.shape())
+    }
+
+    /// [`SparseCols::gather`] from a column-major slice of `shape` (see
+    /// [`cholesky_sized`]). Returns whether every entry of `m` is finite:
+    /// a NaN or an infinity is not zero, so it is among the gathered
+    /// values, which are checked right after they are copied (a check of
+    /// the dense matrix would read all of it once more).
+    #[inline(always)]
+    pub fn gather_sized(&mut self, m: &[f64], shape: (usize, usize)) -> bool {
+        assert!(shape == (self.nrows, self.ncols) && m.len() == shape.0 * shape.1);
+        let rows = shape.0;
+        // The pattern seldom changes from one linearization to the next:
+        // where `m` has as many nonzeros as the last gather and each of its
+        // places is still nonzero, the pattern is the same and only the
+        // values are copied. The count vectorizes; the compaction below
+        // carries its write position from entry to entry.
+        let nonzeros = m.iter().fold(0usize, |c, &v| c + (v != 0.0) as usize);
+        if nonzeros == self.nnz {
+            let mut same = true;
+            let places = self.row[..self.nnz].iter().zip(&self.col[..self.nnz]);
+            for (v, (&i, &j)) in self.val[..self.nnz].iter_mut().zip(places) {
+                *v = m[i + j * rows];
+                same &= *v != 0.0;
+            }
+            if same {
+                return all_finite(&self.val[..self.nnz]);
+            }
+        }
+        // Branch-free compaction: every entry is written at the next free
+        // place, which moves on only past a nonzero (half the instructions
+        // of a test and three pushes per entry).
+        let mut n = 0;
+        for (j, col) in m.chunks_exact(rows.max(1)).enumerate() {
+            for (i, &v) in col.iter().enumerate() {
+                // SAFETY: `n` is at most the index `i + j * nrows` of this
+                // entry, below the buffers' length `nrows * ncols`.
+                unsafe {
+                    *self.row.get_unchecked_mut(n) = i;
+                    *self.col.get_unchecked_mut(n) = j;
+                    *self.val.get_unchecked_mut(n) = v;
+                }
+                n += (v != 0.0) as usize;
+            }
+        }
+        self.nnz = n;
+        all_finite(&self.val[..n])
+    }
+
+    #[inline]
+    fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        let n = self.nnz;
+        self.row[..n].iter().zip(&self.col[..n]).zip(&self.val[..n]).map(|((&i, &j), &v)| (i, j, v))
+    }
+
+    /// The dense matrix into a column-major slice of `shape` (see
+    /// [`cholesky_sized`]): zeros, then the nonzeros.
+    #[inline(always)]
+    pub fn scatter_sized(&self, out: &mut [f64], shape: (usize, usize)) {
+        assert!(shape == (self.nrows, self.ncols) && out.len() == shape.0 * shape.1);
+        out.fill(0.0);
+        for (i, j, v) in self.entries() {
+            out[i + j * shape.0] = v;
+        }
+    }
+
+    /// `out = D S` for a dense column-major `D` with `rows` rows and
+    /// `self.nrows` columns; `out` has `rows` rows and `self.ncols` columns.
+    #[inline(always)]
+    pub fn left_mul_into(&self, d: &[f64], rows: usize, out: &mut [f64]) {
+        // Without filling `out` first (a `memset` call per product): a
+        // column with entries is summed from zero, one without is zeroed.
+        self.left_mul_columns(d, rows, out, true);
+    }
+
+    /// `out += D S`, as [`SparseCols::left_mul_into`].
+    #[inline(always)]
+    pub fn left_mul_add(&self, d: &[f64], rows: usize, out: &mut [f64]) {
+        self.left_mul_columns(d, rows, out, false);
+    }
+
+    /// `out = D S` (`into`) or `out += D S`. The entries come column by
+    /// column (`gather`): each column of `out` is summed in registers, in
+    /// the same order, and stored once.
+    #[inline(always)]
+    fn left_mul_columns(&self, d: &[f64], rows: usize, out: &mut [f64], into: bool) {
+        assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
+        if rows > REGISTER_COLUMN {
+            if into {
+                out[..rows * self.ncols].fill(0.0);
+            }
+            for (l, j, v) in self.entries() {
+                axpy(v, &d[l * rows..(l + 1) * rows], &mut out[j * rows..(j + 1) * rows]);
+            }
+            return;
+        }
+        let mut acc = [0.0; REGISTER_COLUMN];
+        let acc = &mut acc[..rows];
+        // Columns before `done` are stored (or, `into`, zeroed).
+        let (mut col, mut done) = (None, 0);
+        for (l, j, v) in self.entries() {
+            if col != Some(j) {
+                if let Some(c) = col {
+                    out[c * rows..(c + 1) * rows].copy_from_slice(acc);
+                }
+                if into {
+                    out[done * rows..j * rows].fill(0.0);
+                    acc.fill(0.0);
+                } else {
+                    acc.copy_from_slice(&out[j * rows..(j + 1) * rows]);
+                }
+                (col, done) = (Some(j), j + 1);
+            }
+            axpy(v, &d[l * rows..(l + 1) * rows], acc);
+        }
+        if let Some(c) = col {
+            out[c * rows..(c + 1) * rows].copy_from_slice(acc);
+        }
+        if into {
+            out[done * rows..self.ncols * rows].fill(0.0);
+        }
+    }
+
+    /// `y += S x`.
+    #[inline]
+    pub fn mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
+        assert!(x.len() >= self.ncols && y.len() >= self.nrows);
+        for (l, j, v) in self.entries() {
+            // SAFETY: `gather` stores rows `l` below `nrows` and columns
+            // `j` below `ncols`; the lengths are asserted above.
+            unsafe { *y.get_unchecked_mut(l) += v * x.get_unchecked(j) };
+        }
+    }
+
+    /// `y += S' x`.
+    #[inline]
+    pub fn tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
+        assert!(x.len() >= self.nrows && y.len() >= self.ncols);
+        for (l, i, v) in self.entries() {
+            // SAFETY: as in `mul_vec_add`.
+            unsafe { *y.get_unchecked_mut(i) += v * x.get_unchecked(l) };
+        }
+    }
+}
+
+/// Entries `(row, offset, value)` for products over many rows at once
+/// (the rows' coefficients in the Riccati IPM): `out[row] += value *
+/// z[offset]`. The largest row and offset are kept as entries are pushed,
+/// so a product checks the two lengths once instead of each entry.
+#[derive(Clone, Debug, Default)]
+pub struct IndexedEntries {
+    row: Vec<usize>,
+    off: Vec<usize>,
+    val: Vec<f64>,
+    /// One past the largest row and offset (0 when empty).
+    row_end: usize,
+    off_end: usize,
+}
+
+impl IndexedEntries {
+    /// Appends an entry of value 0.
+    pub fn push(&mut self, row: usize, off: usize) {
+        self.row.push(row);
+        self.off.push(off);
+        self.val.push(0.0);
+        self.row_end = self.row_end.max(row + 1);
+        self.off_end = self.off_end.max(off + 1);
+    }
+
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.val.len()
+    }
+
+    /// The values, in the order pushed.
+    pub fn values_mut(&mut self) -> &mut [f64] {
+        &mut self.val
+    }
+
+    /// `out[row] += val * z[off]` over the entries.
+    #[inline]
+    pub fn mul_add(&self, z: &[f64], out: &mut [f64]) {
+        assert!(out.len() >= self.row_end && z.len() >= self.off_end);
+        for ((&r, &o), &v) in self.row.iter().zip(&self.off).zip(&self.val) {
+            // SAFETY: every row is below `row_end` and every offset below
+            // `off_end` (kept by `push`, the only writer of either), and
+            // the lengths are asserted above.
+            unsafe { *out.get_unchecked_mut(r) += v * z.get_unchecked(o) };
+        }
+    }
+
+    /// `g[off] += w[row] * val` over the entries.
+    #[inline]
+    pub fn tr_mul_add(&self, w: &[f64], g: &mut [f64]) {
+        assert!(w.len() >= self.row_end && g.len() >= self.off_end);
+        for ((&r, &o), &v) in self.row.iter().zip(&self.off).zip(&self.val) {
+            // SAFETY: as in `mul_add`.
+            unsafe { *g.get_unchecked_mut(o) += v * w.get_unchecked(r) };
+        }
+    }
+}
