@@ -3,6 +3,7 @@
 
 use crate::linalg::{col, col_mut, gemm, gemm_tn};
 use crate::model::{wrap_angle, ModelError, OcpModel};
+use super::data::ProblemData;
 use crate::qp::{OcpQp, Rows};
 use nalgebra::{DMatrix, DVector};
 
@@ -51,21 +52,6 @@ pub struct ArrivalCost<'a> {
     pub weight: &'a DMatrix<f64>,
 }
 
-/// What a linearization reads.
-pub struct Point<'a> {
-    pub x: &'a DMatrix<f64>,
-    pub u: &'a DMatrix<f64>,
-    pub p: &'a DMatrix<f64>,
-    pub yref: &'a DMatrix<f64>,
-    pub yref_n: &'a DVector<f64>,
-    pub w: &'a [DMatrix<f64>],
-    pub w_n: &'a DMatrix<f64>,
-    /// Whether each `w[k]`, and `w_n`, is diagonal.
-    pub w_diagonal: &'a [bool],
-    pub w_n_diagonal: bool,
-    pub arrival: Option<ArrivalCost<'a>>,
-}
-
 impl Linearization {
     /// Buffers for `n` stages of `M`.
     pub fn new<M: OcpModel>(n: usize, rows: &Rows) -> Self {
@@ -93,15 +79,16 @@ impl Linearization {
         }
     }
 
-    /// Linearizes around `pt`, adding `lm I` to every Hessian block.
+    /// Linearizes around the guess of `d`, adding `lm I` to every Hessian block.
     /// Allocation-free.
-    pub fn compute<M: OcpModel>(&mut self, pt: &Point, lm: f64) -> Result<(), ModelError> {
+    pub fn compute<M: OcpModel>(&mut self, d: &ProblemData, lm: f64) -> Result<(), ModelError> {
+        let (x, u, p, yref, w_n) = (&d.x, &d.u, &d.p, &d.yref, &d.w_n);
         let n = self.qp.a.len();
         let mut cost = 0.0;
         for k in 0..n {
-            let (xk, uk, pk) = (col(pt.x, k), col(pt.u, k), col(pt.p, k));
+            let (xk, uk, pk) = (col(x, k), col(u, k), col(p, k));
             M::dynamics_jac(xk, uk, pk, self.f.as_mut_slice(), self.qp.a[k].as_mut_slice(), self.qp.b[k].as_mut_slice())?;
-            let next = col(pt.x, k + 1);
+            let next = col(x, k + 1);
             for (i, di) in col_mut(&mut self.qp.d, k).iter_mut().enumerate() {
                 *di = self.f[i] - next[i];
             }
@@ -114,15 +101,15 @@ impl Linearization {
                 self.jac_x[k].as_mut_slice(),
                 self.jac_u[k].as_mut_slice(),
             )?;
-            residual_minus_reference(self.res.as_mut_slice(), col(pt.yref, k), M::STAGE_RESIDUAL_ANGLES);
-            let w = &pt.w[k];
-            if pt.w_diagonal[k] {
+            residual_minus_reference(self.res.as_mut_slice(), col(yref, k), M::STAGE_RESIDUAL_ANGLES);
+            let w = &d.w[k];
+            if d.w_diagonal[k] {
                 diagonal_mul(w, &self.res, &mut self.w_res);
             } else {
                 self.w_res.gemv(1.0, w, &self.res, 0.0);
             }
             cost += self.res.dot(&self.w_res);
-            if pt.w_diagonal[k] {
+            if d.w_diagonal[k] {
                 let blocks = (&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
                 gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, &self.stage_pattern);
                 // The gradients `J' W r` over the Jacobians' structural nonzeros.
@@ -157,21 +144,21 @@ impl Linearization {
                 )?;
             }
         }
-        let (xn, pn) = (col(pt.x, n), col(pt.p, n));
+        let (xn, pn) = (col(x, n), col(p, n));
         M::terminal_residual_jac(xn, pn, self.res_n.as_mut_slice(), self.jac_x_n.as_mut_slice())?;
-        residual_minus_reference(self.res_n.as_mut_slice(), pt.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
-        if pt.w_n_diagonal {
-            diagonal_mul(pt.w_n, &self.res_n, &mut self.w_res_n);
+        residual_minus_reference(self.res_n.as_mut_slice(), d.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
+        if d.w_n_diagonal {
+            diagonal_mul(w_n, &self.res_n, &mut self.w_res_n);
         } else {
-            self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
+            self.w_res_n.gemv(1.0, w_n, &self.res_n, 0.0);
         }
         cost += self.res_n.dot(&self.w_res_n);
-        if pt.w_n_diagonal {
+        if d.w_n_diagonal {
             let blocks = (&mut self.qp.q_xx[n], &mut self.no_s, &mut self.no_uu);
-            gauss_newton_diagonal(pt.w_n, &self.jac_x_n, &self.no_u, blocks, &self.terminal_pattern);
+            gauss_newton_diagonal(w_n, &self.jac_x_n, &self.no_u, blocks, &self.terminal_pattern);
             sparse_tr_mul(&self.jac_x_n, &self.terminal_pattern.x, &self.w_res_n, col_mut(&mut self.qp.q_x, n));
         } else {
-            gemm(1.0, pt.w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
+            gemm(1.0, w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
             gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.qp.q_xx[n]);
             self.qp.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
         }
@@ -181,10 +168,10 @@ impl Linearization {
         if M::NGN > 0 {
             M::terminal_constraints_jac(xn, pn, self.qp.g_n.as_mut_slice(), self.qp.g_n_x.as_mut_slice())?;
         }
-        if let Some(arr) = &pt.arrival {
+        if let Some(arr) = d.arrival() {
             // ||x_0 - x_hat||^2_A: Hessian A, gradient A (x_0 - x_hat) (QP units: half the cost).
             for i in 0..self.f.len() {
-                self.f[i] = pt.x[(i, 0)] - arr.x_hat[i];
+                self.f[i] = x[(i, 0)] - arr.x_hat[i];
             }
             self.qp.q_xx[0] += arr.weight;
             self.qp.q_x.column_mut(0).gemv(1.0, arr.weight, &self.f, 1.0);
@@ -198,24 +185,26 @@ impl Linearization {
         Ok(())
     }
 
-    /// The cost `sum ||r_k - yref_k||^2_W + ||r_N - yref_N||^2_WN` at `pt`,
+    /// The cost `sum ||r_k - yref_k||^2_W + ||r_N - yref_N||^2_WN` at `(x, u)`,
     /// without derivatives. Allocation-free.
-    pub fn cost_at<M: OcpModel>(&mut self, pt: &Point) -> Result<f64, ModelError> {
+    /// The trajectories `(x, u)` may be other than the guess (a line search's trial).
+    pub fn cost_at<M: OcpModel>(&mut self, x: &DMatrix<f64>, u: &DMatrix<f64>, d: &ProblemData) -> Result<f64, ModelError> {
+        let (p, yref, w_n) = (&d.p, &d.yref, &d.w_n);
         let n = self.qp.a.len();
         let mut cost = 0.0;
         for k in 0..n {
-            M::stage_residual(col(pt.x, k), col(pt.u, k), col(pt.p, k), self.res.as_mut_slice())?;
-            residual_minus_reference(self.res.as_mut_slice(), col(pt.yref, k), M::STAGE_RESIDUAL_ANGLES);
-            self.w_res.gemv(1.0, &pt.w[k], &self.res, 0.0);
+            M::stage_residual(col(x, k), col(u, k), col(p, k), self.res.as_mut_slice())?;
+            residual_minus_reference(self.res.as_mut_slice(), col(yref, k), M::STAGE_RESIDUAL_ANGLES);
+            self.w_res.gemv(1.0, &d.w[k], &self.res, 0.0);
             cost += self.res.dot(&self.w_res);
         }
-        M::terminal_residual(col(pt.x, n), col(pt.p, n), self.res_n.as_mut_slice())?;
-        residual_minus_reference(self.res_n.as_mut_slice(), pt.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
-        self.w_res_n.gemv(1.0, pt.w_n, &self.res_n, 0.0);
+        M::terminal_residual(col(x, n), col(p, n), self.res_n.as_mut_slice())?;
+        residual_minus_reference(self.res_n.as_mut_slice(), d.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
+        self.w_res_n.gemv(1.0, w_n, &self.res_n, 0.0);
         cost += self.res_n.dot(&self.w_res_n);
-        if let Some(arr) = &pt.arrival {
+        if let Some(arr) = d.arrival() {
             for i in 0..self.f.len() {
-                self.f[i] = pt.x[(i, 0)] - arr.x_hat[i];
+                self.f[i] = x[(i, 0)] - arr.x_hat[i];
             }
             let mut acc = 0.0;
             for j in 0..self.f.len() {

@@ -2,67 +2,28 @@
 //! condensed or sparse QP, a preparation/feedback split, and no heap
 //! allocation after [`RtiSolver::new`].
 
+mod data;
 pub(crate) mod linearize;
+mod report;
 mod row_rhs;
+mod solve;
 
 pub(crate) use linearize::{is_diagonal, Linearization};
+pub use report::{SolveReport, StepReport};
 
 use crate::error::{check_finite, check_len, SolverError};
-use crate::linalg::{col, col_mut, copy_matrix};
+use crate::linalg::{col, col_mut};
 use crate::model::OcpModel;
 use crate::qp::matrix::MatrixSolver;
 use crate::qp::riccati::RiccatiIpm;
 use crate::qp::{OcpQpSolver, QpStatus, Rows};
 use crate::settings::{QpSettings, SolverSettings};
 use crate::timing::Timings;
-use linearize::{ArrivalCost, Point};
+use data::ProblemData;
 use nalgebra::{DMatrix, DVector};
-use row_rhs::{row_rhs_into, Around};
+use row_rhs::row_rhs_into;
 use std::marker::PhantomData;
 use std::time::Instant;
-
-/// What one feedback step did.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepReport {
-    /// The QP's outcome.
-    pub qp_status: QpStatus,
-    /// QP iterations.
-    pub qp_iterations: u32,
-    /// Whether the step was taken. When the QP failed it was not, and
-    /// [`RtiSolver::control`] is the first control of the previous
-    /// (shifted) solution: the fallback.
-    pub step_taken: bool,
-    /// The KKT value `|q' z| + sum |lambda_i b_i|` of the QP (ACADO's measure).
-    pub kkt: f64,
-    /// The largest slack of a soft constraint: positive when a constraint
-    /// had to be softened.
-    pub max_slack: f64,
-}
-
-impl StepReport {
-    /// A step not taken: a usable status whose solution could not be used
-    /// becomes `Failed`.
-    fn not_taken(status: QpStatus, iterations: u32) -> Self {
-        let qp_status = if status.is_usable() { QpStatus::Failed } else { status };
-        StepReport { qp_status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
-    }
-
-    /// Whether a soft constraint is violated in the solution.
-    pub fn softened(&self) -> bool {
-        self.max_slack > 1e-6
-    }
-}
-
-/// What [`RtiSolver::solve`] did.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SolveReport {
-    /// Iterations run.
-    pub iterations: usize,
-    /// Whether the KKT tolerance was reached.
-    pub converged: bool,
-    /// The last step.
-    pub last: StepReport,
-}
 
 /// An RTI Gauss-Newton solver for the model `M`.
 ///
@@ -86,21 +47,9 @@ pub struct SolveReport {
 pub struct RtiSolver<M: OcpModel> {
     n: usize,
     settings: SolverSettings,
-    x: DMatrix<f64>,
-    u: DMatrix<f64>,
-    p: DMatrix<f64>,
-    yref: DMatrix<f64>,
-    yref_n: DVector<f64>,
-    w: Vec<DMatrix<f64>>,
-    w_n: DMatrix<f64>,
-    /// Whether each weight is diagonal, kept by the setters: the
-    /// linearization takes a cheaper path for those.
-    w_diagonal: Vec<bool>,
-    w_n_diagonal: bool,
-    x_lower: DVector<f64>,
-    x_upper: DVector<f64>,
-    u_lower: DVector<f64>,
-    u_upper: DVector<f64>,
+    /// What the user sets: references, weights, bounds, parameters, guess.
+    data: ProblemData,
+    // The workspace of the steps.
     lin: Linearization,
     rows: Rows,
     qp_solver: Box<dyn OcpQpSolver>,
@@ -115,36 +64,9 @@ pub struct RtiSolver<M: OcpModel> {
     last: Option<StepReport>,
     timings: Timings,
     sim: DVector<f64>,
-    arrival_x: DVector<f64>,
-    arrival_w: DMatrix<f64>,
     x_old: DMatrix<f64>,
     u_old: DMatrix<f64>,
     _model: PhantomData<M>,
-}
-
-/// Checks `v` (length `len`, finite) for stage `stage` of at most `max`,
-/// then writes it into column `stage` of `target`.
-fn write_stage(
-    target: &mut DMatrix<f64>,
-    what: &'static str,
-    stage: usize,
-    max: usize,
-    horizon: usize,
-    len: usize,
-    v: &[f64],
-) -> Result<(), SolverError> {
-    if stage > max {
-        return Err(SolverError::StageOutOfRange { stage, horizon });
-    }
-    check_len(what, len, v)?;
-    check_finite(what, stage, v)?;
-    col_mut(target, stage).copy_from_slice(v);
-    Ok(())
-}
-
-/// The arrival cost of a free initial state, or none.
-fn arrival<'a>(free: bool, x_hat: &'a DVector<f64>, weight: &'a DMatrix<f64>) -> Option<ArrivalCost<'a>> {
-    free.then_some(ArrivalCost { x_hat, weight })
 }
 
 impl<M: OcpModel> RtiSolver<M> {
@@ -153,7 +75,7 @@ impl<M: OcpModel> RtiSolver<M> {
     pub fn new(settings: SolverSettings) -> Result<Self, SolverError> {
         settings.validate()?;
         let n = settings.horizon.unwrap_or(M::HORIZON);
-        let (nx, nu, np, ny, nyn) = (M::NX, M::NU, M::NP, M::NY, M::NYN);
+        let (nx, nu) = (M::NX, M::NU);
         let rows = Rows::new::<M>(n, settings.free_initial_state);
         let qp_solver: Box<dyn OcpQpSolver> = match &settings.qp {
             QpSettings::Riccati(r) => {
@@ -165,20 +87,8 @@ impl<M: OcpModel> RtiSolver<M> {
         };
         Ok(RtiSolver {
             n,
+            data: ProblemData::new::<M>(n, settings.free_initial_state),
             settings,
-            x: DMatrix::zeros(nx, n + 1),
-            u: DMatrix::zeros(nu, n),
-            p: DMatrix::zeros(np, n + 1),
-            yref: DMatrix::zeros(ny, n),
-            yref_n: DVector::zeros(nyn),
-            w: (0..n).map(|_| DMatrix::identity(ny, ny)).collect(),
-            w_n: DMatrix::identity(nyn, nyn),
-            w_diagonal: vec![true; n],
-            w_n_diagonal: true,
-            x_lower: DVector::from_column_slice(M::STATE_LOWER),
-            x_upper: DVector::from_column_slice(M::STATE_UPPER),
-            u_lower: DVector::from_column_slice(M::CONTROL_LOWER),
-            u_upper: DVector::from_column_slice(M::CONTROL_UPPER),
             lin: Linearization::new::<M>(n, &rows),
             rows,
             qp_solver,
@@ -191,8 +101,6 @@ impl<M: OcpModel> RtiSolver<M> {
             last: None,
             timings: Timings::default(),
             sim: DVector::zeros(nx),
-            arrival_x: DVector::zeros(nx),
-            arrival_w: DMatrix::zeros(nx, nx),
             x_old: DMatrix::zeros(nx, n + 1),
             u_old: DMatrix::zeros(nu, n),
             _model: PhantomData,
@@ -209,245 +117,10 @@ impl<M: OcpModel> RtiSolver<M> {
         &self.settings
     }
 
-    fn check_stage(&self, stage: usize, max: usize) -> Result<(), SolverError> {
-        if stage > max {
-            Err(SolverError::StageOutOfRange { stage, horizon: self.n })
-        } else {
-            Ok(())
-        }
-    }
-
-    /// Sets the reference `yref_k` of the stage residual (`k < N`).
-    pub fn set_reference(&mut self, stage: usize, yref: &[f64]) -> Result<(), SolverError> {
-        write_stage(&mut self.yref, "reference", stage, self.n.saturating_sub(1), self.n, M::NY, yref)?;
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets the reference of the terminal residual.
-    pub fn set_terminal_reference(&mut self, yref: &[f64]) -> Result<(), SolverError> {
-        check_len("terminal reference", M::NYN, yref)?;
-        check_finite("terminal reference", self.n, yref)?;
-        self.yref_n.copy_from_slice(yref);
-        self.prepared = false;
-        Ok(())
-    }
-
-    fn check_weight(stage: usize, dim: usize, w: &[f64]) -> Result<(), SolverError> {
-        check_len("weight", dim * dim, w)?;
-        check_finite("weight", stage, w)?;
-        for i in 0..dim {
-            for j in 0..i {
-                let (a, b) = (w[i + j * dim], w[j + i * dim]);
-                if (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs())) {
-                    return Err(SolverError::NotSymmetric { stage });
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// Sets the weight `W_k` (`NY x NY`, column-major, symmetric) of one stage.
-    pub fn set_weight(&mut self, stage: usize, w: &[f64]) -> Result<(), SolverError> {
-        self.check_stage(stage, self.n.saturating_sub(1))?;
-        Self::check_weight(stage, M::NY, w)?;
-        self.w[stage].copy_from_slice(w);
-        self.w_diagonal[stage] = is_diagonal(&self.w[stage]);
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets a diagonal weight `W_k` of one stage (`k < N`).
-    pub fn set_weight_diagonal(&mut self, stage: usize, diag: &[f64]) -> Result<(), SolverError> {
-        self.check_stage(stage, self.n.saturating_sub(1))?;
-        check_len("weight diagonal", M::NY, diag)?;
-        check_finite("weight diagonal", stage, diag)?;
-        // On the slice: nalgebra's `fill` goes entry by entry (the MHE sets
-        // every stage's weights on every update).
-        let wk = self.w[stage].as_mut_slice();
-        wk.fill(0.0);
-        for (i, &d) in diag.iter().enumerate() {
-            wk[i * (M::NY + 1)] = d;
-        }
-        self.w_diagonal[stage] = true;
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets the same stage weight for every stage.
-    pub fn set_weights(&mut self, w: &[f64]) -> Result<(), SolverError> {
-        Self::check_weight(0, M::NY, w)?;
-        for wk in &mut self.w {
-            wk.copy_from_slice(w);
-        }
-        let diagonal = is_diagonal(&self.w[0]);
-        self.w_diagonal.fill(diagonal);
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets a diagonal weight for every stage.
-    pub fn set_weights_diagonal(&mut self, diag: &[f64]) -> Result<(), SolverError> {
-        check_len("weight diagonal", M::NY, diag)?;
-        check_finite("weight diagonal", 0, diag)?;
-        for wk in &mut self.w {
-            wk.fill(0.0);
-            for (i, &d) in diag.iter().enumerate() {
-                wk[(i, i)] = d;
-            }
-        }
-        self.w_diagonal.fill(true);
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets the terminal weight `W_N` (`NYN x NYN`, column-major, symmetric).
-    pub fn set_terminal_weight(&mut self, w: &[f64]) -> Result<(), SolverError> {
-        Self::check_weight(self.n, M::NYN, w)?;
-        self.w_n.copy_from_slice(w);
-        self.w_n_diagonal = is_diagonal(&self.w_n);
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets a diagonal terminal weight.
-    pub fn set_terminal_weight_diagonal(&mut self, diag: &[f64]) -> Result<(), SolverError> {
-        check_len("terminal weight diagonal", M::NYN, diag)?;
-        check_finite("terminal weight diagonal", self.n, diag)?;
-        self.w_n.fill(0.0);
-        for (i, &d) in diag.iter().enumerate() {
-            self.w_n[(i, i)] = d;
-        }
-        self.w_n_diagonal = true;
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets the online parameters of stage `k` (`0..=N`).
-    pub fn set_parameters(&mut self, stage: usize, p: &[f64]) -> Result<(), SolverError> {
-        write_stage(&mut self.p, "parameters", stage, self.n, self.n, M::NP, p)?;
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets the same parameters for every stage.
-    pub fn set_parameters_all(&mut self, p: &[f64]) -> Result<(), SolverError> {
-        check_len("parameters", M::NP, p)?;
-        check_finite("parameters", 0, p)?;
-        for k in 0..=self.n {
-            col_mut(&mut self.p, k).copy_from_slice(p);
-        }
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Checks new bounds against the declaration: finite exactly where it
-    /// is finite (the QP's rows are fixed at creation), and not crossing.
-    fn check_bounds(
-        what: &'static str,
-        declared_lower: &[f64],
-        declared_upper: &[f64],
-        lower: &[f64],
-        upper: &[f64],
-    ) -> Result<(), SolverError> {
-        check_len(what, declared_lower.len(), lower)?;
-        check_len(what, declared_upper.len(), upper)?;
-        for i in 0..lower.len() {
-            let (lo, hi) = (lower[i], upper[i]);
-            if lo.is_nan() || hi.is_nan() || lo.is_finite() != declared_lower[i].is_finite() || hi.is_finite() != declared_upper[i].is_finite() {
-                return Err(SolverError::Bound {
-                    what,
-                    index: i,
-                    reason: "a bound is finite exactly where the declaration makes it finite",
-                });
-            }
-            if lo > hi {
-                return Err(SolverError::Bound { what, index: i, reason: "the lower bound exceeds the upper" });
-            }
-        }
-        Ok(())
-    }
-
-    /// Changes the state bounds (stages `1..=N`). Components the declaration
-    /// leaves unbounded stay unbounded (`inf` there).
-    pub fn set_state_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), SolverError> {
-        Self::check_bounds("state bounds", M::STATE_LOWER, M::STATE_UPPER, lower, upper)?;
-        self.x_lower.copy_from_slice(lower);
-        self.x_upper.copy_from_slice(upper);
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Changes the control bounds.
-    pub fn set_control_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), SolverError> {
-        Self::check_bounds("control bounds", M::CONTROL_LOWER, M::CONTROL_UPPER, lower, upper)?;
-        self.u_lower.copy_from_slice(lower);
-        self.u_upper.copy_from_slice(upper);
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets the guess of the state at stage `k` (`0..=N`).
-    pub fn set_state_guess(&mut self, stage: usize, x: &[f64]) -> Result<(), SolverError> {
-        write_stage(&mut self.x, "state guess", stage, self.n, self.n, M::NX, x)?;
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets the guess of the control at stage `k` (`0..N`).
-    pub fn set_control_guess(&mut self, stage: usize, u: &[f64]) -> Result<(), SolverError> {
-        write_stage(&mut self.u, "control guess", stage, self.n.saturating_sub(1), self.n, M::NU, u)?;
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Initializes the guess by simulating the model from `x0` under a
-    /// constant control `u`.
-    pub fn initialize_by_simulation(&mut self, x0: &[f64], u: &[f64]) -> Result<(), SolverError> {
-        check_len("initial state", M::NX, x0)?;
-        check_finite("initial state", 0, x0)?;
-        check_len("control guess", M::NU, u)?;
-        check_finite("control guess", 0, u)?;
-        col_mut(&mut self.x, 0).copy_from_slice(x0);
-        for k in 0..self.n {
-            col_mut(&mut self.u, k).copy_from_slice(u);
-            M::dynamics(col(&self.x, k), u, col(&self.p, k), self.sim.as_mut_slice())?;
-            col_mut(&mut self.x, k + 1).copy_from_slice(self.sim.as_slice());
-        }
-        self.qp_solver.forget_warm_start();
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// Sets the arrival cost `||x_0 - x_hat||^2_A` of a free initial state
-    /// (`A` column-major `NX x NX`, symmetric).
-    pub fn set_arrival_cost(&mut self, x_hat: &[f64], weight: &[f64]) -> Result<(), SolverError> {
-        if !self.settings.free_initial_state {
-            return Err(SolverError::Settings("the arrival cost needs SolverSettings::free_initial_state"));
-        }
-        check_len("arrival state", M::NX, x_hat)?;
-        check_finite("arrival state", 0, x_hat)?;
-        Self::check_weight(0, M::NX, weight)?;
-        self.arrival_x.copy_from_slice(x_hat);
-        self.arrival_w.copy_from_slice(weight);
-        self.prepared = false;
-        Ok(())
-    }
-
-    /// The arrival cost's `(x_hat, A)`.
-    pub fn arrival_cost(&self) -> (&DVector<f64>, &DMatrix<f64>) {
-        (&self.arrival_x, &self.arrival_w)
-    }
-
     /// The linearization of the last preparation (for estimators built on
     /// the solver: covariances, arrival-cost updates).
     pub(crate) fn linearization(&self) -> &Linearization {
         &self.lin
-    }
-
-    /// The parameters of stage `k`.
-    pub fn parameters(&self, stage: usize) -> &[f64] {
-        col(&self.p, stage.min(self.n))
     }
 
     /// The feedback of an estimator: the initial state is free, so no state
@@ -462,38 +135,16 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Preparation: linearize around the current guess and build the QP,
     /// everything that does not need the new initial state.
+    // Not inlined: benches/callgrind_s1.sh counts it by its symbol.
+    #[inline(never)]
     pub fn prepare(&mut self) -> Result<(), SolverError> {
         self.advanced = None;
         let t0 = Instant::now();
-        let pt = Point {
-            x: &self.x,
-            u: &self.u,
-            p: &self.p,
-            yref: &self.yref,
-            yref_n: &self.yref_n,
-            w: &self.w,
-            w_n: &self.w_n,
-            w_diagonal: &self.w_diagonal,
-            w_n_diagonal: self.w_n_diagonal,
-            arrival: arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w),
-        };
-        self.lin.compute::<M>(&pt, self.settings.levenberg_marquardt)?;
+        self.lin.compute::<M>(&self.data, self.settings.levenberg_marquardt)?;
         let t1 = Instant::now();
         self.linearization_ok = self.lin.vectors_are_finite();
         if self.linearization_ok {
-            let at = Around {
-                x: &self.x,
-                u: &self.u,
-                x_lower: &self.x_lower,
-                x_upper: &self.x_upper,
-                u_lower: &self.u_lower,
-                u_upper: &self.u_upper,
-                path_lower: M::PATH_LOWER,
-                path_upper: M::PATH_UPPER,
-                terminal_lower: M::TERMINAL_LOWER,
-                terminal_upper: M::TERMINAL_UPPER,
-            };
-            row_rhs_into(&self.rows, &at, &mut self.lin.qp);
+            row_rhs_into::<M>(&self.rows, &self.data, &mut self.lin.qp);
             // The back end checks the matrices it reads.
             self.linearization_ok = self.qp_solver.prepare(&self.lin.qp);
         }
@@ -521,6 +172,8 @@ impl<M: OcpModel> RtiSolver<M> {
     /// constraint violated by its second-order term until the next step.
     /// Any change of data before the feedback (references, weights, ...)
     /// makes the feedback prepare and solve as usual.
+    // Not inlined: benches/callgrind_s1.sh counts it by its symbol.
+    #[inline(never)]
     pub fn prepare_advanced(&mut self, x0_predicted: &[f64]) -> Result<(), SolverError> {
         if self.settings.free_initial_state {
             return Err(SolverError::Settings("an estimator's initial state is free: there is no state to predict"));
@@ -530,7 +183,7 @@ impl<M: OcpModel> RtiSolver<M> {
         }
         check_len("predicted initial state", M::NX, x0_predicted)?;
         check_finite("predicted initial state", 0, x0_predicted)?;
-        col_mut(&mut self.x, 0).copy_from_slice(x0_predicted);
+        col_mut(&mut self.data.x, 0).copy_from_slice(x0_predicted);
         self.prepare()?;
         let t0 = Instant::now();
         self.dx0.fill(0.0);
@@ -559,6 +212,8 @@ impl<M: OcpModel> RtiSolver<M> {
     /// A non-finite `x0` is refused and changes nothing; a failed QP is
     /// reported in the [`StepReport`] and the guess is kept, so
     /// [`RtiSolver::control`] returns the fallback.
+    // Not inlined: benches/callgrind_s1.sh counts it by its symbol.
+    #[inline(never)]
     pub fn feedback(&mut self, x0: &[f64]) -> Result<StepReport, SolverError> {
         if self.settings.free_initial_state {
             return Err(SolverError::Settings("an estimator's initial state is free: use feedback_estimation"));
@@ -575,7 +230,7 @@ impl<M: OcpModel> RtiSolver<M> {
         }
         let t0 = Instant::now();
         for i in 0..M::NX {
-            self.dx0[i] = if free { 0.0 } else { x0[i] - self.x[(i, 0)] };
+            self.dx0[i] = if free { 0.0 } else { x0[i] - self.data.x[(i, 0)] };
         }
         let report = if let Some(report) = advanced {
             if report.step_taken {
@@ -630,12 +285,12 @@ impl<M: OcpModel> RtiSolver<M> {
     /// its tolerance (S2 case 2 of Chapter 6: 3.8e-9 beyond it after an
     /// active-set correction), a tangent step not at all.
     fn apply_step(&mut self) {
-        self.x += &self.dx;
-        self.u += &self.du;
+        self.data.x += &self.dx;
+        self.data.u += &self.du;
         if !self.settings.free_initial_state {
             // The first state is the measured one, exactly.
             for i in 0..M::NX {
-                self.x[(i, 0)] = self.x[(i, 0)] - self.dx[(i, 0)] + self.dx0[i];
+                self.data.x[(i, 0)] = self.data.x[(i, 0)] - self.dx[(i, 0)] + self.dx0[i];
             }
         }
         self.clip_controls();
@@ -653,8 +308,8 @@ impl<M: OcpModel> RtiSolver<M> {
         if !self.dx.iter().chain(self.du.iter()).all(|v| v.is_finite()) {
             return false;
         }
-        self.x += &self.dx;
-        self.u += &self.du;
+        self.data.x += &self.dx;
+        self.data.u += &self.du;
         self.clip_controls();
         self.prepared = false;
         true
@@ -667,8 +322,8 @@ impl<M: OcpModel> RtiSolver<M> {
     fn clip_controls(&mut self) {
         for k in 0..self.n {
             for i in 0..M::NU {
-                let v = &mut self.u[(i, k)];
-                *v = v.max(self.u_lower[i]).min(self.u_upper[i]);
+                let v = &mut self.data.u[(i, k)];
+                *v = v.max(self.data.u_lower[i]).min(self.data.u_upper[i]);
             }
         }
     }
@@ -678,122 +333,23 @@ impl<M: OcpModel> RtiSolver<M> {
         self.qp_solver.kkt_and_slack(&self.lin.qp)
     }
 
-    /// Iterates preparation and feedback from `x0` until the KKT value is
-    /// below the tolerance or the iteration bound is reached (with the line
-    /// search of [`SolverSettings::line_search`] when it is on).
-    pub fn solve(&mut self, x0: &[f64]) -> Result<SolveReport, SolverError> {
-        check_len("initial state", M::NX, x0)?;
-        check_finite("initial state", 0, x0)?;
-        let mut last = None;
-        for it in 1..=self.settings.max_iterations {
-            self.prepare()?;
-            if self.settings.line_search {
-                copy_matrix(&mut self.x_old, &self.x);
-                copy_matrix(&mut self.u_old, &self.u);
-                col_mut(&mut self.x_old, 0).copy_from_slice(x0);
-            }
-            let r = self.feedback(x0)?;
-            last = Some(r);
-            if !r.step_taken {
-                return Ok(SolveReport { iterations: it, converged: false, last: r });
-            }
-            if self.settings.line_search {
-                self.backtrack()?;
-            }
-            if r.kkt < self.settings.kkt_tolerance {
-                return Ok(SolveReport { iterations: it, converged: true, last: r });
-            }
-        }
-        Ok(SolveReport { iterations: self.settings.max_iterations, converged: false, last: last.expect("at least one iteration") })
-    }
-
-    /// The cost of the trajectory simulated from `x_old`'s first state under
-    /// the controls `u`, written into `x`, plus a penalty on state-bound
-    /// violations.
-    fn simulated_merit(&mut self, use_new: bool) -> Result<f64, SolverError> {
-        let (x, u) = if use_new { (&mut self.x, &self.u) } else { (&mut self.dx, &self.u_old) };
-        x.column_mut(0).copy_from(&self.x_old.column(0));
-        let mut violation = 0.0;
-        for k in 0..self.n {
-            M::dynamics(col(x, k), col(u, k), col(&self.p, k), self.sim.as_mut_slice())?;
-            col_mut(x, k + 1).copy_from_slice(self.sim.as_slice());
-            for i in 0..M::NX {
-                let v = self.sim[i];
-                violation += (self.x_lower[i] - v).max(0.0) + (v - self.x_upper[i]).max(0.0);
-            }
-        }
-        let arrival = arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w);
-        let pt = Point { x, u, p: &self.p, yref: &self.yref, yref_n: &self.yref_n, w: &self.w, w_n: &self.w_n, w_diagonal: &self.w_diagonal, w_n_diagonal: self.w_n_diagonal, arrival };
-        let cost = self.lin.cost_at::<M>(&pt)?;
-        Ok(cost + 1e3 * violation)
-    }
-
-    /// Backtracking on the simulated cost after a full step from
-    /// `(x_old, u_old)` to `(x, u)`; leaves the accepted, simulated
-    /// trajectory in `x`, `u`.
-    fn backtrack(&mut self) -> Result<(), SolverError> {
-        // `dx` serves as scratch for the old trajectory's simulation.
-        let before = self.simulated_merit(false)?;
-        copy_matrix(&mut self.du, &self.u);
-        self.du -= &self.u_old;
-        let mut alpha = 1.0;
-        loop {
-            let merit = self.simulated_merit(true)?;
-            if merit.is_finite() && (merit <= before || alpha < 1.0 / 64.0) {
-                break;
-            }
-            alpha *= 0.5;
-            for ((u, &old), &d) in self.u.iter_mut().zip(self.u_old.iter()).zip(self.du.iter()) {
-                *u = old + alpha * d;
-            }
-        }
-        self.prepared = false;
-        Ok(())
-    }
-
     /// Shifts the trajectories by one stage: `x_k <- x_{k+1}`,
     /// `u_k <- u_{k+1}`, the last control repeated and the last state
     /// simulated from it.
     pub fn shift(&mut self) {
         let (nx, nu, n) = (M::NX, M::NU, self.n);
-        let xs = self.x.as_mut_slice();
+        let xs = self.data.x.as_mut_slice();
         xs.copy_within(nx.., 0);
         if n > 1 {
-            let us = self.u.as_mut_slice();
+            let us = self.data.u.as_mut_slice();
             us.copy_within(nu.., 0);
         }
-        let ok = M::dynamics(col(&self.x, n - 1), col(&self.u, n - 1), col(&self.p, n - 1), self.sim.as_mut_slice());
+        let ok = M::dynamics(col(&self.data.x, n - 1), col(&self.data.u, n - 1), col(&self.data.p, n - 1), self.sim.as_mut_slice());
         if ok.is_ok() && self.sim.iter().all(|v| v.is_finite()) {
-            col_mut(&mut self.x, n).copy_from_slice(self.sim.as_slice());
+            col_mut(&mut self.data.x, n).copy_from_slice(self.sim.as_slice());
         }
         self.qp_solver.shift_warm_start();
         self.prepared = false;
-    }
-
-    /// The first control of the current solution (after a failed step: of
-    /// the previous, shifted solution).
-    pub fn control(&self) -> &[f64] {
-        col(&self.u, 0)
-    }
-
-    /// The predicted state at stage `k` (`0..=N`).
-    pub fn state(&self, stage: usize) -> &[f64] {
-        col(&self.x, stage.min(self.n))
-    }
-
-    /// The control at stage `k` (`0..N`).
-    pub fn control_at(&self, stage: usize) -> &[f64] {
-        col(&self.u, stage.min(self.n - 1))
-    }
-
-    /// All predicted states, `NX x (N + 1)`, one column per stage.
-    pub fn states(&self) -> &DMatrix<f64> {
-        &self.x
-    }
-
-    /// All controls, `NU x N`.
-    pub fn controls(&self) -> &DMatrix<f64> {
-        &self.u
     }
 
     /// The cost at the last linearization point.
@@ -804,19 +360,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// The cost of the current trajectories (after a step: of the new
     /// solution). Allocation-free.
     pub fn objective(&mut self) -> Result<f64, SolverError> {
-        let pt = Point {
-            x: &self.x,
-            u: &self.u,
-            p: &self.p,
-            yref: &self.yref,
-            yref_n: &self.yref_n,
-            w: &self.w,
-            w_n: &self.w_n,
-            w_diagonal: &self.w_diagonal,
-            w_n_diagonal: self.w_n_diagonal,
-            arrival: arrival(self.settings.free_initial_state, &self.arrival_x, &self.arrival_w),
-        };
-        Ok(self.lin.cost_at::<M>(&pt)?)
+        Ok(self.lin.cost_at::<M>(&self.data.x, &self.data.u, &self.data)?)
     }
 
     /// The report of the last feedback.

@@ -1,23 +1,11 @@
 //! The right-hand sides of the QP's rows, from the guess, the bounds and
-//! the constraint values of the linearization.
+//! the constraint values of the linearization (the declared bounds of the
+//! path and terminal constraints).
 
+use super::data::ProblemData;
+use crate::model::OcpModel;
 use crate::qp::rows::RhsEntry;
 use crate::qp::{OcpQp, Rows};
-use nalgebra::{DMatrix, DVector};
-
-/// The guess and bounds the QP is built around.
-pub struct Around<'a> {
-    pub x: &'a DMatrix<f64>,
-    pub u: &'a DMatrix<f64>,
-    pub x_lower: &'a DVector<f64>,
-    pub x_upper: &'a DVector<f64>,
-    pub u_lower: &'a DVector<f64>,
-    pub u_upper: &'a DVector<f64>,
-    pub path_lower: &'a [f64],
-    pub path_upper: &'a [f64],
-    pub terminal_lower: &'a [f64],
-    pub terminal_upper: &'a [f64],
-}
 
 /// The right-hand side of a row that bounds `value + step` where the step
 /// is `coef * z`: `value + step <= hi` gives `b = hi - value`, and
@@ -33,7 +21,7 @@ fn rhs(upper: bool, value: f64, lo: f64, hi: f64) -> f64 {
 
 /// The right-hand side of every catalog row, `coef' z <= rhs` for the step
 /// `z = (dx, du, s)`, into `qp.rhs`.
-pub fn row_rhs_into(rows: &Rows, at: &Around, qp: &mut OcpQp) {
+pub fn row_rhs_into<M: OcpModel>(rows: &Rows, at: &ProblemData, qp: &mut OcpQp) {
     let OcpQp { g, g_n, rhs: b, .. } = qp;
     let b = b.as_mut_slice();
     assert_eq!(b.len(), rows.len());
@@ -45,8 +33,8 @@ pub fn row_rhs_into(rows: &Rows, at: &Around, qp: &mut OcpQp) {
     };
     fill(&by.control, at.u.as_slice(), at.u_lower.as_slice(), at.u_upper.as_slice());
     fill(&by.state, at.x.as_slice(), at.x_lower.as_slice(), at.x_upper.as_slice());
-    fill(&by.path, g.as_slice(), at.path_lower, at.path_upper);
-    fill(&by.terminal, g_n.as_slice(), at.terminal_lower, at.terminal_upper);
+    fill(&by.path, g.as_slice(), M::PATH_LOWER, M::PATH_UPPER);
+    fill(&by.terminal, g_n.as_slice(), M::TERMINAL_LOWER, M::TERMINAL_UPPER);
     for &r in &by.slack {
         b[r] = 0.0;
     }

@@ -1,0 +1,46 @@
+//! What a feedback step and a solve report.
+
+use crate::qp::QpStatus;
+
+/// What one feedback step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    /// The QP's outcome.
+    pub qp_status: QpStatus,
+    /// QP iterations.
+    pub qp_iterations: u32,
+    /// Whether the step was taken. When the QP failed it was not, and
+    /// [`RtiSolver::control`] is the first control of the previous
+    /// (shifted) solution: the fallback.
+    pub step_taken: bool,
+    /// The KKT value `|q' z| + sum |lambda_i b_i|` of the QP (ACADO's measure).
+    pub kkt: f64,
+    /// The largest slack of a soft constraint: positive when a constraint
+    /// had to be softened.
+    pub max_slack: f64,
+}
+
+impl StepReport {
+    /// A step not taken: a usable status whose solution could not be used
+    /// becomes `Failed`.
+    pub(super) fn not_taken(status: QpStatus, iterations: u32) -> Self {
+        let qp_status = if status.is_usable() { QpStatus::Failed } else { status };
+        StepReport { qp_status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+    }
+
+    /// Whether a soft constraint is violated in the solution.
+    pub fn softened(&self) -> bool {
+        self.max_slack > 1e-6
+    }
+}
+
+/// What [`RtiSolver::solve`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveReport {
+    /// Iterations run.
+    pub iterations: usize,
+    /// Whether the KKT tolerance was reached.
+    pub converged: bool,
+    /// The last step.
+    pub last: StepReport,
+}

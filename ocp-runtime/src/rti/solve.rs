@@ -1,0 +1,84 @@
+//! `RtiSolver::solve`: Gauss-Newton iterations to convergence, with an
+//! optional backtracking line search on the simulated cost.
+
+use super::{RtiSolver, SolveReport};
+use crate::error::{check_finite, check_len, SolverError};
+use crate::linalg::{col, col_mut, copy_matrix};
+use crate::model::OcpModel;
+
+impl<M: OcpModel> RtiSolver<M> {
+    /// Iterates preparation and feedback from `x0` until the KKT value is
+    /// below the tolerance or the iteration bound is reached (with the line
+    /// search of [`SolverSettings::line_search`] when it is on).
+    pub fn solve(&mut self, x0: &[f64]) -> Result<SolveReport, SolverError> {
+        check_len("initial state", M::NX, x0)?;
+        check_finite("initial state", 0, x0)?;
+        let mut last = None;
+        for it in 1..=self.settings.max_iterations {
+            self.prepare()?;
+            if self.settings.line_search {
+                copy_matrix(&mut self.x_old, &self.data.x);
+                copy_matrix(&mut self.u_old, &self.data.u);
+                col_mut(&mut self.x_old, 0).copy_from_slice(x0);
+            }
+            let r = self.feedback(x0)?;
+            last = Some(r);
+            if !r.step_taken {
+                return Ok(SolveReport { iterations: it, converged: false, last: r });
+            }
+            if self.settings.line_search {
+                self.backtrack()?;
+            }
+            if r.kkt < self.settings.kkt_tolerance {
+                return Ok(SolveReport { iterations: it, converged: true, last: r });
+            }
+        }
+        Ok(SolveReport { iterations: self.settings.max_iterations, converged: false, last: last.expect("at least one iteration") })
+    }
+
+    /// The cost of the trajectory simulated from `x_old`'s first state under
+    /// the controls `u` (`use_new`) or `u_old`, plus a penalty on
+    /// state-bound violations. The trajectory is simulated into `dx` (as
+    /// scratch), and with `use_new` then written into `x`.
+    fn simulated_merit(&mut self, use_new: bool) -> Result<f64, SolverError> {
+        let (x, u) = if use_new { (&mut self.dx, &self.data.u) } else { (&mut self.dx, &self.u_old) };
+        x.column_mut(0).copy_from(&self.x_old.column(0));
+        let mut violation = 0.0;
+        for k in 0..self.n {
+            M::dynamics(col(x, k), col(u, k), col(&self.data.p, k), self.sim.as_mut_slice())?;
+            col_mut(x, k + 1).copy_from_slice(self.sim.as_slice());
+            for i in 0..M::NX {
+                let v = self.sim[i];
+                violation += (self.data.x_lower[i] - v).max(0.0) + (v - self.data.x_upper[i]).max(0.0);
+            }
+        }
+        let cost = self.lin.cost_at::<M>(x, u, &self.data)?;
+        if use_new {
+            copy_matrix(&mut self.data.x, &self.dx);
+        }
+        Ok(cost + 1e3 * violation)
+    }
+
+    /// Backtracking on the simulated cost after a full step from
+    /// `(x_old, u_old)` to `(x, u)`; leaves the accepted, simulated
+    /// trajectory in `x`, `u`.
+    fn backtrack(&mut self) -> Result<(), SolverError> {
+        // `dx` serves as scratch for the old trajectory's simulation.
+        let before = self.simulated_merit(false)?;
+        copy_matrix(&mut self.du, &self.data.u);
+        self.du -= &self.u_old;
+        let mut alpha = 1.0;
+        loop {
+            let merit = self.simulated_merit(true)?;
+            if merit.is_finite() && (merit <= before || alpha < 1.0 / 64.0) {
+                break;
+            }
+            alpha *= 0.5;
+            for ((u, &old), &d) in self.data.u.iter_mut().zip(self.u_old.iter()).zip(self.du.iter()) {
+                *u = old + alpha * d;
+            }
+        }
+        self.prepared = false;
+        Ok(())
+    }
+}
