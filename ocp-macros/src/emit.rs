@@ -67,19 +67,11 @@ fn node_expr(g: &Graph, lay: &Layout, id: Id) -> TokenStream {
             let a = o(a);
             match op {
                 Op1::Neg => quote!(-#a),
-                Op1::Sin => quote!(#a.sin()),
-                Op1::Cos => quote!(#a.cos()),
-                Op1::Tan => quote!(#a.tan()),
-                Op1::Asin => quote!(#a.asin()),
-                Op1::Acos => quote!(#a.acos()),
-                Op1::Atan => quote!(#a.atan()),
-                Op1::Sinh => quote!(#a.sinh()),
-                Op1::Cosh => quote!(#a.cosh()),
-                Op1::Tanh => quote!(#a.tanh()),
-                Op1::Exp => quote!(#a.exp()),
-                Op1::Ln => quote!(#a.ln()),
-                Op1::Sqrt => quote!(#a.sqrt()),
-                Op1::Abs => quote!(#a.abs()),
+                // Every other operation is the `f64` method of its name.
+                _ => {
+                    let method = proc_macro2::Ident::new(op.name(), proc_macro2::Span::call_site());
+                    quote!(#a.#method())
+                }
             }
         }
         Node::Binary(op, a, b) => {

@@ -8,6 +8,8 @@
 
 mod ast;
 mod emit;
+mod errors;
+mod functions;
 mod lower;
 mod parse;
 mod sym;

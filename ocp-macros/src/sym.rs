@@ -12,24 +12,7 @@ use std::collections::HashMap;
 /// Index of a node in a [`Graph`].
 pub type Id = u32;
 
-/// Unary operations.
-#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
-pub enum Op1 {
-    Neg,
-    Sin,
-    Cos,
-    Tan,
-    Asin,
-    Acos,
-    Atan,
-    Sinh,
-    Cosh,
-    Tanh,
-    Exp,
-    Ln,
-    Sqrt,
-    Abs,
-}
+pub use crate::functions::Op1;
 
 /// Binary operations.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
@@ -272,7 +255,7 @@ impl Graph {
             return self.neg(a);
         }
         if let Some(x) = self.as_const(a) {
-            return self.constant(eval_op1(op, x));
+            return self.constant(op.eval(x));
         }
         self.intern(Node::Unary(op, a))
     }
@@ -384,54 +367,7 @@ impl Graph {
         match self.node(id) {
             Node::Const(_) | Node::Var(_) => vec![],
             Node::Unary(op, a) => {
-                let d = match op {
-                    Op1::Neg => self.constant(-1.0),
-                    Op1::Sin => self.unary(Op1::Cos, a),
-                    Op1::Cos => {
-                        let s = self.unary(Op1::Sin, a);
-                        self.neg(s)
-                    }
-                    Op1::Tan => {
-                        let t2 = self.powi(id, 2);
-                        self.add(Self::ONE, t2)
-                    }
-                    Op1::Asin | Op1::Acos => {
-                        let a2 = self.powi(a, 2);
-                        let one_minus = self.sub(Self::ONE, a2);
-                        let s = self.unary(Op1::Sqrt, one_minus);
-                        let r = self.div(Self::ONE, s);
-                        if op == Op1::Acos {
-                            self.neg(r)
-                        } else {
-                            r
-                        }
-                    }
-                    Op1::Atan => {
-                        let a2 = self.powi(a, 2);
-                        let den = self.add(Self::ONE, a2);
-                        self.div(Self::ONE, den)
-                    }
-                    Op1::Sinh => self.unary(Op1::Cosh, a),
-                    Op1::Cosh => self.unary(Op1::Sinh, a),
-                    Op1::Tanh => {
-                        let t2 = self.powi(id, 2);
-                        self.sub(Self::ONE, t2)
-                    }
-                    Op1::Exp => id,
-                    Op1::Ln => self.div(Self::ONE, a),
-                    Op1::Sqrt => {
-                        let two = self.constant(2.0);
-                        let den = self.mul(two, id);
-                        self.div(Self::ONE, den)
-                    }
-                    Op1::Abs => {
-                        // sign(a), with sign(0) = 0.
-                        let zero = Self::ZERO;
-                        let m1 = self.constant(-1.0);
-                        let pos = self.select(Cmp::Gt, a, zero, Self::ONE, zero);
-                        self.select(Cmp::Lt, a, zero, m1, pos)
-                    }
-                };
+                let d = op.derivative(self, a, id);
                 vec![d]
             }
             Node::Powi(a, n) => {
@@ -602,7 +538,7 @@ impl Graph {
             let v = match self.node(id) {
                 Node::Const(bits) => f64::from_bits(bits),
                 Node::Var(i) => inputs[i as usize],
-                Node::Unary(op, a) => eval_op1(op, val[&a]),
+                Node::Unary(op, a) => op.eval(val[&a]),
                 Node::Powi(a, n) => val[&a].powi(n),
                 Node::Binary(op, a, b) => eval_op2(op, val[&a], val[&b]),
                 Node::Select(c, a, b, t, e) => {
@@ -619,24 +555,6 @@ impl Graph {
     }
 }
 
-pub fn eval_op1(op: Op1, x: f64) -> f64 {
-    match op {
-        Op1::Neg => -x,
-        Op1::Sin => x.sin(),
-        Op1::Cos => x.cos(),
-        Op1::Tan => x.tan(),
-        Op1::Asin => x.asin(),
-        Op1::Acos => x.acos(),
-        Op1::Atan => x.atan(),
-        Op1::Sinh => x.sinh(),
-        Op1::Cosh => x.cosh(),
-        Op1::Tanh => x.tanh(),
-        Op1::Exp => x.exp(),
-        Op1::Ln => x.ln(),
-        Op1::Sqrt => x.sqrt(),
-        Op1::Abs => x.abs(),
-    }
-}
 
 #[cfg(test)]
 pub fn eval_op2(op: Op2, a: f64, b: f64) -> f64 {

@@ -1,0 +1,95 @@
+//! Compile-time values: the horizon, constants, integers, positive and
+//! nonnegative numbers.
+
+use super::{Ctx, Lowerer};
+use syn::spanned::Spanned;
+use syn::{Expr, Lit};
+
+impl Lowerer {
+    pub(super) fn horizon(&mut self, value: &Expr) -> Option<usize> {
+        // A literal passed through `macro_rules!` arrives wrapped in an invisible group.
+        let mut inner = value;
+        while let Expr::Group(g) = inner {
+            inner = &g.expr;
+        }
+        let is_int_lit = matches!(inner, Expr::Lit(l) if matches!(l.lit, Lit::Int(_)));
+        let v = if is_int_lit { self.int_value(value, "the horizon") } else { None };
+        match v {
+            Some(n) if n > 0 => Some(n as usize),
+            _ => {
+                self.errors.push(
+                    value.span(),
+                    "the horizon must be a positive integer literal, the number of intervals: `horizon = 20;`",
+                );
+                None
+            }
+        }
+    }
+
+    pub(super) fn const_value(&mut self, e: &Expr, what: &'static str) -> Option<f64> {
+        let id = self.expr(e, Ctx::Const(what))?;
+        match self.g.as_const(id) {
+            Some(v) if v.is_finite() => Some(v),
+            Some(v) => {
+                self.errors.push(e.span(), format!("{what} must be finite, this is {v}"));
+                None
+            }
+            None => {
+                self.errors.push(e.span(), format!("{what} must be a compile-time constant"));
+                None
+            }
+        }
+    }
+
+    pub(super) fn positive_value(&mut self, e: &Expr, what: &'static str) -> Option<f64> {
+        let v = self.const_value(e, what)?;
+        if v > 0.0 {
+            Some(v)
+        } else {
+            self.errors.push(e.span(), format!("{what} must be positive, found {v}"));
+            None
+        }
+    }
+
+    /// A compile-time integer: literals, constants, loop variables and
+    /// arithmetic on them.
+    pub(super) fn int_value(&mut self, e: &Expr, what: &'static str) -> Option<i64> {
+        let id = self.expr(e, Ctx::Const(what))?;
+        match self.g.as_const(id) {
+            Some(v) if v.fract() == 0.0 && v.abs() < 1e15 => Some(v as i64),
+            Some(v) => {
+                self.errors.push(e.span(), format!("{what} must be an integer, found {v}"));
+                None
+            }
+            None => None,
+        }
+    }
+
+    pub(super) fn nonneg_value(&mut self, e: &Expr, what: &'static str) -> Option<f64> {
+        let v = self.const_value(e, what)?;
+        if v >= 0.0 {
+            Some(v)
+        } else {
+            self.errors.push(e.span(), format!("{what} must not be negative, found {v}"));
+            None
+        }
+    }
+
+    /// True for expressions with no reference to a state, control or parameter.
+    pub(super) fn is_constant_syntax(&self, e: &Expr) -> bool {
+        match e {
+            Expr::Lit(_) => true,
+            Expr::Path(p) => p.path.get_ident().map_or(false, |i| {
+                let s = i.to_string();
+                self.consts.contains_key(&s) || self.lookup_local(&s).is_some() || s == "PI" || s == "pi"
+            }),
+            Expr::Index(_) => false,
+            Expr::Unary(u) => self.is_constant_syntax(&u.expr),
+            Expr::Binary(b) => self.is_constant_syntax(&b.left) && self.is_constant_syntax(&b.right),
+            Expr::Paren(p) => self.is_constant_syntax(&p.expr),
+            Expr::Call(c) => c.args.iter().all(|a| self.is_constant_syntax(a)),
+            Expr::MethodCall(m) => self.is_constant_syntax(&m.receiver) && m.args.iter().all(|a| self.is_constant_syntax(a)),
+            _ => false,
+        }
+    }
+}
