@@ -2,7 +2,7 @@
 //! configured as in their scenarios and warmed up along a closed loop.
 
 use generated_examples::models::unicycle::s5_weights;
-use generated_examples::scenarios::loop6::stacked_weights;
+use generated_examples::scenarios::chapter6::stacked_weights;
 use generated_examples::models::relative::{input_weights, measurement_weights, NOISE_CASES};
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GroundMpcS3, UnicycleQuartic};
 use ocp_runtime::{ClarabelSettings, Mhe, MheSettings, OcpModel, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};

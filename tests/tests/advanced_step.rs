@@ -4,7 +4,7 @@
 //! with the same linearization, on S1 with the collision rows active.
 
 use generated_examples::models::AerialMpcS1;
-use generated_examples::scenarios::loop6::stacked_weights;
+use generated_examples::scenarios::chapter6::stacked_weights;
 use ocp_runtime::{ClarabelSettings, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 const X0: [f64; 12] = [5.0, 1.0, 1.0, -1.0, -2.5, 2.5, 0.0, 0.0, 1.0, 1.57, 0.0, -1.57];

@@ -2,7 +2,7 @@
 //! MPC) against the thesis's bounds: estimation accuracy, tracking after the
 //! transient, no collision, controls inside (6.12), no QP failure.
 
-use generated_examples::scenarios::loop6::{run, LoopConfig, Scenario};
+use generated_examples::scenarios::chapter6::{run, LoopConfig, Scenario};
 
 #[test]
 fn short_s1_case_1_loop_tracks_and_keeps_its_distances() {
@@ -27,7 +27,7 @@ fn short_s1_case_1_loop_tracks_and_keeps_its_distances() {
 
 #[test]
 fn short_s1_loop_survives_packet_loss_and_a_burst() {
-    use generated_examples::scenarios::loop6::Faults;
+    use generated_examples::scenarios::chapter6::Faults;
     let faults = Faults { measurement_loss: 0.3, odometry_loss: 0.3, burst: Some((8.0, 2.0)), seed: 3, ..Faults::default() };
     let cfg = LoopConfig { steps: Some(100), faults, ..LoopConfig::new(Scenario::S1) };
     let (_, s) = run(&cfg, |_, _| {}).unwrap();
@@ -41,14 +41,14 @@ fn short_s1_loop_survives_packet_loss_and_a_burst() {
 
 #[test]
 fn huber_mhe_keeps_s1_estimates_through_outliers() {
-    use generated_examples::scenarios::loop6::Faults;
+    use generated_examples::scenarios::chapter6::Faults;
     let faults = Faults { outlier_rate: 0.1, seed: 3, ..Faults::default() };
     let plain = LoopConfig { steps: Some(100), faults: faults.clone(), ..LoopConfig::new(Scenario::S1) };
     let robust = LoopConfig { robust_mhe: true, ..plain.clone() };
     let (_, p) = run(&plain, |_, _| {}).unwrap();
     let (_, r) = run(&robust, |_, _| {}).unwrap();
     assert!(r.outliers > 10, "{} outliers", r.outliers);
-    let worst = |s: &generated_examples::scenarios::loop6::Summary| s.est_rmse.iter().map(|e| e.0).fold(0.0, f64::max);
+    let worst = |s: &generated_examples::scenarios::chapter6::Summary| s.est_rmse.iter().map(|e| e.0).fold(0.0, f64::max);
     eprintln!("S1, 100 steps, 10% outliers: worst estimation RMSE {:.3} m (least squares) against {:.3} m (Huber)", worst(&p), worst(&r));
     assert!(worst(&r) < 0.15, "Huber MHE: worst estimation RMSE {} m under 10% outliers", worst(&r));
     assert!(worst(&r) < 0.5 * worst(&p), "Huber {} m against least squares {} m", worst(&r), worst(&p));
@@ -57,7 +57,7 @@ fn huber_mhe_keeps_s1_estimates_through_outliers() {
 
 #[test]
 fn infeasible_starts_and_crossing_references_keep_the_loop_running() {
-    use generated_examples::scenarios::loop6::Faults;
+    use generated_examples::scenarios::chapter6::Faults;
     // Robot 2 starts 0.25 m from robot 1 (limit 0.45 m), robot 3 0.4 m from
     // the observer (limit 0.525 m): the first QPs are infeasible as hard
     // problems; softened, they give controls that separate the robots.
@@ -113,7 +113,7 @@ fn advanced_step_loop_tracks_as_rti_does() {
 /// step failed; the IPM now stops there with `AlmostSolved`.
 #[test]
 fn outliers_with_a_least_squares_mhe_fail_no_qp() {
-    use generated_examples::scenarios::loop6::Faults;
+    use generated_examples::scenarios::chapter6::Faults;
     let faults = Faults { outlier_rate: 0.1, seed: 7, ..Faults::default() };
     let cfg = LoopConfig { steps: Some(230), faults, ..LoopConfig::new(Scenario::S2) };
     let (_, s) = run(&cfg, |_, _| {}).unwrap();

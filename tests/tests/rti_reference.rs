@@ -346,7 +346,7 @@ fn paths_agree_with_soft_constraints() {
 /// S1's weights, and a reference through the other robots' starts, which
 /// forces the collision rows active.
 fn s1_through_the_others(s: &mut RtiSolver<generated_examples::models::AerialMpcS1>) {
-    let (w, wn) = generated_examples::scenarios::loop6::stacked_weights(3, true);
+    let (w, wn) = generated_examples::scenarios::chapter6::stacked_weights(3, true);
     s.set_weights_diagonal(&w).unwrap();
     s.set_terminal_weight_diagonal(&wn).unwrap();
     let mut y = vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0];

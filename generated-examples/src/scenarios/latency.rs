@@ -4,7 +4,7 @@
 //! and sums the closed-loop cost `sum ||x_n - xr(t_n)||^2_Q + ||u_n - ur(t_n)||^2_R`.
 
 use super::chapter6::{s1_observer, s1_references};
-use super::loop6::stacked_weights;
+use super::chapter6::stacked_weights;
 use crate::models::{AerialMpcS1, AerialMpcS2};
 use ocp_runtime::{OcpModel, RtiSolver, SolverError, SolverSettings};
 use std::time::Instant;

@@ -2,7 +2,6 @@
 
 pub mod chapter6;
 pub mod latency;
-pub mod loop6;
 pub mod s4;
 pub mod s5;
 pub mod s6;

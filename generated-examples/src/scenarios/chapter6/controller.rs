@@ -1,0 +1,149 @@
+//! The centralized MPC of the loop: the stacked initial state, the
+//! observer's speeds as parameters, the references and first guess along
+//! the horizon, and one RTI step (or more iterations) per sample.
+
+use super::config::{Layout, LoopConfig, ScenarioData};
+use super::summary::Sample;
+use ocp_runtime::{OcpModel, RtiSolver, SolverError, SolverSettings};
+use std::time::Instant;
+
+/// The MPC and the vectors it is given every sample.
+pub(super) struct Controller<Mpc: OcpModel> {
+    pub mpc: RtiSolver<Mpc>,
+    x0: Vec<f64>,
+    yref: Vec<f64>,
+    yref_n: Vec<f64>,
+    guess_x: Vec<f64>,
+    guess_u: Vec<f64>,
+    /// The parameters: the observer's speeds and the safety margin.
+    p: [f64; 5],
+    /// Each robot's reference heading at the last sample, to unwrap it.
+    theta_ref_prev: Vec<f64>,
+    /// The MPC's prediction of the next initial state (advanced step).
+    predicted: Option<Vec<f64>>,
+}
+
+impl<Mpc: OcpModel> Controller<Mpc> {
+    /// The MPC with the weights (6.15) for `lay`'s robots.
+    pub fn new(cfg: &LoopConfig, lay: &Layout, sc: &ScenarioData) -> Result<Self, SolverError> {
+        let settings = SolverSettings::default().max_iterations(cfg.mpc_iterations.max(1)).kkt_tolerance(1e-4);
+        let mut mpc = RtiSolver::<Mpc>::new(settings)?;
+        let (w, wn) = super::stacked_weights(lay.robots, lay.aerial);
+        mpc.set_weights_diagonal(&w)?;
+        mpc.set_terminal_weight_diagonal(&wn)?;
+        let (nx, nu) = (Mpc::NX, Mpc::NU);
+        Ok(Controller {
+            mpc,
+            x0: vec![0.0; nx],
+            yref: vec![0.0; Mpc::NY],
+            yref_n: vec![0.0; Mpc::NYN],
+            guess_x: vec![0.0; nx],
+            guess_u: vec![0.0; nu],
+            p: [0.0; 5],
+            theta_ref_prev: sc.refs.iter().map(|c| c.state(0.0, &sc.observer, 0.0)[3]).collect(),
+            predicted: None,
+        })
+    }
+
+    /// The stacked initial state: the estimates of `s`, or the true states.
+    pub fn set_initial_state(&mut self, s: &Sample, lay: &Layout, true_state: bool) {
+        let m = lay.robots;
+        for (kc, &c) in lay.state_comps().iter().enumerate() {
+            for i in 0..m {
+                self.x0[kc * m + i] = if true_state { s.truth[i][c] } else { s.estimate[i][c] };
+            }
+        }
+    }
+
+    /// The parameters: the observer's speeds `obs`, fixed over the horizon
+    /// (6.7), and the safety margin.
+    pub fn set_parameters(&mut self, obs: [f64; 4], margin: f64) -> Result<(), SolverError> {
+        self.p = [obs[0], obs[1], obs[2], obs[3], margin];
+        self.mpc.set_parameters_all(&self.p)
+    }
+
+    /// The references of every stage from time `t`, with headings unwrapped
+    /// along time and along the horizon; at the first sample also the
+    /// first guess. The references at `t` go into `s`.
+    pub fn set_references(&mut self, step: usize, t: f64, sc: &ScenarioData, lay: &Layout, s: &mut Sample) -> Result<(), SolverError> {
+        let (m, n, nx) = (lay.robots, self.mpc.horizon(), Mpc::NX);
+        let est_comps = lay.state_comps();
+        for k in 0..=n {
+            let tk = t + k as f64 * sc.delta;
+            for i in 0..m {
+                let theta_kc = est_comps.len() - 1;
+                let prev = if k == 0 { self.theta_ref_prev[i] } else { self.yref[theta_kc * m + i] };
+                let st = sc.refs[i].state(tk, &sc.observer, prev);
+                if k == 0 {
+                    self.theta_ref_prev[i] = st[3];
+                    s.reference.push(st);
+                }
+                let sp = sc.refs[i].speeds(tk, &sc.observer);
+                for (kc, &c) in est_comps.iter().enumerate() {
+                    let v = st[c];
+                    if k < n {
+                        self.yref[kc * m + i] = v;
+                    }
+                    if k == n {
+                        self.yref_n[kc * m + i] = v;
+                    }
+                    // The first guess holds the initial state: linearized
+                    // there, the collision rows push robots that start too
+                    // close apart. (Linearized along the references, which
+                    // are far apart, they are inactive, and the first step
+                    // drove two robots through each other.)
+                    if step == 0 && k <= n {
+                        self.guess_x[kc * m + i] = self.x0[kc * m + i];
+                    }
+                }
+                for (kc, &c) in lay.control_comps().iter().enumerate() {
+                    self.yref[nx + kc * m + i] = sp[c];
+                    if step == 0 {
+                        self.guess_u[kc * m + i] = sp[c];
+                    }
+                }
+            }
+            if k < n {
+                self.mpc.set_reference(k, &self.yref)?;
+            }
+            if step == 0 {
+                self.mpc.set_state_guess(k, &self.guess_x)?;
+                if k < n {
+                    self.mpc.set_control_guess(k, &self.guess_u)?;
+                }
+            }
+        }
+        self.mpc.set_terminal_reference(&self.yref_n)
+    }
+
+    /// One sample's MPC: the preparation (advanced: at the predicted
+    /// state), the feedback, and, with `mpc_iterations > 1`, further
+    /// iterations to the KKT tolerance 1e-4 (counted as feedback time).
+    /// Times and the QP's report go into `s`.
+    pub fn solve(&mut self, cfg: &LoopConfig, s: &mut Sample) -> Result<(), SolverError> {
+        let tp = Instant::now();
+        match self.predicted.as_deref() {
+            Some(xp) if cfg.advanced_step => self.mpc.prepare_advanced(xp)?,
+            _ => self.mpc.prepare()?,
+        }
+        s.mpc_preparation = tp.elapsed().as_secs_f64();
+        let tf = Instant::now();
+        let mut report = self.mpc.feedback(&self.x0)?;
+        for _ in 1..cfg.mpc_iterations {
+            if !report.step_taken || report.kkt < 1e-4 {
+                break;
+            }
+            self.mpc.prepare()?;
+            report = self.mpc.feedback(&self.x0)?;
+        }
+        s.mpc_feedback = tf.elapsed().as_secs_f64();
+        s.qp_status = Some(report.qp_status);
+        s.qp_iterations = report.qp_iterations;
+        s.max_slack = report.max_slack;
+        if cfg.advanced_step {
+            let xp = self.predicted.get_or_insert_with(|| vec![0.0; Mpc::NX]);
+            Mpc::dynamics(&self.x0, self.mpc.control(), &self.p, xp)?;
+        }
+        Ok(())
+    }
+}

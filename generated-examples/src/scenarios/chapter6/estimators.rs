@@ -1,0 +1,181 @@
+//! The estimators of the loop: one MHE per observed robot on its
+//! range/bearing readings and odometry, and beside it an EKF on the same
+//! readings (tuned as the MHE; the MPC does not use it).
+
+use super::config::{Faults, Layout, LoopConfig};
+use super::plant::Noise;
+use super::summary::Sample;
+use crate::models::relative::{huber_thresholds, initial_guess, input_weights, measurement_weights};
+use ocp_runtime::{Ekf, Mhe, MheSettings, OcpModel, SolverError};
+use rand::rngs::StdRng;
+use rand::Rng;
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::time::Instant;
+
+/// What one robot's sensors deliver at a sample, faults applied.
+pub(super) struct Reading {
+    /// Range, azimuth, elevation (ground robots use the first two).
+    pub y: [f64; 3],
+    pub y_lost: bool,
+    pub u_lost: bool,
+}
+
+/// How many readings the faults took.
+#[derive(Default)]
+pub(super) struct FaultCounts {
+    pub lost_measurements: usize,
+    pub lost_odometry: usize,
+    pub outliers: usize,
+}
+
+/// Robot `truth`'s reading at sample `step`: the noisy measurement, then
+/// the fault draws (an outlier, a lost reading or packet, a burst), each
+/// from the faults' own generator so the fault-free noise stays the same.
+pub(super) fn read_sensors(
+    truth: &[f64; 4],
+    step: usize,
+    in_burst: bool,
+    noise: &Noise,
+    rng: &mut StdRng,
+    faults: (&Faults, &mut StdRng),
+    counts: &mut FaultCounts,
+) -> Reading {
+    let (f, fault_rng) = faults;
+    let mut y = noise.measurement(truth, rng);
+    if f.outlier_rate > 0.0 && fault_rng.gen::<f64>() < f.outlier_rate {
+        y = [fault_rng.gen_range(0.5..6.0), fault_rng.gen_range(-PI..PI), fault_rng.gen_range(-1.5..1.5)];
+        counts.outliers += 1;
+    }
+    let y_lost = step > 0 && (in_burst || (f.measurement_loss > 0.0 && fault_rng.gen::<f64>() < f.measurement_loss));
+    let u_lost = step > 0 && (in_burst || (f.odometry_loss > 0.0 && fault_rng.gen::<f64>() < f.odometry_loss));
+    counts.lost_measurements += y_lost as usize;
+    counts.lost_odometry += u_lost as usize;
+    Reading { y, y_lost, u_lost }
+}
+
+/// The MHEs and EKFs of the observed robots.
+pub(super) struct Estimators<Est: OcpModel> {
+    pub mhes: Vec<Mhe<Est>>,
+    ekfs: Vec<Ekf<Est>>,
+    /// The last odometry each EKF received (it holds it through a lost packet).
+    last_u: Vec<Vec<f64>>,
+    /// The odometry channels of `(vx, vz, wz, vxo, vzo, wzo)` the estimator reads.
+    in_idx: &'static [usize],
+    /// The components of `(x, y, z, theta)` it estimates.
+    est_comps: &'static [usize],
+    /// The prior's weight at the first sample.
+    a0: Vec<f64>,
+}
+
+impl<Est: OcpModel> Estimators<Est> {
+    /// One MHE and one EKF per robot, with the weights of noise case
+    /// `(sigma_r, sigma_a)` (the EKF's covariances the inverses of the MHE's weights).
+    pub fn new(lay: &Layout, (sigma_r, sigma_a): (f64, f64)) -> Result<Self, SolverError> {
+        let nm = Est::NMEAS;
+        let meas_w = &measurement_weights(sigma_r, sigma_a)[..nm];
+        let in_w_all = input_weights(); // (vx, vz, wz, vxo, vzo, wzo)
+        let in_idx: &'static [usize] = if lay.aerial { &[0, 1, 2, 3, 4, 5] } else { &[0, 2, 3, 5] };
+        let in_w: Vec<f64> = in_idx.iter().map(|&i| in_w_all[i]).collect();
+        let (mut mhes, mut ekfs) = (Vec::new(), Vec::new());
+        let ekf_in: Vec<f64> = in_w.iter().map(|w| (1.0 / w).sqrt()).collect();
+        let ekf_meas: Vec<f64> = meas_w.iter().map(|w| (1.0 / w).sqrt()).collect();
+        for _ in 0..lay.robots {
+            let mut mhe = Mhe::<Est>::new(MheSettings::default(), meas_w, &in_w)?;
+            if Est::MEASUREMENT_HUBER.iter().any(|k| k.is_finite()) {
+                mhe.set_huber_thresholds(&huber_thresholds(sigma_r, sigma_a, 3.0)[..nm])?;
+            }
+            mhes.push(mhe);
+            ekfs.push(Ekf::<Est>::new(&ekf_in, &ekf_meas)?);
+        }
+        let prior_std = [0.2, 0.2, 0.2, 1.0];
+        let est_comps = lay.state_comps();
+        let nxe = Est::NX;
+        let mut a0 = vec![0.0; nxe * nxe];
+        for (k, &c) in est_comps.iter().enumerate() {
+            a0[k * (nxe + 1)] = 1.0 / prior_std[c];
+        }
+        Ok(Estimators { mhes, ekfs, last_u: vec![vec![0.0; in_idx.len()]; lay.robots], in_idx, est_comps, a0 })
+    }
+
+    /// Robot `i`'s estimators on its reading and its odometry of the last
+    /// sample; the estimates, their standard deviations and the times
+    /// into `s`.
+    pub fn update(&mut self, i: usize, step: usize, r: &Reading, odometry: &[f64; 6], cfg: &LoopConfig, aerial: bool, s: &mut Sample) -> Result<(), SolverError> {
+        // Ground robots (z = 0) read range and azimuth only.
+        let y = &r.y[..Est::NMEAS];
+        let t0 = Instant::now();
+        if step == 0 {
+            self.initialize(i, y, cfg.faults.far_initial_estimate, aerial)?;
+        } else {
+            let u: Vec<f64> = self.in_idx.iter().map(|&k| odometry[k]).collect();
+            let (y_read, u_read) = (if r.y_lost { None } else { Some(y) }, if r.u_lost { None } else { Some(&u[..]) });
+            if cfg.advanced_step {
+                self.mhes[i].prepare_update(u_read)?;
+                let tf = Instant::now();
+                self.mhes[i].finish_update(y_read)?;
+                s.mhe_finish_seconds.push(tf.elapsed().as_secs_f64());
+            } else {
+                self.mhes[i].update(y_read, u_read)?;
+            }
+            if !r.u_lost {
+                self.last_u[i].copy_from_slice(&u);
+            }
+            self.ekfs[i].predict(&self.last_u[i])?;
+            if !r.y_lost {
+                self.ekfs[i].correct(y)?;
+            }
+        }
+        s.mhe_seconds.push(t0.elapsed().as_secs_f64());
+        let mut ek = [0.0; 4];
+        for (k, &c) in self.est_comps.iter().enumerate() {
+            ek[c] = self.ekfs[i].estimate()[k];
+        }
+        s.ekf_estimate.push(ek);
+        let e = self.mhes[i].estimate();
+        let cov = self.mhes[i].covariance();
+        let (mut est, mut sd) = ([0.0; 4], [0.0; 4]);
+        for (k, &c) in self.est_comps.iter().enumerate() {
+            est[c] = e[k];
+            sd[c] = cov[(k, k)].max(0.0).sqrt();
+        }
+        s.estimate.push(est);
+        s.estimate_std.push(sd);
+        Ok(())
+    }
+
+    /// The first sample: both estimators start at the guess (6.14) from the
+    /// first reading (or 1 m, 0.3 m and pi/2 off it), then take that reading.
+    fn initialize(&mut self, i: usize, y: &[f64], far: bool, aerial: bool) -> Result<(), SolverError> {
+        let mut g = if aerial { initial_guess(y).to_vec() } else { vec![y[0] * y[1].cos(), y[0] * y[1].sin(), 0.0] };
+        if far {
+            let offsets: &[f64] = if aerial { &[1.0, 1.0, 0.3, FRAC_PI_2] } else { &[1.0, 1.0, FRAC_PI_2] };
+            for (v, o) in g.iter_mut().zip(offsets) {
+                *v += o;
+            }
+        }
+        self.mhes[i].initialize(&g, &self.a0)?;
+        self.mhes[i].update(Some(y), None)?;
+        let nxe = Est::NX;
+        let mut p0 = self.a0.clone();
+        for k in 0..nxe {
+            p0[k * (nxe + 1)] = 1.0 / self.a0[k * (nxe + 1)];
+        }
+        self.ekfs[i].initialize(&g, &p0)?;
+        self.ekfs[i].correct(y)
+    }
+
+    /// The observer's speeds `(vxo, vyo, vzo, wzo)` as the MHEs estimate
+    /// them: every MHE estimates them, averaged over the window's intervals
+    /// that hold data and over the robots.
+    pub fn observer_speeds(&self, step: usize, aerial: bool) -> [f64; 4] {
+        let (ivxo, ivzo, iwzo) = if aerial { (3, Some(4), 5) } else { (2, None, 3) };
+        let window = self.mhes[0].window();
+        let first = window.saturating_sub(step);
+        let m = self.mhes.len();
+        let mean = |i: usize| {
+            let total: f64 = self.mhes.iter().map(|h| (first..window).map(|k| h.input_estimate(k)[i]).sum::<f64>()).sum();
+            total / (m * (window - first)) as f64
+        };
+        [mean(ivxo), 0.0, ivzo.map_or(0.0, mean), mean(iwzo)]
+    }
+}

@@ -1,0 +1,178 @@
+//! What a run prints and writes: the tables of Table 6.3's shape and the
+//! accuracy table, and CSV and SVG figures of every trajectory.
+
+use super::summary::{Sample, Summary};
+use crate::report::plot::{line_plot, Scale, Series};
+use crate::report::write_csv;
+use std::error::Error;
+use std::path::Path;
+
+fn ms(s: f64) -> f64 {
+    1e3 * s
+}
+
+/// Prints the timing table in the shape of Table 6.3 and the accuracy table.
+pub fn print_tables(name: &str, s: &Summary) {
+    println!(
+        "\nTiming per step ({name}, N_C = {}, N_E = {}, delta = {} s; this machine, not the thesis's 2.5 GHz PC):",
+        s.horizon, s.window, s.delta
+    );
+    println!("{:<26} {:>10} {:>10}", "", "mean [ms]", "max [ms]");
+    for (i, t) in s.mhe_time.iter().enumerate() {
+        println!("{:<26} {:>10.3} {:>10.3}", format!("MHE robot {}", i + 1), ms(t.mean), ms(t.max));
+    }
+    println!("{:<26} {:>10.3} {:>10.3}", "MPC preparation", ms(s.mpc_preparation.mean), ms(s.mpc_preparation.max));
+    println!("{:<26} {:>10.3} {:>10.3}", "MPC feedback", ms(s.mpc_feedback.mean), ms(s.mpc_feedback.max));
+    println!("{:<26} {:>10.1} {:>10.0}", "  QP iterations", s.qp_iterations.mean, s.qp_iterations.max);
+    println!("{:<26} {:>10.3} {:>10.3}", "MPC total", ms(s.mpc_total.mean), ms(s.mpc_total.max));
+    println!("{:<26} {:>10.3} {:>10.3}", "total (all MHEs + MPC)", ms(s.total.mean), ms(s.total.max));
+    println!(
+        "  {:.2}% of the {:.0} ms period used on average, {:.1}% at worst; {} deadline overruns",
+        100.0 * s.total.mean / s.delta,
+        1e3 * s.delta,
+        100.0 * s.total.max / s.delta,
+        s.deadline_overruns
+    );
+    if let Some(l) = &s.measurement_to_control {
+        println!("advanced-step split (from the second step):");
+        for (i, t) in s.mhe_finish_time.iter().enumerate() {
+            println!("{:<26} {:>10.4} {:>10.4}", format!("  measurement to estimate {}", i + 1), ms(t.mean), ms(t.max));
+        }
+        println!("{:<26} {:>10.4} {:>10.4}", "  measurements to control", ms(l.mean), ms(l.max));
+    }
+    println!("\nAccuracy (estimation after the first second; tracking over the second half):");
+    println!(
+        "{:<8} {:>16} {:>16} {:>16} {:>16}",
+        "robot", "est RMSE m|rad", "est worst m|rad", "track RMSE m|rad", "track worst m|rad"
+    );
+    for i in 0..s.robots {
+        println!(
+            "{:<8} {:>7.3} | {:>6.3} {:>7.3} | {:>6.3} {:>7.3} | {:>6.3} {:>7.3} | {:>6.3}",
+            i + 1,
+            s.est_rmse[i].0,
+            s.est_rmse[i].1,
+            s.est_worst[i].0,
+            s.est_worst[i].1,
+            s.track_rmse[i].0,
+            s.track_rmse[i].1,
+            s.track_worst[i].0,
+            s.track_worst[i].1
+        );
+    }
+    if s.robots > 1 {
+        println!("min pairwise distance      {:.3} m (limit 2 rc = {:.3} m)", s.min_pair_distance, s.pair_limit);
+    }
+    println!("min distance to observer   {:.3} m (limit rc + rp = {:.3} m)", s.min_observer_distance, s.observer_limit);
+    println!("  (true states; the MPC keeps its estimates a margin of {:.2} m further apart)", s.margin);
+    println!("worst control bound violation {:.2e}", s.worst_control_violation.max(0.0));
+    println!("steps with a softened collision constraint: {}", s.softened_steps);
+    if s.lost_measurements + s.lost_odometry + s.outliers > 0 {
+        println!(
+            "faults: {} measurements and {} odometry packets lost, {} outliers; EKF beside the MHE: RMSE {}",
+            s.lost_measurements,
+            s.lost_odometry,
+            s.outliers,
+            s.ekf_rmse.iter().map(|e| format!("{:.3} m|{:.3} rad", e.0, e.1)).collect::<Vec<_>>().join(", ")
+        );
+    }
+    if s.qp_failures.is_empty() {
+        println!("QP failures: none");
+    } else {
+        println!("QP failures (step, status; the loop went on with the shifted previous plan):");
+        for (step, st) in &s.qp_failures {
+            println!("  step {step}: {st:?}");
+        }
+    }
+}
+
+/// Writes every trajectory as CSV and the figures in the manner of Fig. 6.3-6.9 into `out`.
+pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) -> Result<(), Box<dyn Error>> {
+    let m = s.robots;
+    let mut header = vec!["t".to_string()];
+    for i in 1..=m {
+        for what in ["true", "est", "std", "ref"] {
+            for c in ["x", "y", "z", "theta"] {
+                header.push(format!("r{i}_{what}_{c}"));
+            }
+        }
+        for c in ["vx", "vz", "wz"] {
+            header.push(format!("r{i}_{c}"));
+        }
+        header.push(format!("r{i}_mhe_s"));
+    }
+    header.extend(["mpc_preparation_s", "mpc_feedback_s", "max_slack"].map(String::from));
+    let rows = samples.iter().map(|smp| {
+        let mut r = vec![smp.t];
+        for i in 0..m {
+            for v in [&smp.truth[i], &smp.estimate[i], &smp.estimate_std[i], &smp.reference[i]] {
+                r.extend_from_slice(v);
+            }
+            r.extend_from_slice(&smp.control[i]);
+            r.push(smp.mhe_seconds[i]);
+        }
+        r.extend([smp.mpc_preparation, smp.mpc_feedback, smp.max_slack]);
+        r
+    });
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    write_csv(&out.join("trajectories.csv"), &h, rows)?;
+
+    let series = |label: String, f: &dyn Fn(&Sample) -> (f64, f64)| Series { label, points: samples.iter().map(f).collect() };
+    // Top view: true, estimated, reference (Fig. 6.3 / 6.7).
+    let mut top = Vec::new();
+    for i in 0..m {
+        top.push(series(format!("robot {} true", i + 1), &|s| (s.truth[i][0], s.truth[i][1])));
+        top.push(series(format!("robot {} estimate", i + 1), &|s| (s.estimate[i][0], s.estimate[i][1])));
+        top.push(series(format!("robot {} reference", i + 1), &|s| (s.reference[i][0], s.reference[i][1])));
+    }
+    line_plot(&out.join("trajectories_top.svg"), "Relative trajectories, top view", "x [m]", "y [m]", &top, Scale::Equal)?;
+    if aerial {
+        let mut side = Vec::new();
+        for i in 0..m {
+            side.push(series(format!("robot {} true z", i + 1), &|s| (s.t, s.truth[i][2])));
+            side.push(series(format!("robot {} reference z", i + 1), &|s| (s.t, s.reference[i][2])));
+        }
+        line_plot(&out.join("trajectories_side.svg"), "Altitude against time (side view)", "t [s]", "z [m]", &side, Scale::Linear)?;
+    }
+    // Estimation errors of robot 1 with 3-sigma bounds (Fig. 6.5).
+    let comps: &[(usize, &str)] = if aerial { &[(0, "x"), (1, "y"), (2, "z"), (3, "theta")] } else { &[(0, "x"), (1, "y"), (3, "theta")] };
+    for &(c, name) in comps {
+        let err = series(format!("error in {name}"), &|s| (s.t, s.estimate[0][c] - s.truth[0][c]));
+        let up = series("+3 sigma".into(), &|s| (s.t, 3.0 * s.estimate_std[0][c]));
+        let down = series("-3 sigma".into(), &|s| (s.t, -3.0 * s.estimate_std[0][c]));
+        line_plot(
+            &out.join(format!("estimation_error_robot1_{name}.svg")),
+            &format!("Robot 1: estimation error in {name} and its 3-sigma bounds (Fig. 6.5)"),
+            "t [s]",
+            name,
+            &[err, up, down],
+            Scale::Linear,
+        )?;
+    }
+    // Tracking errors (Fig. 6.4 / 6.8).
+    let mut track = Vec::new();
+    for i in 0..m {
+        track.push(series(format!("robot {}", i + 1), &|s| {
+            let d = (0..3).map(|k| (s.truth[i][k] - s.reference[i][k]).powi(2)).sum::<f64>().sqrt();
+            (s.t, d)
+        }));
+    }
+    track.push(series("collision constraint softened (0/1)".into(), &|s| (s.t, if s.max_slack > 1e-6 { 1.0 } else { 0.0 })));
+    line_plot(&out.join("tracking_error.svg"), "Position tracking error", "t [s]", "||p - p_ref|| [m]", &track, Scale::Linear)?;
+    // Controls with their limits (Fig. 6.6 / 6.9).
+    let controls: &[(usize, &str, f64, f64)] = if aerial {
+        &[(0, "vx", -0.25, 0.6), (1, "vz", -0.25, 0.6), (2, "wz", -0.7, 0.7)]
+    } else {
+        &[(0, "vx", -0.25, 0.6), (2, "wz", -0.7, 0.7)]
+    };
+    for &(c, name, lo, hi) in controls {
+        let mut v = Vec::new();
+        for i in 0..m {
+            v.push(series(format!("robot {}", i + 1), &|s| (s.t, s.control[i][c])));
+        }
+        v.push(series("lower limit".into(), &|s| (s.t, lo)));
+        v.push(series("upper limit".into(), &|s| (s.t, hi)));
+        line_plot(&out.join(format!("control_{name}.svg")), &format!("Control {name} with its limits"), "t [s]", name, &v, Scale::Linear)?;
+    }
+    Ok(())
+}
+
