@@ -12,8 +12,7 @@ use nalgebra::DMatrix;
 /// triangle of a column-major `n x n` slice from [`cholesky_sized`] and
 /// `inv_diag` the reciprocals of its diagonal ([`cholesky_inv_sized`]): they
 /// multiply where a division would sit in the substitution's dependency
-/// chain (14 cycles where a multiply takes 4; S1's vector pass solves 18
-/// per stage).
+/// chain (14 cycles where a multiply takes 4).
 #[inline(always)]
 pub fn solve_lower_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]) {
     assert!(ls.len() >= n * n && x.len() >= n && inv_diag.len() >= n);
@@ -38,8 +37,8 @@ pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]
     assert!(ls.len() >= n * n && x.len() >= n && inv_diag.len() >= n);
     for i in (0..n).rev() {
         // Column i below the diagonal against the solved tail of x, in a
-        // plain unchecked loop (with `dot` on subslices the MHE's 4 x 4
-        // solves cost 350 instructions each), from the far end, so that the
+        // plain unchecked loop (`dot` on subslices costs several times the
+        // arithmetic at these sizes), from the far end, so that the
         // entry solved last (`x[i + 1]`) comes in last: the chain from one
         // entry to the next is then one multiply-add, not the whole sum.
         let mut acc = 0.0;

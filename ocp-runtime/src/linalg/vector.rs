@@ -21,7 +21,7 @@ pub fn dot(x: &[f64], y: &[f64]) -> f64 {
 
 /// Whether every entry is finite. `v * 0` is 0 for a finite `v` and NaN
 /// otherwise, so eight independent sums of it vectorize where a fold over
-/// `is_finite` did not (S1's linearization check: 86k -> 42k instructions per preparation).
+/// `is_finite` did not.
 pub fn all_finite(v: &[f64]) -> bool {
     let mut acc = [0.0f64; 8];
     let chunks = v.chunks_exact(8);
@@ -40,8 +40,7 @@ pub fn all_finite(v: &[f64]) -> bool {
 
 /// The largest `|v_i|` (0 for none; NaN entries are passed over, as by
 /// `f64::max`). Eight running maxima instead of one: each `max` waits for
-/// the last one (4 cycles), and over S1's 1,140 rows that chain was a third
-/// of the residuals' time. Maxima are exact, so the result is the same.
+/// the last one (4 cycles), a long chain over a thousand rows. Maxima are exact, so the result is the same.
 pub fn max_abs(v: &[f64]) -> f64 {
     fold_lanes(v, v, |x, _| x.abs(), f64::max)
 }
@@ -53,8 +52,7 @@ pub fn max_product(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// `sum |a_i b_i|`, in eight lanes as [`max_abs`] (one running sum waits
-/// 4 cycles per term: over S1's 1,140 rows, 2 us of every feedback's KKT
-/// value).
+/// 4 cycles per term).
 pub fn sum_abs_products(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     fold_lanes(a, b, |x, y| (x * y).abs(), |s, v| s + v)
@@ -83,8 +81,7 @@ fn fold_lanes(a: &[f64], b: &[f64], term: impl Fn(f64, f64) -> f64, combine: imp
 /// interior point's step to the boundary): the least `v_i / -dv_i` over the
 /// falling entries, or `cap`. Eight lanes each keep their least ratio as a
 /// fraction and compare cross-multiplied, so the loop has neither a branch
-/// nor a division (a running minimum dividing where an entry falls took
-/// 2.6% of S1's time); one division per lane at the end. The result is the
+/// nor a division; one division per lane at the end. The result is the
 /// least ratio up to its rounding; NaN entries are passed over.
 pub fn step_to_boundary(v: &[f64], dv: &[f64], cap: f64) -> f64 {
     assert_eq!(v.len(), dv.len());

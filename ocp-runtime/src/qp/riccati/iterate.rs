@@ -147,15 +147,10 @@ impl<D: StageDims> RiccatiIpm<D> {
             let mut mu = if m > 0 { crate::linalg::dot(&self.t, &self.lam) / m as f64 } else { 0.0 };
             // Stationarity has a rounding floor of about eps * max(sigma) * |C|:
             // at tight tolerances ask it for less than the rest, but never
-            // for less than 1e-6 relative (at 1e-6 a looser stationarity
-            // left S1's controls 2e-3 from clarabel's).
+            // for less than `stationarity_floor` relative.
             let stat_tol = (tuning.stationarity_relaxation * tol).min(tol.max(tuning.stationarity_floor)) * scale;
-            // The largest complementarity too, not only the mean: over S1's
-            // 1,140 rows a mean below 1e-6 let single rows near their corner
-            // keep the controls 2e-3 from clarabel's; the largest below 1e-6
-            // brings them within 1.3e-5 for 4% more iterations. At tight
-            // tolerances the mean bounds it already (below 1e-8 for up to
-            // 1,000 rows at 1e-11), and the results of S5-S7 stand as they were.
+            // The largest complementarity too, not only the mean: single rows
+            // near their corner can keep the solution far from the QP's.
             let mu_max = max_product(&self.t, &self.lam);
             let comp_ok = mu < tol && mu_max < tol.max(tuning.complementarity_floor);
             let solved = |stat: f64, rdyn: f64, rprim: f64| stat < stat_tol && rdyn < tol && rprim < tol && comp_ok;
@@ -176,9 +171,9 @@ impl<D: StageDims> RiccatiIpm<D> {
             }
             if corrections > 0 && full_primal_step && mu_max >= tol.max(tuning.complementarity_floor) {
                 // A speculative step landed but left rows with both slack
-                // and multiplier away from zero (S2: a row near its corner,
-                // whose products then fell fourfold per step): guess them
-                // from where they are, and take every residual anew.
+                // and multiplier away from zero (a row near its corner,
+                // whose products then fall slowly): guess them from where
+                // they are, and take every residual anew.
                 corrections -= 1;
                 limit += 1;
                 self.guess_active_set();
@@ -188,14 +183,9 @@ impl<D: StageDims> RiccatiIpm<D> {
             let af = tuning.almost_factor;
             let almost = stat < af * stat_tol && rdyn < af * tol && rprim < af * tol && mu < af * tol;
             if it + 1 == limit || (almost && mu < tuning.stall_ratio * tol) {
-                // Complementarity a millionth of the tolerance with the
-                // residuals still above it: they are at their rounding floor,
-                // and further steps only drive the factors toward
-                // singularity (Chapter 6 with 10% outliers: stationarity
-                // stalled near 3e-3 while mu fell to 1e-21, then a factor
-                // broke down and the step failed). At 1e-4 of the tolerance
-                // the rule also cut S1's ordinary solves short (12 more
-                // iterations in a run); at 1e-6 it changes none of them.
+                // Complementarity far below the tolerance with the residuals
+                // still above it: they are at their rounding floor, and
+                // further steps only drive the factors toward singularity.
                 self.status = if almost { QpStatus::AlmostSolved } else { QpStatus::MaxIterations };
                 return self.status;
             }
@@ -207,89 +197,18 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.status = QpStatus::Infeasible;
                 return self.status;
             }
-            if !factorized {
-                // One division per row per iteration: the other row loops
-                // multiply by 1 / t (divisions were a tenth of S1's time).
-                for (((sg, it), l), t) in self.sigma.iter_mut().zip(&mut self.inv_t).zip(&self.lam).zip(&self.t) {
-                    *it = 1.0 / t;
-                    *sg = l * *it;
-                }
-                if !self.factorize() {
-                    self.status = if almost { QpStatus::AlmostSolved } else { QpStatus::Failed };
-                    return self.status;
-                }
+            if !factorized && !self.refactorize() {
+                self.status = if almost { QpStatus::AlmostSolved } else { QpStatus::Failed };
+                return self.status;
             }
             factorized = false;
-            let speculative = self.start == Start::Speculative;
-            if speculative && m > 0 {
-                // One Newton step toward the complementarity the start was
-                // made at, without a predictor: where the active set stayed
-                // it lands inside, and the step is taken; where a boundary
-                // cuts it, nothing is taken and the predictor-corrector
-                // below starts from the same point (one solve lost).
-                self.speculative_step();
-                self.apply_c_step();
-                self.row_directions(tuning.speculative_target, false, false);
-                let tau = 1.0 - mu.min(tuning.speculative_boundary_gap);
-                let alpha = tau * step_to_boundary(&self.t, &self.dt, tuning.step_cap).min(step_to_boundary(&self.lam, &self.dl, tuning.step_cap));
-                if alpha >= 1.0 {
-                    self.take(1.0, 1.0);
-                    full_primal_step = true;
+            if self.start == Start::Speculative && m > 0 {
+                if let Some(full) = self.speculative_iteration(mu, &mut corrections, &mut limit, &mut fewest_crossing) {
+                    full_primal_step = full;
                     continue;
                 }
-                // The active set moved: the full step all the same, and the
-                // rows guessed from where it ends, while no step sends more
-                // than twice as many rows across their bounds as the fewest
-                // one did (on the hardest QP of `rti_reference` the guesses
-                // flipped 62, 93, 145, then hundreds of rows, and diverged;
-                // those that converge on S1 and S2 fell, or rose by a
-                // quarter at most, as from 40 to 49).
-                let crossing = if corrections > 0 { self.rows_crossing() } else { usize::MAX };
-                if crossing <= 2 * fewest_crossing {
-                    corrections -= 1;
-                    limit += 1;
-                    fewest_crossing = fewest_crossing.min(crossing);
-                    self.take(1.0, 1.0);
-                    self.guess_active_set();
-                    // Not a full step for the residuals' test: the guess
-                    // moved the slacks of the rows that crossed.
-                    full_primal_step = false;
-                    continue;
-                }
-                corrections = 0;
             }
-            // Predictor (affine scaling): mu_t = 0.
-            for ((w, sg), rp) in self.w.iter_mut().zip(&self.sigma).zip(&self.rp) {
-                *w = sg * rp;
-            }
-            self.solve_lq();
-            if m == 0 {
-                self.take(1.0, 1.0);
-                full_primal_step = true;
-                continue;
-            }
-            self.apply_c_step();
-            self.row_directions(0.0, false, true);
-            let a_aff = step_to_boundary(&self.t, &self.dt_aff, tuning.step_cap).min(step_to_boundary(&self.lam, &self.dl_aff, tuning.step_cap)).min(1.0);
-            let mu_aff = complementarity_after(&self.t, &self.dt_aff, &self.lam, &self.dl_aff, a_aff) / m as f64;
-            let mu_t = (mu_aff / mu).powi(3).min(1.0) * mu;
-            // Corrector.
-            for r in 0..m {
-                let corr = self.dt_aff[r] * self.dl_aff[r];
-                self.w[r] = (mu_t - corr) * self.inv_t[r] + self.sigma[r] * self.rp[r];
-            }
-            self.solve_lq();
-            self.apply_c_step();
-            self.row_directions(mu_t, true, false);
-            // Separate primal and dual step lengths: the residuals are
-            // recomputed from the iterate, so nothing assumes a common one.
-            // Fraction to the boundary: 0.995 as usual; a speculative start
-            // goes nearer (1 - mu), or its rows at 1e-10 would cut every
-            // step to 0.995 and no step would land on the solution.
-            let tau = if self.start == Start::Speculative { 1.0 - mu.min(tuning.speculative_boundary_gap) } else { tuning.fraction_to_boundary };
-            let alpha_p = (tau * step_to_boundary(&self.t, &self.dt, tuning.step_cap)).min(1.0);
-            let alpha_d = (tau * step_to_boundary(&self.lam, &self.dl, tuning.step_cap)).min(1.0);
-            self.take(alpha_p, alpha_d);
+            let (alpha_p, alpha_d) = self.mehrotra_step(mu);
             full_primal_step = alpha_p == 1.0;
             if self.start == Start::Speculative && alpha_p.min(alpha_d) < tuning.speculative_least_step {
                 // A boundary cut the step: the active set moved.
@@ -308,6 +227,95 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.iterations = limit as u32;
         self.status
     }
+
+    /// `sigma = lambda / t` and `1 / t` for the iterate, then the
+    /// factorization of its Newton system; false if a factor is not
+    /// positive definite.
+    fn refactorize(&mut self) -> bool {
+        // One division per row per iteration: the other row loops
+        // multiply by 1 / t.
+        for (((sg, it), l), t) in self.sigma.iter_mut().zip(&mut self.inv_t).zip(&self.lam).zip(&self.t) {
+            *it = 1.0 / t;
+            *sg = l * *it;
+        }
+        self.factorize()
+    }
+
+    /// A speculative start's iteration: one Newton step toward the
+    /// complementarity the start was made at, without a predictor. Where
+    /// the active set stayed it lands inside and is taken (`Some(true)`:
+    /// a full primal step). Where a boundary cuts it (the active set
+    /// moved), the full step is taken all the same and the rows guessed
+    /// anew from where it ends (`Some(false)`), while corrections are left
+    /// and no step sends more than twice as many rows across their bounds
+    /// as the fewest one did; else nothing is taken (`None`) and the
+    /// predictor-corrector starts from the same point (one solve lost).
+    fn speculative_iteration(&mut self, mu: f64, corrections: &mut usize, limit: &mut usize, fewest_crossing: &mut usize) -> Option<bool> {
+        let tuning = self.settings.tuning;
+        self.speculative_step();
+        self.apply_c_step();
+        self.row_directions(tuning.speculative_target, false, false);
+        let tau = 1.0 - mu.min(tuning.speculative_boundary_gap);
+        let alpha = tau * step_to_boundary(&self.t, &self.dt, tuning.step_cap).min(step_to_boundary(&self.lam, &self.dl, tuning.step_cap));
+        if alpha >= 1.0 {
+            self.take(1.0, 1.0);
+            return Some(true);
+        }
+        // Guesses that diverge flip ever more rows; those that converge flip
+        // fewer, or a few more at most (benches/NOTES.md).
+        let crossing = if *corrections > 0 { self.rows_crossing() } else { usize::MAX };
+        if crossing <= 2 * *fewest_crossing {
+            *corrections -= 1;
+            *limit += 1;
+            *fewest_crossing = (*fewest_crossing).min(crossing);
+            self.take(1.0, 1.0);
+            self.guess_active_set();
+            // Not a full step for the residuals' test: the guess moved the
+            // slacks of the rows that crossed.
+            return Some(false);
+        }
+        *corrections = 0;
+        None
+    }
+
+    /// One Mehrotra predictor-corrector step, taken with separate primal
+    /// and dual step lengths, which it returns (the residuals are
+    /// recomputed from the iterate, so nothing assumes a common one).
+    fn mehrotra_step(&mut self, mu: f64) -> (f64, f64) {
+        let tuning = self.settings.tuning;
+        let m = self.t.len();
+        // Predictor (affine scaling): mu_t = 0.
+        for ((w, sg), rp) in self.w.iter_mut().zip(&self.sigma).zip(&self.rp) {
+            *w = sg * rp;
+        }
+        self.solve_lq();
+        if m == 0 {
+            self.take(1.0, 1.0);
+            return (1.0, 1.0);
+        }
+        self.apply_c_step();
+        self.row_directions(0.0, false, true);
+        let a_aff = step_to_boundary(&self.t, &self.dt_aff, tuning.step_cap).min(step_to_boundary(&self.lam, &self.dl_aff, tuning.step_cap)).min(1.0);
+        let mu_aff = complementarity_after(&self.t, &self.dt_aff, &self.lam, &self.dl_aff, a_aff) / m as f64;
+        let mu_t = (mu_aff / mu).powi(3).min(1.0) * mu;
+        // Corrector.
+        for r in 0..m {
+            let corr = self.dt_aff[r] * self.dl_aff[r];
+            self.w[r] = (mu_t - corr) * self.inv_t[r] + self.sigma[r] * self.rp[r];
+        }
+        self.solve_lq();
+        self.apply_c_step();
+        self.row_directions(mu_t, true, false);
+        // Fraction to the boundary: 0.995 as usual; a speculative start goes
+        // nearer (1 - mu), or its rows at the floor would cut every step to
+        // 0.995 and no step would land on the solution.
+        let tau = if self.start == Start::Speculative { 1.0 - mu.min(tuning.speculative_boundary_gap) } else { tuning.fraction_to_boundary };
+        let alpha_p = (tau * step_to_boundary(&self.t, &self.dt, tuning.step_cap)).min(1.0);
+        let alpha_d = (tau * step_to_boundary(&self.lam, &self.dl, tuning.step_cap)).min(1.0);
+        self.take(alpha_p, alpha_d);
+        (alpha_p, alpha_d)
+    }
+
 
     /// Takes the primal step `ap` along `(xp, up, sp, dt)` and the dual
     /// step `ad` along `(dnu, dl)`.

@@ -50,9 +50,9 @@ use warm_start::shift_map;
 
 /// The stage sizes a [`RiccatiIpm`] is compiled for. They are constants,
 /// not fields, so that the recursion's small dense kernels (Cholesky
-/// factors, triangular solves, `P - Y'Y`) unroll for them: the MHE's
-/// 4-state stages took 10 times the instructions of their multiply-adds
-/// with sizes known only at run time. Every model is one.
+/// factors, triangular solves, `P - Y'Y`) unroll for them: with sizes
+/// known only at run time their loop overhead dwarfs the arithmetic of
+/// small stages. Every model is one.
 pub trait StageDims {
     /// States per stage.
     const NX: usize;
@@ -63,6 +63,25 @@ pub trait StageDims {
 impl<M: OcpModel> StageDims for M {
     const NX: usize = M::NX;
     const NU: usize = M::NU;
+}
+
+/// What [`RiccatiIpm::prepare_qp`] left for the next solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Prepared {
+    /// Nothing: the solve gathers the coefficients and sets its start.
+    Nothing,
+    /// The coefficients gathered and the start point set for `x_0 = 0`
+    /// (some row sees `x_0`, so the Newton system waits for it).
+    Gathered,
+    /// Also the start point's Newton system factorized. With a fixed
+    /// `x_0`, `norms` are the start point's residual norms for `x_0 = 0`
+    /// without the terms `x_0` enters (stationarity, dynamics, rows); and
+    /// for a speculative start, `presolved`: the first Newton step's
+    /// gradient (`gx`, `gu`, `slack_omega`) and its vector pass for stages
+    /// `N..1` are made, none of which `x_0` enters, and the solve adds
+    /// `S_0' dx0` and runs stage 0 and the forward sweep
+    /// ([`RiccatiIpm::speculative_step`]).
+    Factorized { norms: Option<(f64, f64, f64)>, presolved: bool },
 }
 
 /// How a solve's start point is taken.
@@ -194,27 +213,17 @@ pub struct RiccatiIpm<D: StageDims> {
     /// Some row has an entry on `x_0` (a free initial state): the start
     /// point needs `dx0`, so `prepare` cannot factorize ahead.
     rows_see_x0: bool,
-    /// `prepare` left the factorization of the next solve's first iteration.
-    prefactored: bool,
-    /// With it, for a fixed `x_0`: the residual norms at the start point
-    /// for `x_0 = 0` without the terms `x_0` enters (stage 0's dynamics
-    /// residual and control gradient): stationarity, dynamics, rows.
-    prepared_norms: Option<(f64, f64, f64)>,
+    /// What `prepare` left for the next solve.
+    prepared: Prepared,
     /// The norms the first iteration takes instead of computing them.
     start_norms: Option<(f64, f64, f64)>,
-    /// With `prepared_norms`, for a speculative start: `prepare` made the
-    /// first Newton step's gradient (`gx`, `gu`, `slack_omega`) and its
-    /// vector pass for stages `N..1`, none of which `x_0` enters. The
-    /// feedback adds `S_0' dx0` to `gu_0` and runs stage 0 and the forward
-    /// sweep (see [`RiccatiIpm::speculative_step`]).
+    /// This solve's first speculative step was made in `prepare` but for
+    /// stage 0 (see [`Prepared::Factorized`]).
     presolved: bool,
     /// Stage 0's control part of the stationarity gradient at the prepared
     /// start point, for `solve` to add `S_0' dx0` to (`gu` holds the
     /// presolved step's gradient by then).
     prepared_stat_u0: DVector<f64>,
-    /// `prepare` gathered the coefficients and set the start point for
-    /// `x_0 = 0`.
-    gathered: bool,
     /// The Riccati factors hold a complete factorization of this solve's
     /// Newton system (the last one the iterations made).
     factored: bool,
@@ -311,12 +320,10 @@ impl<D: StageDims> RiccatiIpm<D> {
             ru: DVector::zeros(nu),
             shift_src,
             rows_see_x0,
-            prefactored: false,
-            prepared_norms: None,
+            prepared: Prepared::Nothing,
             start_norms: None,
             presolved: false,
             prepared_stat_u0: DVector::zeros(nu),
-            gathered: false,
             factored: false,
             start: Start::Cold,
             lam_saved: vec![0.0; m],
@@ -339,24 +346,24 @@ impl<D: StageDims> RiccatiIpm<D> {
     /// takes from `lin` (a stage block's or a row's) is not finite; a
     /// [`RiccatiIpm::solve_qp`] then needs a new `prepare`.
     fn prepare_qp(&mut self, lin: &OcpQp, b: &DVector<f64>) -> bool {
-        self.prefactored = false;
-        self.prepared_norms = None;
-        self.presolved = false;
-        self.gathered = false;
+        self.prepared = Prepared::Nothing;
         if !self.gather(lin) {
             return false;
         }
         self.x.as_mut_slice().fill(0.0);
         self.start_point(b, self.first_start());
-        self.prefactored = !self.rows_see_x0 && self.factorize();
-        self.gathered = true;
-        if self.prefactored && !self.free_x0 && self.n > 0 {
+        if self.rows_see_x0 || !self.factorize() {
+            self.prepared = Prepared::Gathered;
+            return true;
+        }
+        let (mut norms, mut presolved) = (None, false);
+        if !self.free_x0 && self.n > 0 {
             // The start point's residuals too: the feedback then adds what
             // x_0 changes in them (see `solve`) instead of computing them.
             let (nx, nu) = (D::NX, D::NU);
             let (_, _, rprim) = self.residuals(lin, b, Residuals::AllAtZero);
             let stat = max_abs(&self.gx.as_slice()[nx..]).max(max_abs(&self.gu.as_slice()[nu..])).max(max_abs(&self.sp));
-            self.prepared_norms = Some((stat, max_abs(&self.re.as_slice()[nx..]), rprim));
+            norms = Some((stat, max_abs(&self.re.as_slice()[nx..]), rprim));
             self.prepared_stat_u0.as_mut_slice().copy_from_slice(&self.gu.as_slice()[..nu]);
             if self.start == Start::Speculative && !self.t.is_empty() {
                 // The speculative step's work that x_0 does not enter (its
@@ -365,9 +372,10 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.speculative_rhs();
                 self.lq_gradient();
                 self.backward_pass(1, self.n);
-                self.presolved = true;
+                presolved = true;
             }
         }
+        self.prepared = Prepared::Factorized { norms, presolved };
         true
     }
 
@@ -394,8 +402,9 @@ impl<D: StageDims> RiccatiIpm<D> {
     /// `dx0`; the solution is in `x, u, s`. After [`RiccatiIpm::prepare_qp`]
     /// with the same `lin` and `b`, its first factorization is reused.
     fn solve_qp(&mut self, lin: &OcpQp, b: &DVector<f64>, dx0: &[f64]) -> QpStatus {
-        let mut factorized = std::mem::take(&mut self.prefactored);
-        let gathered = std::mem::take(&mut self.gathered);
+        let prepared = std::mem::replace(&mut self.prepared, Prepared::Nothing);
+        let mut factorized = matches!(prepared, Prepared::Factorized { .. });
+        let gathered = !matches!(prepared, Prepared::Nothing);
         self.factored &= factorized;
         if !gathered && !self.gather(lin) {
             self.status = QpStatus::Failed;
@@ -409,9 +418,12 @@ impl<D: StageDims> RiccatiIpm<D> {
         if !start_is_set {
             self.start_point(b, self.first_start());
         }
-        let prepared = self.prepared_norms.take().filter(|_| factorized);
-        self.presolved &= prepared.is_some();
-        self.start_norms = prepared.map(|(stat, rdyn, rprim)| {
+        let (norms, presolved) = match prepared {
+            Prepared::Factorized { norms, presolved } => (norms, presolved),
+            _ => (None, false),
+        };
+        self.presolved = presolved && norms.is_some();
+        self.start_norms = norms.map(|(stat, rdyn, rprim)| {
             // At the start point only stage 0 sees x_0 (u, the slacks and
             // the dynamics multipliers are zero, no row is on x_0): its
             // dynamics residual moves by A_0 dx0, its gradients by Q_0 dx0

@@ -3,7 +3,7 @@
 //! advanced-step MHE's measurement).
 
 use super::factor::SweepStage;
-use super::{RiccatiIpm, StageDims};
+use super::{Prepared, RiccatiIpm, StageDims};
 use crate::linalg::{axpy, copy_matrix};
 use crate::qp::Tangents;
 use nalgebra::DMatrix;
@@ -11,13 +11,8 @@ use nalgebra::DMatrix;
 impl<D: StageDims> RiccatiIpm<D> {
     /// Whether [`RiccatiIpm::tangent_into`] can run: the last solve left a
     /// complete factorization, that of its last iteration (its Newton system
-    /// one step before the solution). On S1 at the default tolerance 1e-6
-    /// that one serves as well as a factorization at the solution (the
-    /// tangent step within 2.4e-8 of the QP solved at a state 1e-3 away,
-    /// against 2.7e-7) and costs nothing, where the solution's own would add
-    /// 30 us to each step. (At the solution, an active row's `lambda / t`
-    /// reaches 1e12 and the recursion's rounding moved S1's tangent by 3%
-    /// unless capped.)
+    /// one step before the solution), which serves as well as one at the
+    /// solution and costs nothing (benches/NOTES.md).
     pub(super) fn tangent_ready(&self) -> bool {
         self.has_factorization() && !self.free_x0
     }
@@ -31,7 +26,10 @@ impl<D: StageDims> RiccatiIpm<D> {
     pub(super) fn gradient_tangent_into(&mut self, k: usize, dq: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
         let (nx, n) = (D::NX, self.n);
         assert!(self.factored && k <= n && dq.len() == nx && dx.shape() == self.xp.shape() && du.shape() == self.up.shape());
-        self.prepared_norms = None;
+        // The scratch buffers below held the prepared start's residuals.
+        if let Prepared::Factorized { norms, presolved } = &mut self.prepared {
+            (*norms, *presolved) = (None, false);
+        }
         self.presolved = false;
         self.gx.as_mut_slice().fill(0.0);
         self.gu.as_mut_slice().fill(0.0);
