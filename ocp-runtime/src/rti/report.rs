@@ -10,7 +10,7 @@ pub struct StepReport {
     /// QP iterations.
     pub qp_iterations: u32,
     /// Whether the step was taken. When the QP failed it was not, and
-    /// [`RtiSolver::control`] is the first control of the previous
+    /// [`RtiSolver::control`](crate::RtiSolver::control) is the first control of the previous
     /// (shifted) solution: the fallback.
     pub step_taken: bool,
     /// The KKT value `|q' z| + sum |lambda_i b_i|` of the QP (ACADO's measure).
@@ -34,7 +34,7 @@ impl StepReport {
     }
 }
 
-/// What [`RtiSolver::solve`] did.
+/// What [`RtiSolver::solve`](crate::RtiSolver::solve) did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveReport {
     /// Iterations run.

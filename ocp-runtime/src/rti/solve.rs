@@ -9,7 +9,7 @@ use crate::model::OcpModel;
 impl<M: OcpModel> RtiSolver<M> {
     /// Iterates preparation and feedback from `x0` until the KKT value is
     /// below the tolerance or the iteration bound is reached (with the line
-    /// search of [`SolverSettings::line_search`] when it is on).
+    /// search of [`SolverSettings::line_search`](crate::SolverSettings::line_search) when it is on).
     pub fn solve(&mut self, x0: &[f64]) -> Result<SolveReport, SolverError> {
         check_len("initial state", M::NX, x0)?;
         check_finite("initial state", 0, x0)?;
