@@ -2,30 +2,12 @@
 //! the expression graph (name, value, derivative; emitted as the `f64`
 //! method of the same name) and the functions a declaration may call
 //! (arity, and how a call becomes graph nodes). Lowering, the symbolic
-//! engine and the emitter all read these tables: a new function is an
-//! entry here (and an `Op1` variant if it is a node of its own) plus its
-//! finite-difference test in `sym.rs`.
+//! engine and the emitter all read these tables, through `Op1`'s methods
+//! defined here: a new function is an entry here (and an `Op1` variant in
+//! `sym.rs` if it is a node of its own); the finite-difference test below
+//! covers every entry.
 
-use crate::sym::{Cmp, Graph, Id};
-
-/// The unary operations of the graph, in the order of [`UNARY`].
-#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
-pub enum Op1 {
-    Neg,
-    Sin,
-    Cos,
-    Tan,
-    Asin,
-    Acos,
-    Atan,
-    Sinh,
-    Cosh,
-    Tanh,
-    Exp,
-    Ln,
-    Sqrt,
-    Abs,
-}
+use crate::sym::{Cmp, Graph, Id, Op1};
 
 /// One unary operation: its name (the `f64` method the emitter calls, for
 /// all but `Neg`), its value, and its derivative as graph nodes from the

@@ -12,7 +12,26 @@ use std::collections::HashMap;
 /// Index of a node in a [`Graph`].
 pub type Id = u32;
 
-pub use crate::functions::Op1;
+/// The unary operations of the graph, in the order of `functions::UNARY`, which has their
+/// names, values and derivatives.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+pub enum Op1 {
+    Neg,
+    Sin,
+    Cos,
+    Tan,
+    Asin,
+    Acos,
+    Atan,
+    Sinh,
+    Cosh,
+    Tanh,
+    Exp,
+    Ln,
+    Sqrt,
+    Abs,
+}
+
 
 /// Binary operations.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]

@@ -2,12 +2,25 @@
 //! weights, bounds, parameters, the arrival cost and the guess, with their
 //! setters and checks. A setter that refuses its input changes nothing.
 
-use super::linearize::{is_diagonal, ArrivalCost};
 use super::RtiSolver;
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut};
 use crate::model::OcpModel;
 use nalgebra::{DMatrix, DVector};
+
+/// `||x_0 - x_hat||^2_A` on a free initial state.
+pub struct ArrivalCost<'a> {
+    /// `x_hat`.
+    pub x_hat: &'a DVector<f64>,
+    /// `A`.
+    pub weight: &'a DMatrix<f64>,
+}
+
+/// Whether a square matrix has no nonzero entry off its diagonal.
+pub(crate) fn is_diagonal(w: &DMatrix<f64>) -> bool {
+    let n = w.nrows();
+    n == 0 || w.as_slice().chunks_exact(n).enumerate().all(|(j, col)| col.iter().enumerate().all(|(i, &v)| v == 0.0 || i == j))
+}
 
 /// The problem's data and the guess, one column per stage.
 pub(crate) struct ProblemData {

@@ -44,13 +44,6 @@ pub struct Linearization {
     no_uu: DMatrix<f64>,
 }
 
-/// `||x_0 - x_hat||^2_A` on a free initial state.
-pub struct ArrivalCost<'a> {
-    /// `x_hat`.
-    pub x_hat: &'a DVector<f64>,
-    /// `A`.
-    pub weight: &'a DMatrix<f64>,
-}
 
 impl Linearization {
     /// Buffers for `n` stages of `M`.
@@ -225,11 +218,6 @@ impl Linearization {
     }
 }
 
-/// Whether a square matrix has no nonzero entry off its diagonal.
-pub(crate) fn is_diagonal(w: &DMatrix<f64>) -> bool {
-    let n = w.nrows();
-    n == 0 || w.as_slice().chunks_exact(n).enumerate().all(|(j, col)| col.iter().enumerate().all(|(i, &v)| v == 0.0 || i == j))
-}
 
 /// The structural nonzeros of a residual's Jacobians `dr/dx` and `dr/du`
 /// (from column-major patterns such as [`OcpModel::STAGE_JAC_X_NZ`]) as flat

@@ -8,7 +8,8 @@ mod report;
 mod row_rhs;
 mod solve;
 
-pub(crate) use linearize::{is_diagonal, Linearization};
+pub(crate) use data::is_diagonal;
+pub(crate) use linearize::Linearization;
 pub use report::{SolveReport, StepReport};
 
 use crate::error::{check_finite, check_len, SolverError};
