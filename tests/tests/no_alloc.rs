@@ -9,7 +9,7 @@
 
 use generated_examples::models::grid_robot::stage_parameters;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GridRobot, PathFollowing, UnicycleQuartic};
-use ocp_runtime::{ClarabelSettings, OcpModel, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{Globalization, ClarabelSettings, OcpModel, RiccatiSettings, RtiSolver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -171,7 +171,7 @@ fn solve_with_line_search_allocates_nothing() {
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
     let settings = SolverSettings::default()
         .qp(RiccatiSettings::default())
-        .line_search(true)
+        .globalization(Globalization::SimulatedCost)
         .levenberg_marquardt(1e-9);
     let mut s = RtiSolver::<UnicycleQuartic>::new(settings).unwrap();
     s.set_weights_diagonal(&generated_examples::models::unicycle::s5_weights()).unwrap();
@@ -180,6 +180,23 @@ fn solve_with_line_search_allocates_nothing() {
     let (n, bytes) = count(|| {
         s.shift();
         s.solve(&[0.01, 0.09, -0.05]).unwrap();
+        s.objective().unwrap();
+    });
+    assert_eq!((n, bytes), (0, 0));
+}
+
+#[test]
+fn solve_with_the_merit_line_search_allocates_nothing() {
+    // S1: soft and hard path rows, terminal rows, bounds.
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let settings = SolverSettings::default().globalization(Globalization::MeritLineSearch).max_iterations(5);
+    let mut s = RtiSolver::<AerialMpcS1>::new(settings).unwrap();
+    s.set_parameters_all(&S1_P).unwrap();
+    s.initialize_by_simulation(&S1_X0, &[0.0; 9]).unwrap();
+    s.solve(&S1_X0).unwrap();
+    let (n, bytes) = count(|| {
+        s.shift();
+        s.solve(&S1_X0).unwrap();
         s.objective().unwrap();
     });
     assert_eq!((n, bytes), (0, 0));

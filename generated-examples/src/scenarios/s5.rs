@@ -3,7 +3,7 @@
 
 use crate::models::unicycle::s5_weights;
 use crate::models::{UnicycleQuadratic, UnicycleQuartic};
-use ocp_runtime::{OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 /// Which running cost.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,7 +87,7 @@ fn configure<M: OcpModel>(c: &S5Config) -> Result<RtiSolver<M>, SolverError> {
         .kkt_tolerance(c.kkt_tolerance)
         .max_iterations(c.max_iterations)
         .levenberg_marquardt(1e-9)
-        .line_search(c.mode == StepMode::Converged);
+        .globalization(if c.mode == StepMode::Converged { Globalization::SimulatedCost } else { Globalization::FullStep });
     let mut s = RtiSolver::<M>::new(settings)?;
     s.set_weights_diagonal(&s5_weights())?;
     Ok(s)

@@ -4,7 +4,7 @@
 use super::StepMode;
 use crate::models::path_following::{path_point, s6_weights, EPSILON, HORIZON};
 use crate::models::PathFollowing;
-use ocp_runtime::{OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 /// The path's end point `z^r` (4.8).
 pub fn path_end() -> [f64; 4] {
@@ -151,7 +151,7 @@ pub fn run_with<M: OcpModel>(c: &S6Config) -> Result<S6Result, SolverError> {
         .kkt_tolerance(c.kkt_tolerance)
         .max_iterations(c.max_iterations)
         .levenberg_marquardt(1e-9)
-        .line_search(c.mode == StepMode::Converged);
+        .globalization(if c.mode == StepMode::Converged { Globalization::SimulatedCost } else { Globalization::FullStep });
     let mut s = RtiSolver::<M>::new(settings)?;
     s.set_weights_diagonal(&s6_weights())?;
     let mut z = [c.x0[0], c.x0[1], c.x0[2], initial_path_parameter(&c.x0)];

@@ -61,6 +61,11 @@ pub(crate) trait OcpQpSolver {
     /// and its largest slack of a soft row.
     fn kkt_and_slack(&self, qp: &OcpQp) -> (f64, f64);
 
+    /// The largest magnitude of the last solution's multipliers (dynamics
+    /// and rows), in QP units (half the cost): what an exact penalty on
+    /// the constraints' violation must exceed.
+    fn multiplier_bound(&self) -> f64;
+
     /// Moves the warm start one stage forward, as the guess is shifted.
     fn shift_warm_start(&mut self) {}
 

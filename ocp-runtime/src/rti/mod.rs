@@ -3,6 +3,7 @@
 //! allocation after [`RtiSolver::new`].
 
 mod data;
+mod merit;
 pub(crate) mod linearize;
 mod report;
 mod row_rhs;
@@ -65,6 +66,10 @@ pub struct RtiSolver<M: OcpModel> {
     last: Option<StepReport>,
     timings: Timings,
     sim: DVector<f64>,
+    /// The merit line search's scratch (constraint values) and penalty.
+    merit_g: DVector<f64>,
+    merit_gn: DVector<f64>,
+    merit_sigma: f64,
     x_old: DMatrix<f64>,
     u_old: DMatrix<f64>,
     _model: PhantomData<M>,
@@ -102,6 +107,9 @@ impl<M: OcpModel> RtiSolver<M> {
             last: None,
             timings: Timings::default(),
             sim: DVector::zeros(nx),
+            merit_g: DVector::zeros(M::NG),
+            merit_gn: DVector::zeros(M::NGN),
+            merit_sigma: 0.0,
             x_old: DMatrix::zeros(nx, n + 1),
             u_old: DMatrix::zeros(nu, n),
             _model: PhantomData,

@@ -1,22 +1,26 @@
 //! `RtiSolver::solve`: Gauss-Newton iterations to convergence, with an
-//! optional backtracking line search on the simulated cost.
+//! optional backtracking line search on the simulated cost (the merit line
+//! search is in `merit.rs`).
 
 use super::{RtiSolver, SolveReport};
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
+use crate::settings::Globalization;
 
 impl<M: OcpModel> RtiSolver<M> {
     /// Iterates preparation and feedback from `x0` until the KKT value is
-    /// below the tolerance or the iteration bound is reached (with the line
-    /// search of [`SolverSettings::line_search`](crate::SolverSettings::line_search) when it is on).
+    /// below the tolerance or the iteration bound is reached, each step
+    /// taken as [`SolverSettings::globalization`](crate::SolverSettings::globalization) says.
     pub fn solve(&mut self, x0: &[f64]) -> Result<SolveReport, SolverError> {
         check_len("initial state", M::NX, x0)?;
         check_finite("initial state", 0, x0)?;
         let mut last = None;
+        self.merit_sigma = 0.0;
+        let searched = self.settings.globalization != Globalization::FullStep;
         for it in 1..=self.settings.max_iterations {
             self.prepare()?;
-            if self.settings.line_search {
+            if searched {
                 copy_matrix(&mut self.x_old, &self.data.x);
                 copy_matrix(&mut self.u_old, &self.data.u);
                 col_mut(&mut self.x_old, 0).copy_from_slice(x0);
@@ -26,8 +30,12 @@ impl<M: OcpModel> RtiSolver<M> {
             if !r.step_taken {
                 return Ok(SolveReport { iterations: it, converged: false, last: r });
             }
-            if self.settings.line_search {
-                self.backtrack()?;
+            match self.settings.globalization {
+                Globalization::FullStep => {}
+                Globalization::SimulatedCost => self.backtrack()?,
+                Globalization::MeritLineSearch => {
+                    self.merit_backtrack()?;
+                }
             }
             if r.kkt < self.settings.kkt_tolerance {
                 return Ok(SolveReport { iterations: it, converged: true, last: r });

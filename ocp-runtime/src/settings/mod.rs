@@ -7,6 +7,27 @@ pub use qp::{ClarabelSettings, IpmTuning, QpForm, QpSettings, RiccatiSettings};
 
 use crate::error::SolverError;
 
+/// How [`RtiSolver::solve`](crate::RtiSolver::solve) takes the step of
+/// each Gauss-Newton iteration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Globalization {
+    /// The full QP step, as RTI does.
+    FullStep,
+    /// Backtracking on the controls: each step's controls are scaled by
+    /// `alpha = 1, 1/2, ...` until the cost of the trajectory simulated
+    /// from `x0` (plus a penalty on state-bound violations) decreases.
+    /// Gauss-Newton on nonzero-residual problems (the quartic cost of S5)
+    /// needs it; it does not see path constraints.
+    SimulatedCost,
+    /// Backtracking on the multiple-shooting trajectories with an exact
+    /// l1 merit function: the cost with the soft constraints' penalties,
+    /// plus `sigma` times the dynamics defects and every hard bound and
+    /// constraint's violation, with an Armijo condition on the step's
+    /// predicted decrease. `sigma` follows the QP's multipliers (twice the
+    /// largest, in cost units, and never decreasing within a solve).
+    MeritLineSearch,
+}
+
 /// Settings of an [`RtiSolver`](crate::RtiSolver).
 #[derive(Clone, Debug)]
 pub struct SolverSettings {
@@ -22,13 +43,9 @@ pub struct SolverSettings {
     /// every stage: keeps the QP strictly convex where the residual
     /// Jacobians lose rank (quartic costs at the origin).
     pub levenberg_marquardt: f64,
-    /// Backtracking line search in [`RtiSolver::solve`](crate::RtiSolver::solve):
-    /// each step's controls are scaled by `alpha = 1, 1/2, ...` until the
-    /// cost of the trajectory simulated from `x0` (plus a penalty on bound
-    /// violations) decreases. Off, every iteration takes the full step, as
-    /// RTI does. Gauss-Newton on nonzero-residual problems (the quartic
-    /// cost of S5) needs it to converge.
-    pub line_search: bool,
+    /// How [`RtiSolver::solve`](crate::RtiSolver::solve) takes each step
+    /// (the RTI loop's `feedback` always takes the full step).
+    pub globalization: Globalization,
     /// Estimation: the initial state is a variable, weighted by the arrival
     /// cost ([`RtiSolver::set_arrival_cost`](crate::RtiSolver::set_arrival_cost)),
     /// as in moving horizon estimation. Needs [`QpSettings::Riccati`].
@@ -45,7 +62,7 @@ impl Default for SolverSettings {
             max_iterations: 10,
             kkt_tolerance: 1e-4,
             levenberg_marquardt: 0.0,
-            line_search: false,
+            globalization: Globalization::FullStep,
             free_initial_state: false,
         }
     }
@@ -80,9 +97,9 @@ impl SolverSettings {
         self
     }
 
-    /// Turns the line search of `solve` on or off.
-    pub fn line_search(mut self, on: bool) -> Self {
-        self.line_search = on;
+    /// Sets how `solve` takes its steps.
+    pub fn globalization(mut self, g: Globalization) -> Self {
+        self.globalization = g;
         self
     }
 

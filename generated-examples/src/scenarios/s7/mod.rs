@@ -15,7 +15,7 @@ use crate::models::grid_robot::{stage_parameters, DELTA, OTHERS, S7_WEIGHTS};
 use crate::models::GridRobot;
 use comm::{Network, Receiver, Sender, Tuple};
 use grid::{inflated_side, min_cell_width, Grid};
-use ocp_runtime::{OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 /// Number of robots `P`.
 pub const ROBOTS: usize = OTHERS + 1;
@@ -195,7 +195,7 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
         .kkt_tolerance(1e-8)
         .max_iterations(c.max_iterations)
         .levenberg_marquardt(1e-9)
-        .line_search(true);
+        .globalization(Globalization::SimulatedCost);
     let mut net = Network::new(ROBOTS);
     let mut robots = Vec::with_capacity(ROBOTS);
     // Line 1: u = 0 is admissible without terminal constraints; every robot

@@ -110,6 +110,10 @@ impl OcpQpSolver for MatrixSolver {
         (kkt, z[self.slack_offset()..].iter().fold(0.0f64, |m, &s| m.max(s)))
     }
 
+    fn multiplier_bound(&self) -> f64 {
+        crate::linalg::max_abs(self.backend.dual())
+    }
+
     fn size(&self) -> (usize, usize) {
         let qp = &self.builder.out().qp;
         (qp.n, qp.m())

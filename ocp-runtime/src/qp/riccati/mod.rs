@@ -510,6 +510,10 @@ impl<D: StageDims> OcpQpSolver for RiccatiIpm<D> {
         (kkt, self.s.iter().fold(0.0f64, |m, &s| m.max(s)))
     }
 
+    fn multiplier_bound(&self) -> f64 {
+        max_abs(&self.lam).max(max_abs(self.nu_mult.as_slice()))
+    }
+
     fn shift_warm_start(&mut self) {
         self.shift_multipliers();
     }

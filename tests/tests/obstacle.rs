@@ -1,0 +1,106 @@
+//! A problem the project had never seen, declared from the README alone: a
+//! unicycle that must pass a hard circular obstacle on its way from the
+//! origin to (3, 0), from the naive guess (every state at x0, zero
+//! controls). Full Gauss-Newton steps cycle on it; the merit line search
+//! (`Globalization::MeritLineSearch`) solves it, to IPOPT's optimum
+//! (references/obstacle.py writes references/obstacle.json).
+
+use ocp_macros::ocp;
+use ocp_runtime::{ClarabelSettings, Globalization, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
+
+ocp! {
+    /// A unicycle past a hard disc at (1.5, 0.05) of radius 0.5.
+    pub struct Obstacle;
+    horizon = 30;
+    const ox = 1.5, oy = 0.05, r = 0.5;
+    state x, y, theta;
+    control v, w;
+    dynamics ode(rk4, dt = 0.1, steps = 1) {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    stage_residual { x; y; theta; v; w; }
+    terminal_residual { x; y; theta; }
+    bounds {
+        -1.0 <= v <= 1.0;
+        -2.0 <= w <= 2.0;
+    }
+    path_constraints(with_terminal) {
+        sq(x - ox) + sq(y - oy) >= sq(r);
+    }
+}
+
+struct Reference {
+    objective: f64,
+    x: Vec<Vec<f64>>,
+    u: Vec<Vec<f64>>,
+}
+
+fn reference() -> Reference {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../references/obstacle.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let rows = |key: &str| -> Vec<Vec<f64>> {
+        v[key].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|e| e.as_f64().unwrap()).collect()).collect()
+    };
+    Reference { objective: v["objective"].as_f64().unwrap(), x: rows("x"), u: rows("u") }
+}
+
+fn solver(qp: QpSettings, globalization: Globalization) -> RtiSolver<Obstacle> {
+    let settings = SolverSettings::default().qp(qp).globalization(globalization).max_iterations(300).kkt_tolerance(1e-8);
+    let mut s = RtiSolver::<Obstacle>::new(settings).unwrap();
+    s.set_weights_diagonal(&[1.0, 1.0, 0.1, 0.1, 0.1]).unwrap();
+    s.set_terminal_weight_diagonal(&[10.0, 10.0, 1.0]).unwrap();
+    for k in 0..s.horizon() {
+        s.set_reference(k, &[3.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+    }
+    s.set_terminal_reference(&[3.0, 0.0, 0.0]).unwrap();
+    s
+}
+
+fn paths() -> [(&'static str, QpSettings); 3] {
+    [
+        ("riccati", RiccatiSettings::default().tolerance(1e-10).into()),
+        ("sparse clarabel", ClarabelSettings::sparse().into()),
+        ("condensed clarabel", ClarabelSettings::condensed().into()),
+    ]
+}
+
+#[test]
+fn the_merit_line_search_reaches_ipopts_optimum_on_every_qp_path() {
+    let reference = reference();
+    for (qp, settings) in paths() {
+        let mut s = solver(settings, Globalization::MeritLineSearch);
+        let report = s.solve(&[0.0, 0.0, 0.0]).unwrap();
+        let objective = s.objective().unwrap();
+        eprintln!("{qp}: {report:?}, objective {objective} (IPOPT {})", reference.objective);
+        assert!(report.converged, "{qp}: {report:?}");
+        assert!((objective - reference.objective).abs() < 1e-6 * reference.objective, "{qp}: {objective} against IPOPT's {}", reference.objective);
+        let mut worst = 0.0f64;
+        for k in 0..=s.horizon() {
+            for i in 0..3 {
+                worst = worst.max((s.state(k)[i] - reference.x[k][i]).abs());
+            }
+            if k < s.horizon() {
+                for i in 0..2 {
+                    worst = worst.max((s.control_at(k)[i] - reference.u[k][i]).abs());
+                }
+            }
+            if k > 0 {
+                let (x, y) = (s.state(k)[0] - 1.5, s.state(k)[1] - 0.05);
+                assert!(x * x + y * y >= 0.25 - 1e-8, "{qp}: stage {k} inside the obstacle");
+            }
+        }
+        assert!(worst < 1e-4, "{qp}: trajectories {worst:e} from IPOPT's");
+    }
+}
+
+#[test]
+fn full_steps_do_not_converge_from_the_naive_guess() {
+    // What a user met with the default settings: this stays the finding
+    // that motivates the merit line search, until the default changes.
+    let mut s = solver(RiccatiSettings::default().tolerance(1e-10).into(), Globalization::FullStep);
+    let report = s.solve(&[0.0, 0.0, 0.0]).unwrap();
+    eprintln!("full steps: {report:?}, objective {}", s.objective().unwrap());
+    assert!(!report.converged, "{report:?}");
+}
