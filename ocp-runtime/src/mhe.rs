@@ -37,15 +37,20 @@ const HELD_WEIGHT: f64 = 0.25;
 /// Settings of an estimator.
 #[derive(Clone, Debug)]
 pub struct MheSettings {
-    /// Gauss-Newton iterations per update (1: real-time iteration).
+    /// Gauss-Newton iterations per update at most (1: real-time iteration).
     pub iterations: usize,
+    /// An update stops iterating once a step's KKT value (ACADO's measure,
+    /// [`StepReport::kkt`]) is below this; 0 runs every iteration.
+    pub kkt_tolerance: f64,
     /// Levenberg-Marquardt term of the Gauss-Newton Hessian.
     pub levenberg_marquardt: f64,
+    /// The Riccati QP solver's settings (its tolerance, warm start, tuning).
+    pub qp: RiccatiSettings,
 }
 
 impl Default for MheSettings {
     fn default() -> Self {
-        MheSettings { iterations: 1, levenberg_marquardt: 1e-8 }
+        MheSettings { iterations: 1, kkt_tolerance: 0.0, levenberg_marquardt: 1e-8, qp: RiccatiSettings::default() }
     }
 }
 
@@ -119,7 +124,6 @@ pub struct Mhe<M: OcpModel> {
     lt_rhs: DVector<f64>,
     p: DMatrix<f64>,
     p2: DMatrix<f64>,
-    work: DMatrix<f64>,
     work_u: DMatrix<f64>,
     chol_a: DMatrix<f64>,
     rinv: DMatrix<f64>,
@@ -138,10 +142,13 @@ impl<M: OcpModel> Mhe<M> {
         if settings.iterations == 0 {
             return Err(SolverError::Settings("MheSettings::iterations must be at least 1"));
         }
+        if !(settings.kkt_tolerance >= 0.0 && settings.kkt_tolerance.is_finite()) {
+            return Err(SolverError::Settings("MheSettings::kkt_tolerance must be finite and not negative"));
+        }
         check_input("measurement weights", nm, meas_weight)?;
         check_input("input weights", nu, input_weight)?;
         let s = SolverSettings::default()
-            .qp(RiccatiSettings::default())
+            .qp(settings.qp)
             .free_initial_state(true)
             .levenberg_marquardt(settings.levenberg_marquardt);
         let solver = RtiSolver::<M>::new(s)?;
@@ -184,7 +191,6 @@ impl<M: OcpModel> Mhe<M> {
             lt_rhs: DVector::zeros(nx + nu),
             p: DMatrix::zeros(nx, nx),
             p2: DMatrix::zeros(nx, nx),
-            work: DMatrix::zeros(nx, nx),
             work_u: DMatrix::zeros(nu, nu),
             chol_a: DMatrix::zeros(nx, nx),
             rinv: DMatrix::zeros(nu, nu),
@@ -227,11 +233,29 @@ impl<M: OcpModel> Mhe<M> {
         self.solver.set_parameters_all(p)
     }
 
-    /// Sets the prior: the first guess `x0` and the weight `A0` (column-major)
-    /// of the arrival cost. Call before the first update (again to restart).
+    /// Sets the prior: the first guess `x0` and the weight `A0` (column-major,
+    /// symmetric positive definite) of the arrival cost. Call before the
+    /// first update (again to restart). A refused prior changes nothing.
     pub fn initialize(&mut self, x0: &[f64], a0: &[f64]) -> Result<(), SolverError> {
         check_input("initial estimate", M::NX, x0)?;
         check_input("arrival weight", M::NX * M::NX, a0)?;
+        // The prior's covariance first: a weight that has none is refused
+        // before anything is written.
+        let nx = M::NX;
+        let mut covariance = DMatrix::from_column_slice(nx, nx, a0);
+        if !spd_inverse_in_place(&mut covariance, &mut DMatrix::zeros(nx, nx)) {
+            return Err(SolverError::Settings(
+                "the arrival weight must be positive definite: a zero or singular weight leaves the prior's covariance \
+                 undefined (for an uninformative prior, give a small weight such as 1e-6 I)",
+            ));
+        }
+        let asymmetric = |i: usize, j: usize| {
+            let (a, b) = (a0[i + j * nx], a0[j + i * nx]);
+            (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs()))
+        };
+        if (0..nx).any(|i| (0..i).any(|j| asymmetric(i, j))) {
+            return Err(SolverError::NotSymmetric { stage: 0 });
+        }
         self.pending = None;
         self.x_hat.copy_from_slice(x0);
         self.a.copy_from_slice(a0);
@@ -247,11 +271,7 @@ impl<M: OcpModel> Mhe<M> {
         self.y_ok.iter_mut().for_each(|v| *v = false);
         self.u_ok.iter_mut().for_each(|v| *v = false);
         self.u_held.iter_mut().for_each(|v| *v = false);
-        self.covariance.copy_from(&self.a);
-        let ok = spd_inverse_in_place(&mut self.covariance, &mut self.work);
-        if !ok {
-            return Err(SolverError::Settings("the arrival weight must be positive definite"));
-        }
+        self.covariance.copy_from(&covariance);
         Ok(())
     }
 
@@ -487,7 +507,7 @@ impl<M: OcpModel> Mhe<M> {
             self.solver.prepare()?;
             let r = self.solver.feedback_estimation()?;
             step = Some(r);
-            if !r.step_taken {
+            if !r.step_taken || r.kkt < self.settings.kkt_tolerance {
                 break;
             }
         }

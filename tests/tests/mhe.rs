@@ -326,3 +326,54 @@ fn a_reading_whose_weighted_square_overflows_is_refused_by_both_update_forms() {
 fn a_huber_reading_whose_cost_overflows_is_refused_by_both_update_forms() {
     overflowing_range_is_refused_by_both_update_forms::<generated_examples::models::RelativeMhe30Robust>(1.7e308);
 }
+
+#[test]
+fn a_refused_prior_changes_nothing() {
+    // After ten good updates, a prior whose weight is not positive
+    // definite, or not symmetric, is refused, and the estimator goes on
+    // as it was (it wrote the prior before checking it, and every later
+    // update failed).
+    let (_, ys, us) = exact_run(20);
+    let mut mhe = initialized_mhe::<RelativeMhe30>(&initial_guess(&ys[0]), 1e-3);
+    mhe.update(Some(&ys[0]), None).unwrap();
+    for n in 1..=10 {
+        mhe.update(Some(&ys[n]), Some(&us[n - 1])).unwrap();
+    }
+    let before = mhe.estimate().to_vec();
+    let mut negative = vec![0.0; 16];
+    for i in 0..4 {
+        negative[i * 5] = -1.0;
+    }
+    assert!(matches!(mhe.initialize(&[100.0, 100.0, 100.0, 0.0], &negative), Err(SolverError::Settings(_))));
+    let mut asymmetric = arrival(1.0);
+    asymmetric[1] = 0.5;
+    assert!(matches!(mhe.initialize(&[100.0, 100.0, 100.0, 0.0], &asymmetric), Err(SolverError::NotSymmetric { .. })));
+    assert_eq!(mhe.estimate(), &before[..], "a refused prior moved the estimate");
+    let r = mhe.update(Some(&ys[11]), Some(&us[10])).unwrap();
+    assert!(r.step.step_taken, "{r:?}");
+}
+
+#[test]
+fn mhe_settings_carry_the_qp_and_a_stop() {
+    use ocp_runtime::RiccatiSettings;
+    let weights = (measurement_weights(0.0167, 0.0175), input_weights());
+    let bad = MheSettings { kkt_tolerance: -1.0, ..MheSettings::default() };
+    assert!(Mhe::<RelativeMhe30>::new(bad, &weights.0, &weights.1).is_err());
+    let bad = MheSettings { qp: RiccatiSettings::default().tolerance(0.0), ..MheSettings::default() };
+    assert!(Mhe::<RelativeMhe30>::new(bad, &weights.0, &weights.1).is_err());
+    // Up to 20 Gauss-Newton iterations, stopped at KKT 1e-8: on exact data
+    // the estimate is the truth once the window is full.
+    let settings = MheSettings { iterations: 20, kkt_tolerance: 1e-8, qp: RiccatiSettings::default().tolerance(1e-10), ..MheSettings::default() };
+    let (xs, ys, us) = exact_run(40);
+    let mut mhe = Mhe::<RelativeMhe30>::new(settings, &weights.0, &weights.1).unwrap();
+    mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();
+    mhe.update(Some(&ys[0]), None).unwrap();
+    for n in 1..=40 {
+        let r = mhe.update(Some(&ys[n]), Some(&us[n - 1])).unwrap();
+        assert!(r.step.step_taken && r.step.kkt < 1e-8, "update {n}: {r:?}");
+    }
+    let e = mhe.estimate();
+    for i in 0..4 {
+        assert!((e[i] - xs[40][i]).abs() < 1e-5, "state {i}: {} against {}", e[i], xs[40][i]);
+    }
+}

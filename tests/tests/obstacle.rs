@@ -104,3 +104,61 @@ fn full_steps_do_not_converge_from_the_naive_guess() {
     eprintln!("full steps: {report:?}, objective {}", s.objective().unwrap());
     assert!(!report.converged, "{report:?}");
 }
+
+#[test]
+fn a_reset_warm_start_makes_a_solve_independent_of_the_last() {
+    // The guess setters keep the QP's warm start; after
+    // `reset_warm_start` a re-used solver solves from a guess exactly as a
+    // new one does.
+    let settings = || RiccatiSettings::default().tolerance(1e-10).into();
+    let mut reused = solver(settings(), Globalization::MeritLineSearch);
+    reused.solve(&[0.0, 0.0, 0.0]).unwrap();
+    let mut fresh = solver(settings(), Globalization::MeritLineSearch);
+    for s in [&mut reused, &mut fresh] {
+        for k in 0..=s.horizon() {
+            s.set_state_guess(k, &[0.1 * k as f64, 0.0, 0.0]).unwrap();
+        }
+        for k in 0..s.horizon() {
+            s.set_control_guess(k, &[0.5, 0.0]).unwrap();
+        }
+    }
+    reused.reset_warm_start();
+    let (a, b) = (reused.solve(&[0.0, 0.0, 0.0]).unwrap(), fresh.solve(&[0.0, 0.0, 0.0]).unwrap());
+    assert_eq!(a, b);
+    assert_eq!(reused.controls(), fresh.controls());
+    assert_eq!(reused.states(), fresh.states());
+}
+
+#[test]
+fn solve_estimation_solves_a_window_with_a_free_initial_state() {
+    // The same problem with x_0 free under a heavy arrival cost at the
+    // origin: the solution is the fixed-x_0 one to within the cost's pull.
+    let settings = SolverSettings::default()
+        .qp(RiccatiSettings::default().tolerance(1e-10))
+        .free_initial_state(true)
+        .globalization(Globalization::MeritLineSearch)
+        .max_iterations(300)
+        .kkt_tolerance(1e-8);
+    let mut s = RtiSolver::<Obstacle>::new(settings).unwrap();
+    s.set_weights_diagonal(&[1.0, 1.0, 0.1, 0.1, 0.1]).unwrap();
+    s.set_terminal_weight_diagonal(&[10.0, 10.0, 1.0]).unwrap();
+    for k in 0..s.horizon() {
+        s.set_reference(k, &[3.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+    }
+    s.set_terminal_reference(&[3.0, 0.0, 0.0]).unwrap();
+    let mut weight = vec![0.0; 9];
+    for i in 0..3 {
+        weight[i * 4] = 1e6;
+    }
+    s.set_arrival_cost(&[0.0, 0.0, 0.0], &weight).unwrap();
+    assert!(matches!(s.solve(&[0.0; 3]), Err(ocp_runtime::SolverError::Settings(_))));
+    let report = s.solve_estimation().unwrap();
+    assert!(report.converged, "{report:?}");
+    let reference = reference();
+    assert!(s.state(0).iter().all(|v| v.abs() < 1e-3), "x_0 = {:?}", s.state(0));
+    for k in 0..s.horizon() {
+        for i in 0..2 {
+            assert!((s.control_at(k)[i] - reference.u[k][i]).abs() < 1e-2, "u[{k}][{i}]");
+        }
+    }
+}

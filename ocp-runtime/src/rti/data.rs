@@ -274,22 +274,34 @@ impl<M: OcpModel> RtiSolver<M> {
         Ok(())
     }
 
-    /// Sets the guess of the state at stage `k` (`0..=N`).
+    /// Sets the guess of the state at stage `k` (`0..=N`). The QP's warm
+    /// start (the last solve's multipliers and active set) is kept, as for
+    /// a guess near the last solution; [`RtiSolver::reset_warm_start`]
+    /// forgets it, so that a solve from this guess does not depend on
+    /// earlier ones.
     pub fn set_state_guess(&mut self, stage: usize, x: &[f64]) -> Result<(), SolverError> {
         write_stage(&mut self.data.x, "state guess", stage, self.n, self.n, M::NX, x)?;
         self.prepared = false;
         Ok(())
     }
 
-    /// Sets the guess of the control at stage `k` (`0..N`).
+    /// Sets the guess of the control at stage `k` (`0..N`); the warm start
+    /// is kept, as by [`RtiSolver::set_state_guess`].
     pub fn set_control_guess(&mut self, stage: usize, u: &[f64]) -> Result<(), SolverError> {
         write_stage(&mut self.data.u, "control guess", stage, self.n.saturating_sub(1), self.n, M::NU, u)?;
         self.prepared = false;
         Ok(())
     }
 
+    /// Forgets the QP's warm start: the next QP starts cold, as on a new
+    /// solver. The guess setters keep it.
+    pub fn reset_warm_start(&mut self) {
+        self.qp_solver.forget_warm_start();
+        self.prepared = false;
+    }
+
     /// Initializes the guess by simulating the model from `x0` under a
-    /// constant control `u`.
+    /// constant control `u`, and forgets the QP's warm start.
     pub fn initialize_by_simulation(&mut self, x0: &[f64], u: &[f64]) -> Result<(), SolverError> {
         check_len("initial state", M::NX, x0)?;
         check_finite("initial state", 0, x0)?;

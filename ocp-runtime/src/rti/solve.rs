@@ -12,9 +12,29 @@ impl<M: OcpModel> RtiSolver<M> {
     /// Iterates preparation and feedback from `x0` until the KKT value is
     /// below the tolerance or the iteration bound is reached, each step
     /// taken as [`SolverSettings::globalization`](crate::SolverSettings::globalization) says.
+    /// It starts from the current guess and the QP's warm start
+    /// ([`RtiSolver::reset_warm_start`] forgets it). An estimator's window
+    /// (a free initial state) is solved by [`RtiSolver::solve_estimation`].
     pub fn solve(&mut self, x0: &[f64]) -> Result<SolveReport, SolverError> {
+        if self.settings.free_initial_state {
+            return Err(SolverError::Settings("an estimator's initial state is free: use solve_estimation"));
+        }
         check_len("initial state", M::NX, x0)?;
         check_finite("initial state", 0, x0)?;
+        self.iterate_to_convergence(Some(x0))
+    }
+
+    /// [`RtiSolver::solve`] for a free initial state (moving horizon
+    /// estimation): the window's states, the initial one included, are
+    /// iterated to convergence under the arrival cost.
+    pub fn solve_estimation(&mut self) -> Result<SolveReport, SolverError> {
+        if !self.settings.free_initial_state {
+            return Err(SolverError::Settings("solve_estimation needs SolverSettings::free_initial_state"));
+        }
+        self.iterate_to_convergence(None)
+    }
+
+    fn iterate_to_convergence(&mut self, x0: Option<&[f64]>) -> Result<SolveReport, SolverError> {
         let mut last = None;
         self.merit_sigma = 0.0;
         let searched = self.settings.globalization != Globalization::FullStep;
@@ -23,9 +43,14 @@ impl<M: OcpModel> RtiSolver<M> {
             if searched {
                 copy_matrix(&mut self.x_old, &self.data.x);
                 copy_matrix(&mut self.u_old, &self.data.u);
-                col_mut(&mut self.x_old, 0).copy_from_slice(x0);
+                if let Some(x0) = x0 {
+                    col_mut(&mut self.x_old, 0).copy_from_slice(x0);
+                }
             }
-            let r = self.feedback(x0)?;
+            let r = match x0 {
+                Some(x0) => self.feedback(x0)?,
+                None => self.feedback_estimation()?,
+            };
             last = Some(r);
             if !r.step_taken {
                 return Ok(SolveReport { iterations: it, converged: false, last: r });
