@@ -45,7 +45,9 @@ use proc_macro::TokenStream;
 /// `terminal_residual { .. }`, `bounds { lo <= x <= hi; .. }`,
 /// `path_constraints { lo <= g <= hi; soft(l1 = .., l2 = ..) g <= hi; }` and
 /// `terminal_constraints { .. }`. Blocks take `let` bindings and
-/// `for i in a..b { .. }` loops over compile-time ranges.
+/// `for i in a..b { .. }` loops over compile-time ranges; `const` names
+/// numbers and arrays of numbers (`const k = [1.0, 2.0];`, indexed by
+/// compile-time integers such as loop variables: `k[i]`).
 #[proc_macro]
 pub fn ocp(input: TokenStream) -> TokenStream {
     let problem = syn::parse_macro_input!(input as ast::Problem);

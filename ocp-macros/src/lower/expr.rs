@@ -45,6 +45,11 @@ impl Lowerer {
                 if let Some((id, _)) = self.consts.get(&s) {
                     return Some(*id);
                 }
+                if let Some((ids, _)) = self.const_arrays.get(&s) {
+                    let n = ids.len();
+                    self.errors.push(ident.span(), format!("`{s}` is a constant array of {n}; index it: `{s}[i]`"));
+                    return None;
+                }
                 if s == "PI" || s == "pi" {
                     return Some(self.g.constant(std::f64::consts::PI));
                 }
@@ -65,6 +70,15 @@ impl Lowerer {
                     return None;
                 };
                 let s = ident.to_string();
+                if let Some((ids, _)) = self.const_arrays.get(&s).cloned() {
+                    let i = self.int_value(&ix.index, "an index")?;
+                    let n = ids.len();
+                    if i < 0 || i as usize >= n {
+                        self.errors.push(ix.index.span(), format!("index {i} is out of range for `{s}`, a constant array of {n} (0..{n})"));
+                        return None;
+                    }
+                    return Some(ids[i as usize]);
+                }
                 let Some(sym) = self.symbols.get(&s).cloned() else {
                     if self.lookup_local(&s).is_some() || self.consts.contains_key(&s) {
                         self.errors.push(ix.span(), format!("`{s}` is a scalar; only a declared family can be indexed"));

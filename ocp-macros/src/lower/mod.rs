@@ -91,6 +91,8 @@ struct Lowerer {
     g: Graph,
     errors: Errors,
     consts: HashMap<String, (Id, Span)>,
+    /// Constant arrays, `const c = [..];`, indexed by compile-time integers.
+    const_arrays: HashMap<String, (Vec<Id>, Span)>,
     symbols: HashMap<String, Symbol>,
     /// The declared scalars of each kind, in order.
     declared: Declared,
@@ -126,6 +128,7 @@ pub fn lower(problem: &Problem) -> Result<Model, syn::Error> {
         g: Graph::new(),
         errors: Errors::default(),
         consts: HashMap::new(),
+        const_arrays: HashMap::new(),
         symbols: HashMap::new(),
         declared: Declared::default(),
         scopes: Vec::new(),
@@ -175,13 +178,7 @@ impl Lowerer {
             match item {
                 Item::Const(decls) => {
                     for d in decls {
-                        let v = self.const_value(&d.value, "a constant");
-                        if let Some(v) = v {
-                            if self.check_fresh(&d.name) {
-                                let id = self.g.constant(v);
-                                self.consts.insert(d.name.to_string(), (id, d.name.span()));
-                            }
-                        }
+                        self.declare_const(&d.name, &d.value);
                     }
                 }
                 Item::Symbols { kind, decls, .. } => {

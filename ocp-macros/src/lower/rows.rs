@@ -17,7 +17,7 @@ impl Lowerer {
             match stmt {
                 Stmt::Let { name, value } => {
                     let s = name.to_string();
-                    if self.consts.contains_key(&s) || self.symbols.contains_key(&s) || is_reserved(&s) {
+                    if self.consts.contains_key(&s) || self.const_arrays.contains_key(&s) || self.symbols.contains_key(&s) || is_reserved(&s) {
                         self.errors.push(name.span(), format!("`let {s}` shadows a declared name; choose another name"));
                         continue;
                     }

@@ -68,7 +68,7 @@ impl Lowerer {
     /// Checks that a new global name is not taken; reports and returns false if it is.
     pub(super) fn check_fresh(&mut self, name: &Ident) -> bool {
         let s = name.to_string();
-        let prev = self.consts.get(&s).map(|c| ("constant", c.1)).or_else(|| {
+        let prev = self.consts.get(&s).map(|c| ("constant", c.1)).or_else(|| self.const_arrays.get(&s).map(|c| ("constant", c.1))).or_else(|| {
             self.symbols.get(&s).map(|sym| (sym.kind.noun(), sym.span))
         });
         if let Some((what, _)) = prev {
@@ -132,7 +132,7 @@ impl Lowerer {
 
     pub(super) fn unknown_name(&mut self, ident: &Ident, expected: &str) {
         let s = ident.to_string();
-        let mut candidates: Vec<String> = self.consts.keys().chain(self.symbols.keys()).cloned().collect();
+        let mut candidates: Vec<String> = self.consts.keys().chain(self.const_arrays.keys()).chain(self.symbols.keys()).cloned().collect();
         for scope in &self.scopes {
             candidates.extend(scope.keys().cloned());
         }

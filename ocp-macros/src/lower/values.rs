@@ -3,9 +3,35 @@
 
 use super::{Ctx, Lowerer};
 use syn::spanned::Spanned;
-use syn::{Expr, Lit};
+use syn::{Expr, Ident, Lit};
 
 impl Lowerer {
+    /// `const name = value;`: a number, or an array of numbers `[a, b, ..]`.
+    pub(super) fn declare_const(&mut self, name: &Ident, value: &Expr) {
+        let mut inner = value;
+        while let Expr::Group(g) = inner {
+            inner = &g.expr;
+        }
+        if let Expr::Array(arr) = inner {
+            if arr.elems.is_empty() {
+                self.errors.push(arr.span(), "a constant array needs at least one element");
+                return;
+            }
+            let values: Vec<Option<f64>> = arr.elems.iter().map(|e| self.const_value(e, "an element of a constant array")).collect();
+            if values.iter().all(|v| v.is_some()) && self.check_fresh(name) {
+                let ids = values.into_iter().map(|v| self.g.constant(v.expect("checked"))).collect();
+                self.const_arrays.insert(name.to_string(), (ids, name.span()));
+            }
+            return;
+        }
+        if let Some(v) = self.const_value(value, "a constant") {
+            if self.check_fresh(name) {
+                let id = self.g.constant(v);
+                self.consts.insert(name.to_string(), (id, name.span()));
+            }
+        }
+    }
+
     pub(super) fn horizon(&mut self, value: &Expr) -> Option<usize> {
         // A literal passed through `macro_rules!` arrives wrapped in an invisible group.
         let mut inner = value;
@@ -83,7 +109,12 @@ impl Lowerer {
                 let s = i.to_string();
                 self.consts.contains_key(&s) || self.lookup_local(&s).is_some() || s == "PI" || s == "pi"
             }),
-            Expr::Index(_) => false,
+            Expr::Index(ix) => match &*ix.expr {
+                Expr::Path(p) => {
+                    p.path.get_ident().is_some_and(|i| self.const_arrays.contains_key(&i.to_string())) && self.is_constant_syntax(&ix.index)
+                }
+                _ => false,
+            },
             Expr::Unary(u) => self.is_constant_syntax(&u.expr),
             Expr::Binary(b) => self.is_constant_syntax(&b.left) && self.is_constant_syntax(&b.right),
             Expr::Paren(p) => self.is_constant_syntax(&p.expr),
