@@ -3,8 +3,8 @@
 //! measurement rows of the stage residual (with their Jacobian) for the
 //! update, angle rows wrapped. Allocation-free after `new`.
 
-use crate::error::{check_input, SolverError};
-use crate::linalg::{gemm, gemm_nt, spd_inverse_in_place};
+use crate::error::{check_input, check_nonnegative, SolverError};
+use crate::linalg::{gemm, gemm_nt, is_positive_semidefinite, spd_inverse_in_place};
 use crate::model::OcpModel;
 use crate::model::wrap_angle;
 use nalgebra::{DMatrix, DVector};
@@ -37,7 +37,8 @@ pub struct Ekf<M: OcpModel> {
 }
 
 impl<M: OcpModel> Ekf<M> {
-    /// A filter with input-noise and measurement-noise standard deviations.
+    /// A filter with input-noise and measurement-noise standard deviations
+    /// (not negative).
     pub fn new(input_std: &[f64], meas_std: &[f64]) -> Result<Self, SolverError> {
         let (nx, nu, nm, ny) = (M::NX, M::NU, M::NMEAS, M::NY);
         if nm == 0 {
@@ -45,6 +46,8 @@ impl<M: OcpModel> Ekf<M> {
         }
         check_input("input standard deviations", nu, input_std)?;
         check_input("measurement standard deviations", nm, meas_std)?;
+        check_nonnegative("input standard deviations", 0, input_std)?;
+        check_nonnegative("measurement standard deviations", 0, meas_std)?;
         Ok(Ekf {
             x: DVector::zeros(nx),
             p: DMatrix::identity(nx, nx),
@@ -71,10 +74,22 @@ impl<M: OcpModel> Ekf<M> {
         })
     }
 
-    /// Sets the estimate and its covariance (column-major).
+    /// Sets the estimate and its covariance (column-major, symmetric
+    /// positive semidefinite); a refused one changes nothing.
     pub fn initialize(&mut self, x0: &[f64], p0: &[f64]) -> Result<(), SolverError> {
         check_input("initial estimate", M::NX, x0)?;
         check_input("initial covariance", M::NX * M::NX, p0)?;
+        let n = M::NX;
+        let asymmetric = |i: usize, j: usize| {
+            let (a, b) = (p0[i + j * n], p0[j + i * n]);
+            (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs()))
+        };
+        if (0..n).any(|i| (0..i).any(|j| asymmetric(i, j))) {
+            return Err(SolverError::NotSymmetric { stage: 0 });
+        }
+        if !is_positive_semidefinite(p0, n, self.tmp_xx.as_mut_slice()) {
+            return Err(SolverError::NotDefinite { what: "initial covariance", stage: 0, reason: "is not positive semidefinite" });
+        }
         self.x.copy_from_slice(x0);
         self.p.copy_from_slice(p0);
         Ok(())
@@ -112,6 +127,8 @@ impl<M: OcpModel> Ekf<M> {
     }
 
     /// Measurement update with `y`; the innovation of angle rows is wrapped.
+    /// An innovation covariance that cannot be inverted (no measurement
+    /// noise on a known state) is reported, and the estimate is kept.
     pub fn correct(&mut self, y: &[f64]) -> Result<(), SolverError> {
         check_input("measurement", M::NMEAS, y)?;
         let nm = M::NMEAS;
@@ -138,7 +155,8 @@ impl<M: OcpModel> Ekf<M> {
             self.s[(i, i)] += self.r_y[i];
         }
         if !spd_inverse_in_place(&mut self.s, &mut self.s_work) {
-            return Ok(());
+            // Nothing of the estimate was written yet.
+            return Err(SolverError::Singular { what: "innovation covariance" });
         }
         gemm(1.0, &self.ph, &self.s, 0.0, &mut self.k);
         self.x.gemv(1.0, &self.k, &self.innov, 1.0);

@@ -51,6 +51,23 @@ pub enum SolverError {
         /// The stage.
         stage: usize,
     },
+    /// A weight, noise or covariance without the sign or definiteness its
+    /// method needs.
+    #[error("the {what} of stage {stage} {reason}")]
+    NotDefinite {
+        /// Which input.
+        what: &'static str,
+        /// The stage it was given for (0 where there is none).
+        stage: usize,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// A matrix the method must invert is singular (to rounding).
+    #[error("the {what} cannot be inverted")]
+    Singular {
+        /// Which matrix.
+        what: &'static str,
+    },
     /// Settings that do not fit together or out of range.
     #[error("invalid settings: {0}")]
     Settings(&'static str),
@@ -76,6 +93,15 @@ pub(crate) fn check_finite(what: &'static str, stage: usize, v: &[f64]) -> Resul
     match v.iter().position(|x| !x.is_finite()) {
         Some(index) => Err(SolverError::NonFinite { what, stage, index }),
         None => Ok(()),
+    }
+}
+
+/// Refuses a negative entry (a diagonal weight, a standard deviation).
+pub(crate) fn check_nonnegative(what: &'static str, stage: usize, v: &[f64]) -> Result<(), SolverError> {
+    if v.iter().any(|&x| x < 0.0) {
+        Err(SolverError::NotDefinite { what, stage, reason: "has a negative entry" })
+    } else {
+        Ok(())
     }
 }
 

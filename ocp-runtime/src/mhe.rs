@@ -20,7 +20,7 @@
 //! drifts (measured in the fault table of the Chapter 6 loop). A NaN or infinite reading is refused with
 //! [`SolverError::NonFinite`] and changes nothing.
 
-use crate::error::{check_input, check_len, SolverError};
+use crate::error::{check_input, check_len, check_nonnegative, SolverError};
 use crate::linalg::{copy_matrix, gemm_sized, householder_qr_in_place, spd_inverse_in_place, spd_inverse_sized};
 use crate::model::OcpModel;
 use crate::model::wrap_angle;
@@ -147,6 +147,8 @@ impl<M: OcpModel> Mhe<M> {
         }
         check_input("measurement weights", nm, meas_weight)?;
         check_input("input weights", nu, input_weight)?;
+        check_nonnegative("measurement weights", 0, meas_weight)?;
+        check_nonnegative("input weights", 0, input_weight)?;
         let s = SolverSettings::default()
             .qp(settings.qp)
             .free_initial_state(true)
@@ -229,6 +231,9 @@ impl<M: OcpModel> Mhe<M> {
 
     /// Sets the online parameters of every stage.
     pub fn set_parameters(&mut self, p: &[f64]) -> Result<(), SolverError> {
+        // Checked before the pending split update is dropped: a refused
+        // call changes nothing.
+        check_input("parameters", M::NP, p)?;
         self.drop_pending();
         self.solver.set_parameters_all(p)
     }

@@ -113,6 +113,11 @@ fn settings_that_would_be_ignored_are_refused() {
     assert!(matches!(RtiSolver::<Bounded>::new(bad), Err(SolverError::Settings(_))));
     assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().kkt_tolerance(f64::NAN)), Err(SolverError::Settings(_))));
     assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().horizon(0)), Err(SolverError::Settings(_))));
+    // A horizon beyond memory is an error, not an abort; a tolerance that
+    // makes every QP "solved" at its start is refused.
+    assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().horizon(usize::MAX)), Err(SolverError::Settings(_))));
+    let loose = SolverSettings::default().qp(RiccatiSettings::default().tolerance(10.0));
+    assert!(matches!(RtiSolver::<Bounded>::new(loose), Err(SolverError::Settings(_))));
 }
 
 /// At `p = 0` the linearization of `M` has a NaN in a matrix alone.
@@ -140,4 +145,52 @@ fn no_step_at_the_kink<M: OcpModel>() {
 fn a_linearization_that_is_not_finite_gives_no_step_and_the_next_one_works() {
     no_step_at_the_kink::<Kinked>();
     no_step_at_the_kink::<KinkedConstraint>();
+}
+
+#[test]
+fn weights_without_the_needed_sign_are_refused_and_change_nothing() {
+    // Stage residual (p, v, a), terminal (p, v): a negative or indefinite
+    // weight made every step fail, with nothing naming the cause.
+    for qp in paths() {
+        let mut s = RtiSolver::<Bounded>::new(SolverSettings::default().qp(qp.clone())).unwrap();
+        s.set_weights_diagonal(&[1.0, 1.0, 0.1]).unwrap();
+        s.feedback(&[1.0, 0.0]).unwrap();
+        let before = s.controls().clone();
+        let not_definite = |r: Result<(), SolverError>| matches!(r, Err(SolverError::NotDefinite { .. }));
+        assert!(not_definite(s.set_weights_diagonal(&[1.0, -1.0, 0.1])));
+        assert!(not_definite(s.set_weight_diagonal(2, &[1.0, 1.0, -0.1])));
+        assert!(not_definite(s.set_terminal_weight_diagonal(&[-5.0, 1.0])));
+        // Symmetric, indefinite: eigenvalues 3 and -1.
+        let indefinite = [1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        assert!(not_definite(s.set_weights(&indefinite)));
+        assert!(not_definite(s.set_weight(0, &indefinite)));
+        assert!(not_definite(s.set_terminal_weight(&[1.0, 2.0, 2.0, 1.0])));
+        // Semidefinite (a row unweighted) is a weight.
+        s.set_terminal_weight(&[1.0, 0.0, 0.0, 0.0]).unwrap();
+        s.set_terminal_weight_diagonal(&[1.0, 1.0]).unwrap();
+        assert_eq!(s.controls(), &before, "{qp:?}: a refused weight changed the solution");
+        let r = s.feedback(&[1.0, 0.0]).unwrap();
+        assert!(r.step_taken, "{qp:?}: {r:?}");
+    }
+}
+
+#[test]
+fn an_advanced_step_to_an_infeasible_state_is_not_reported_as_solved() {
+    // After prepare_advanced at [1, 0.5], the state [-3, 0] leaves every
+    // stage's p below its hard bound -0.5 under the tangent step (first
+    // order on this linear model): the feedback solves the QP at the actual
+    // state instead, which is infeasible, and says so.
+    let mut s = RtiSolver::<Bounded>::new(SolverSettings::default()).unwrap();
+    s.feedback(&[1.0, 0.5]).unwrap();
+    s.shift();
+    let fallback = s.control().to_vec();
+    s.prepare_advanced(&[1.0, 0.5]).unwrap();
+    let r = s.feedback(&[-3.0, 0.0]).unwrap();
+    assert!(r.resolved_at_state, "{r:?}");
+    assert!(!r.step_taken && !r.qp_status.is_usable(), "{r:?}");
+    assert_eq!(s.control(), &fallback[..], "the fallback is the shifted previous plan");
+    // A state the tangent serves: the tangent step is taken as before.
+    s.prepare_advanced(&[1.0, 0.5]).unwrap();
+    let r = s.feedback(&[1.001, 0.5]).unwrap();
+    assert!(r.step_taken && !r.resolved_at_state, "{r:?}");
 }

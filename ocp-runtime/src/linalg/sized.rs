@@ -3,6 +3,19 @@
 
 use super::vector::{axpy, dot};
 
+/// Whether the symmetric column-major `n x n` matrix `w` is positive
+/// semidefinite up to rounding: a Cholesky factorization of
+/// `w + 1e-12 (1 + max |w_ii|) I` succeeds, in `scratch` (at least `n * n`).
+pub fn is_positive_semidefinite(w: &[f64], n: usize, scratch: &mut [f64]) -> bool {
+    let s = &mut scratch[..n * n];
+    s.copy_from_slice(&w[..n * n]);
+    let scale = (0..n).map(|i| w[i * (n + 1)].abs()).fold(0.0, f64::max);
+    for i in 0..n {
+        s[i * (n + 1)] += 1e-12 * (1.0 + scale);
+    }
+    cholesky_sized(s, n)
+}
+
 /// [`cholesky_in_place`] on a column-major `n x n` slice. Like every
 /// `*_sized` kernel it takes its sizes as arguments and is always inlined:
 /// where they are constants (a solver compiled for one model's stage

@@ -92,6 +92,11 @@ pub(crate) trait Tangents {
     /// state, into `(dx, du)`.
     fn move_initial_state(&self, delta: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>);
 
+    /// Whether the step `(dx, du)` meets the QP's hard rows (state bounds,
+    /// hard path and terminal constraints; the controls are clipped into
+    /// their bounds anyway) to within the back end's tolerance.
+    fn tangent_satisfies_hard_rows(&mut self, qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> bool;
+
     /// Whether [`Tangents::move_state_gradient`] can run.
     fn gradient_ready(&self) -> bool;
 

@@ -3,8 +3,8 @@
 //! setters and checks. A setter that refuses its input changes nothing.
 
 use super::RtiSolver;
-use crate::error::{check_finite, check_len, SolverError};
-use crate::linalg::{col, col_mut};
+use crate::error::{check_finite, check_len, check_nonnegative, SolverError};
+use crate::linalg::{col, col_mut, is_positive_semidefinite};
 use crate::model::OcpModel;
 use nalgebra::{DMatrix, DVector};
 
@@ -120,7 +120,9 @@ impl<M: OcpModel> RtiSolver<M> {
         Ok(())
     }
 
-    fn check_weight(stage: usize, dim: usize, w: &[f64]) -> Result<(), SolverError> {
+    /// Checks a full weight: its length, finite, symmetric, and positive
+    /// semidefinite (an indefinite weight makes the QP nonconvex).
+    fn check_weight(&mut self, stage: usize, dim: usize, w: &[f64]) -> Result<(), SolverError> {
         check_len("weight", dim * dim, w)?;
         check_finite("weight", stage, w)?;
         for i in 0..dim {
@@ -131,13 +133,16 @@ impl<M: OcpModel> RtiSolver<M> {
                 }
             }
         }
+        if !is_positive_semidefinite(w, dim, &mut self.weight_scratch) {
+            return Err(SolverError::NotDefinite { what: "weight", stage, reason: "is not positive semidefinite" });
+        }
         Ok(())
     }
 
     /// Sets the weight `W_k` (`NY x NY`, column-major, symmetric) of one stage.
     pub fn set_weight(&mut self, stage: usize, w: &[f64]) -> Result<(), SolverError> {
         self.check_stage(stage, self.n.saturating_sub(1))?;
-        Self::check_weight(stage, M::NY, w)?;
+        self.check_weight(stage, M::NY, w)?;
         self.data.w[stage].copy_from_slice(w);
         self.data.w_diagonal[stage] = is_diagonal(&self.data.w[stage]);
         self.prepared = false;
@@ -149,6 +154,7 @@ impl<M: OcpModel> RtiSolver<M> {
         self.check_stage(stage, self.n.saturating_sub(1))?;
         check_len("weight diagonal", M::NY, diag)?;
         check_finite("weight diagonal", stage, diag)?;
+        check_nonnegative("weight diagonal", stage, diag)?;
         // On the slice: nalgebra's `fill` goes entry by entry (the MHE sets
         // every stage's weights on every update).
         let wk = self.data.w[stage].as_mut_slice();
@@ -163,7 +169,7 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Sets the same stage weight for every stage.
     pub fn set_weights(&mut self, w: &[f64]) -> Result<(), SolverError> {
-        Self::check_weight(0, M::NY, w)?;
+        self.check_weight(0, M::NY, w)?;
         for wk in &mut self.data.w {
             wk.copy_from_slice(w);
         }
@@ -177,6 +183,7 @@ impl<M: OcpModel> RtiSolver<M> {
     pub fn set_weights_diagonal(&mut self, diag: &[f64]) -> Result<(), SolverError> {
         check_len("weight diagonal", M::NY, diag)?;
         check_finite("weight diagonal", 0, diag)?;
+        check_nonnegative("weight diagonal", 0, diag)?;
         for wk in &mut self.data.w {
             wk.fill(0.0);
             for (i, &d) in diag.iter().enumerate() {
@@ -190,7 +197,7 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Sets the terminal weight `W_N` (`NYN x NYN`, column-major, symmetric).
     pub fn set_terminal_weight(&mut self, w: &[f64]) -> Result<(), SolverError> {
-        Self::check_weight(self.n, M::NYN, w)?;
+        self.check_weight(self.n, M::NYN, w)?;
         self.data.w_n.copy_from_slice(w);
         self.data.w_n_diagonal = is_diagonal(&self.data.w_n);
         self.prepared = false;
@@ -201,6 +208,7 @@ impl<M: OcpModel> RtiSolver<M> {
     pub fn set_terminal_weight_diagonal(&mut self, diag: &[f64]) -> Result<(), SolverError> {
         check_len("terminal weight diagonal", M::NYN, diag)?;
         check_finite("terminal weight diagonal", self.n, diag)?;
+        check_nonnegative("terminal weight diagonal", self.n, diag)?;
         self.data.w_n.fill(0.0);
         for (i, &d) in diag.iter().enumerate() {
             self.data.w_n[(i, i)] = d;
@@ -326,7 +334,7 @@ impl<M: OcpModel> RtiSolver<M> {
         }
         check_len("arrival state", M::NX, x_hat)?;
         check_finite("arrival state", 0, x_hat)?;
-        Self::check_weight(0, M::NX, weight)?;
+        self.check_weight(0, M::NX, weight)?;
         self.data.arrival_x.copy_from_slice(x_hat);
         self.data.arrival_w.copy_from_slice(weight);
         self.prepared = false;

@@ -66,6 +66,8 @@ pub struct RtiSolver<M: OcpModel> {
     last: Option<StepReport>,
     timings: Timings,
     sim: DVector<f64>,
+    /// Scratch for the weights' definiteness checks (the largest weight).
+    weight_scratch: Vec<f64>,
     /// The merit line search's scratch (constraint values) and penalty.
     merit_g: DVector<f64>,
     merit_gn: DVector<f64>,
@@ -107,6 +109,7 @@ impl<M: OcpModel> RtiSolver<M> {
             last: None,
             timings: Timings::default(),
             sim: DVector::zeros(nx),
+            weight_scratch: vec![0.0; M::NY.max(M::NYN).max(nx).pow(2)],
             merit_g: DVector::zeros(M::NG),
             merit_gn: DVector::zeros(M::NGN),
             merit_sigma: 0.0,
@@ -201,7 +204,7 @@ impl<M: OcpModel> RtiSolver<M> {
             let tangent_ok = status.is_usable() && self.qp_solver.tangents().is_some_and(|t| t.initial_state_ready());
             if tangent_ok {
                 let (kkt, max_slack) = self.kkt_and_slack();
-                StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
+                StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack, resolved_at_state: false }
             } else {
                 StepReport::not_taken(status, iterations)
             }
@@ -242,29 +245,29 @@ impl<M: OcpModel> RtiSolver<M> {
             self.dx0[i] = if free { 0.0 } else { x0[i] - self.data.x[(i, 0)] };
         }
         let report = if let Some(report) = advanced {
+            let mut feasible = false;
             if report.step_taken {
                 if let Some(t) = self.qp_solver.tangents() {
                     t.move_initial_state(self.dx0.as_slice(), &mut self.dx, &mut self.du);
+                    // A state far enough from the prediction can overflow
+                    // the step, or (first order on a linear model) leave the
+                    // plan beyond a hard constraint.
+                    feasible = self.dx.iter().chain(self.du.iter()).all(|v| v.is_finite())
+                        && t.tangent_satisfies_hard_rows(&self.lin.qp, &self.dx, &self.du);
                 }
             }
-            // A state far enough from the prediction can overflow the step.
-            if report.step_taken && self.dx.iter().chain(self.du.iter()).all(|v| v.is_finite()) {
+            if feasible {
                 self.apply_step();
                 report
+            } else if report.step_taken {
+                let mut r = self.solve_and_step();
+                r.resolved_at_state = true;
+                r
             } else {
                 StepReport::not_taken(report.qp_status, report.qp_iterations)
             }
         } else if self.linearization_ok {
-            let tq = Instant::now();
-            let (status, iterations) = self.solve_qp();
-            self.timings.qp = tq.elapsed();
-            if status.is_usable() {
-                self.take_step();
-                let (kkt, max_slack) = self.kkt_and_slack();
-                StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack }
-            } else {
-                StepReport::not_taken(status, iterations)
-            }
+            self.solve_and_step()
         } else {
             self.timings.qp = Default::default();
             StepReport::not_taken(QpStatus::Failed, 0)
@@ -274,6 +277,21 @@ impl<M: OcpModel> RtiSolver<M> {
         self.timings.feedback = t0.elapsed();
         self.last = Some(report);
         Ok(report)
+    }
+
+    /// Solves the prepared QP with the initial step `dx0` and takes its
+    /// step, or reports why not.
+    fn solve_and_step(&mut self) -> StepReport {
+        let tq = Instant::now();
+        let (status, iterations) = self.solve_qp();
+        self.timings.qp = tq.elapsed();
+        if status.is_usable() {
+            self.take_step();
+            let (kkt, max_slack) = self.kkt_and_slack();
+            StepReport { qp_status: status, qp_iterations: iterations, step_taken: true, kkt, max_slack, resolved_at_state: false }
+        } else {
+            StepReport::not_taken(status, iterations)
+        }
     }
 
     /// Solves the QP with the initial step `dx0`: status and iterations

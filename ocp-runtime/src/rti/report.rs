@@ -18,6 +18,11 @@ pub struct StepReport {
     /// The largest slack of a soft constraint: positive when a constraint
     /// had to be softened.
     pub max_slack: f64,
+    /// After [`RtiSolver::prepare_advanced`](crate::RtiSolver::prepare_advanced):
+    /// the tangent step to the actual state violated a hard constraint of
+    /// the plan beyond the QP's tolerance, so the QP was solved at the
+    /// actual state instead (and this report is that solve's).
+    pub resolved_at_state: bool,
 }
 
 impl StepReport {
@@ -25,7 +30,7 @@ impl StepReport {
     /// becomes `Failed`.
     pub(super) fn not_taken(status: QpStatus, iterations: u32) -> Self {
         let qp_status = if status.is_usable() { QpStatus::Failed } else { status };
-        StepReport { qp_status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0 }
+        StepReport { qp_status, qp_iterations: iterations, step_taken: false, kkt: f64::INFINITY, max_slack: 0.0, resolved_at_state: false }
     }
 
     /// Whether a soft constraint is violated in the solution.

@@ -7,6 +7,10 @@ pub use qp::{ClarabelSettings, IpmTuning, QpForm, QpSettings, RiccatiSettings};
 
 use crate::error::SolverError;
 
+/// The longest horizon a solver is created for: its buffers grow with it,
+/// and a horizon beyond memory must be an error, not an abort.
+const MAX_HORIZON: usize = 100_000;
+
 /// How [`RtiSolver::solve`](crate::RtiSolver::solve) takes the step of
 /// each Gauss-Newton iteration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -113,6 +117,9 @@ impl SolverSettings {
     pub fn validate(&self) -> Result<(), SolverError> {
         if self.horizon == Some(0) {
             return Err(SolverError::Settings("the horizon must be at least 1"));
+        }
+        if self.horizon.is_some_and(|n| n > MAX_HORIZON) {
+            return Err(SolverError::Settings("the horizon must be at most 100,000 intervals"));
         }
         if self.max_iterations == 0 {
             return Err(SolverError::Settings("max_iterations must be at least 1"));

@@ -3,6 +3,10 @@
 
 use crate::error::SolverError;
 
+/// The loosest QP tolerance accepted: beyond it a QP reports `Solved` at
+/// its start point and the step is meaningless.
+const MAX_QP_TOLERANCE: f64 = 0.1;
+
 /// How a general QP solver sees the stagewise QP.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum QpForm {
@@ -100,8 +104,8 @@ impl RiccatiSettings {
 
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SolverError> {
-        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            return Err(SolverError::Settings("the Riccati QP tolerance must be positive and finite"));
+        if !(self.tolerance > 0.0 && self.tolerance <= MAX_QP_TOLERANCE) {
+            return Err(SolverError::Settings("the Riccati QP tolerance must be in (0, 0.1]"));
         }
         if self.max_iterations == 0 {
             return Err(SolverError::Settings("the Riccati QP's max_iterations must be at least 1"));
@@ -286,8 +290,8 @@ impl ClarabelSettings {
 
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SolverError> {
-        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            return Err(SolverError::Settings("the clarabel tolerance must be positive and finite"));
+        if !(self.tolerance > 0.0 && self.tolerance <= MAX_QP_TOLERANCE) {
+            return Err(SolverError::Settings("the clarabel tolerance must be in (0, 0.1]"));
         }
         if self.max_iterations == 0 {
             return Err(SolverError::Settings("clarabel's max_iterations must be at least 1"));

@@ -41,7 +41,7 @@ mod warm_start;
 
 use crate::linalg::{copy_matrix, dot, max_abs, sum_abs_products, SparseCols};
 use crate::model::OcpModel;
-use crate::qp::{OcpQp, OcpQpSolver, QpStatus, Rows, Tangents};
+use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows, Tangents};
 use crate::settings::RiccatiSettings;
 use nalgebra::{DMatrix, DVector};
 use row_matrix::{RowLayout, RowMatrix, StageTerms};
@@ -206,6 +206,9 @@ pub struct RiccatiIpm<D: StageDims> {
     bpt: DMatrix<f64>,
     h: DVector<f64>,
     ru: DVector<f64>,
+    /// The hard rows other than the control bounds, which a tangent step
+    /// must meet (the controls are clipped into their bounds after it).
+    checked_rows: Vec<usize>,
     /// Per row, the row one stage later in the same place (itself where the
     /// stages differ): the warm start shifts the multipliers by it, as the
     /// RTI solver shifts its guess.
@@ -255,6 +258,9 @@ impl<D: StageDims> RiccatiIpm<D> {
         let RowLayout { c, stage_terms, slack_upper, slack_lower, slack_row, slack_ref, slack_ref_sign, rows_see_x0 } =
             RowLayout::new(rows, row_nz, n, (nx, nu));
         let shift_src = shift_map(rows, n);
+        let checked_rows = (0..m)
+            .filter(|&r| rows.rows[r].slack.is_none() && !matches!(rows.rows[r].kind, RowKind::Control { .. }))
+            .collect();
         let mats = |r: usize, c: usize, count: usize| (0..count).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
         RiccatiIpm {
             dims: PhantomData,
@@ -318,6 +324,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             bpt: DMatrix::zeros(nu, nx),
             h: DVector::zeros(nx),
             ru: DVector::zeros(nu),
+            checked_rows,
             shift_src,
             rows_see_x0,
             prepared: Prepared::Nothing,

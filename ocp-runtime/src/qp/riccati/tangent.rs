@@ -5,7 +5,7 @@
 use super::factor::SweepStage;
 use super::{Prepared, RiccatiIpm, StageDims};
 use crate::linalg::{axpy, copy_matrix};
-use crate::qp::Tangents;
+use crate::qp::{OcpQp, Tangents};
 use nalgebra::DMatrix;
 
 impl<D: StageDims> RiccatiIpm<D> {
@@ -82,6 +82,13 @@ impl<D: StageDims> Tangents for RiccatiIpm<D> {
 
     fn move_initial_state(&self, delta: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>) {
         self.tangent_into(delta, dx, du);
+    }
+
+    fn tangent_satisfies_hard_rows(&mut self, qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> bool {
+        // `cz` is the iterations' scratch.
+        self.c.apply_without_slacks(dx.as_slice(), du.as_slice(), &mut self.cz);
+        let allowed = 1e2 * self.settings.tolerance;
+        self.checked_rows.iter().all(|&r| self.cz[r] - qp.rhs[r] <= allowed * (1.0 + qp.rhs[r].abs()))
     }
 
     fn gradient_ready(&self) -> bool {
