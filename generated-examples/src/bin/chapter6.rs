@@ -23,21 +23,21 @@ struct Args {
     #[arg(long, value_enum, default_value = "s2")]
     scenario: ScenarioArg,
     /// S1/S2 case: 1 (vxo = 0.1) or 2 (also wzo = -0.05).
-    #[arg(long, default_value_t = 1)]
-    case: usize,
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    case: u8,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 6)]
     seed: u64,
-    /// Samples to run (default: the scenario's duration).
-    #[arg(long)]
-    steps: Option<usize>,
+    /// Samples to run, at least 1 (default: the scenario's duration).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+    steps: Option<u64>,
     /// Safety margin added to the collision distances in the MPC [m].
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = nonnegative)]
     margin: f64,
     /// MPC iterations per sample (1: real-time iteration; the thesis
     /// iterated to a KKT value of 1e-4, at most 10).
-    #[arg(long, default_value_t = 1)]
-    mpc_iterations: usize,
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    mpc_iterations: u16,
     /// The MPC's advanced-step split: its QP solved in the preparation at
     /// the state its model predicts, the feedback a tangent step.
     #[arg(long)]
@@ -50,16 +50,16 @@ struct Args {
     #[arg(long)]
     raw_observer_odometry: bool,
     /// Fault: probability that a range/bearing reading is lost.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = probability)]
     measurement_loss: f64,
     /// Fault: probability that an odometry packet is lost.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = probability)]
     odometry_loss: f64,
     /// Fault: every packet lost for `START:SECONDS`.
     #[arg(long)]
     burst: Option<String>,
     /// Fault: probability that a reading is replaced by a wrong one.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = probability)]
     outliers: f64,
     /// Fault: bias on every linear-speed odometry channel [m/s].
     #[arg(long, default_value_t = 0.0)]
@@ -88,6 +88,26 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "results/chapter6")]
     out: PathBuf,
+}
+
+/// A probability, in [0, 1].
+fn probability(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a probability: give a value in [0, 1]"))
+    }
+}
+
+/// A finite value, at least 0.
+fn nonnegative(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is out of range: give a finite value of at least 0"))
+    }
 }
 
 fn parse_burst(s: &str) -> Result<(f64, f64), Box<dyn Error>> {
@@ -180,11 +200,11 @@ fn main() -> Result<(), Box<dyn Error>> {
     };
     let cfg = LoopConfig {
         scenario,
-        case: args.case,
+        case: usize::from(args.case),
         seed: args.seed,
-        steps: args.steps,
+        steps: args.steps.map(|s| s as usize),
         margin: args.margin,
-        mpc_iterations: args.mpc_iterations,
+        mpc_iterations: usize::from(args.mpc_iterations),
         true_state_feedback: args.true_state,
         raw_observer_odometry: args.raw_observer_odometry,
         robust_mhe: args.robust_mhe,
