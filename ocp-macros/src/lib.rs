@@ -47,7 +47,10 @@ use proc_macro::TokenStream;
 /// `terminal_constraints { .. }`. Blocks take `let` bindings and
 /// `for i in a..b { .. }` loops over compile-time ranges; `const` names
 /// numbers and arrays of numbers (`const k = [1.0, 2.0];`, indexed by
-/// compile-time integers such as loop variables: `k[i]`).
+/// compile-time integers such as loop variables: `k[i]`). Limits, each a
+/// compile error at its span: a family holds at most 10,000 scalars, a
+/// declaration unrolls at most 100,000 loop iterations in all and builds at
+/// most 2,000,000 expression nodes, and no divisor may fold to zero.
 #[proc_macro]
 pub fn ocp(input: TokenStream) -> TokenStream {
     let problem = syn::parse_macro_input!(input as ast::Problem);

@@ -125,6 +125,11 @@ impl Graph {
         self.intern(Node::Const(v.to_bits()))
     }
 
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
     pub fn var(&mut self, index: usize) -> Id {
         self.intern(Node::Var(index as u32))
     }

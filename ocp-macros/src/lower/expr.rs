@@ -123,6 +123,10 @@ impl Lowerer {
                 let l = self.expr(&b.left, ctx);
                 let r = self.expr(&b.right, ctx);
                 let (l, r) = (l?, r?);
+                if matches!(b.op, Div(_)) && self.g.as_const(r) == Some(0.0) {
+                    self.errors.push(b.right.span(), "division by zero: the divisor is the constant 0");
+                    return None;
+                }
                 Some(match b.op {
                     Add(_) => self.g.add(l, r),
                     Sub(_) => self.g.sub(l, r),

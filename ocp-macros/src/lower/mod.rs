@@ -98,6 +98,8 @@ struct Lowerer {
     declared: Declared,
     /// `let` bindings and loop variables, innermost last.
     scopes: Vec<HashMap<String, Id>>,
+    /// Loop iterations unrolled so far.
+    unrolled: usize,
 }
 
 /// What the blocks declare (pass 2).
@@ -120,6 +122,13 @@ struct Blocks {
     path_with_terminal: Option<Span>,
 }
 
+/// Loop iterations a declaration may unroll in all (nested loops multiply).
+const MAX_UNROLLED: usize = 100_000;
+/// Scalars a family may hold.
+const MAX_FAMILY: usize = 10_000;
+/// Nodes of the expression graph a declaration may build.
+const MAX_NODES: usize = 2_000_000;
+
 /// Items given at most once, by keyword, with where they were given.
 type Seen = HashMap<&'static str, Span>;
 
@@ -132,6 +141,7 @@ pub fn lower(problem: &Problem) -> Result<Model, syn::Error> {
         symbols: HashMap::new(),
         declared: Declared::default(),
         scopes: Vec::new(),
+        unrolled: 0,
     };
     let model = l.run(problem);
     l.errors.into_result()?;
@@ -155,6 +165,9 @@ impl Lowerer {
             self.mhe_residuals(problem, &seen_items, &mut b, nx, nu);
         }
         self.check_complete(problem, &seen_items, &b);
+        if self.g.len() > MAX_NODES {
+            self.errors.push(problem.name.span(), format!("the declaration's expressions build more than {MAX_NODES} nodes"));
+        }
         if !self.errors.is_empty() {
             return None;
         }
@@ -186,6 +199,10 @@ impl Lowerer {
                         let len = match &d.len {
                             None => None,
                             Some(e) => match self.int_value(e, "a family's length") {
+                                Some(n) if n > MAX_FAMILY as i64 => {
+                                    self.errors.push(e.span(), format!("a family holds at most {MAX_FAMILY} scalars, found {n}"));
+                                    None
+                                }
                                 Some(n) if n > 0 => Some(n as usize),
                                 Some(n) => {
                                     self.errors.push(e.span(), format!("a family needs a positive length, found {n}"));

@@ -2,7 +2,7 @@
 //! constraint and bound row checked and lowered.
 
 use super::symbols::is_reserved;
-use super::{Constraint, Ctx, Lowerer};
+use super::{Constraint, Ctx, Lowerer, MAX_UNROLLED};
 use crate::ast::*;
 use crate::sym::{Graph, Id};
 use proc_macro2::Span;
@@ -30,11 +30,19 @@ impl Lowerer {
                     let b = self.int_value(end, "a loop range");
                     let (Some(a), Some(b)) = (a, b) else { continue };
                     let b = if *inclusive { b + 1 } else { b };
-                    if b - a > 100_000 {
-                        self.errors.push(start.span(), "a loop of more than 100000 iterations is not unrolled");
+                    if b - a > MAX_UNROLLED as i64 {
+                        self.errors.push(start.span(), format!("a loop of more than {MAX_UNROLLED} iterations is not unrolled"));
                         continue;
                     }
                     for i in a..b {
+                        // Nested loops multiply: the budget is the whole declaration's.
+                        self.unrolled += 1;
+                        if self.unrolled > MAX_UNROLLED {
+                            if self.unrolled == MAX_UNROLLED + 1 {
+                                self.errors.push(start.span(), format!("the declaration unrolls more than {MAX_UNROLLED} loop iterations in all"));
+                            }
+                            break;
+                        }
                         let c = self.g.constant(i as f64);
                         self.scopes.push(HashMap::from([(var.to_string(), c)]));
                         self.rows(body, ctx, row);
