@@ -206,9 +206,10 @@ pub struct RiccatiIpm<D: StageDims> {
     bpt: DMatrix<f64>,
     h: DVector<f64>,
     ru: DVector<f64>,
-    /// The hard rows other than the control bounds, which a tangent step
-    /// must meet (the controls are clipped into their bounds after it).
-    checked_rows: Vec<usize>,
+    /// The hard rows other than the control bounds, with their stages,
+    /// which a tangent step must meet (the controls are clipped into their
+    /// bounds after it).
+    checked_rows: Vec<(usize, usize)>,
     /// Per row, the row one stage later in the same place (itself where the
     /// stages differ): the warm start shifts the multipliers by it, as the
     /// RTI solver shifts its guess.
@@ -246,20 +247,19 @@ pub struct RiccatiIpm<D: StageDims> {
 impl<D: StageDims> RiccatiIpm<D> {
     /// A solver for `n` stages of `D::NX` states and `D::NU` controls with
     /// the given row catalog and per-row sparsity (`Rows::nonzeros`).
-    pub fn new(
-        n: usize,
-        rows: &Rows,
-        row_nz: Vec<Vec<usize>>,
-        settings: RiccatiSettings,
-        free_x0: bool,
-    ) -> Self {
+    pub fn new(n: usize, rows: &Rows, row_nz: Vec<Vec<usize>>, settings: RiccatiSettings, free_x0: bool) -> Self {
         let (nx, nu) = (D::NX, D::NU);
         let (m, ns) = (rows.len(), rows.slacks.len());
         let RowLayout { c, stage_terms, slack_upper, slack_lower, slack_row, slack_ref, slack_ref_sign, rows_see_x0 } =
             RowLayout::new(rows, row_nz, n, (nx, nu));
         let shift_src = shift_map(rows, n);
         let checked_rows = (0..m)
-            .filter(|&r| rows.rows[r].slack.is_none() && !matches!(rows.rows[r].kind, RowKind::Control { .. }))
+            .filter_map(|r| match rows.rows[r].kind {
+                _ if rows.rows[r].slack.is_some() => None,
+                RowKind::State { k, .. } | RowKind::Path { k, .. } => Some((r, k)),
+                RowKind::Terminal { .. } => Some((r, n)),
+                RowKind::Control { .. } | RowKind::Slack { .. } => None,
+            })
             .collect();
         let mats = |r: usize, c: usize, count: usize| (0..count).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
         RiccatiIpm {

@@ -93,6 +93,15 @@ impl RowMatrix {
         self.flat_u.mul_add(us, cz);
     }
 
+    /// `C_r z` of row `r` alone, the row on stage `k`'s `(x_k, u_k)`.
+    pub(super) fn row_product(&self, r: usize, k: usize, xs: &[f64], us: &[f64], (nx, nu): (usize, usize)) -> f64 {
+        let (a, m, e) = (self.ptr[r], self.mid[r], self.ptr[r + 1]);
+        let (xk, uk) = (&xs[k * nx..(k + 1) * nx], &us[(k * nu).min(us.len())..]);
+        let on_x: f64 = self.col[a..m].iter().zip(&self.val[a..m]).map(|(&c, &v)| v * xk[c]).sum();
+        let on_u: f64 = self.col[m..e].iter().zip(&self.val[m..e]).map(|(&c, &v)| v * uk[c - nx]).sum();
+        on_x + on_u
+    }
+
     /// `cz -= s` on the soft rows.
     pub(super) fn subtract_slacks(&self, s: &[f64], cz: &mut [f64]) {
         for &(r, j) in &self.soft {

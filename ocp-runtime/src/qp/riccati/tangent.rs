@@ -67,7 +67,13 @@ impl<D: StageDims> RiccatiIpm<D> {
             let xk = &before[k * nx..];
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
-            let stage = SweepStage { chol: &self.chol[k], chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
+            let stage = SweepStage {
+                chol: &self.chol[k],
+                chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu],
+                ylt: &self.ylt[k],
+                a: &self.a_sp[k],
+                b: &self.b_sp[k],
+            };
             stage.step((nx, nu), xk, None, uk, xn);
         }
         axpy(1.0, self.x.as_slice(), xs);
@@ -85,10 +91,13 @@ impl<D: StageDims> Tangents for RiccatiIpm<D> {
     }
 
     fn tangent_satisfies_hard_rows(&mut self, qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> bool {
-        // `cz` is the iterations' scratch.
-        self.c.apply_without_slacks(dx.as_slice(), du.as_slice(), &mut self.cz);
+        // Row by row: most problems have few such rows (S1 none), and a
+        // pass over every row would double the tangent step's cost.
         let allowed = 1e2 * self.settings.tolerance;
-        self.checked_rows.iter().all(|&r| self.cz[r] - qp.rhs[r] <= allowed * (1.0 + qp.rhs[r].abs()))
+        let (xs, us) = (dx.as_slice(), du.as_slice());
+        self.checked_rows
+            .iter()
+            .all(|&(r, k)| self.c.row_product(r, k, xs, us, (D::NX, D::NU)) - qp.rhs[r] <= allowed * (1.0 + qp.rhs[r].abs()))
     }
 
     fn gradient_ready(&self) -> bool {
