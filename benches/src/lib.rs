@@ -1,10 +1,10 @@
 //! Shared set-up of the RTI benchmarks: solvers for the thesis's problems,
 //! configured as in their scenarios and warmed up along a closed loop.
 
-use generated_examples::models::unicycle::s5_weights;
-use generated_examples::scenarios::chapter6::stacked_weights;
 use generated_examples::models::relative::{input_weights, measurement_weights, NOISE_CASES};
+use generated_examples::models::unicycle::s5_weights;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GroundMpcS3, UnicycleQuartic};
+use generated_examples::scenarios::chapter6::stacked_weights;
 use ocp_runtime::{ClarabelSettings, Mhe, MheSettings, OcpModel, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
 use std::f64::consts::FRAC_PI_2;
 

@@ -3,5 +3,5 @@
 //! scenarios (see `../shared/SCENARIOS.md`).
 
 pub mod models;
-pub mod scenarios;
 pub mod report;
+pub mod scenarios;

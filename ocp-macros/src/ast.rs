@@ -24,12 +24,23 @@ pub struct Problem {
 
 /// One top-level item of a declaration.
 pub enum Item {
-    Horizon { keyword: Ident, value: Expr },
+    Horizon {
+        keyword: Ident,
+        value: Expr,
+    },
     Const(Vec<ConstDecl>),
-    Symbols { kind: SymbolKind, decls: Vec<SymbolDecl> },
+    Symbols {
+        kind: SymbolKind,
+        decls: Vec<SymbolDecl>,
+    },
     Dynamics(Dynamics),
     /// `with_terminal` (on `path_constraints`): the state-only rows apply at stage `N` too.
-    Block { kind: BlockKind, keyword: Ident, options: Vec<Ident>, body: Vec<Stmt> },
+    Block {
+        kind: BlockKind,
+        keyword: Ident,
+        options: Vec<Ident>,
+        body: Vec<Stmt>,
+    },
 }
 
 pub struct ConstDecl {

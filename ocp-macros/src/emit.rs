@@ -158,14 +158,7 @@ struct Arg {
 }
 
 /// A whole trait method: size checks, then the body.
-fn method(
-    g: &Graph,
-    lay: &Layout,
-    fn_name: &str,
-    inputs: &[Arg],
-    outputs: &[Output],
-    stats: &mut Vec<TokenStream>,
-) -> TokenStream {
+fn method(g: &Graph, lay: &Layout, fn_name: &str, inputs: &[Arg], outputs: &[Output], stats: &mut Vec<TokenStream>) -> TokenStream {
     let fname = format_ident!("{}", fn_name);
     let mut params = Vec::new();
     let mut checks = Vec::new();
@@ -186,7 +179,7 @@ fn method(
     let code = body(g, lay, outputs);
     let roots: Vec<Id> = outputs.iter().flat_map(|o| o.writes.iter().map(|w| w.1)).collect();
     let ops = g.dag_ops(&roots);
-    let tree = g.tree_ops(&roots) as u128;
+    let tree = g.tree_ops(&roots);
     let nonzeros = roots.len();
     let entries: usize = outputs.iter().map(|o| o.len).sum();
     stats.push(quote!(::ocp_runtime::CodegenStats {
@@ -226,12 +219,7 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
     let g = &m.graph;
     let (nx, nu, np) = (m.nx(), m.nu(), m.np());
     let lay = Layout { nx, nu };
-    let (ny, nyn, ng, ngn) = (
-        m.stage_residual.values.len(),
-        m.terminal_residual.values.len(),
-        m.path.len(),
-        m.terminal.len(),
-    );
+    let (ny, nyn, ng, ngn) = (m.stage_residual.values.len(), m.terminal_residual.values.len(), m.path.len(), m.terminal.len());
     let x = || Arg { name: "x", len: nx };
     let u = || Arg { name: "u", len: nu };
     let p = || Arg { name: "p", len: np };
@@ -259,50 +247,15 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
 
     let methods = [
         method(g, &lay, "dynamics", &[x(), u(), p()], &[values("x_next", &m.dynamics)], &mut stats),
-        method(
-            g,
-            &lay,
-            "dynamics_jac",
-            &[x(), u(), p()],
-            &[values("x_next", &m.dynamics), dyn_jx, dyn_ju],
-            &mut stats,
-        ),
+        method(g, &lay, "dynamics_jac", &[x(), u(), p()], &[values("x_next", &m.dynamics), dyn_jx, dyn_ju], &mut stats),
         method(g, &lay, "stage_residual", &[x(), u(), p()], &[values("r", &m.stage_residual)], &mut stats),
-        method(
-            g,
-            &lay,
-            "stage_residual_jac",
-            &[x(), u(), p()],
-            &[values("r", &m.stage_residual), st_jx, st_ju],
-            &mut stats,
-        ),
+        method(g, &lay, "stage_residual_jac", &[x(), u(), p()], &[values("r", &m.stage_residual), st_jx, st_ju], &mut stats),
         method(g, &lay, "terminal_residual", &[x(), p()], &[values("r", &m.terminal_residual)], &mut stats),
-        method(
-            g,
-            &lay,
-            "terminal_residual_jac",
-            &[x(), p()],
-            &[values("r", &m.terminal_residual), te_jx],
-            &mut stats,
-        ),
+        method(g, &lay, "terminal_residual_jac", &[x(), p()], &[values("r", &m.terminal_residual), te_jx], &mut stats),
         method(g, &lay, "path_constraints", &[x(), u(), p()], &[values("g", &m.path_fn)], &mut stats),
-        method(
-            g,
-            &lay,
-            "path_constraints_jac",
-            &[x(), u(), p()],
-            &[values("g", &m.path_fn), pc_jx, pc_ju],
-            &mut stats,
-        ),
+        method(g, &lay, "path_constraints_jac", &[x(), u(), p()], &[values("g", &m.path_fn), pc_jx, pc_ju], &mut stats),
         method(g, &lay, "terminal_constraints", &[x(), p()], &[values("g", &m.terminal_fn)], &mut stats),
-        method(
-            g,
-            &lay,
-            "terminal_constraints_jac",
-            &[x(), p()],
-            &[values("g", &m.terminal_fn), tc_jx],
-            &mut stats,
-        ),
+        method(g, &lay, "terminal_constraints_jac", &[x(), p()], &[values("g", &m.terminal_fn), tc_jx], &mut stats),
     ];
     let ode = match &m.ode {
         Some(f) => {
@@ -326,8 +279,7 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
         }
         None => quote!(None),
     };
-    let (state_names, control_names, param_names) =
-        (strs(&m.state_names), strs(&m.control_names), strs(&m.param_names));
+    let (state_names, control_names, param_names) = (strs(&m.state_names), strs(&m.control_names), strs(&m.param_names));
     let x_lo = floats(m.x_bounds.iter().map(|b| b.0));
     let x_hi = floats(m.x_bounds.iter().map(|b| b.1));
     let u_lo = floats(m.u_bounds.iter().map(|b| b.0));

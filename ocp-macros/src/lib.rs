@@ -91,7 +91,6 @@ pub fn mhe(input: TokenStream) -> TokenStream {
 }
 
 fn expand(problem: &ast::Problem) -> TokenStream {
-    let problem = problem;
     match lower::lower(problem) {
         Ok(model) => emit::emit(problem, &model).into(),
         Err(err) => {
@@ -298,7 +297,9 @@ mod fuzz {
         for s in sources {
             walk(TokenStream::from_str(s).unwrap(), &mut pool);
         }
-        for extra in ["0", "-1", "1e400", "0.0", "x", "for", "in", "..", "<=", "==", "^", ";", "soft", "angle", "huber", "der", "next", "[", "]"] {
+        for extra in
+            ["0", "-1", "1e400", "0.0", "x", "for", "in", "..", "<=", "==", "^", ";", "soft", "angle", "huber", "der", "next", "[", "]"]
+        {
             if let Ok(ts) = TokenStream::from_str(extra) {
                 pool.extend(ts);
             }

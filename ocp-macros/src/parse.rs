@@ -28,9 +28,7 @@ fn parse_problem(input: ParseStream, kind: Kind) -> syn::Result<Problem> {
         let attrs = input.call(Attribute::parse_outer)?;
         let vis: Visibility = input.parse()?;
         if !input.peek(Token![struct]) {
-            return Err(input.error(
-                "expected `struct Name;` first: the name of the generated problem type, e.g. `pub struct Unicycle;`",
-            ));
+            return Err(input.error("expected `struct Name;` first: the name of the generated problem type, e.g. `pub struct Unicycle;`"));
         }
         input.parse::<Token![struct]>()?;
         let name: Ident = input.parse()?;
@@ -61,9 +59,7 @@ fn parse_item(input: ParseStream, kind: Kind) -> syn::Result<Item> {
         }
         return Ok(Item::Const(decls));
     }
-    let keyword: Ident = input
-        .parse()
-        .map_err(|e| syn::Error::new(e.span(), format!("expected a section: {SECTIONS}")))?;
+    let keyword: Ident = input.parse().map_err(|e| syn::Error::new(e.span(), format!("expected a section: {SECTIONS}")))?;
     let kw = keyword.to_string();
     // Words of the other macro: say which to use instead.
     let wrong = match (kind, kw.as_str()) {
@@ -134,17 +130,13 @@ fn parse_item(input: ParseStream, kind: Kind) -> syn::Result<Item> {
             Ok(Item::Horizon { keyword, value })
         }
         "dynamics" => parse_dynamics(input, keyword).map(Item::Dynamics),
-        _ => Err(syn::Error::new(
-            keyword.span(),
-            format!("unknown section `{kw}`; expected {SECTIONS}"),
-        )),
+        _ => Err(syn::Error::new(keyword.span(), format!("unknown section `{kw}`; expected {SECTIONS}"))),
     }
 }
 
 fn parse_dynamics(input: ParseStream, keyword: Ident) -> syn::Result<Dynamics> {
-    let kind_ident: Ident = input.parse().map_err(|e| {
-        syn::Error::new(e.span(), "expected `ode(euler | rk4, dt = ..)` or `discrete` after `dynamics`")
-    })?;
+    let kind_ident: Ident =
+        input.parse().map_err(|e| syn::Error::new(e.span(), "expected `ode(euler | rk4, dt = ..)` or `discrete` after `dynamics`"))?;
     let mut dt = None;
     let mut integrator = None;
     let mut steps = None;
@@ -152,10 +144,7 @@ fn parse_dynamics(input: ParseStream, keyword: Ident) -> syn::Result<Dynamics> {
         "ode" => true,
         "discrete" => false,
         other => {
-            return Err(syn::Error::new(
-                kind_ident.span(),
-                format!("unknown dynamics kind `{other}`; expected `ode(..)` or `discrete`"),
-            ))
+            return Err(syn::Error::new(kind_ident.span(), format!("unknown dynamics kind `{other}`; expected `ode(..)` or `discrete`")))
         }
     };
     if input.peek(syn::token::Paren) {
@@ -173,10 +162,7 @@ fn parse_dynamics(input: ParseStream, keyword: Ident) -> syn::Result<Dynamics> {
                     _ => {
                         return Err(syn::Error::new(
                             key.span(),
-                            format!(
-                                "unknown option `{key_s}`; expected `dt = ..`{}",
-                                if is_ode { " or `steps = ..`" } else { "" }
-                            ),
+                            format!("unknown option `{key_s}`; expected `dt = ..`{}", if is_ode { " or `steps = ..`" } else { "" }),
                         ))
                     }
                 }
@@ -288,9 +274,18 @@ fn parse_stmt(input: ParseStream) -> syn::Result<Stmt> {
             return Ok(Stmt::Row { row, soft: Some(soft), angle: None, huber: None, span });
         }
         // `angle expr;`: an identifier followed by more than `;` or an operator.
-        if op_s == "angle" && !fork.peek(Token![;]) && !fork.peek(syn::token::Paren) && !fork.peek(syn::token::Bracket)
-            && !fork.peek(Token![+]) && !fork.peek(Token![-]) && !fork.peek(Token![*]) && !fork.peek(Token![/])
-            && !fork.peek(Token![.]) && !fork.peek(Token![<]) && !fork.peek(Token![>]) && !fork.peek(Token![=])
+        if op_s == "angle"
+            && !fork.peek(Token![;])
+            && !fork.peek(syn::token::Paren)
+            && !fork.peek(syn::token::Bracket)
+            && !fork.peek(Token![+])
+            && !fork.peek(Token![-])
+            && !fork.peek(Token![*])
+            && !fork.peek(Token![/])
+            && !fork.peek(Token![.])
+            && !fork.peek(Token![<])
+            && !fork.peek(Token![>])
+            && !fork.peek(Token![=])
         {
             input.parse::<Ident>()?;
             let (row, span) = parse_row(input)?;
@@ -324,10 +319,7 @@ fn parse_soft(input: ParseStream, keyword: Ident) -> syn::Result<Soft> {
         }
     }
     if soft.l1.is_none() && soft.l2.is_none() {
-        return Err(syn::Error::new(
-            soft.keyword.span(),
-            "`soft(..)` needs a penalty: `soft(l1 = 1e3)`, `soft(l2 = 10)` or both",
-        ));
+        return Err(syn::Error::new(soft.keyword.span(), "`soft(..)` needs a penalty: `soft(l1 = 1e3)`, `soft(l2 = 10)` or both"));
     }
     Ok(soft)
 }

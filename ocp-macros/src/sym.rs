@@ -32,7 +32,6 @@ pub enum Op1 {
     Abs,
 }
 
-
 /// Binary operations.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
 pub enum Op2 {
@@ -579,7 +578,6 @@ impl Graph {
     }
 }
 
-
 #[cfg(test)]
 pub fn eval_op2(op: Op2, a: f64, b: f64) -> f64 {
     match op {
@@ -681,10 +679,7 @@ mod tests {
                 let want = fd(&g, t, &pt, j);
                 for (mode, jac) in [("forward", &fwd), ("reverse", &rev)] {
                     let got = g.eval(&[jac[i][j]], &pt)[0];
-                    assert!(
-                        (got - want).abs() <= 1e-6 * (1.0 + want.abs()),
-                        "{mode} term {i} var {j}: got {got}, want {want}"
-                    );
+                    assert!((got - want).abs() <= 1e-6 * (1.0 + want.abs()), "{mode} term {i} var {j}: got {got}, want {want}");
                 }
             }
         }

@@ -5,8 +5,8 @@
 
 use crate::error::{check_input, check_nonnegative, SolverError};
 use crate::linalg::{gemm, gemm_nt, is_positive_semidefinite, spd_inverse_in_place};
-use crate::model::OcpModel;
 use crate::model::wrap_angle;
+use crate::model::OcpModel;
 use nalgebra::{DMatrix, DVector};
 
 /// An EKF for the `mhe!` model `M`.

@@ -21,6 +21,14 @@ mod rti;
 mod settings;
 mod timing;
 
+#[cfg(feature = "macros")]
+pub use ocp_macros::{mhe, ocp};
+
+/// The README's examples, run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../README.md")]
+pub struct ReadmeDoctests;
+
 pub use ekf::Ekf;
 pub use error::SolverError;
 pub use mhe::{Mhe, MheReport, MheSettings};

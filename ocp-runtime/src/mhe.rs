@@ -22,8 +22,8 @@
 
 use crate::error::{check_input, check_len, check_nonnegative, SolverError};
 use crate::linalg::{copy_matrix, gemm_sized, householder_qr_in_place, spd_inverse_in_place, spd_inverse_sized};
-use crate::model::OcpModel;
 use crate::model::wrap_angle;
+use crate::model::OcpModel;
 use crate::rti::{RtiSolver, StepReport};
 use crate::settings::{RiccatiSettings, SolverSettings};
 use nalgebra::{DMatrix, DVector};
@@ -149,10 +149,7 @@ impl<M: OcpModel> Mhe<M> {
         check_input("input weights", nu, input_weight)?;
         check_nonnegative("measurement weights", 0, meas_weight)?;
         check_nonnegative("input weights", 0, input_weight)?;
-        let s = SolverSettings::default()
-            .qp(settings.qp)
-            .free_initial_state(true)
-            .levenberg_marquardt(settings.levenberg_marquardt);
+        let s = SolverSettings::default().qp(settings.qp).free_initial_state(true).levenberg_marquardt(settings.levenberg_marquardt);
         let solver = RtiSolver::<M>::new(s)?;
         let n = solver.horizon();
         let ny = M::NY;
@@ -775,4 +772,3 @@ impl<M: OcpModel> Mhe<M> {
         &self.solver
     }
 }
-

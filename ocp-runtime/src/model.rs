@@ -173,28 +173,14 @@ pub trait OcpModel: 'static {
     /// The discrete dynamics `x_next = F(x, u, p)` (through the integrator).
     fn dynamics(x: &[f64], u: &[f64], p: &[f64], x_next: &mut [f64]) -> Result<(), ModelError>;
     /// `F` and its Jacobians `dF/dx` (`NX x NX`) and `dF/du` (`NX x NU`).
-    fn dynamics_jac(
-        x: &[f64],
-        u: &[f64],
-        p: &[f64],
-        x_next: &mut [f64],
-        jac_x: &mut [f64],
-        jac_u: &mut [f64],
-    ) -> Result<(), ModelError>;
+    fn dynamics_jac(x: &[f64], u: &[f64], p: &[f64], x_next: &mut [f64], jac_x: &mut [f64], jac_u: &mut [f64]) -> Result<(), ModelError>;
     /// The continuous-time right-hand side `xdot = f(x, u, p)`, for models
     /// declared with `dynamics ode`.
     fn ode(x: &[f64], u: &[f64], p: &[f64], xdot: &mut [f64]) -> Result<(), ModelError>;
     /// Stage residual `r(x, u, p)` (`NY`).
     fn stage_residual(x: &[f64], u: &[f64], p: &[f64], r: &mut [f64]) -> Result<(), ModelError>;
     /// Stage residual with `dr/dx` (`NY x NX`) and `dr/du` (`NY x NU`).
-    fn stage_residual_jac(
-        x: &[f64],
-        u: &[f64],
-        p: &[f64],
-        r: &mut [f64],
-        jac_x: &mut [f64],
-        jac_u: &mut [f64],
-    ) -> Result<(), ModelError>;
+    fn stage_residual_jac(x: &[f64], u: &[f64], p: &[f64], r: &mut [f64], jac_x: &mut [f64], jac_u: &mut [f64]) -> Result<(), ModelError>;
     /// Terminal residual `r_N(x, p)` (`NYN`).
     fn terminal_residual(x: &[f64], p: &[f64], r: &mut [f64]) -> Result<(), ModelError>;
     /// Terminal residual with `dr_N/dx` (`NYN x NX`).
@@ -202,14 +188,8 @@ pub trait OcpModel: 'static {
     /// Path constraints `g(x, u, p)` (`NG`).
     fn path_constraints(x: &[f64], u: &[f64], p: &[f64], g: &mut [f64]) -> Result<(), ModelError>;
     /// Path constraints with `dg/dx` (`NG x NX`) and `dg/du` (`NG x NU`).
-    fn path_constraints_jac(
-        x: &[f64],
-        u: &[f64],
-        p: &[f64],
-        g: &mut [f64],
-        jac_x: &mut [f64],
-        jac_u: &mut [f64],
-    ) -> Result<(), ModelError>;
+    fn path_constraints_jac(x: &[f64], u: &[f64], p: &[f64], g: &mut [f64], jac_x: &mut [f64], jac_u: &mut [f64])
+        -> Result<(), ModelError>;
     /// Terminal constraints `g_N(x, p)` (`NGN`).
     fn terminal_constraints(x: &[f64], p: &[f64], g: &mut [f64]) -> Result<(), ModelError>;
     /// Terminal constraints with `dg_N/dx` (`NGN x NX`).

@@ -16,7 +16,8 @@ fn solver(settings: SolverSettings) -> RtiSolver<AerialMpcS1> {
     let (w, wn) = stacked_weights(3, true);
     s.set_weights_diagonal(&w).unwrap();
     s.set_terminal_weight_diagonal(&wn).unwrap();
-    let mut y = if std::env::var("FREE").is_ok() { X0.to_vec() } else { vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0] };
+    let mut y =
+        if std::env::var("FREE").is_ok() { X0.to_vec() } else { vec![1.0, 5.0, 1.0, -2.5, -1.0, 2.5, 0.5, 0.5, 0.5, 0.0, 0.0, 0.0] };
     y.extend([0.0; 9]);
     for k in 0..s.horizon() {
         s.set_reference(k, &y).unwrap();

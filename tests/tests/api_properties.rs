@@ -8,7 +8,7 @@
 use generated_examples::models::grid_robot::stage_parameters;
 use generated_examples::models::relative::{input_weights, measurement_weights};
 use generated_examples::models::{GridRobot, RelativeMhe30Robust, UnicycleQuartic};
-use ocp_runtime::{Mhe, MheSettings, OcpModel, ClarabelSettings, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Mhe, MheSettings, OcpModel, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -180,12 +180,15 @@ fn random_calls_on_a_parametric_solver_never_panic_or_corrupt() {
 fn random_readings_into_the_mhe_never_panic_or_corrupt() {
     for run in 0..runs() {
         let mut rng = StdRng::seed_from_u64(13 + run as u64);
-        let mut mhe = Mhe::<RelativeMhe30Robust>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
+        let mut mhe =
+            Mhe::<RelativeMhe30Robust>::new(MheSettings::default(), &measurement_weights(0.0167, 0.0175), &input_weights()).unwrap();
         let mut log = Vec::new();
         for _ in 0..60 {
             let wild = rng.gen_bool(0.3);
-            let y: Option<Vec<f64>> = rng.gen_bool(0.9).then(|| if wild { vector(&mut rng, 3, false) } else { vec![4.0 + rng.gen_range(-0.1..0.1), 0.2, 0.1] });
-            let u: Option<Vec<f64>> = rng.gen_bool(0.9).then(|| if wild { vector(&mut rng, 6, false) } else { vec![0.3, 0.0, 0.1, 0.1, 0.0, 0.0] });
+            let y: Option<Vec<f64>> =
+                rng.gen_bool(0.9).then(|| if wild { vector(&mut rng, 3, false) } else { vec![4.0 + rng.gen_range(-0.1..0.1), 0.2, 0.1] });
+            let u: Option<Vec<f64>> =
+                rng.gen_bool(0.9).then(|| if wild { vector(&mut rng, 6, false) } else { vec![0.3, 0.0, 0.1, 0.1, 0.0, 0.0] });
             let mut before = mhe.estimate().to_vec();
             // Half the time the split update; a refused second half changes
             // nothing of what the first half left (and stays pending, which
@@ -204,7 +207,9 @@ fn random_readings_into_the_mhe_never_panic_or_corrupt() {
             match outcome {
                 Err(e) => panic!("run {run}: update panicked after {log:#?}: {e:?}"),
                 Ok(Err(_)) => assert_eq!(mhe.estimate(), &before[..], "a refused reading changed the estimate"),
-                Ok(Ok(_)) => assert!(mhe.estimate().iter().all(|v| v.is_finite()), "run {run}: estimate {:?} after {log:#?}", mhe.estimate()),
+                Ok(Ok(_)) => {
+                    assert!(mhe.estimate().iter().all(|v| v.is_finite()), "run {run}: estimate {:?} after {log:#?}", mhe.estimate())
+                }
             }
         }
     }

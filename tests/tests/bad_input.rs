@@ -3,7 +3,7 @@
 //! fallback control, and the next feasible step works again.
 
 use ocp_macros::ocp;
-use ocp_runtime::{OcpModel, ClarabelSettings, QpSettings, RiccatiSettings, QpStatus, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{ClarabelSettings, OcpModel, QpSettings, QpStatus, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 ocp! {
     /// A double integrator with a hard bound on the position.
@@ -51,11 +51,7 @@ ocp! {
 }
 
 fn paths() -> [QpSettings; 3] {
-    [
-        RiccatiSettings::default().into(),
-        ClarabelSettings::sparse().into(),
-        ClarabelSettings::condensed().into(),
-    ]
+    [RiccatiSettings::default().into(), ClarabelSettings::sparse().into(), ClarabelSettings::condensed().into()]
 }
 
 #[test]

@@ -14,16 +14,7 @@ type Eval<'a> = dyn Fn(&[f64], &[f64], &mut [f64]) + 'a;
 /// in the inputs `z` (`which` = 0 for x, 1 for u). Entries outside the
 /// declared sparsity must be untouched (they hold NaN on entry) and the true
 /// derivative there must vanish.
-fn check_jacobian(
-    label: &str,
-    f: &Eval,
-    x: &[f64],
-    u: &[f64],
-    which: usize,
-    rows: usize,
-    jac: &[f64],
-    nz: &[usize],
-) {
+fn check_jacobian(label: &str, f: &Eval, x: &[f64], u: &[f64], which: usize, rows: usize, jac: &[f64], nz: &[usize]) {
     let cols = if which == 0 { x.len() } else { u.len() };
     assert_eq!(jac.len(), rows * cols);
     let mut fp = vec![0.0; rows];
@@ -215,11 +206,7 @@ fn unicycle_exact(x: &[f64], u: &[f64], delta: f64) -> [f64; 3] {
     if w == 0.0 {
         [px + v * delta * th.cos(), py + v * delta * th.sin(), th]
     } else {
-        [
-            px + v / w * ((th + delta * w).sin() - th.sin()),
-            py + v / w * (th.cos() - (th + delta * w).cos()),
-            th + delta * w,
-        ]
+        [px + v / w * ((th + delta * w).sin() - th.sin()), py + v / w * (th.cos() - (th + delta * w).cos()), th + delta * w]
     }
 }
 
@@ -298,13 +285,28 @@ ocp_macros::ocp! {
 fn every_function_of_the_language_is_emitted_right() {
     let mut rng = StdRng::seed_from_u64(11);
     for _ in 0..200 {
-        let (x, y, w, u): (f64, f64, f64, f64) = (rng.gen_range(-0.45..0.45), rng.gen_range(-0.45..0.45), rng.gen_range(0.6..2.0), rng.gen_range(-0.45..0.45));
+        let (x, y, w, u): (f64, f64, f64, f64) =
+            (rng.gen_range(-0.45..0.45), rng.gen_range(-0.45..0.45), rng.gen_range(0.6..2.0), rng.gen_range(-0.45..0.45));
         // The values, against the same formulas in Rust.
         let want = [
-            x.sin() * y.cos(), (x + u).tan(), x.asin(), (y * u).acos(), (x * y).atan(),
-            y.atan2(w), u.sinh(), x.cosh(), (x * u).tanh(), (x - u).exp(), w.ln(),
-            (w + x * x).sqrt(), (x - 0.7).abs(), (u * u + 1e-3).sqrt(), (x + u).powi(2),
-            w.powf(y), (x + u).powi(3), w.powi(-2),
+            x.sin() * y.cos(),
+            (x + u).tan(),
+            x.asin(),
+            (y * u).acos(),
+            (x * y).atan(),
+            y.atan2(w),
+            u.sinh(),
+            x.cosh(),
+            (x * u).tanh(),
+            (x - u).exp(),
+            w.ln(),
+            (w + x * x).sqrt(),
+            (x - 0.7).abs(),
+            (u * u + 1e-3).sqrt(),
+            (x + u).powi(2),
+            w.powf(y),
+            (x + u).powi(3),
+            w.powi(-2),
         ];
         let mut r = [0.0; 18];
         AllFunctions::stage_residual(&[x, y, w], &[u], &[], &mut r).unwrap();

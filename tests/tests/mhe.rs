@@ -363,7 +363,8 @@ fn mhe_settings_carry_the_qp_and_a_stop() {
     assert!(Mhe::<RelativeMhe30>::new(bad, &weights.0, &weights.1).is_err());
     // Up to 20 Gauss-Newton iterations, stopped at KKT 1e-8: on exact data
     // the estimate is the truth once the window is full.
-    let settings = MheSettings { iterations: 20, kkt_tolerance: 1e-8, qp: RiccatiSettings::default().tolerance(1e-10), ..MheSettings::default() };
+    let settings =
+        MheSettings { iterations: 20, kkt_tolerance: 1e-8, qp: RiccatiSettings::default().tolerance(1e-10), ..MheSettings::default() };
     let (xs, ys, us) = exact_run(40);
     let mut mhe = Mhe::<RelativeMhe30>::new(settings, &weights.0, &weights.1).unwrap();
     mhe.initialize(&initial_guess(&ys[0]), &arrival(1e-3)).unwrap();

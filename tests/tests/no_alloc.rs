@@ -9,7 +9,7 @@
 
 use generated_examples::models::grid_robot::stage_parameters;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GridRobot, PathFollowing, UnicycleQuartic};
-use ocp_runtime::{Globalization, ClarabelSettings, OcpModel, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Globalization, OcpModel, RiccatiSettings, RtiSolver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -169,10 +169,8 @@ fn advanced_step_allocates_nothing() {
 #[test]
 fn solve_with_line_search_allocates_nothing() {
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
-    let settings = SolverSettings::default()
-        .qp(RiccatiSettings::default())
-        .globalization(Globalization::SimulatedCost)
-        .levenberg_marquardt(1e-9);
+    let settings =
+        SolverSettings::default().qp(RiccatiSettings::default()).globalization(Globalization::SimulatedCost).levenberg_marquardt(1e-9);
     let mut s = RtiSolver::<UnicycleQuartic>::new(settings).unwrap();
     s.set_weights_diagonal(&generated_examples::models::unicycle::s5_weights()).unwrap();
     s.initialize_by_simulation(&[0.0, 0.1, 0.0], &[0.01, 0.01]).unwrap();

@@ -75,7 +75,11 @@ fn the_merit_line_search_reaches_ipopts_optimum_on_every_qp_path() {
         let objective = s.objective().unwrap();
         eprintln!("{qp}: {report:?}, objective {objective} (IPOPT {})", reference.objective);
         assert!(report.converged, "{qp}: {report:?}");
-        assert!((objective - reference.objective).abs() < 1e-6 * reference.objective, "{qp}: {objective} against IPOPT's {}", reference.objective);
+        assert!(
+            (objective - reference.objective).abs() < 1e-6 * reference.objective,
+            "{qp}: {objective} against IPOPT's {}",
+            reference.objective
+        );
         let mut worst = 0.0f64;
         for k in 0..=s.horizon() {
             for i in 0..3 {

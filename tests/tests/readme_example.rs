@@ -1,8 +1,7 @@
 //! The README's example, compiled and run: it must reach its reference
 //! and keep out of the disc (to the soft constraint's tolerance).
 
-use ocp_macros::ocp;
-use ocp_runtime::{OcpModel, RtiSolver, SolverSettings};
+use ocp_runtime::{ocp, OcpModel, RtiSolver, SolverSettings};
 
 ocp! {
     /// A unicycle tracking a reference, with a soft keep-out disc.
@@ -40,13 +39,13 @@ fn readme_main() -> Result<([f64; 3], f64), Box<dyn std::error::Error>> {
     let mut x = [0.0, 0.0, 0.0];
     let mut clearance = f64::INFINITY;
     for _ in 0..50 {
-        mpc.prepare()?;                      // before the new state arrives
-        let report = mpc.feedback(&x)?;      // insert it, solve the QP
+        mpc.prepare()?; // before the new state arrives
+        let report = mpc.feedback(&x)?; // insert it, solve the QP
         if !report.step_taken {
             eprintln!("QP {:?}: applying the shifted previous plan", report.qp_status);
         }
         let mut next = [0.0; 3];
-        Unicycle::dynamics(&x, mpc.control(), &[1.0, 0.2], &mut next)?;  // the plant
+        Unicycle::dynamics(&x, mpc.control(), &[1.0, 0.2], &mut next)?; // the plant
         x = next;
         clearance = clearance.min(((x[0] - 1.0).powi(2) + (x[1] - 0.2).powi(2)).sqrt());
         mpc.shift();

@@ -4,15 +4,11 @@
 
 use nalgebra::{DMatrix, DVector};
 use ocp_macros::ocp;
-use ocp_runtime::{OcpModel, ClarabelSettings, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, OcpModel, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
 
 /// Every QP path we ship.
 fn all_paths() -> [QpSettings; 3] {
-    [
-        ClarabelSettings::condensed().into(),
-        ClarabelSettings::sparse().into(),
-        RiccatiSettings::default().into(),
-    ]
+    [ClarabelSettings::condensed().into(), ClarabelSettings::sparse().into(), RiccatiSettings::default().into()]
 }
 
 /// The Riccati back end at tolerance `tol`; clarabel keeps its own (1e-10).
@@ -207,13 +203,7 @@ fn dense_reference(n: usize) -> (Vec<f64>, Vec<f64>) {
         }
         CscMatrix::new_from_triplets(m.nrows(), m.ncols(), ii, jj, vv)
     };
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .tol_gap_abs(1e-12)
-        .tol_gap_rel(1e-12)
-        .tol_feas(1e-12)
-        .build()
-        .unwrap();
+    let settings = DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-12).tol_gap_rel(1e-12).tol_feas(1e-12).build().unwrap();
     let cones = [ZeroConeT(eq), NonnegativeConeT(m - eq)];
     let q = vec![0.0; nv];
     let mut solver = DefaultSolver::new(&to_csc(&p, true), &q, &to_csc(&a, false), &bvec, &cones, settings).unwrap();

@@ -23,7 +23,11 @@ fn thesis_starts_reach_the_path_end_with_decreasing_value() {
     for x0 in [[-20.0, 0.0, 0.0], [-4.0, -0.7, 0.0]] {
         let r = run(&S6Config::new(x0)).unwrap();
         assert!(r.reached_target, "{x0:?}: V only reached {:e} in {} steps", r.values.last().unwrap(), r.values.len());
-        assert!(r.value_strictly_decreasing(), "{x0:?}: V must decrease strictly (worst relative decrease {:e})", r.worst_relative_decrease());
+        assert!(
+            r.value_strictly_decreasing(),
+            "{x0:?}: V must decrease strictly (worst relative decrease {:e})",
+            r.worst_relative_decrease()
+        );
         assert!(r.final_distance() < 1e-2, "{x0:?}: |z - z^r| = {:e}", r.final_distance());
         assert!(r.lambda_monotone(), "{x0:?}: lambda must not decrease");
         assert_eq!(r.qp_failures, 0);

@@ -181,10 +181,17 @@ fn main() -> Result<(), Box<dyn Error>> {
         ScenarioArg::S3 => Scenario::S3,
     };
     let name = format!("{scenario:?}{}", if scenario == Scenario::S3 { String::new() } else { format!(" case {}", args.case) });
-    println!("Chapter 6 loop, {name}, seed {}: MHE per robot (6 estimated inputs, vy and vyo dropped) + centralized MPC (RTI, Riccati IPM)", args.seed);
+    println!(
+        "Chapter 6 loop, {name}, seed {}: MHE per robot (6 estimated inputs, vy and vyo dropped) + centralized MPC (RTI, Riccati IPM)",
+        args.seed
+    );
     println!(
         "MPC parameters: the observer's speeds {}",
-        if args.raw_observer_odometry { "from its raw odometry reading" } else { "as estimated by the MHEs (mean over the window and the robots)" }
+        if args.raw_observer_odometry {
+            "from its raw odometry reading"
+        } else {
+            "as estimated by the MHEs (mean over the window and the robots)"
+        }
     );
     let faults = Faults {
         measurement_loss: args.measurement_loss,

@@ -69,18 +69,17 @@ fn main() -> Result<(), Box<dyn Error>> {
             1e3 * r.mhe_time_max,
             r.mhe_failures
         );
-        let rows = (0..r.mhe_position.len())
-            .map(|k| {
-                vec![
-                    k as f64 * 0.1,
-                    r.mhe_position[k],
-                    r.ekf_position[k],
-                    r.ekf_true_position[k],
-                    r.mhe_orientation[k],
-                    r.ekf_orientation[k],
-                    r.ekf_true_orientation[k],
-                ]
-            });
+        let rows = (0..r.mhe_position.len()).map(|k| {
+            vec![
+                k as f64 * 0.1,
+                r.mhe_position[k],
+                r.ekf_position[k],
+                r.ekf_true_position[k],
+                r.mhe_orientation[k],
+                r.ekf_orientation[k],
+                r.ekf_true_orientation[k],
+            ]
+        });
         write_csv(
             &args.out.join(format!("rmse_case{}.csv", r.case)),
             &["t", "mhe_position", "ekf_position", "ekf_true_position", "mhe_orientation", "ekf_orientation", "ekf_true_orientation"],

@@ -68,8 +68,22 @@ fn main() -> Result<(), Box<dyn Error>> {
         }
     }
     bar.finish_and_clear();
-    line_plot(&args.out.join("fig3_8_value_function.svg"), "Value function along the closed loop (Fig. 3.8)", "n", "V_N(x(n))", &value_series, Scale::LogY)?;
-    line_plot(&args.out.join("fig3_7_trajectories.svg"), "Closed-loop trajectories from (0, 0.1, 0) (Fig. 3.7)", "x", "y", &path_series, Scale::Equal)?;
+    line_plot(
+        &args.out.join("fig3_8_value_function.svg"),
+        "Value function along the closed loop (Fig. 3.8)",
+        "n",
+        "V_N(x(n))",
+        &value_series,
+        Scale::LogY,
+    )?;
+    line_plot(
+        &args.out.join("fig3_7_trajectories.svg"),
+        "Closed-loop trajectories from (0, 0.1, 0) (Fig. 3.7)",
+        "x",
+        "y",
+        &path_series,
+        Scale::Equal,
+    )?;
 
     if !args.skip_circles {
         let starts = figure_3_10_starts();
@@ -85,7 +99,14 @@ fn main() -> Result<(), Box<dyn Error>> {
             reached += ok as usize;
             lines.push(format!(
                 "  start ({:+.3}, {:+.3}, {:+.3}), N = {:>2}: V from {:.2e} to {:.2e} (target {:.0e}), decreasing {}",
-                c.x0[0], c.x0[1], c.x0[2], c.horizon, r.values[0], v_min, target, if r.value_decreasing(1e-9) { "yes" } else { "no" }
+                c.x0[0],
+                c.x0[1],
+                c.x0[2],
+                c.horizon,
+                r.values[0],
+                v_min,
+                target,
+                if r.value_decreasing(1e-9) { "yes" } else { "no" }
             ));
             write_run(&args, &format!("fig3_10_start{i}"), &r)?;
             paths.push(Series { label: format!("start {i}"), points: r.states.iter().map(|x| (x[0], x[1])).collect() });
@@ -98,7 +119,14 @@ fn main() -> Result<(), Box<dyn Error>> {
         println!("  {reached}/{} starts reach their V target with V decreasing", starts.len());
         let (big, small) = paths.split_at(8);
         line_plot(&args.out.join("fig3_10_large_circle.svg"), "Starts on radius 1.9, N = 7 (Fig. 3.10 left)", "x", "y", big, Scale::Equal)?;
-        line_plot(&args.out.join("fig3_10_small_circle.svg"), "Starts on radius 0.1, N = 15 (Fig. 3.10 right)", "x", "y", small, Scale::Equal)?;
+        line_plot(
+            &args.out.join("fig3_10_small_circle.svg"),
+            "Starts on radius 0.1, N = 15 (Fig. 3.10 right)",
+            "x",
+            "y",
+            small,
+            Scale::Equal,
+        )?;
     }
     println!("\nCSV and SVG figures in {}", args.out.display());
     Ok(())

@@ -50,7 +50,11 @@ fn main() -> Result<(), Box<dyn Error>> {
     let args = Args::parse();
     let mode = if args.rti { StepMode::Rti } else { StepMode::Converged };
     println!("S6: path following, rho = 0.6 sin(0.25 lambda), delta = 0.1, T = 7.5 (N = 75), q_hat = 20, eps = 2, no terminal cost or constraint");
-    println!("steps by {}; each run stops at V_T <= 1e-6 or after {} steps", if args.rti { "one RTI" } else { "Gauss-Newton to KKT 1e-8 (100 iterations at most)" }, args.max_steps);
+    println!(
+        "steps by {}; each run stops at V_T <= 1e-6 or after {} steps",
+        if args.rti { "one RTI" } else { "Gauss-Newton to KKT 1e-8 (100 iterations at most)" },
+        args.max_steps
+    );
     println!(
         "{:<26} {:>8} {:>6} {:>10} {:>10} {:>10} {:>11} {:>11} {:>11} {:>9} {:>7}",
         "start (x, y, theta)", "lambda0", "steps", "V(0)", "V(end)", "V strict", "|z-z^r|", "path err", "GN it/step", "not conv", "QP fail"
@@ -58,7 +62,18 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut starts: Vec<([f64; 3], &str)> = figure_4_4_starts().iter().map(|&x| (x, "")).collect();
     starts.push((AGAINST_THE_PATH, " (beyond Fig. 4.4)"));
     let bar = progress(starts.len() as u64, "S6 runs");
-    let (mut paths, mut values) = (vec![Series { label: "path".into(), points: (0..=200).map(|i| { let p = path_point(-20.0 + 0.1 * i as f64); (p[0], p[1]) }).collect() }], Vec::new());
+    let (mut paths, mut values) = (
+        vec![Series {
+            label: "path".into(),
+            points: (0..=200)
+                .map(|i| {
+                    let p = path_point(-20.0 + 0.1 * i as f64);
+                    (p[0], p[1])
+                })
+                .collect(),
+        }],
+        Vec::new(),
+    );
     let mut reached = 0;
     for (i, (x0, note)) in starts.iter().enumerate() {
         let mut c = S6Config::new(*x0);
@@ -93,16 +108,39 @@ fn main() -> Result<(), Box<dyn Error>> {
             let z: Vec<Vec<f64>> = r.states.iter().map(|z| z.to_vec()).collect();
             let w: Vec<Vec<f64>> = r.controls.iter().map(|w| w.to_vec()).collect();
             let title = format!("Start ({:.0}, {:.1}, {:.0}): states (Fig. 4.5)", x0[0], x0[1], x0[2]);
-            line_plot(&args.out.join(format!("fig4_5_states_start{i}.svg")), &title, "t (s)", "z", &component_series(&["x", "y", "theta", "lambda"], &z), Scale::Linear)?;
+            line_plot(
+                &args.out.join(format!("fig4_5_states_start{i}.svg")),
+                &title,
+                "t (s)",
+                "z",
+                &component_series(&["x", "y", "theta", "lambda"], &z),
+                Scale::Linear,
+            )?;
             let title = format!("Start ({:.0}, {:.1}, {:.0}): controls (Fig. 4.5)", x0[0], x0[1], x0[2]);
-            line_plot(&args.out.join(format!("fig4_5_controls_start{i}.svg")), &title, "t (s)", "w", &component_series(&["v", "w", "g"], &w), Scale::Linear)?;
+            line_plot(
+                &args.out.join(format!("fig4_5_controls_start{i}.svg")),
+                &title,
+                "t (s)",
+                "w",
+                &component_series(&["v", "w", "g"], &w),
+                Scale::Linear,
+            )?;
         }
     }
     bar.finish_and_clear();
     println!("\n{reached}/6 Fig. 4.4 starts reach V_T <= 1e-6 with V_T strictly decreasing (the thesis: 6/6)");
-    println!("path err: the largest |x - p(lambda)| while lambda > -eps, where Z_eps asks for 0 (not imposed; see models/path_following.rs)");
+    println!(
+        "path err: the largest |x - p(lambda)| while lambda > -eps, where Z_eps asks for 0 (not imposed; see models/path_following.rs)"
+    );
     line_plot(&args.out.join("fig4_4_trajectories.svg"), "Closed-loop trajectories (Fig. 4.4 left)", "x", "y", &paths, Scale::Linear)?;
-    line_plot(&args.out.join("fig4_4_value_function.svg"), "Value function along the closed loop (Fig. 4.4 right)", "t (s)", "V_T", &values, Scale::LogY)?;
+    line_plot(
+        &args.out.join("fig4_4_value_function.svg"),
+        "Value function along the closed loop (Fig. 4.4 right)",
+        "t (s)",
+        "V_T",
+        &values,
+        Scale::LogY,
+    )?;
     println!("CSV and SVG figures in {}", args.out.display());
     Ok(())
 }

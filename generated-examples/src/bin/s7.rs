@@ -70,7 +70,10 @@ fn snapshot(path: &Path, r: &S7Result, n: usize, cell: f64) -> Result<(), Box<dy
 
 fn main() -> Result<(), Box<dyn Error>> {
     let args = Args::parse();
-    println!("S7: P = 4 unicycles, Euler model (5.1), delta = 0.5, N = {}, quartic cost (5.4), d_min = {D_MIN}, fixed priority order 1-2-3-4", args.horizon);
+    println!(
+        "S7: P = 4 unicycles, Euler model (5.1), delta = 0.5, N = {}, quartic cost (5.4), d_min = {D_MIN}, fixed priority order 1-2-3-4",
+        args.horizon
+    );
     println!("each robot: its own GridRobot solver, Gauss-Newton to KKT 1e-8 ({} iterations at most), squircle rows on the others' cells as stage parameters", args.max_iterations);
     println!(
         "\n{:>5} {:>5} {:>8} {:>8} {:>8} {:>8} {:>10} {:>10} {:>9} {:>11} {:>8} {:>8}",
@@ -118,31 +121,76 @@ fn main() -> Result<(), Box<dyn Error>> {
         k_diff.push((cell, diff.communication() as f64));
         k_full.push((cell, full.communication() as f64));
         m_series.push((cell, diff.accumulated_cost()));
-        mp_series.push(Series { label: format!("c = {cell}"), points: diff.summed_stage_costs().iter().enumerate().map(|(n, &v)| (n as f64, v)).collect() });
+        mp_series.push(Series {
+            label: format!("c = {cell}"),
+            points: diff.summed_stage_costs().iter().enumerate().map(|(n, &v)| (n as f64, v)).collect(),
+        });
         if cell == 2.0 {
             c2 = Some(diff);
         }
     }
     bar.finish_and_clear();
     println!("\nK: tuples broadcast in the loop (5.10), without the initial broadcast (4 x (N+1)); min dist: closest pair of robots (d_min = {D_MIN})");
-    println!("in squircle: how far (m) a robot came inside the squircle around another's occupied cell at the same step (soft rows; 0 = never)");
-    println!("{}", if all_ok { "every run: all robots within 0.01 of their references, no pair closer than d_min" } else { "NOT every run met (5.9) without collision" });
+    println!(
+        "in squircle: how far (m) a robot came inside the squircle around another's occupied cell at the same step (soft rows; 0 = never)"
+    );
+    println!(
+        "{}",
+        if all_ok {
+            "every run: all robots within 0.01 of their references, no pair closer than d_min"
+        } else {
+            "NOT every run met (5.9) without collision"
+        }
+    );
 
-    line_plot(&args.out.join("fig5_4_communication.svg"), "Communication K against cell width (Fig. 5.4 left)", "c", "K", &[Series { label: "differential".into(), points: k_diff }, Series { label: "full".into(), points: k_full }], Scale::Linear)?;
-    line_plot(&args.out.join("fig5_4_cost.svg"), "Accumulated cost M against cell width (Fig. 5.4 right)", "c", "M", &[Series { label: "M".into(), points: m_series }], Scale::Linear)?;
-    line_plot(&args.out.join("fig5_6_summed_costs.svg"), "M_P(n) for each cell width (Fig. 5.6 left)", "n", "M_P", &mp_series, Scale::LogY)?;
+    line_plot(
+        &args.out.join("fig5_4_communication.svg"),
+        "Communication K against cell width (Fig. 5.4 left)",
+        "c",
+        "K",
+        &[Series { label: "differential".into(), points: k_diff }, Series { label: "full".into(), points: k_full }],
+        Scale::Linear,
+    )?;
+    line_plot(
+        &args.out.join("fig5_4_cost.svg"),
+        "Accumulated cost M against cell width (Fig. 5.4 right)",
+        "c",
+        "M",
+        &[Series { label: "M".into(), points: m_series }],
+        Scale::Linear,
+    )?;
+    line_plot(
+        &args.out.join("fig5_6_summed_costs.svg"),
+        "M_P(n) for each cell width (Fig. 5.6 left)",
+        "n",
+        "M_P",
+        &mp_series,
+        Scale::LogY,
+    )?;
     if let Some(r) = &c2 {
         let per_robot: Vec<Series> = (0..ROBOTS)
-            .map(|i| Series { label: format!("robot {}", i + 1), points: r.stage_costs.iter().enumerate().map(|(n, c)| (n as f64, c[i])).collect() })
+            .map(|i| Series {
+                label: format!("robot {}", i + 1),
+                points: r.stage_costs.iter().enumerate().map(|(n, c)| (n as f64, c[i])).collect(),
+            })
             .collect();
-        line_plot(&args.out.join("fig5_6_robot_costs_c2.svg"), "l_i(n) per robot, c = 2 (Fig. 5.6 right)", "n", "l_i", &per_robot, Scale::LogY)?;
+        line_plot(
+            &args.out.join("fig5_6_robot_costs_c2.svg"),
+            "l_i(n) per robot, c = 2 (Fig. 5.6 right)",
+            "n",
+            "l_i",
+            &per_robot,
+            Scale::LogY,
+        )?;
         for n in [1, 10, 20, r.iterations()] {
             snapshot(&args.out.join(format!("fig5_5_snapshot_n{n}.svg")), r, n, 2.0)?;
         }
     }
 
     if args.horizon_table {
-        println!("\nTable 5.3: the smallest N in 3..=12 meeting (5.9) within 200 steps (thesis in brackets); runs with N up to 12 are listed");
+        println!(
+            "\nTable 5.3: the smallest N in 3..=12 meeting (5.9) within 200 steps (thesis in brackets); runs with N up to 12 are listed"
+        );
         let bar = progress(CELLS.len() as u64 * 10, "S7 horizon search");
         let mut lines = Vec::new();
         for (ci, &cell) in CELLS.iter().enumerate() {

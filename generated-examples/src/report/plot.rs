@@ -49,14 +49,7 @@ fn bounds(series: &[Series], log: bool) -> (f64, f64, f64, f64) {
 }
 
 /// Draws `series` into an SVG file at `path`.
-pub fn line_plot(
-    path: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    series: &[Series],
-    scale: Scale,
-) -> Result<(), Box<dyn Error>> {
+pub fn line_plot(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series], scale: Scale) -> Result<(), Box<dyn Error>> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
@@ -76,9 +69,10 @@ pub fn line_plot(
         chart.configure_mesh().x_desc(x_label).y_desc(y_label).y_label_formatter(&|v| format!("{v:.0e}")).draw()?;
         for (i, s) in series.iter().enumerate() {
             let pts = s.points.iter().map(|&(x, y)| (x, y.max(y0)));
-            chart.draw_series(LineSeries::new(pts, palette(i)))?.label(&s.label).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], palette(i))
-            });
+            chart
+                .draw_series(LineSeries::new(pts, palette(i)))?
+                .label(&s.label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], palette(i)));
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     } else {
@@ -86,9 +80,10 @@ pub fn line_plot(
         let mut chart = builder.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
         chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw()?;
         for (i, s) in series.iter().enumerate() {
-            chart.draw_series(LineSeries::new(s.points.iter().copied(), palette(i)))?.label(&s.label).legend(
-                move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], palette(i)),
-            );
+            chart
+                .draw_series(LineSeries::new(s.points.iter().copied(), palette(i)))?
+                .label(&s.label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], palette(i)));
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     }

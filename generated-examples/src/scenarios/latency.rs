@@ -3,8 +3,8 @@
 //! estimation, no noise, no safety margin. Times every phase of every step
 //! and sums the closed-loop cost `sum ||x_n - xr(t_n)||^2_Q + ||u_n - ur(t_n)||^2_R`.
 
-use super::chapter6::{s1_observer, s1_references};
 use super::chapter6::stacked_weights;
+use super::chapter6::{s1_observer, s1_references};
 use crate::models::{AerialMpcS1, AerialMpcS2};
 use ocp_runtime::{OcpModel, RtiSolver, SolverError, SolverSettings};
 use std::time::Instant;
@@ -67,7 +67,14 @@ pub enum StepSplit {
 /// `warm_up`: before the loop, [`RtiSolver::solve`] at the initial state
 /// with the first step's references, as a controller does before its
 /// first deadline; the first step's QP then starts warm instead of cold.
-pub fn run(s2: bool, case: usize, steps: Option<usize>, settings: SolverSettings, split: StepSplit, warm_up: bool) -> Result<LatencyRun, SolverError> {
+pub fn run(
+    s2: bool,
+    case: usize,
+    steps: Option<usize>,
+    settings: SolverSettings,
+    split: StepSplit,
+    warm_up: bool,
+) -> Result<LatencyRun, SolverError> {
     if s2 {
         run_with::<AerialMpcS2>(0.1, case, steps.unwrap_or(750), settings, split, warm_up)
     } else {
@@ -75,7 +82,14 @@ pub fn run(s2: bool, case: usize, steps: Option<usize>, settings: SolverSettings
     }
 }
 
-fn run_with<M: OcpModel>(delta: f64, case: usize, steps: usize, settings: SolverSettings, split: StepSplit, warm_up: bool) -> Result<LatencyRun, SolverError> {
+fn run_with<M: OcpModel>(
+    delta: f64,
+    case: usize,
+    steps: usize,
+    settings: SolverSettings,
+    split: StepSplit,
+    warm_up: bool,
+) -> Result<LatencyRun, SolverError> {
     let refs = s1_references(case);
     let o = s1_observer(case);
     let mut mpc = RtiSolver::<M>::new(settings)?;

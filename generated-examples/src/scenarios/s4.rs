@@ -60,12 +60,7 @@ impl CaseResult {
     /// `(mhe position, mhe orientation, ekf position, ekf orientation)`.
     pub fn early(&self, k: usize) -> [f64; 4] {
         let k = k.min(self.mhe_position.len());
-        [
-            mean(&self.mhe_position[..k]),
-            mean(&self.mhe_orientation[..k]),
-            mean(&self.ekf_position[..k]),
-            mean(&self.ekf_orientation[..k]),
-        ]
+        [mean(&self.mhe_position[..k]), mean(&self.mhe_orientation[..k]), mean(&self.ekf_position[..k]), mean(&self.ekf_orientation[..k])]
     }
 
     /// The first step from which the tuned-alike EKF's RMSE, as a 10-step

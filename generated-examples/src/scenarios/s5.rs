@@ -38,15 +38,7 @@ pub struct S5Config {
 impl S5Config {
     /// Fig. 3.7 / 3.8: `x0 = (0, 0.1, 0)`, `N = 37`.
     pub fn figure_3_7(cost: Cost) -> Self {
-        S5Config {
-            cost,
-            horizon: 37,
-            x0: [0.0, 0.1, 0.0],
-            steps: 120,
-            mode: StepMode::Converged,
-            kkt_tolerance: 1e-8,
-            max_iterations: 100,
-        }
+        S5Config { cost, horizon: 37, x0: [0.0, 0.1, 0.0], steps: 120, mode: StepMode::Converged, kkt_tolerance: 1e-8, max_iterations: 100 }
     }
 }
 

@@ -184,14 +184,8 @@ impl Lowerer {
         };
         let arity = f.arity;
         if args.len() != arity {
-            self.errors.push(
-                ident.span(),
-                format!(
-                    "`{name}` takes {arity} argument{}, found {}",
-                    if arity == 1 { "" } else { "s" },
-                    args.len()
-                ),
-            );
+            self.errors
+                .push(ident.span(), format!("`{name}` takes {arity} argument{}, found {}", if arity == 1 { "" } else { "s" }, args.len()));
             return None;
         }
         if let Lowering::IntegerPower = f.lowering {

@@ -51,7 +51,11 @@ impl Lowerer {
         if !missing.is_empty() && self.errors.is_empty() {
             self.errors.push(
                 d.keyword.span(),
-                format!("no equation for state{} {}: every state needs one", if missing.len() > 1 { "s" } else { "" }, missing.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ")),
+                format!(
+                    "no equation for state{} {}: every state needs one",
+                    if missing.len() > 1 { "s" } else { "" },
+                    missing.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ")
+                ),
             );
         }
         if !missing.is_empty() {

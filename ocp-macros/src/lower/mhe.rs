@@ -10,7 +10,8 @@ impl Lowerer {
     /// the outputs alone.
     pub(super) fn mhe_residuals(&mut self, problem: &Problem, seen_items: &Seen, b: &mut Blocks, nx: usize, nu: usize) {
         if !seen_items.contains_key("measurement") {
-            self.errors.push(problem.name.span(), "`mhe!` needs `measurement { .. }`: one row per measured component, `angle` before angles");
+            self.errors
+                .push(problem.name.span(), "`mhe!` needs `measurement { .. }`: one row per measured component, `angle` before angles");
         }
         b.stage_res = b.meas.clone();
         b.stage_angles = b.meas_angles.clone();

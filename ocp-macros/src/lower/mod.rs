@@ -220,8 +220,7 @@ impl Lowerer {
                                     None => d.name.to_string(),
                                 });
                             }
-                            self.symbols
-                                .insert(d.name.to_string(), Symbol { kind: *kind, offset, len, span: d.name.span() });
+                            self.symbols.insert(d.name.to_string(), Symbol { kind: *kind, offset, len, span: d.name.span() });
                         }
                     }
                 }
@@ -282,14 +281,12 @@ impl Lowerer {
                         BlockKind::PathConstraints => self.rows(body, Ctx::Stage("path_constraints"), &mut |l, stmt| {
                             l.constraint_row(stmt, Ctx::Stage("path_constraints"), &mut b.path)
                         }),
-                        BlockKind::TerminalConstraints => {
-                            self.rows(body, Ctx::Terminal("terminal_constraints"), &mut |l, stmt| {
-                                l.constraint_row(stmt, Ctx::Terminal("terminal_constraints"), &mut b.terminal)
-                            })
-                        }
-                        BlockKind::Bounds => self.rows(body, Ctx::Const("bounds"), &mut |l, stmt| {
-                            l.bound_row(stmt, &mut b.x_bounds, &mut b.u_bounds)
+                        BlockKind::TerminalConstraints => self.rows(body, Ctx::Terminal("terminal_constraints"), &mut |l, stmt| {
+                            l.constraint_row(stmt, Ctx::Terminal("terminal_constraints"), &mut b.terminal)
                         }),
+                        BlockKind::Bounds => {
+                            self.rows(body, Ctx::Const("bounds"), &mut |l, stmt| l.bound_row(stmt, &mut b.x_bounds, &mut b.u_bounds))
+                        }
                     }
                 }
                 _ => {}
@@ -306,9 +303,8 @@ impl Lowerer {
                 "the problem has no `dynamics`: add `dynamics ode(rk4, dt = ..) { der(x) = ..; }` or `dynamics discrete { next(x) = ..; }`",
             );
         }
-        let declares_objective = seen_items.contains_key("stage_residual")
-            || seen_items.contains_key("terminal_residual")
-            || problem.kind == Kind::Mhe;
+        let declares_objective =
+            seen_items.contains_key("stage_residual") || seen_items.contains_key("terminal_residual") || problem.kind == Kind::Mhe;
         if !declares_objective || (self.errors.is_empty() && b.stage_res.is_empty() && b.term_res.is_empty()) {
             self.errors.push(
                 problem.name.span(),
@@ -363,6 +359,4 @@ impl Lowerer {
     fn duplicate_item(&mut self, keyword: &Ident, _prev: Span) {
         self.errors.push(keyword.span(), format!("`{keyword}` is given twice; give it once"));
     }
-
 }
-

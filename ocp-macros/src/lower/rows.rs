@@ -17,7 +17,11 @@ impl Lowerer {
             match stmt {
                 Stmt::Let { name, value } => {
                     let s = name.to_string();
-                    if self.consts.contains_key(&s) || self.const_arrays.contains_key(&s) || self.symbols.contains_key(&s) || is_reserved(&s) {
+                    if self.consts.contains_key(&s)
+                        || self.const_arrays.contains_key(&s)
+                        || self.symbols.contains_key(&s)
+                        || is_reserved(&s)
+                    {
                         self.errors.push(name.span(), format!("`let {s}` shadows a declared name; choose another name"));
                         continue;
                     }
@@ -39,7 +43,8 @@ impl Lowerer {
                         self.unrolled += 1;
                         if self.unrolled > MAX_UNROLLED {
                             if self.unrolled == MAX_UNROLLED + 1 {
-                                self.errors.push(start.span(), format!("the declaration unrolls more than {MAX_UNROLLED} loop iterations in all"));
+                                self.errors
+                                    .push(start.span(), format!("the declaration unrolls more than {MAX_UNROLLED} loop iterations in all"));
                             }
                             break;
                         }
@@ -225,12 +230,8 @@ impl Lowerer {
         let k = sym_pos[0];
         let Some((kind, index)) = self.symbol_ref(&row.parts[k]) else { return };
         let (lo, hi) = {
-            let vals: Vec<Option<f64>> = row
-                .parts
-                .iter()
-                .enumerate()
-                .map(|(i, p)| if i == k { Some(0.0) } else { self.const_value(p, "a bound") })
-                .collect();
+            let vals: Vec<Option<f64>> =
+                row.parts.iter().enumerate().map(|(i, p)| if i == k { Some(0.0) } else { self.const_value(p, "a bound") }).collect();
             if vals.iter().any(|v| v.is_none()) {
                 return;
             }
@@ -257,10 +258,7 @@ impl Lowerer {
             SymbolKind::State => &mut xb[index],
             SymbolKind::Control => &mut ub[index],
             SymbolKind::Param => {
-                self.errors.push(
-                    row.parts[k].span(),
-                    "bounds apply to states and controls; a parameter is given at run time",
-                );
+                self.errors.push(row.parts[k].span(), "bounds apply to states and controls; a parameter is given at run time");
                 return;
             }
         };

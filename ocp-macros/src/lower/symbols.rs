@@ -68,9 +68,12 @@ impl Lowerer {
     /// Checks that a new global name is not taken; reports and returns false if it is.
     pub(super) fn check_fresh(&mut self, name: &Ident) -> bool {
         let s = name.to_string();
-        let prev = self.consts.get(&s).map(|c| ("constant", c.1)).or_else(|| self.const_arrays.get(&s).map(|c| ("constant", c.1))).or_else(|| {
-            self.symbols.get(&s).map(|sym| (sym.kind.noun(), sym.span))
-        });
+        let prev = self
+            .consts
+            .get(&s)
+            .map(|c| ("constant", c.1))
+            .or_else(|| self.const_arrays.get(&s).map(|c| ("constant", c.1)))
+            .or_else(|| self.symbols.get(&s).map(|sym| (sym.kind.noun(), sym.span)));
         if let Some((what, _)) = prev {
             self.errors.push(name.span(), format!("`{s}` is declared twice: it is already {}", article(what)));
             return false;
@@ -136,11 +139,7 @@ impl Lowerer {
         for scope in &self.scopes {
             candidates.extend(scope.keys().cloned());
         }
-        let best = candidates
-            .iter()
-            .map(|c| (edit_distance(&s, c), c))
-            .filter(|(d, _)| *d <= 2)
-            .min();
+        let best = candidates.iter().map(|c| (edit_distance(&s, c), c)).filter(|(d, _)| *d <= 2).min();
         let hint = match best {
             Some((_, c)) => format!("; did you mean `{c}`?"),
             None => String::new(),
@@ -155,10 +154,7 @@ impl Lowerer {
     pub(super) fn symbol_node(&mut self, span: Span, name: &str, sym: &Symbol, i: usize, ctx: Ctx) -> Option<Id> {
         match (ctx, sym.kind) {
             (Ctx::Const(what), _) => {
-                self.errors.push(
-                    span,
-                    format!("{what} must be a compile-time constant, but `{name}` is a {}", sym.kind.noun()),
-                );
+                self.errors.push(span, format!("{what} must be a compile-time constant, but `{name}` is a {}", sym.kind.noun()));
                 None
             }
             (Ctx::Terminal("measurement"), SymbolKind::Control) => {
@@ -169,15 +165,10 @@ impl Lowerer {
                 None
             }
             (Ctx::Terminal(block), SymbolKind::Control) => {
-                self.errors.push(
-                    span,
-                    format!("control `{name}` cannot appear in `{block}`: the terminal stage has no control"),
-                );
+                self.errors.push(span, format!("control `{name}` cannot appear in `{block}`: the terminal stage has no control"));
                 None
             }
-            _ => {
-                Some(self.g.var(self.declared.var_index(sym.kind, sym.offset + i)))
-            }
+            _ => Some(self.g.var(self.declared.var_index(sym.kind, sym.offset + i))),
         }
     }
 }

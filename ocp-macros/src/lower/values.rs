@@ -43,10 +43,7 @@ impl Lowerer {
         match v {
             Some(n) if n > 0 => Some(n as usize),
             _ => {
-                self.errors.push(
-                    value.span(),
-                    "the horizon must be a positive integer literal, the number of intervals: `horizon = 20;`",
-                );
+                self.errors.push(value.span(), "the horizon must be a positive integer literal, the number of intervals: `horizon = 20;`");
                 None
             }
         }
@@ -105,7 +102,7 @@ impl Lowerer {
     pub(super) fn is_constant_syntax(&self, e: &Expr) -> bool {
         match e {
             Expr::Lit(_) => true,
-            Expr::Path(p) => p.path.get_ident().map_or(false, |i| {
+            Expr::Path(p) => p.path.get_ident().is_some_and(|i| {
                 let s = i.to_string();
                 self.consts.contains_key(&s) || self.lookup_local(&s).is_some() || s == "PI" || s == "pi"
             }),

@@ -7,7 +7,11 @@ use nalgebra::{DMatrix, DVector};
 fn test_matrix(rows: usize, cols: usize, seed: usize) -> DMatrix<f64> {
     DMatrix::from_fn(rows, cols, |i, j| {
         let h = (i * 7 + j * 13 + seed * 5) % 11;
-        if h == 0 { 0.0 } else { h as f64 / 3.0 - 1.7 }
+        if h == 0 {
+            0.0
+        } else {
+            h as f64 / 3.0 - 1.7
+        }
     })
 }
 
@@ -97,7 +101,7 @@ fn gather_follows_values_and_patterns() {
 #[test]
 fn lane_maxima_match_a_running_maximum() {
     for len in [0, 1, 7, 8, 9, 23, 64, 1140] {
-        let a: Vec<f64> = (0..len).map(|i| ((i * 37 % 101) as f64 - 50.0) * 1.5f64.powi((i % 7) as i32)).collect();
+        let a: Vec<f64> = (0..len).map(|i| ((i * 37 % 101) as f64 - 50.0) * 1.5f64.powi(i % 7)).collect();
         let b: Vec<f64> = (0..len).map(|i| (i % 13) as f64 - 4.0).collect();
         assert_eq!(max_abs(&a), a.iter().fold(0.0f64, |m, x| m.max(x.abs())), "{len}");
         let want = a.iter().zip(&b).fold(0.0f64, |m, (x, y)| m.max(x * y));
@@ -112,7 +116,7 @@ fn lane_maxima_match_a_running_maximum() {
 #[test]
 fn step_to_boundary_is_the_least_ratio() {
     for len in [0, 1, 7, 8, 9, 23, 64, 1140] {
-        let v: Vec<f64> = (0..len).map(|i| 1e-3 + (i * 37 % 101) as f64 * 1.5f64.powi((i % 7) as i32)).collect();
+        let v: Vec<f64> = (0..len).map(|i| 1e-3 + (i * 37 % 101) as f64 * 1.5f64.powi(i % 7)).collect();
         let dv: Vec<f64> = (0..len).map(|i| ((i * 53 % 29) as f64 - 20.0) * 0.7).collect();
         let want = v.iter().zip(&dv).filter(|(_, &d)| d < 0.0).fold(1e12f64, |a, (x, d)| a.min(-x / d));
         let got = step_to_boundary(&v, &dv, 1e12);

@@ -249,7 +249,11 @@ impl<M: OcpModel> RtiSolver<M> {
         check_len(what, declared_upper.len(), upper)?;
         for i in 0..lower.len() {
             let (lo, hi) = (lower[i], upper[i]);
-            if lo.is_nan() || hi.is_nan() || lo.is_finite() != declared_lower[i].is_finite() || hi.is_finite() != declared_upper[i].is_finite() {
+            if lo.is_nan()
+                || hi.is_nan()
+                || lo.is_finite() != declared_lower[i].is_finite()
+                || hi.is_finite() != declared_upper[i].is_finite()
+            {
                 return Err(SolverError::Bound {
                     what,
                     index: i,

@@ -1,9 +1,9 @@
 //! Multiple-shooting linearization around the current guess, and the
 //! Gauss-Newton blocks of the cost.
 
+use super::data::ProblemData;
 use crate::linalg::{col, col_mut, gemm, gemm_tn};
 use crate::model::{wrap_angle, ModelError, OcpModel};
-use super::data::ProblemData;
 use crate::qp::{OcpQp, Rows};
 use nalgebra::{DMatrix, DVector};
 
@@ -43,7 +43,6 @@ pub struct Linearization {
     no_s: DMatrix<f64>,
     no_uu: DMatrix<f64>,
 }
-
 
 impl Linearization {
     /// Buffers for `n` stages of `M`.
@@ -86,14 +85,7 @@ impl Linearization {
                 *di = self.f[i] - next[i];
             }
 
-            M::stage_residual_jac(
-                xk,
-                uk,
-                pk,
-                self.res.as_mut_slice(),
-                self.jac_x[k].as_mut_slice(),
-                self.jac_u[k].as_mut_slice(),
-            )?;
+            M::stage_residual_jac(xk, uk, pk, self.res.as_mut_slice(), self.jac_x[k].as_mut_slice(), self.jac_u[k].as_mut_slice())?;
             residual_minus_reference(self.res.as_mut_slice(), col(yref, k), M::STAGE_RESIDUAL_ANGLES);
             let w = &d.w[k];
             if d.w_diagonal[k] {
@@ -217,7 +209,6 @@ impl Linearization {
         self.cost.is_finite() && self.qp.vectors_are_finite()
     }
 }
-
 
 /// The structural nonzeros of a residual's Jacobians `dr/dx` and `dr/du`
 /// (from column-major patterns such as [`OcpModel::STAGE_JAC_X_NZ`]) as flat

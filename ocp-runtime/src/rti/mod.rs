@@ -3,8 +3,8 @@
 //! allocation after [`RtiSolver::new`].
 
 mod data;
-mod merit;
 pub(crate) mod linearize;
+mod merit;
 mod report;
 mod row_rhs;
 mod solve;
@@ -86,12 +86,10 @@ impl<M: OcpModel> RtiSolver<M> {
         let (nx, nu) = (M::NX, M::NU);
         let rows = Rows::new::<M>(n, settings.free_initial_state);
         let qp_solver: Box<dyn OcpQpSolver> = match &settings.qp {
-            QpSettings::Riccati(r) => {
-                Box::new(RiccatiIpm::<M>::new(n, &rows, rows.nonzeros::<M>(), *r, settings.free_initial_state))
+            QpSettings::Riccati(r) => Box::new(RiccatiIpm::<M>::new(n, &rows, rows.nonzeros::<M>(), *r, settings.free_initial_state)),
+            QpSettings::Clarabel(c) => {
+                Box::new(MatrixSolver::clarabel((nx, nu, M::NG, M::NGN), n, rows.clone(), c).map_err(|_| SolverError::QpSetup)?)
             }
-            QpSettings::Clarabel(c) => Box::new(
-                MatrixSolver::clarabel((nx, nu, M::NG, M::NGN), n, rows.clone(), c).map_err(|_| SolverError::QpSetup)?,
-            ),
         };
         Ok(RtiSolver {
             n,

@@ -170,10 +170,7 @@ pub(super) fn scenario_data(cfg: &LoopConfig) -> ScenarioData {
             rp: 0.3,
         },
         Scenario::S3 => ScenarioData {
-            refs: vec![
-                Circle { cx: 2.0, cy: 0.0, a: 1.2, w: 0.15, z: 0.0 },
-                Circle { cx: 2.0, cy: -0.9, a: 1.2, w: 0.2, z: 0.0 },
-            ],
+            refs: vec![Circle { cx: 2.0, cy: 0.0, a: 1.2, w: 0.15, z: 0.0 }, Circle { cx: 2.0, cy: -0.9, a: 1.2, w: 0.2, z: 0.0 }],
             x0: vec![[1.0, 1.5, 0.0, 0.0], [1.0, -1.5, 0.0, 0.0]],
             observer: [0.0; 4],
             delta: 0.1,

@@ -100,7 +100,16 @@ impl<Est: OcpModel> Estimators<Est> {
     /// Robot `i`'s estimators on its reading and its odometry of the last
     /// sample; the estimates, their standard deviations and the times
     /// into `s`.
-    pub fn update(&mut self, i: usize, step: usize, r: &Reading, odometry: &[f64; 6], cfg: &LoopConfig, aerial: bool, s: &mut Sample) -> Result<(), SolverError> {
+    pub fn update(
+        &mut self,
+        i: usize,
+        step: usize,
+        r: &Reading,
+        odometry: &[f64; 6],
+        cfg: &LoopConfig,
+        aerial: bool,
+        s: &mut Sample,
+    ) -> Result<(), SolverError> {
         // Ground robots (z = 0) read range and azimuth only.
         let y = &r.y[..Est::NMEAS];
         let t0 = Instant::now();

@@ -41,10 +41,7 @@ pub fn print_tables(name: &str, s: &Summary) {
         println!("{:<26} {:>10.4} {:>10.4}", "  measurements to control", ms(l.mean), ms(l.max));
     }
     println!("\nAccuracy (estimation after the first second; tracking over the second half):");
-    println!(
-        "{:<8} {:>16} {:>16} {:>16} {:>16}",
-        "robot", "est RMSE m|rad", "est worst m|rad", "track RMSE m|rad", "track worst m|rad"
-    );
+    println!("{:<8} {:>16} {:>16} {:>16} {:>16}", "robot", "est RMSE m|rad", "est worst m|rad", "track RMSE m|rad", "track worst m|rad");
     for i in 0..s.robots {
         println!(
             "{:<8} {:>7.3} | {:>6.3} {:>7.3} | {:>6.3} {:>7.3} | {:>6.3} {:>7.3} | {:>6.3}",
@@ -175,4 +172,3 @@ pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) 
     }
     Ok(())
 }
-

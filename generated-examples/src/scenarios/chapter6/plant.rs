@@ -32,10 +32,7 @@ impl Circle {
     /// `(x, y, z)` and their time derivatives at `t`.
     pub fn position(&self, t: f64) -> ([f64; 3], [f64; 3]) {
         let (s, c) = (self.w * t).sin_cos();
-        (
-            [self.cx + self.a * s, self.cy + self.a * c, self.z],
-            [self.a * self.w * c, -self.a * self.w * s, 0.0],
-        )
+        ([self.cx + self.a * s, self.cy + self.a * c, self.z], [self.a * self.w * c, -self.a * self.w * s, 0.0])
     }
 
     /// The heading that follows the circle, before unwrapping.
@@ -138,11 +135,7 @@ impl Noise {
     /// A noisy measurement, angles wrapped.
     pub fn measurement(&self, x: &[f64; 4], rng: &mut StdRng) -> [f64; 3] {
         let y = measure(x);
-        [
-            y[0] + self.range.sample(rng),
-            wrap_angle(y[1] + self.angle.sample(rng)),
-            wrap_angle(y[2] + self.angle.sample(rng)),
-        ]
+        [y[0] + self.range.sample(rng), wrap_angle(y[1] + self.angle.sample(rng)), wrap_angle(y[2] + self.angle.sample(rng))]
     }
 
     /// The odometry reading `(vx, vz, wz, vxo, vzo, wzo)` of commanded speeds.

@@ -8,7 +8,9 @@ use super::estimators::{read_sensors, Estimators, FaultCounts};
 use super::plant::{plant_step, Noise};
 use super::summary::{summarize, Sample, Summary};
 use crate::models::relative::NOISE_CASES;
-use crate::models::{AerialMpcS1, AerialMpcS2, GroundMhe30, GroundMpcS3, RelativeMhe20, RelativeMhe20Robust, RelativeMhe30, RelativeMhe30Robust};
+use crate::models::{
+    AerialMpcS1, AerialMpcS2, GroundMhe30, GroundMpcS3, RelativeMhe20, RelativeMhe20Robust, RelativeMhe30, RelativeMhe30Robust,
+};
 use ocp_runtime::{OcpModel, SolverError};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -47,7 +49,8 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
     let mut counts = FaultCounts::default();
     let mut estimators = Estimators::<Est>::new(&lay, NOISE_CASES[1])?;
     let mut controller = Controller::<Mpc>::new(cfg, &lay, &sc)?;
-    let mut world = World { truth: sc.x0.clone(), odometry: vec![[0.0; 6]; lay.robots], observer_reading: sc.observer, frozen_observer: None };
+    let mut world =
+        World { truth: sc.x0.clone(), odometry: vec![[0.0; 6]; lay.robots], observer_reading: sc.observer, frozen_observer: None };
     let mut samples = Vec::with_capacity(steps + 1);
     for step in 0..=steps {
         let t = step as f64 * sc.delta;
@@ -62,7 +65,8 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         // 2. The MPC from the stacked estimates, with the observer's speeds
         // as the MHEs estimate them (or its raw reading).
         controller.set_initial_state(&s, &lay, cfg.true_state_feedback);
-        let obs = if !cfg.raw_observer_odometry && step > 0 { estimators.observer_speeds(step, lay.aerial) } else { world.observer_reading };
+        let obs =
+            if !cfg.raw_observer_odometry && step > 0 { estimators.observer_speeds(step, lay.aerial) } else { world.observer_reading };
         controller.set_parameters(obs, cfg.margin)?;
         controller.set_references(step, t, &sc, &lay, &mut s)?;
         controller.solve(cfg, &mut s)?;
@@ -74,7 +78,8 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
     }
     let mut summary = summarize(&samples, &lay, &sc, controller.mpc.horizon(), estimators.mhes[0].window());
     summary.margin = cfg.margin;
-    (summary.lost_measurements, summary.lost_odometry, summary.outliers) = (counts.lost_measurements, counts.lost_odometry, counts.outliers);
+    (summary.lost_measurements, summary.lost_odometry, summary.outliers) =
+        (counts.lost_measurements, counts.lost_odometry, counts.outliers);
     Ok((samples, summary))
 }
 
@@ -82,7 +87,16 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
 /// read back with its noise (and the faults' bias or frozen observer), the
 /// plant moved, and the observer's next speed reading drawn.
 #[allow(clippy::too_many_arguments)]
-fn apply_controls(u: &[f64], lay: &Layout, sc: &ScenarioData, cfg: &LoopConfig, noise: &Noise, rng: &mut StdRng, world: &mut World, s: &mut Sample) {
+fn apply_controls(
+    u: &[f64],
+    lay: &Layout,
+    sc: &ScenarioData,
+    cfg: &LoopConfig,
+    noise: &Noise,
+    rng: &mut StdRng,
+    world: &mut World,
+    s: &mut Sample,
+) {
     let (m, f) = (lay.robots, &cfg.faults);
     for i in 0..m {
         let mut ui = [0.0; 3];

@@ -161,7 +161,11 @@ fn distance3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// (5.4) at one state and control.
 pub fn stage_cost(x: &[f64; 3], u: &[f64; 2], target: &[f64; 3]) -> f64 {
     let [q1, q2, q3, r1, r2] = S7_WEIGHTS;
-    q1 * (x[0] - target[0]).powi(4) + q2 * (x[1] - target[1]).powi(2) + q3 * (x[2] - target[2]).powi(4) + r1 * u[0].powi(4) + r2 * u[1].powi(2).powi(2)
+    q1 * (x[0] - target[0]).powi(4)
+        + q2 * (x[1] - target[1]).powi(2)
+        + q3 * (x[2] - target[2]).powi(4)
+        + r1 * u[0].powi(4)
+        + r2 * u[1].powi(2).powi(2)
 }
 
 /// One robot: its solver, its memory of what it sent and what it received.

@@ -170,4 +170,3 @@ pub fn slack_rows(out: &mut QpWithX0, rows: &Rows, slack_offset: usize, row_offs
         }
     }
 }
-

@@ -6,8 +6,8 @@
 use super::row_matrix::StageBlocks;
 use super::{RiccatiIpm, StageDims};
 use crate::linalg::{
-    axpy, cholesky_inv_sized, copy_matrix, gemv_add, gemv_t_add, solve_lower_sized, solve_lower_t_sized,
-    solve_right_lower_t_sized, symmetrize, syrk_sub_sized, transpose_sized, SparseCols,
+    axpy, cholesky_inv_sized, copy_matrix, gemv_add, gemv_t_add, solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized,
+    symmetrize, syrk_sub_sized, transpose_sized, SparseCols,
 };
 use nalgebra::DMatrix;
 
@@ -221,7 +221,13 @@ impl<D: StageDims> RiccatiIpm<D> {
             let xk = &before[k * nx..];
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
-            let stage = SweepStage { chol: &self.chol[k], chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu], ylt: &self.ylt[k], a: &self.a_sp[k], b: &self.b_sp[k] };
+            let stage = SweepStage {
+                chol: &self.chol[k],
+                chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu],
+                ylt: &self.ylt[k],
+                a: &self.a_sp[k],
+                b: &self.b_sp[k],
+            };
             let (r, d) = (&self.kff.as_slice()[k * nu..(k + 1) * nu], &self.re.as_slice()[k * nx..(k + 1) * nx]);
             stage.step((nx, nu), xk, Some((r, d)), uk, xn);
             let dn = &mut self.dnu.as_mut_slice()[k * nx..(k + 1) * nx];

@@ -2,7 +2,7 @@
 //! speculative steps with their active-set corrections, on the Newton
 //! steps of `factor`.
 
-use super::{Residuals, RiccatiIpm, Start, StageDims};
+use super::{Residuals, RiccatiIpm, StageDims, Start};
 use crate::linalg::{copy_matrix, max_abs, max_product, step_to_boundary};
 use crate::qp::{OcpQp, QpStatus};
 use nalgebra::DVector;
@@ -295,7 +295,9 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
         self.apply_c_step();
         self.row_directions(0.0, false, true);
-        let a_aff = step_to_boundary(&self.t, &self.dt_aff, tuning.step_cap).min(step_to_boundary(&self.lam, &self.dl_aff, tuning.step_cap)).min(1.0);
+        let a_aff = step_to_boundary(&self.t, &self.dt_aff, tuning.step_cap)
+            .min(step_to_boundary(&self.lam, &self.dl_aff, tuning.step_cap))
+            .min(1.0);
         let mu_aff = complementarity_after(&self.t, &self.dt_aff, &self.lam, &self.dl_aff, a_aff) / m as f64;
         let mu_t = (mu_aff / mu).powi(3).min(1.0) * mu;
         // Corrector.
@@ -309,13 +311,13 @@ impl<D: StageDims> RiccatiIpm<D> {
         // Fraction to the boundary: 0.995 as usual; a speculative start goes
         // nearer (1 - mu), or its rows at the floor would cut every step to
         // 0.995 and no step would land on the solution.
-        let tau = if self.start == Start::Speculative { 1.0 - mu.min(tuning.speculative_boundary_gap) } else { tuning.fraction_to_boundary };
+        let tau =
+            if self.start == Start::Speculative { 1.0 - mu.min(tuning.speculative_boundary_gap) } else { tuning.fraction_to_boundary };
         let alpha_p = (tau * step_to_boundary(&self.t, &self.dt, tuning.step_cap)).min(1.0);
         let alpha_d = (tau * step_to_boundary(&self.lam, &self.dl, tuning.step_cap)).min(1.0);
         self.take(alpha_p, alpha_d);
         (alpha_p, alpha_d)
     }
-
 
     /// Takes the primal step `ap` along `(xp, up, sp, dt)` and the dual
     /// step `ad` along `(dnu, dl)`.

@@ -3,7 +3,7 @@
 //! step, the active-set guesses of its corrections, and the shift of the
 //! multipliers along with the guess.
 
-use super::{RiccatiIpm, Start, StageDims};
+use super::{RiccatiIpm, StageDims, Start};
 use crate::qp::rows::Row;
 use crate::qp::{QpStatus, RowKind, Rows};
 use nalgebra::DVector;
