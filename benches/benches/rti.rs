@@ -10,7 +10,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use generated_examples::models::{RelativeMhe20, RelativeMhe30};
-use ocp_benches::{mhe, paths, s1, s2, s3, s5};
+use ocp_benches::{cart_pole, mhe, obstacle, paths, s1, s2, s3, s5};
 use ocp_runtime::{OcpModel, RtiSolver};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -142,6 +142,8 @@ fn bench(c: &mut Criterion) {
         phases(c, "s1", label, || s1(qp.clone()));
         phases(c, "s2", label, || s2(qp.clone()));
         phases(c, "s3", label, || s3(qp.clone()));
+        phases(c, "obstacle", label, || obstacle(qp.clone()));
+        phases(c, "cart-pole", label, || cart_pole(qp.clone()));
     }
     mhe_update::<RelativeMhe20>(c, "mhe-s1");
     mhe_update::<RelativeMhe30>(c, "mhe-s2");

@@ -1,6 +1,7 @@
 //! Shared set-up of the RTI benchmarks: solvers for the thesis's problems,
 //! configured as in their scenarios and warmed up along a closed loop.
 
+use generated_examples::models::gallery::{cart_pole_setup, obstacle_setup, CartPole, Obstacle, CART_POLE_X0};
 use generated_examples::models::relative::{input_weights, measurement_weights, NOISE_CASES};
 use generated_examples::models::unicycle::s5_weights;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GroundMpcS3, UnicycleQuartic};
@@ -58,6 +59,16 @@ fn warmed<M: OcpModel>(
         s.shift();
     }
     (s, x)
+}
+
+/// The gallery's obstacle problem (N = 30) after 10 closed-loop steps.
+pub fn obstacle(qp: QpSettings) -> (RtiSolver<Obstacle>, Vec<f64>) {
+    warmed::<Obstacle>(qp, &[0.0, 0.0, 0.0], &[], |s| obstacle_setup(s).unwrap(), 10)
+}
+
+/// The gallery's cart-pole (N = 40) after 10 closed-loop steps from hanging.
+pub fn cart_pole(qp: QpSettings) -> (RtiSolver<CartPole>, Vec<f64>) {
+    warmed::<CartPole>(qp, &CART_POLE_X0, &[], |s| cart_pole_setup(s).unwrap(), 10)
 }
 
 /// S1's MPC (N = 20) after 10 closed-loop steps.

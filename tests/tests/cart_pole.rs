@@ -3,31 +3,8 @@
 //! against IPOPT's solution of the same problem
 //! (references/cart_pole.py writes references/cart_pole.json).
 
-use ocp_macros::ocp;
+use generated_examples::models::gallery::{cart_pole_setup, CartPole, CART_POLE_X0 as X0};
 use ocp_runtime::{Globalization, RiccatiSettings, RtiSolver, SolverSettings};
-
-ocp! {
-    /// A pole on a cart, upright at theta = 0; the force on the cart.
-    pub struct CartPole;
-    horizon = 40;
-    const mc = 1.0, mp = 0.1, l = 0.8, g = 9.81;
-    state p, theta, v, omega;
-    control force;
-    dynamics ode(rk4, dt = 0.05, steps = 2) {
-        let s = sin(theta);
-        let c = cos(theta);
-        let den = mc + mp - mp * c * c;
-        der(p) = v;
-        der(theta) = omega;
-        der(v) = (-mp * l * s * omega * omega + mp * g * c * s + force) / den;
-        der(omega) = (-mp * l * c * s * omega * omega + force * c + (mc + mp) * g * s) / (l * den);
-    }
-    stage_residual { p; theta; v; omega; force; }
-    terminal_residual { p; theta; v; omega; }
-    bounds { -20.0 <= force <= 20.0; }
-}
-
-const X0: [f64; 4] = [0.0, std::f64::consts::PI, 0.0, 0.0];
 
 fn reference_objective() -> f64 {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../references/cart_pole.json")).unwrap();
@@ -44,11 +21,7 @@ fn solve(globalization: Globalization, lm: f64) -> (ocp_runtime::SolveReport, f6
         .max_iterations(1000)
         .kkt_tolerance(1e-8);
     let mut s = RtiSolver::<CartPole>::new(settings).unwrap();
-    s.set_weights_diagonal(&[10.0, 10.0, 0.1, 0.1, 0.01]).unwrap();
-    s.set_terminal_weight_diagonal(&[100.0, 100.0, 10.0, 10.0]).unwrap();
-    for k in 0..=s.horizon() {
-        s.set_state_guess(k, &X0).unwrap();
-    }
+    cart_pole_setup(&mut s).unwrap();
     let report = s.solve(&X0).unwrap();
     (report, s.objective().unwrap())
 }

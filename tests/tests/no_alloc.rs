@@ -184,6 +184,15 @@ fn solve_with_line_search_allocates_nothing() {
 }
 
 #[test]
+fn gallery_rti_loops_allocate_nothing() {
+    use generated_examples::models::gallery::{CartPole, Obstacle, CART_POLE_X0};
+    let riccati = || SolverSettings::default().qp(RiccatiSettings::default());
+    assert_eq!(loop_allocations::<Obstacle>(riccati(), &[0.0, 0.0, 0.0], &[]), (0, 0), "obstacle");
+    assert_eq!(loop_allocations::<CartPole>(riccati(), &CART_POLE_X0, &[]), (0, 0), "cart-pole");
+    assert_eq!(loop_allocations_split::<Obstacle>(riccati(), &[0.0, 0.0, 0.0], &[], true), (0, 0), "obstacle, advanced step");
+}
+
+#[test]
 fn solve_with_the_merit_line_search_allocates_nothing() {
     // S1: soft and hard path rows, terminal rows, bounds.
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());

@@ -5,31 +5,8 @@
 //! (`Globalization::MeritLineSearch`) solves it, to IPOPT's optimum
 //! (references/obstacle.py writes references/obstacle.json).
 
-use ocp_macros::ocp;
+use generated_examples::models::gallery::{obstacle_setup, Obstacle};
 use ocp_runtime::{ClarabelSettings, Globalization, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
-
-ocp! {
-    /// A unicycle past a hard disc at (1.5, 0.05) of radius 0.5.
-    pub struct Obstacle;
-    horizon = 30;
-    const ox = 1.5, oy = 0.05, r = 0.5;
-    state x, y, theta;
-    control v, w;
-    dynamics ode(rk4, dt = 0.1, steps = 1) {
-        der(x) = v * cos(theta);
-        der(y) = v * sin(theta);
-        der(theta) = w;
-    }
-    stage_residual { x; y; theta; v; w; }
-    terminal_residual { x; y; theta; }
-    bounds {
-        -1.0 <= v <= 1.0;
-        -2.0 <= w <= 2.0;
-    }
-    path_constraints(with_terminal) {
-        sq(x - ox) + sq(y - oy) >= sq(r);
-    }
-}
 
 struct Reference {
     objective: f64,
@@ -49,12 +26,7 @@ fn reference() -> Reference {
 fn solver(qp: QpSettings, globalization: Globalization) -> RtiSolver<Obstacle> {
     let settings = SolverSettings::default().qp(qp).globalization(globalization).max_iterations(300).kkt_tolerance(1e-8);
     let mut s = RtiSolver::<Obstacle>::new(settings).unwrap();
-    s.set_weights_diagonal(&[1.0, 1.0, 0.1, 0.1, 0.1]).unwrap();
-    s.set_terminal_weight_diagonal(&[10.0, 10.0, 1.0]).unwrap();
-    for k in 0..s.horizon() {
-        s.set_reference(k, &[3.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
-    }
-    s.set_terminal_reference(&[3.0, 0.0, 0.0]).unwrap();
+    obstacle_setup(&mut s).unwrap();
     s
 }
 
@@ -144,12 +116,7 @@ fn solve_estimation_solves_a_window_with_a_free_initial_state() {
         .max_iterations(300)
         .kkt_tolerance(1e-8);
     let mut s = RtiSolver::<Obstacle>::new(settings).unwrap();
-    s.set_weights_diagonal(&[1.0, 1.0, 0.1, 0.1, 0.1]).unwrap();
-    s.set_terminal_weight_diagonal(&[10.0, 10.0, 1.0]).unwrap();
-    for k in 0..s.horizon() {
-        s.set_reference(k, &[3.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
-    }
-    s.set_terminal_reference(&[3.0, 0.0, 0.0]).unwrap();
+    obstacle_setup(&mut s).unwrap();
     let mut weight = vec![0.0; 9];
     for i in 0..3 {
         weight[i * 4] = 1e6;

@@ -1,0 +1,76 @@
+//! Problems the thesis does not have, each checked against IPOPT
+//! (`references/*.py` write the references; `tests/tests/obstacle.rs` and
+//! `tests/tests/cart_pole.rs` compare): the gallery of issue 20.
+
+use ocp_runtime::{ocp, RtiSolver, SolverError};
+
+ocp! {
+    /// A unicycle past a hard disc at (1.5, 0.05) of radius 0.5.
+    pub struct Obstacle;
+    horizon = 30;
+    const ox = 1.5, oy = 0.05, r = 0.5;
+    state x, y, theta;
+    control v, w;
+    dynamics ode(rk4, dt = 0.1, steps = 1) {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    stage_residual { x; y; theta; v; w; }
+    terminal_residual { x; y; theta; }
+    bounds {
+        -1.0 <= v <= 1.0;
+        -2.0 <= w <= 2.0;
+    }
+    path_constraints(with_terminal) {
+        sq(x - ox) + sq(y - oy) >= sq(r);
+    }
+}
+
+/// Weights and references of [`Obstacle`]: the stage residual
+/// `(x, y, theta, v, w)` weighted `diag(1, 1, 0.1, 0.1, 0.1)` against
+/// `(3, 0, 0, 0, 0)`, the terminal `diag(10, 10, 1)` against `(3, 0, 0)`.
+pub fn obstacle_setup(s: &mut RtiSolver<Obstacle>) -> Result<(), SolverError> {
+    s.set_weights_diagonal(&[1.0, 1.0, 0.1, 0.1, 0.1])?;
+    s.set_terminal_weight_diagonal(&[10.0, 10.0, 1.0])?;
+    for k in 0..s.horizon() {
+        s.set_reference(k, &[3.0, 0.0, 0.0, 0.0, 0.0])?;
+    }
+    s.set_terminal_reference(&[3.0, 0.0, 0.0])
+}
+
+ocp! {
+    /// A pole on a cart, upright at theta = 0; the force on the cart.
+    pub struct CartPole;
+    horizon = 40;
+    const mc = 1.0, mp = 0.1, l = 0.8, g = 9.81;
+    state p, theta, v, omega;
+    control force;
+    dynamics ode(rk4, dt = 0.05, steps = 2) {
+        let s = sin(theta);
+        let c = cos(theta);
+        let den = mc + mp - mp * c * c;
+        der(p) = v;
+        der(theta) = omega;
+        der(v) = (-mp * l * s * omega * omega + mp * g * c * s + force) / den;
+        der(omega) = (-mp * l * c * s * omega * omega + force * c + (mc + mp) * g * s) / (l * den);
+    }
+    stage_residual { p; theta; v; omega; force; }
+    terminal_residual { p; theta; v; omega; }
+    bounds { -20.0 <= force <= 20.0; }
+}
+
+/// The cart-pole's start: hanging, at rest.
+pub const CART_POLE_X0: [f64; 4] = [0.0, std::f64::consts::PI, 0.0, 0.0];
+
+/// Weights of [`CartPole`] (references zero: upright at the origin):
+/// `diag(10, 10, 0.1, 0.1, 0.01)` on `(p, theta, v, omega, force)`, the
+/// terminal `diag(100, 100, 10, 10)`; the guess hanging.
+pub fn cart_pole_setup(s: &mut RtiSolver<CartPole>) -> Result<(), SolverError> {
+    s.set_weights_diagonal(&[10.0, 10.0, 0.1, 0.1, 0.01])?;
+    s.set_terminal_weight_diagonal(&[100.0, 100.0, 10.0, 10.0])?;
+    for k in 0..=s.horizon() {
+        s.set_state_guess(k, &CART_POLE_X0)?;
+    }
+    Ok(())
+}
