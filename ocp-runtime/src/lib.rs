@@ -10,6 +10,36 @@
 //! QP is solved beforehand at a prediction and the data, when it arrives,
 //! moves the solution along its tangent ([`RtiSolver::prepare_advanced`],
 //! [`Mhe::prepare_update`] and [`Mhe::finish_update`]).
+//!
+//! What a program gets from this one dependency: `ocp!` and `mhe!`, which
+//! compile a declared problem into an [`OcpModel`]; [`RtiSolver`], the
+//! real-time iteration MPC (and [`RtiSolver::solve`] to convergence, with
+//! [`Globalization`]); [`Mhe`] and [`Ekf`], the estimators; each QP back
+//! end's settings ([`RiccatiSettings`], [`ClarabelSettings`]). The
+//! smallest complete MPC:
+//!
+//! ```
+//! use ocp_runtime::{ocp, RtiSolver, SolverSettings};
+//!
+//! ocp! {
+//!     /// A point mass driven to the origin.
+//!     pub struct Mass;
+//!     horizon = 10;
+//!     state p, v;
+//!     control f;
+//!     dynamics ode(rk4, dt = 0.1) { der(p) = v; der(v) = f; }
+//!     stage_residual { p; v; f; }
+//!     terminal_residual { p; v; }
+//!     bounds { -1.0 <= f <= 1.0; }
+//! }
+//!
+//! # fn main() -> Result<(), ocp_runtime::SolverError> {
+//! let mut mpc = RtiSolver::<Mass>::new(SolverSettings::default())?;
+//! let report = mpc.solve(&[1.0, 0.0])?;
+//! assert!(report.converged && mpc.control()[0] < 0.0);
+//! # Ok(())
+//! # }
+//! ```
 
 mod ekf;
 mod error;

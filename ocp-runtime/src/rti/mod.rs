@@ -31,20 +31,58 @@ use std::time::Instant;
 ///
 /// The usual real-time loop, with preparation between samples:
 ///
-/// ```ignore
-/// solver.prepare()?;                    // before the new state is known
-/// let report = solver.feedback(&x0)?;   // insert it, solve the QP
-/// apply(solver.control());
-/// solver.shift();
+/// ```
+/// # use ocp_runtime::{ocp, OcpModel, RtiSolver, SolverSettings};
+/// # ocp! {
+/// #     pub struct Cart;
+/// #     horizon = 20;
+/// #     state p, v;
+/// #     control a;
+/// #     dynamics ode(rk4, dt = 0.1) { der(p) = v; der(v) = a; }
+/// #     stage_residual { p; v; a; }
+/// #     terminal_residual { p; v; }
+/// #     bounds { -1.0 <= a <= 1.0; }
+/// # }
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let mut solver = RtiSolver::<Cart>::new(SolverSettings::default())?;
+/// let mut x = [1.0, 0.0];
+/// for _ in 0..30 {
+///     solver.prepare()?;                     // before the new state is known
+///     let report = solver.feedback(&x)?;     // insert it, solve the QP
+///     assert!(report.step_taken);
+///     let mut next = [0.0; 2];
+///     Cart::dynamics(&x, solver.control(), &[], &mut next)?; // the plant
+///     x = next;
+///     solver.shift();
+/// }
+/// assert!(x[0].abs() < 0.5); // on its way to the origin
+/// # Ok(())
+/// # }
 /// ```
 ///
 /// With the Riccati back end the QP can move into the preparation, solved
 /// at a predicted state, and the feedback becomes a first-order update (see
 /// [`RtiSolver::prepare_advanced`]):
 ///
-/// ```ignore
+/// ```
+/// # use ocp_runtime::{ocp, OcpModel, RtiSolver, SolverSettings};
+/// # ocp! {
+/// #     pub struct Cart;
+/// #     horizon = 20;
+/// #     state p, v;
+/// #     control a;
+/// #     dynamics ode(rk4, dt = 0.1) { der(p) = v; der(v) = a; }
+/// #     stage_residual { p; v; a; }
+/// #     terminal_residual { p; v; }
+/// # }
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let mut solver = RtiSolver::<Cart>::new(SolverSettings::default())?;
+/// let (x, x0_predicted) = ([1.0, 0.0], [1.001, 0.0]);
 /// solver.prepare_advanced(&x0_predicted)?; // the QP, before the state is known
-/// let report = solver.feedback(&x0)?;      // a tangent step: microseconds
+/// let report = solver.feedback(&x)?;       // a tangent step: microseconds
+/// assert!(report.step_taken && !report.resolved_at_state);
+/// # Ok(())
+/// # }
 /// ```
 pub struct RtiSolver<M: OcpModel> {
     n: usize,
