@@ -3,7 +3,7 @@
 //! measurement rows of the stage residual (with their Jacobian) for the
 //! update, angle rows wrapped. Allocation-free after `new`.
 
-use crate::error::{check_input, check_nonnegative, SolverError};
+use crate::error::{check_input, check_nonnegative, check_symmetric, SolverError};
 use crate::linalg::{gemm, gemm_nt, is_positive_semidefinite, spd_inverse_in_place};
 use crate::model::wrap_angle;
 use crate::model::OcpModel;
@@ -80,13 +80,7 @@ impl<M: OcpModel> Ekf<M> {
         check_input("initial estimate", M::NX, x0)?;
         check_input("initial covariance", M::NX * M::NX, p0)?;
         let n = M::NX;
-        let asymmetric = |i: usize, j: usize| {
-            let (a, b) = (p0[i + j * n], p0[j + i * n]);
-            (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs()))
-        };
-        if (0..n).any(|i| (0..i).any(|j| asymmetric(i, j))) {
-            return Err(SolverError::NotSymmetric { stage: 0 });
-        }
+        check_symmetric(0, n, p0)?;
         if !is_positive_semidefinite(p0, n, self.tmp_xx.as_mut_slice()) {
             return Err(SolverError::NotDefinite { what: "initial covariance", stage: 0, reason: "is not positive semidefinite" });
         }

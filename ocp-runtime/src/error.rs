@@ -105,6 +105,20 @@ pub(crate) fn check_nonnegative(what: &'static str, stage: usize, v: &[f64]) -> 
     }
 }
 
+/// Refuses a column-major `n x n` matrix that is not symmetric (to a
+/// relative 1e-12).
+pub(crate) fn check_symmetric(stage: usize, n: usize, w: &[f64]) -> Result<(), SolverError> {
+    let asymmetric = |i: usize, j: usize| {
+        let (a, b) = (w[i + j * n], w[j + i * n]);
+        (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs()))
+    };
+    if (0..n).any(|i| (0..i).any(|j| asymmetric(i, j))) {
+        Err(SolverError::NotSymmetric { stage })
+    } else {
+        Ok(())
+    }
+}
+
 /// Both checks, for inputs that belong to no stage.
 pub(crate) fn check_input(what: &'static str, expected: usize, v: &[f64]) -> Result<(), SolverError> {
     check_len(what, expected, v)?;

@@ -20,7 +20,7 @@
 //! drifts (measured in the fault table of the Chapter 6 loop). A NaN or infinite reading is refused with
 //! [`SolverError::NonFinite`] and changes nothing.
 
-use crate::error::{check_input, check_len, check_nonnegative, SolverError};
+use crate::error::{check_input, check_len, check_nonnegative, check_symmetric, SolverError};
 use crate::linalg::{copy_matrix, gemm_sized, householder_qr_in_place, spd_inverse_in_place, spd_inverse_sized};
 use crate::model::wrap_angle;
 use crate::model::OcpModel;
@@ -251,13 +251,7 @@ impl<M: OcpModel> Mhe<M> {
                  undefined (for an uninformative prior, give a small weight such as 1e-6 I)",
             ));
         }
-        let asymmetric = |i: usize, j: usize| {
-            let (a, b) = (a0[i + j * nx], a0[j + i * nx]);
-            (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs()))
-        };
-        if (0..nx).any(|i| (0..i).any(|j| asymmetric(i, j))) {
-            return Err(SolverError::NotSymmetric { stage: 0 });
-        }
+        check_symmetric(0, nx, a0)?;
         self.pending = None;
         self.x_hat.copy_from_slice(x0);
         self.a.copy_from_slice(a0);

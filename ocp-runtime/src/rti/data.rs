@@ -3,7 +3,7 @@
 //! setters and checks. A setter that refuses its input changes nothing.
 
 use super::RtiSolver;
-use crate::error::{check_finite, check_len, check_nonnegative, SolverError};
+use crate::error::{check_finite, check_len, check_nonnegative, check_symmetric, SolverError};
 use crate::linalg::{col, col_mut, is_positive_semidefinite};
 use crate::model::OcpModel;
 use nalgebra::{DMatrix, DVector};
@@ -125,14 +125,7 @@ impl<M: OcpModel> RtiSolver<M> {
     fn check_weight(&mut self, stage: usize, dim: usize, w: &[f64]) -> Result<(), SolverError> {
         check_len("weight", dim * dim, w)?;
         check_finite("weight", stage, w)?;
-        for i in 0..dim {
-            for j in 0..i {
-                let (a, b) = (w[i + j * dim], w[j + i * dim]);
-                if (a - b).abs() > 1e-12 * (1.0 + a.abs().max(b.abs())) {
-                    return Err(SolverError::NotSymmetric { stage });
-                }
-            }
-        }
+        check_symmetric(stage, dim, w)?;
         if !is_positive_semidefinite(w, dim, &mut self.weight_scratch) {
             return Err(SolverError::NotDefinite { what: "weight", stage, reason: "is not positive semidefinite" });
         }
