@@ -244,6 +244,7 @@ impl<M: OcpModel> Mhe<M> {
         // The prior's covariance first: a weight that has none is refused
         // before anything is written.
         let nx = M::NX;
+        check_symmetric(0, nx, a0)?;
         let mut covariance = DMatrix::from_column_slice(nx, nx, a0);
         if !spd_inverse_in_place(&mut covariance, &mut DMatrix::zeros(nx, nx)) {
             return Err(SolverError::Settings(
@@ -251,7 +252,6 @@ impl<M: OcpModel> Mhe<M> {
                  undefined (for an uninformative prior, give a small weight such as 1e-6 I)",
             ));
         }
-        check_symmetric(0, nx, a0)?;
         self.pending = None;
         self.x_hat.copy_from_slice(x0);
         self.a.copy_from_slice(a0);

@@ -67,8 +67,7 @@ fn cholesky_keeping(a: &mut [f64], n: usize, mut keep: impl FnMut(usize, f64)) -
 /// [`cholesky_sized`]): `A^-1 = L^-T L^-1` from the explicit inverse of the
 /// Cholesky factor, with `n` divisions where solving `L L' x = e_j` column
 /// by column took `2 n^2`, and exactly symmetric (the MHE's covariance
-/// pass, two 4 x 4 inverses per stage: -11% instructions, -2 to 3% of an
-/// update's time).
+/// pass inverts two small blocks per stage).
 #[inline(always)]
 pub fn spd_inverse_sized(s: &mut [f64], work: &mut [f64], n: usize) -> bool {
     let (s, work) = (&mut s[..n * n], &mut work[..n * n]);
@@ -225,7 +224,7 @@ pub fn solve_right_lower_t_sized(y: &mut [f64], l: &[f64], inv_diag: &[f64], n: 
 pub fn gemv_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
     // `rows`, not `y.len()`: a compile-time stage size once inlined, so
     // the copies to and from the registers below are moves, not calls to
-    // `memcpy` (1% of S2's step).
+    // `memcpy`.
     assert_eq!(y.len(), rows);
     let m = rows;
     if m > REGISTER_COLUMN {

@@ -90,8 +90,8 @@ pub(crate) struct RhsEntry {
 }
 
 /// The rows grouped by kind: each group's right-hand sides are one loop
-/// without a match per row (a match and 2-D indexing per row made
-/// `row_rhs_into` 4% of S1's step).
+/// without a match per row (a match and 2-D indexing per row cost more
+/// than the subtraction they select).
 #[derive(Clone, Default)]
 pub(crate) struct RowsByKind {
     pub control: Vec<RhsEntry>,

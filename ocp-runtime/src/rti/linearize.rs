@@ -258,7 +258,7 @@ fn gauss_newton_diagonal(
     pattern: &ResidualPattern,
 ) {
     // On slices: nalgebra's `fill` and `(i, j)` indexing went element by
-    // element with bounds checks (60% of this function's instructions).
+    // element with bounds checks.
     let (nx, nu, ny) = (jx.ncols(), ju.ncols(), w.nrows());
     let (q, s, r) = (q.as_mut_slice(), s.as_mut_slice(), r.as_mut_slice());
     let (jx, ju, w) = (jx.as_slice(), ju.as_slice(), w.as_slice());

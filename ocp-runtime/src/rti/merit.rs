@@ -17,7 +17,7 @@ const LEAST_STEP: f64 = 1.0 / 1024.0;
 
 /// How far `v` lies outside `[lo, hi]`.
 #[inline]
-fn violation(v: f64, lo: f64, hi: f64) -> f64 {
+pub(super) fn violation(v: f64, lo: f64, hi: f64) -> f64 {
     (lo - v).max(v - hi).max(0.0)
 }
 
@@ -78,8 +78,8 @@ impl<M: OcpModel> RtiSolver<M> {
     /// Armijo's fraction of its predicted decrease (the cost's directional
     /// derivative from the QP's gradient, less `sigma` times the
     /// infeasibility the linearized constraints remove), and leaves the
-    /// accepted point in `(x, u)`. Returns the step length taken.
-    pub(super) fn merit_backtrack(&mut self) -> Result<f64, SolverError> {
+    /// accepted point in `(x, u)`.
+    pub(super) fn merit_backtrack(&mut self) -> Result<(), SolverError> {
         // The penalty exceeds the multipliers (cost units are twice the QP's).
         self.merit_sigma = self.merit_sigma.max(4.0 * self.qp_solver.multiplier_bound());
         copy_matrix(&mut self.dx, &self.data.x);
@@ -102,7 +102,7 @@ impl<M: OcpModel> RtiSolver<M> {
         parts
     }
 
-    fn backtrack_from(&mut self, x_old: &DMatrix<f64>, u_old: &DMatrix<f64>) -> Result<f64, SolverError> {
+    fn backtrack_from(&mut self, x_old: &DMatrix<f64>, u_old: &DMatrix<f64>) -> Result<(), SolverError> {
         let sigma = self.merit_sigma;
         let (f0, h0) = self.merit_parts(x_old, u_old)?;
         let merit0 = f0 + sigma * h0;
@@ -114,7 +114,7 @@ impl<M: OcpModel> RtiSolver<M> {
             let (f, h) = self.merit_at_guess()?;
             let merit = f + sigma * h;
             if (merit.is_finite() && merit <= merit0 + ARMIJO * alpha * predicted) || alpha <= LEAST_STEP {
-                return Ok(alpha);
+                return Ok(());
             }
             alpha *= 0.5;
             for ((x, &old), &d) in self.data.x.iter_mut().zip(x_old.iter()).zip(self.dx.iter()) {

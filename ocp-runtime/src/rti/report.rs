@@ -19,9 +19,9 @@ pub struct StepReport {
     /// had to be softened.
     pub max_slack: f64,
     /// After [`RtiSolver::prepare_advanced`](crate::RtiSolver::prepare_advanced):
-    /// the tangent step to the actual state violated a hard constraint of
-    /// the plan beyond the QP's tolerance, so the QP was solved at the
-    /// actual state instead (and this report is that solve's).
+    /// the tangent step to the actual state was not finite or violated a
+    /// hard constraint of the plan beyond the QP's tolerance, so the QP was
+    /// solved at the actual state instead (and this report is that solve's).
     pub resolved_at_state: bool,
 }
 

@@ -2,7 +2,7 @@
 //! optional backtracking line search on the simulated cost (the merit line
 //! search is in `merit.rs`).
 
-use super::{RtiSolver, SolveReport};
+use super::{merit, RtiSolver, SolveReport};
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
@@ -58,9 +58,7 @@ impl<M: OcpModel> RtiSolver<M> {
             match self.settings.globalization {
                 Globalization::FullStep => {}
                 Globalization::SimulatedCost => self.backtrack()?,
-                Globalization::MeritLineSearch => {
-                    self.merit_backtrack()?;
-                }
+                Globalization::MeritLineSearch => self.merit_backtrack()?,
             }
             if r.kkt < self.settings.kkt_tolerance {
                 return Ok(SolveReport { iterations: it, converged: true, last: r });
@@ -82,7 +80,7 @@ impl<M: OcpModel> RtiSolver<M> {
             col_mut(x, k + 1).copy_from_slice(self.sim.as_slice());
             for i in 0..M::NX {
                 let v = self.sim[i];
-                violation += (self.data.x_lower[i] - v).max(0.0) + (v - self.data.x_upper[i]).max(0.0);
+                violation += merit::violation(v, self.data.x_lower[i], self.data.x_upper[i]);
             }
         }
         let cost = self.lin.cost_at::<M>(x, u, &self.data)?;

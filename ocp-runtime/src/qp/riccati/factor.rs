@@ -141,7 +141,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         // (a - b) g g_s / D, which is C' w with that added to the
         // multiplier of the slack's defining row (its coefficients are
         // sign * g): one pass over the rows instead of a second one over
-        // each soft row's entries (a third of this function's time on S1).
+        // each soft row's entries.
         for j in 0..self.slack_omega.len() {
             let (wu, wl) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.w);
             let gs = self.g0s[j] - wu - wl - self.w[self.slack_row[j]];
