@@ -75,6 +75,10 @@ pub struct SymbolDecl {
 pub enum BlockKind {
     StageResidual,
     TerminalResidual,
+    /// A general (economic) stage cost: the sum of its rows.
+    StageCost,
+    /// A general terminal cost: the sum of its rows.
+    TerminalCost,
     /// `mhe!` only: the measurement function, one row per measured component.
     Measurement,
     Bounds,
@@ -87,6 +91,8 @@ impl BlockKind {
         match self {
             BlockKind::StageResidual => "stage_residual",
             BlockKind::TerminalResidual => "terminal_residual",
+            BlockKind::StageCost => "stage_cost",
+            BlockKind::TerminalCost => "terminal_cost",
             BlockKind::Measurement => "measurement",
             BlockKind::Bounds => "bounds",
             BlockKind::PathConstraints => "path_constraints",

@@ -8,10 +8,12 @@ use crate::sym::{Cmp, Graph, Id, Node, Op1, Op2};
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
-/// Which argument slice a variable index lives in.
+/// Which argument slice a variable index lives in: `x`, `u`, `p`, then
+/// the Lagrangian's multipliers `lam`.
 struct Layout {
     nx: usize,
     nu: usize,
+    np: usize,
 }
 
 /// One output argument: its name and the `(index, node)` pairs written.
@@ -47,9 +49,12 @@ fn operand(g: &Graph, lay: &Layout, id: Id) -> TokenStream {
             } else if v < lay.nx + lay.nu {
                 let i = v - lay.nx;
                 quote!(u[#i])
-            } else {
+            } else if v < lay.nx + lay.nu + lay.np {
                 let i = v - lay.nx - lay.nu;
                 quote!(p[#i])
+            } else {
+                let i = v - lay.nx - lay.nu - lay.np;
+                quote!(lam[#i])
             }
         }
         _ => {
@@ -110,14 +115,19 @@ fn node_expr(g: &Graph, lay: &Layout, id: Id) -> TokenStream {
 /// The statements that compute `outputs` and write them.
 fn body(g: &Graph, lay: &Layout, outputs: &[Output]) -> TokenStream {
     let roots: Vec<Id> = outputs.iter().flat_map(|o| o.writes.iter().map(|w| w.1)).collect();
+    let lets: Vec<(proc_macro2::Ident, TokenStream)> =
+        g.topo_order(&roots).into_iter().filter(|&id| !g.is_leaf(id)).map(|id| (format_ident!("t{}", id), node_expr(g, lay, id))).collect();
+    // Every `let` opens a scope that nests until the block ends, and
+    // rustc's debug information recurses once per level: thousands of
+    // them in a row overflow its stack. In groups, each computed in a
+    // block and bound by one tuple pattern, the nesting is the number of
+    // groups plus a group's size, about twice the root of the count.
+    let group = ((lets.len() as f64).sqrt().ceil() as usize).max(32);
     let mut stmts = TokenStream::new();
-    for id in g.topo_order(&roots) {
-        if g.is_leaf(id) {
-            continue;
-        }
-        let t = format_ident!("t{}", id);
-        let e = node_expr(g, lay, id);
-        stmts.extend(quote!(let #t: f64 = #e;));
+    for chunk in lets.chunks(group) {
+        let names: Vec<_> = chunk.iter().map(|(t, _)| t).collect();
+        let defs = chunk.iter().map(|(t, e)| quote!(let #t: f64 = #e;));
+        stmts.extend(quote!(let (#(#names,)*) = { #(#defs)* (#(#names,)*) };));
     }
     for out in outputs {
         let name = format_ident!("{}", out.name);
@@ -145,6 +155,22 @@ fn jac(name: &'static str, rows: &[Vec<Id>], cols: usize) -> Output {
         }
     }
     Output { name, len: m * cols, writes }
+}
+
+/// Column-major nonzeros of a symmetric matrix given by its lower
+/// triangle (`rows[i][j]`, `j <= i`), both triangles written.
+fn symmetric(name: &'static str, lower: &[Vec<Id>]) -> Output {
+    let n = lower.len();
+    let mut writes = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            let id = if j <= i { lower[i][j] } else { lower[j][i] };
+            if id != Graph::ZERO {
+                writes.push((i + j * n, id));
+            }
+        }
+    }
+    Output { name, len: n * n, writes }
 }
 
 fn nz_indices(o: &Output) -> TokenStream {
@@ -218,7 +244,7 @@ fn strs(v: &[String]) -> TokenStream {
 pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
     let g = &m.graph;
     let (nx, nu, np) = (m.nx(), m.nu(), m.np());
-    let lay = Layout { nx, nu };
+    let lay = Layout { nx, nu, np };
     let (ny, nyn, ng, ngn) = (m.stage_residual.values.len(), m.terminal_residual.values.len(), m.path.len(), m.terminal.len());
     let x = || Arg { name: "x", len: nx };
     let u = || Arg { name: "u", len: nu };
@@ -234,6 +260,12 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
     let pc_ju = jac("jac_u", &m.path_fn.jac_u, nu);
     let tc_jx = jac("jac_x", &m.terminal_fn.jac_x, nx);
     let nz = [&dyn_jx, &dyn_ju, &st_jx, &st_ju, &te_jx, &pc_jx, &pc_ju, &tc_jx].map(nz_indices);
+    let (stage_multipliers, terminal_multipliers) = (ny + 1 + nx + ng, nyn + 1 + ngn);
+    let exact = m.stage_hessian.is_some() && m.terminal_hessian.is_some();
+    let stage_h = symmetric("hess", m.stage_hessian.as_deref().unwrap_or(&[]));
+    let terminal_h = symmetric("hess", m.terminal_hessian.as_deref().unwrap_or(&[]));
+    let (stage_h_nz, terminal_h_nz) = (nz_indices(&stage_h), nz_indices(&terminal_h));
+    let lam = |len: usize| Arg { name: "lam", len };
     let [dyn_jx_nz, dyn_ju_nz, st_jx_nz, st_ju_nz, te_jx_nz, pc_jx_nz, pc_ju_nz, tc_jx_nz] = nz;
     // A Jacobian whose every entry folded to a constant: the runtime takes
     // such a row's coefficients once.
@@ -256,7 +288,54 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
         method(g, &lay, "path_constraints_jac", &[x(), u(), p()], &[values("g", &m.path_fn), pc_jx, pc_ju], &mut stats),
         method(g, &lay, "terminal_constraints", &[x(), p()], &[values("g", &m.terminal_fn)], &mut stats),
         method(g, &lay, "terminal_constraints_jac", &[x(), p()], &[values("g", &m.terminal_fn), tc_jx], &mut stats),
+        method(g, &lay, "stage_cost", &[x(), u(), p()], &[values("value", &m.stage_cost)], &mut stats),
+        method(
+            g,
+            &lay,
+            "stage_cost_grad",
+            &[x(), u(), p()],
+            &[values("value", &m.stage_cost), jac("grad_x", &m.stage_cost.jac_x, nx), jac("grad_u", &m.stage_cost.jac_u, nu)],
+            &mut stats,
+        ),
+        method(g, &lay, "terminal_cost", &[x(), p()], &[values("value", &m.terminal_cost)], &mut stats),
+        method(
+            g,
+            &lay,
+            "terminal_cost_grad",
+            &[x(), p()],
+            &[values("value", &m.terminal_cost), jac("grad_x", &m.terminal_cost.jac_x, nx)],
+            &mut stats,
+        ),
     ];
+    let hessians = if exact {
+        let stage = method(
+            g,
+            &lay,
+            "stage_hessian",
+            &[x(), u(), p(), lam(stage_multipliers)],
+            &[Output { len: (nx + nu).pow(2), ..stage_h }],
+            &mut stats,
+        );
+        let terminal = method(
+            g,
+            &lay,
+            "terminal_hessian",
+            &[x(), p(), lam(terminal_multipliers)],
+            &[Output { len: nx * nx, ..terminal_h }],
+            &mut stats,
+        );
+        quote!(#stage #terminal)
+    } else {
+        quote! {
+            fn stage_hessian(x: &[f64], u: &[f64], p: &[f64], lam: &[f64], hess: &mut [f64]) -> ::core::result::Result<(), ::ocp_runtime::ModelError> {
+                Err(::ocp_runtime::ModelError::NoHessian)
+            }
+            fn terminal_hessian(x: &[f64], p: &[f64], lam: &[f64], hess: &mut [f64]) -> ::core::result::Result<(), ::ocp_runtime::ModelError> {
+                Err(::ocp_runtime::ModelError::NoHessian)
+            }
+        }
+    };
+    let (has_stage_cost, has_terminal_cost) = (m.has_stage_cost, m.has_terminal_cost);
     let ode = match &m.ode {
         Some(f) => {
             let out = Output { name: "xdot", len: nx, writes: f.iter().copied().enumerate().collect() };
@@ -338,9 +417,17 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
             const TERMINAL_CONSTRAINT_JAC_X_NZ: &'static [usize] = #tc_jx_nz;
             const PATH_JAC_CONSTANT: &'static [bool] = &[#(#path_constant),*];
             const TERMINAL_CONSTRAINT_JAC_CONSTANT: &'static [bool] = &[#(#terminal_constant),*];
+            const HAS_STAGE_COST: bool = #has_stage_cost;
+            const HAS_TERMINAL_COST: bool = #has_terminal_cost;
+            const HAS_EXACT_HESSIAN: bool = #exact;
+            const STAGE_MULTIPLIERS: usize = #stage_multipliers;
+            const TERMINAL_MULTIPLIERS: usize = #terminal_multipliers;
+            const STAGE_HESSIAN_NZ: &'static [usize] = #stage_h_nz;
+            const TERMINAL_HESSIAN_NZ: &'static [usize] = #terminal_h_nz;
             const CODEGEN_STATS: &'static [::ocp_runtime::CodegenStats] = &[#(#stats),*];
 
             #(#methods)*
+            #hessians
             #ode
         }
     }

@@ -8,7 +8,7 @@ use syn::spanned::Spanned;
 use syn::{braced, parenthesized, Attribute, Expr, Ident, Token, Visibility};
 
 const SECTIONS: &str = "`horizon`, `const`, `state`, `control`, `param`, `dynamics`, \
-`stage_residual`, `terminal_residual`, `bounds`, `path_constraints` or `terminal_constraints`";
+`stage_residual`, `terminal_residual`, `stage_cost`, `terminal_cost`, `bounds`, `path_constraints` or `terminal_constraints`";
 
 /// Parses an `mhe!` declaration.
 pub fn parse_mhe(input: ParseStream) -> syn::Result<Problem> {
@@ -65,7 +65,7 @@ fn parse_item(input: ParseStream, kind: Kind) -> syn::Result<Item> {
     let wrong = match (kind, kw.as_str()) {
         (Kind::Mhe, "horizon") => Some("`mhe!` calls the horizon `window = N_E;`"),
         (Kind::Mhe, "control" | "controls") => Some("`mhe!` estimates inputs: declare them with `input`"),
-        (Kind::Mhe, "stage_residual" | "terminal_residual") => {
+        (Kind::Mhe, "stage_residual" | "terminal_residual" | "stage_cost" | "terminal_cost") => {
             Some("`mhe!` builds its residuals from `measurement { .. }` and the inputs; remove this block")
         }
         (Kind::Ocp, "window") => Some("`window` belongs to `mhe!`; `ocp!` takes `horizon = N;`"),
@@ -105,6 +105,8 @@ fn parse_item(input: ParseStream, kind: Kind) -> syn::Result<Item> {
     let block_kind = match kw.as_str() {
         "stage_residual" => Some(BlockKind::StageResidual),
         "terminal_residual" => Some(BlockKind::TerminalResidual),
+        "stage_cost" => Some(BlockKind::StageCost),
+        "terminal_cost" => Some(BlockKind::TerminalCost),
         "bounds" => Some(BlockKind::Bounds),
         "path_constraints" => Some(BlockKind::PathConstraints),
         "measurement" => Some(BlockKind::Measurement),

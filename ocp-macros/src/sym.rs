@@ -129,6 +129,13 @@ impl Graph {
         self.nodes.len()
     }
 
+    /// Forgets every node from `len` on (an abandoned derivation).
+    pub fn truncate(&mut self, len: usize) {
+        for node in self.nodes.drain(len..) {
+            self.index.remove(&node);
+        }
+    }
+
     pub fn var(&mut self, index: usize) -> Id {
         self.intern(Node::Var(index as u32))
     }
@@ -552,6 +559,21 @@ impl Graph {
         }
     }
 
+    /// The Hessian of the scalar `f` in `vars`, forward over reverse: one
+    /// adjoint sweep for the gradient, then one tangent sweep of it per
+    /// variable. Row-major and symmetric; only the lower triangle
+    /// (`[i][j]`, `j <= i`) is filled, the rest is zero.
+    pub fn hessian(&mut self, f: Id, vars: &[usize]) -> Vec<Vec<Id>> {
+        let grad = self.jacobian_reverse(&[f], vars).swap_remove(0);
+        let mut h = self.jacobian_forward(&grad, vars);
+        for (i, row) in h.iter_mut().enumerate() {
+            for entry in row.iter_mut().skip(i + 1) {
+                *entry = Self::ZERO;
+            }
+        }
+        h
+    }
+
     /// Evaluates nodes numerically at `inputs` (a reference for the tests).
     #[cfg(test)]
     pub fn eval(&self, roots: &[Id], inputs: &[f64]) -> Vec<f64> {
@@ -601,6 +623,32 @@ mod tests {
         xp[j] += h;
         xm[j] -= h;
         (g.eval(&[root], &xp)[0] - g.eval(&[root], &xm)[0]) / (2.0 * h)
+    }
+
+    #[test]
+    fn hessian_matches_differences_of_the_gradient() {
+        // f = sin(x0 x1) + x2^3 / x0 + atan2(x1, x2), with x3 a multiplier-like var.
+        let mut g = Graph::new();
+        let v: Vec<Id> = (0..4).map(|i| g.var(i)).collect();
+        let p = g.mul(v[0], v[1]);
+        let s = g.unary(Op1::Sin, p);
+        let c = g.powi(v[2], 3);
+        let q = g.div(c, v[0]);
+        let a = g.atan2(v[1], v[2]);
+        let t = g.add(s, q);
+        let t = g.add(t, a);
+        let f = g.mul(v[3], t);
+        let vars = [0, 1, 2];
+        let h = g.hessian(f, &vars);
+        let grad = g.jacobian_reverse(&[f], &vars).swap_remove(0);
+        let x = [0.7, -1.3, 0.4, 1.7];
+        for i in 0..3 {
+            for j in 0..3 {
+                let exact = if j <= i { g.eval(&[h[i][j]], &x)[0] } else { 0.0 };
+                let want = if j <= i { fd(&g, grad[i], &x, j) } else { 0.0 };
+                assert!((exact - want).abs() < 1e-6 * (1.0 + want.abs()), "({i}, {j}): {exact} against {want}");
+            }
+        }
     }
 
     #[test]

@@ -36,6 +36,10 @@ pub enum ModelError {
         /// The length given.
         found: usize,
     },
+    /// The model has no exact Hessian: its Lagrangian's would have
+    /// outgrown the macro's expression budget (Gauss-Newton still works).
+    #[error("the model has no exact Hessian (its expressions outgrew the macro's budget); use Gauss-Newton")]
+    NoHessian,
     /// The model was declared as a discrete map and has no ODE to evaluate.
     #[error("the model was declared with `dynamics discrete` and has no continuous-time ODE")]
     NoOde,
@@ -167,6 +171,21 @@ pub trait OcpModel: 'static {
     const PATH_JAC_CONSTANT: &'static [bool] = &[];
     /// Per terminal constraint, as [`OcpModel::PATH_JAC_CONSTANT`].
     const TERMINAL_CONSTRAINT_JAC_CONSTANT: &'static [bool] = &[];
+    /// A general stage cost `stage_cost { .. }` was declared.
+    const HAS_STAGE_COST: bool;
+    /// A general terminal cost `terminal_cost { .. }` was declared.
+    const HAS_TERMINAL_COST: bool;
+    /// The Hessian functions exist (else they return [`ModelError::NoHessian`]).
+    const HAS_EXACT_HESSIAN: bool;
+    /// Length of [`OcpModel::stage_hessian`]'s multipliers: `NY + 1 + NX + NG`.
+    const STAGE_MULTIPLIERS: usize;
+    /// Length of [`OcpModel::terminal_hessian`]'s multipliers: `NYN + 1 + NGN`.
+    const TERMINAL_MULTIPLIERS: usize;
+    /// Structural nonzeros of the stage Lagrangian's Hessian (column-major,
+    /// `(NX + NU) x (NX + NU)`, both triangles).
+    const STAGE_HESSIAN_NZ: &'static [usize];
+    /// Structural nonzeros of the terminal Lagrangian's Hessian (`NX x NX`).
+    const TERMINAL_HESSIAN_NZ: &'static [usize];
     /// Operation counts of the emitted functions.
     const CODEGEN_STATS: &'static [CodegenStats];
 
@@ -190,6 +209,28 @@ pub trait OcpModel: 'static {
     /// Path constraints with `dg/dx` (`NG x NX`) and `dg/du` (`NG x NU`).
     fn path_constraints_jac(x: &[f64], u: &[f64], p: &[f64], g: &mut [f64], jac_x: &mut [f64], jac_u: &mut [f64])
         -> Result<(), ModelError>;
+    /// The general stage cost `l(x, u, p)` (one value; 0 if not declared).
+    fn stage_cost(x: &[f64], u: &[f64], p: &[f64], value: &mut [f64]) -> Result<(), ModelError>;
+    /// The general stage cost with its gradients `dl/dx` (`NX`) and `dl/du` (`NU`).
+    fn stage_cost_grad(
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        value: &mut [f64],
+        grad_x: &mut [f64],
+        grad_u: &mut [f64],
+    ) -> Result<(), ModelError>;
+    /// The general terminal cost `l_N(x, p)`.
+    fn terminal_cost(x: &[f64], p: &[f64], value: &mut [f64]) -> Result<(), ModelError>;
+    /// The general terminal cost with its gradient `dl_N/dx` (`NX`).
+    fn terminal_cost_grad(x: &[f64], p: &[f64], value: &mut [f64], grad_x: &mut [f64]) -> Result<(), ModelError>;
+    /// The Hessian in `(x, u)` of the stage Lagrangian with multipliers
+    /// `lam` (see the trait's description), `(NX + NU) x (NX + NU)`
+    /// column-major, written at [`OcpModel::STAGE_HESSIAN_NZ`].
+    fn stage_hessian(x: &[f64], u: &[f64], p: &[f64], lam: &[f64], hess: &mut [f64]) -> Result<(), ModelError>;
+    /// The Hessian in `x` of the terminal Lagrangian (`NX x NX`), written at
+    /// [`OcpModel::TERMINAL_HESSIAN_NZ`].
+    fn terminal_hessian(x: &[f64], p: &[f64], lam: &[f64], hess: &mut [f64]) -> Result<(), ModelError>;
     /// Terminal constraints `g_N(x, p)` (`NGN`).
     fn terminal_constraints(x: &[f64], p: &[f64], g: &mut [f64]) -> Result<(), ModelError>;
     /// Terminal constraints with `dg_N/dx` (`NGN x NX`).

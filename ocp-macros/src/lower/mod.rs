@@ -49,6 +49,17 @@ pub struct Model {
     pub dynamics: Function,
     pub stage_residual: Function,
     pub terminal_residual: Function,
+    /// The general stage and terminal costs (one value each, zero when
+    /// not declared), and whether they were declared.
+    pub stage_cost: Function,
+    pub terminal_cost: Function,
+    pub has_stage_cost: bool,
+    pub has_terminal_cost: bool,
+    /// The Hessians of the stage and terminal Lagrangians in `(x, u)` and
+    /// `x` (lower triangles, see [`Lowerer::hessians`]); `None` where the
+    /// graph would outgrow its budget.
+    pub stage_hessian: Option<Vec<Vec<Id>>>,
+    pub terminal_hessian: Option<Vec<Vec<Id>>>,
     pub path: Vec<Constraint>,
     pub path_fn: Function,
     pub terminal: Vec<Constraint>,
@@ -110,6 +121,8 @@ struct Blocks {
     dt: Option<f64>,
     stage_res: Vec<Id>,
     term_res: Vec<Id>,
+    stage_cost: Vec<Id>,
+    term_cost: Vec<Id>,
     stage_angles: Vec<bool>,
     term_angles: Vec<bool>,
     meas: Vec<Id>,
@@ -275,6 +288,12 @@ impl Lowerer {
                         BlockKind::TerminalResidual => self.rows(body, Ctx::Terminal("terminal_residual"), &mut |l, stmt| {
                             l.residual_row(stmt, Ctx::Terminal("terminal_residual"), &mut b.term_res, &mut b.term_angles, None)
                         }),
+                        BlockKind::StageCost => self.rows(body, Ctx::Stage("stage_cost"), &mut |l, stmt| {
+                            l.cost_row(stmt, Ctx::Stage("stage_cost"), &mut b.stage_cost)
+                        }),
+                        BlockKind::TerminalCost => self.rows(body, Ctx::Terminal("terminal_cost"), &mut |l, stmt| {
+                            l.cost_row(stmt, Ctx::Terminal("terminal_cost"), &mut b.term_cost)
+                        }),
                         BlockKind::Measurement => self.rows(body, Ctx::Terminal("measurement"), &mut |l, stmt| {
                             l.residual_row(stmt, Ctx::Terminal("measurement"), &mut b.meas, &mut b.meas_angles, Some(&mut b.meas_huber))
                         }),
@@ -303,12 +322,14 @@ impl Lowerer {
                 "the problem has no `dynamics`: add `dynamics ode(rk4, dt = ..) { der(x) = ..; }` or `dynamics discrete { next(x) = ..; }`",
             );
         }
-        let declares_objective =
-            seen_items.contains_key("stage_residual") || seen_items.contains_key("terminal_residual") || problem.kind == Kind::Mhe;
-        if !declares_objective || (self.errors.is_empty() && b.stage_res.is_empty() && b.term_res.is_empty()) {
+        let objective_blocks = ["stage_residual", "terminal_residual", "stage_cost", "terminal_cost"];
+        let declares_objective = objective_blocks.iter().any(|k| seen_items.contains_key(k)) || problem.kind == Kind::Mhe;
+        let empty = b.stage_res.is_empty() && b.term_res.is_empty() && b.stage_cost.is_empty() && b.term_cost.is_empty();
+        if !declares_objective || (self.errors.is_empty() && empty) {
             self.errors.push(
                 problem.name.span(),
-                "the problem has no objective: add `stage_residual { .. }` and/or `terminal_residual { .. }` (least-squares rows)",
+                "the problem has no objective: add `stage_residual { .. }` and/or `terminal_residual { .. }` (least-squares rows), \
+                 or `stage_cost { .. }` / `terminal_cost { .. }` (any smooth expression)",
             );
         }
     }
@@ -323,6 +344,16 @@ impl Lowerer {
         let term_fn = self.function(b.term_res, &xs, nx);
         let path_fn = self.function(b.path.iter().map(|c: &Constraint| c.g).collect(), &xu, nx);
         let terminal_fn = self.function(b.terminal.iter().map(|c: &Constraint| c.g).collect(), &xs, nx);
+        let (has_stage_cost, has_terminal_cost) = (!b.stage_cost.is_empty(), !b.term_cost.is_empty());
+        let stage_sum = self.sum(&b.stage_cost);
+        let terminal_sum = self.sum(&b.term_cost);
+        let stage_cost = self.function(vec![stage_sum], &xu, nx);
+        let terminal_cost = self.function(vec![terminal_sum], &xs, nx);
+        let base = nx + nu + self.declared.params.len();
+        let stage_parts = [&stage_fn.values[..], &[stage_sum], &dyn_fn.values, &path_fn.values];
+        let stage_hessian = self.hessians(&stage_parts, &xu, base);
+        let terminal_parts = [&term_fn.values[..], &[terminal_sum], &terminal_fn.values];
+        let terminal_hessian = stage_hessian.as_ref().and_then(|_| self.hessians(&terminal_parts, &xs, base));
         let unbounded = (f64::NEG_INFINITY, f64::INFINITY);
         Model {
             graph: std::mem::take(&mut self.g),
@@ -335,6 +366,12 @@ impl Lowerer {
             dynamics: dyn_fn,
             stage_residual: stage_fn,
             terminal_residual: term_fn,
+            stage_cost,
+            terminal_cost,
+            has_stage_cost,
+            has_terminal_cost,
+            stage_hessian,
+            terminal_hessian,
             path: b.path,
             path_fn,
             terminal: b.terminal,
@@ -354,6 +391,31 @@ impl Lowerer {
         let jac_x = jac.iter().map(|row| row[..nx].to_vec()).collect();
         let jac_u = jac.iter().map(|row| row[nx..].to_vec()).collect();
         Function { values, jac_x, jac_u }
+    }
+
+    fn sum(&mut self, terms: &[Id]) -> Id {
+        terms.iter().fold(Graph::ZERO, |acc, &t| self.g.add(acc, t))
+    }
+
+    /// The Hessian in `vars` of the Lagrangian `sum_i lambda_i f_i` over
+    /// the values `f` of `parts` in order, each `lambda_i` the variable
+    /// `base + i` (emitted as the multiplier argument `lam`). `None`, and
+    /// the graph as it was, when it would outgrow [`MAX_NODES`]: the model
+    /// then has no exact Hessian, and Gauss-Newton still works.
+    fn hessians(&mut self, parts: &[&[Id]], vars: &[usize], base: usize) -> Option<Vec<Vec<Id>>> {
+        let before = self.g.len();
+        let mut lagrangian = Graph::ZERO;
+        for (i, &f) in parts.iter().flat_map(|p| p.iter()).enumerate() {
+            let lambda = self.g.var(base + i);
+            let term = self.g.mul(lambda, f);
+            lagrangian = self.g.add(lagrangian, term);
+        }
+        let h = self.g.hessian(lagrangian, vars);
+        if self.g.len() > MAX_NODES {
+            self.g.truncate(before);
+            return None;
+        }
+        Some(h)
     }
 
     fn duplicate_item(&mut self, keyword: &Ident, _prev: Span) {

@@ -102,6 +102,35 @@ impl Lowerer {
         }
     }
 
+    /// A row of `stage_cost` or `terminal_cost`: an expression, one term of
+    /// the sum that is the cost.
+    pub(super) fn cost_row(&mut self, stmt: &Stmt, ctx: Ctx, out: &mut Vec<Id>) {
+        match stmt {
+            Stmt::Row { row, soft: None, angle: None, huber: None, .. } if row.parts.len() == 1 => {
+                if let Some(id) = self.expr(&row.parts[0], ctx) {
+                    out.push(id);
+                }
+            }
+            Stmt::Row { angle: Some(a), .. } => self
+                .errors
+                .push(a.span(), "`angle` marks a residual row, whose difference to its reference is wrapped; a cost row is a term `c;`"),
+            Stmt::Row { huber: Some(h), .. } => {
+                self.errors.push(h.keyword.span(), "`huber(k)` marks `mhe!` measurement rows; a cost row is a term `c;`")
+            }
+            Stmt::Row { soft: Some(s), .. } => {
+                self.errors.push(s.keyword.span(), "`soft` belongs to constraints; a cost row is a term `c;`")
+            }
+            Stmt::Row { span, .. } => self.errors.push(
+                *span,
+                "a cost row is an expression `c;` (the rows are summed into the cost); comparisons belong in `path_constraints`",
+            ),
+            Stmt::Equation { op, .. } => {
+                self.errors.push(op.span(), format!("`{op}(..) = ..` belongs in `dynamics`; a cost row is an expression `c;`"))
+            }
+            _ => {}
+        }
+    }
+
     pub(super) fn constraint_row(&mut self, stmt: &Stmt, ctx: Ctx, out: &mut Vec<Constraint>) {
         let (row, soft, span) = match stmt {
             Stmt::Row { angle: Some(a), .. } => {
