@@ -65,5 +65,7 @@ pub use mhe::{Mhe, MheReport, MheSettings};
 pub use model::{wrap_angle, CodegenStats, ModelError, OcpModel, SoftPenalty};
 pub use qp::QpStatus;
 pub use rti::{RtiSolver, SolveReport, StepReport};
-pub use settings::{ClarabelSettings, Globalization, IpmTuning, QpForm, QpSettings, RiccatiSettings, SolverSettings};
+pub use settings::{
+    ClarabelSettings, Globalization, Hessian, IpmTuning, QpForm, QpSettings, Regularization, RiccatiSettings, SolverSettings,
+};
 pub use timing::Timings;

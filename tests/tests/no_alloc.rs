@@ -9,7 +9,7 @@
 
 use generated_examples::models::grid_robot::stage_parameters;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GridRobot, PathFollowing, UnicycleQuartic};
-use ocp_runtime::{ClarabelSettings, Globalization, OcpModel, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -190,6 +190,22 @@ fn gallery_rti_loops_allocate_nothing() {
     assert_eq!(loop_allocations::<Obstacle>(riccati(), &[0.0, 0.0, 0.0], &[]), (0, 0), "obstacle");
     assert_eq!(loop_allocations::<CartPole>(riccati(), &CART_POLE_X0, &[]), (0, 0), "cart-pole");
     assert_eq!(loop_allocations_split::<Obstacle>(riccati(), &[0.0, 0.0, 0.0], &[], true), (0, 0), "obstacle, advanced step");
+}
+
+#[test]
+fn exact_hessian_rti_loops_allocate_nothing() {
+    // The second derivatives, the multipliers' recovery and the eigenvalue
+    // regularization, on every back end (clarabel: its timers alone).
+    use generated_examples::models::gallery::{CartPole, Obstacle, CART_POLE_X0};
+    let exact = || SolverSettings::default().hessian(Hessian::Exact);
+    assert_eq!(loop_allocations::<Obstacle>(exact(), &[0.0, 0.0, 0.0], &[]), (0, 0), "obstacle");
+    assert_eq!(loop_allocations::<CartPole>(exact(), &CART_POLE_X0, &[]), (0, 0), "cart-pole");
+    assert_eq!(loop_allocations::<AerialMpcS1>(exact(), &S1_X0, &S1_P), (0, 0), "S1");
+    assert_eq!(loop_allocations_split::<Obstacle>(exact(), &[0.0, 0.0, 0.0], &[], true), (0, 0), "obstacle, advanced step");
+    for qp in [ClarabelSettings::condensed(), ClarabelSettings::sparse()] {
+        let label = format!("obstacle, exact, {:?}", qp.form);
+        assert_only_clarabel_timers(&label, loop_allocations::<Obstacle>(exact().qp(qp), &[0.0, 0.0, 0.0], &[]), 5);
+    }
 }
 
 #[test]

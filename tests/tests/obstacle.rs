@@ -3,10 +3,12 @@
 //! origin to (3, 0), from the naive guess (every state at x0, zero
 //! controls). Full Gauss-Newton steps cycle on it; the merit line search
 //! (`Globalization::MeritLineSearch`) solves it, to IPOPT's optimum
-//! (references/obstacle.py writes references/obstacle.json).
+//! (references/obstacle.py writes references/obstacle.json), and so does
+//! the exact Hessian, with full steps too. Its exact Hessian is
+//! indefinite: the obstacle's multiplier bends the Lagrangian concave.
 
 use generated_examples::models::gallery::{obstacle_setup, Obstacle};
-use ocp_runtime::{ClarabelSettings, Globalization, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Globalization, Hessian, QpSettings, Regularization, RiccatiSettings, RtiSolver, SolverSettings};
 
 struct Reference {
     objective: f64,
@@ -24,7 +26,11 @@ fn reference() -> Reference {
 }
 
 fn solver(qp: QpSettings, globalization: Globalization) -> RtiSolver<Obstacle> {
-    let settings = SolverSettings::default().qp(qp).globalization(globalization).max_iterations(300).kkt_tolerance(1e-8);
+    solver_with(SolverSettings::default().qp(qp).globalization(globalization))
+}
+
+fn solver_with(settings: SolverSettings) -> RtiSolver<Obstacle> {
+    let settings = settings.max_iterations(300).kkt_tolerance(1e-8);
     let mut s = RtiSolver::<Obstacle>::new(settings).unwrap();
     obstacle_setup(&mut s).unwrap();
     s
@@ -38,11 +44,12 @@ fn paths() -> [(&'static str, QpSettings); 3] {
     ]
 }
 
-#[test]
-fn the_merit_line_search_reaches_ipopts_optimum_on_every_qp_path() {
+/// Solves from the naive guess and checks the solution against IPOPT's:
+/// objective, trajectories, the obstacle kept out of; returns the iterations.
+fn check_against_ipopt(label: &str, mut s: RtiSolver<Obstacle>) -> usize {
     let reference = reference();
-    for (qp, settings) in paths() {
-        let mut s = solver(settings, Globalization::MeritLineSearch);
+    {
+        let qp = label;
         let report = s.solve(&[0.0, 0.0, 0.0]).unwrap();
         let objective = s.objective().unwrap();
         eprintln!("{qp}: {report:?}, objective {objective} (IPOPT {})", reference.objective);
@@ -68,6 +75,44 @@ fn the_merit_line_search_reaches_ipopts_optimum_on_every_qp_path() {
             }
         }
         assert!(worst < 1e-4, "{qp}: trajectories {worst:e} from IPOPT's");
+        report.iterations
+    }
+}
+
+#[test]
+fn the_merit_line_search_reaches_ipopts_optimum_on_every_qp_path() {
+    for (qp, settings) in paths() {
+        check_against_ipopt(qp, solver(settings, Globalization::MeritLineSearch));
+    }
+}
+
+#[test]
+fn the_exact_hessian_reaches_ipopts_optimum_in_few_iterations_on_every_qp_path() {
+    // Gauss-Newton with the merit line search takes 34 iterations here.
+    for (qp, settings) in paths() {
+        for globalization in [Globalization::FullStep, Globalization::MeritLineSearch] {
+            let exact = SolverSettings::default().qp(settings.clone()).hessian(Hessian::Exact).globalization(globalization);
+            let iterations = check_against_ipopt(&format!("{qp}, exact, {globalization:?}"), solver_with(exact));
+            assert!(iterations <= 16, "{qp} {globalization:?}: {iterations} iterations");
+        }
+    }
+}
+
+#[test]
+fn without_regularization_the_indefinite_exact_hessian_fails_and_is_reported() {
+    // The regularization is what makes the exact Hessian usable here: the
+    // QP back end refuses the unregularized, indefinite blocks (a typed
+    // status, no panic), and the solve says it did not converge.
+    let settings = SolverSettings::default()
+        .qp(RiccatiSettings::default().tolerance(1e-10))
+        .hessian(Hessian::Exact)
+        .regularization(Regularization::None);
+    let mut s = solver_with(settings);
+    let report = s.solve(&[0.0, 0.0, 0.0]).unwrap();
+    assert!(!report.converged, "{report:?}");
+    for regularization in [Regularization::Project { min_eigenvalue: 1e-4 }, Regularization::Mirror { min_eigenvalue: 1e-4 }] {
+        let settings = SolverSettings::default().qp(RiccatiSettings::default().tolerance(1e-10)).hessian(Hessian::Exact);
+        check_against_ipopt(&format!("{regularization:?}"), solver_with(settings.regularization(regularization)));
     }
 }
 

@@ -1,10 +1,11 @@
 //! Linear algebra without allocation for the real-time path: kernels on
 //! nalgebra matrices ([`dense`]), on slices of the stage sizes
-//! ([`sized`]), over iteration vectors ([`vector`]), and those that index
+//! ([`sized`]), their eigenvalues ([`eigen`]), over iteration vectors ([`vector`]), and those that index
 //! unchecked ([`unchecked`]: sparse columns, entry lists, triangular
 //! solves).
 
 mod dense;
+mod eigen;
 mod sized;
 #[cfg(test)]
 mod tests;
@@ -12,6 +13,7 @@ mod unchecked;
 mod vector;
 
 pub use dense::*;
+pub use eigen::*;
 pub use sized::*;
 pub use unchecked::*;
 pub use vector::*;

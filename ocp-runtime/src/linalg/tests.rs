@@ -240,3 +240,33 @@ fn sparse_and_triangular_kernels_match_nalgebra() {
     gemv_t_add(d.transpose().as_slice(), 6, g.as_slice(), h.as_mut_slice());
     assert!((&h - &d * &g).amax() < 1e-12);
 }
+
+#[test]
+fn jacobi_eigenvalues_match_nalgebra_and_mapping_rebuilds_the_matrix() {
+    for (n, seed) in [(1, 3), (2, 5), (5, 7), (9, 11), (14, 13)] {
+        let b = test_matrix(n, n, seed);
+        let a = &b + b.transpose() - DMatrix::identity(n, n) * 2.0;
+        let mut work = a.clone();
+        let mut v = vec![0.0; n * n];
+        assert!(symmetric_eigen_in_place(work.as_mut_slice(), &mut v, n));
+        let mut ours: Vec<f64> = (0..n).map(|i| work[(i, i)]).collect();
+        let mut theirs: Vec<f64> = a.clone().symmetric_eigen().eigenvalues.iter().copied().collect();
+        ours.sort_by(f64::total_cmp);
+        theirs.sort_by(f64::total_cmp);
+        for (o, t) in ours.iter().zip(&theirs) {
+            assert!((o - t).abs() < 1e-12 * (1.0 + t.abs()), "n {n}: {o} against {t}");
+        }
+        // The identity map gives the matrix back; |.| gives a positive definite one.
+        let mut w = vec![0.0; n * n];
+        let mut same = a.clone();
+        assert!(map_eigenvalues(same.as_mut_slice(), &mut v, &mut w, n, |l| l));
+        assert!((&same - &a).amax() < 1e-12 * (1.0 + a.amax()));
+        let mut mirrored = a.clone();
+        assert!(map_eigenvalues(mirrored.as_mut_slice(), &mut v, &mut w, n, |l| l.abs().max(1e-4)));
+        let min = mirrored.symmetric_eigen().eigenvalues.min();
+        assert!(min > 1e-4 * 0.999, "n {n}: smallest eigenvalue {min}");
+    }
+    let mut bad = [f64::NAN, 0.0, 0.0, 1.0];
+    let mut v = [0.0; 4];
+    assert!(!symmetric_eigen_in_place(&mut bad, &mut v, 2));
+}

@@ -61,6 +61,10 @@ pub(crate) trait OcpQpSolver {
     /// and its largest slack of a soft row.
     fn kkt_and_slack(&self, qp: &OcpQp) -> (f64, f64);
 
+    /// The last solution's multipliers of the catalog's rows, in its
+    /// order (`lambda >= 0` of `C_r z - s <= rhs_r`), in QP units.
+    fn row_multipliers(&self) -> &[f64];
+
     /// The largest magnitude of the last solution's multipliers (dynamics
     /// and rows), in QP units (half the cost): what an exact penalty on
     /// the constraints' violation must exceed.

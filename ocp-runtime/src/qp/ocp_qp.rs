@@ -11,7 +11,7 @@
 //! [`Row::upper`](super::rows::Row). The catalog and the sparsity are fixed
 //! when a solver is created; the values change at every preparation.
 
-use super::rows::Rows;
+use super::rows::{RowKind, Rows};
 use crate::linalg::all_finite;
 use nalgebra::{DMatrix, DVector};
 
@@ -92,5 +92,44 @@ impl OcpQp {
             && all_finite(self.r_u.as_slice())
             && all_finite(self.g.as_slice())
             && all_finite(self.g_n.as_slice())
+    }
+
+    /// The dynamics multipliers `nu_k` (one column per stage `0..N`, in the
+    /// convention `H z + g + E' nu + C' lambda = 0` of the constraints
+    /// `A_k dx_k + B_k du_k + d_k - dx_{k+1} = 0`) of the solution
+    /// `(dx, du)` with row multipliers `lambda`, from its stationarity in
+    /// the states, `dx_N` back to `dx_1`:
+    /// `nu_{k-1} = Q_k dx_k + S_k du_k + q_k + A_k' nu_k + sum_r lambda_r C_r,x`.
+    /// Every back end gives `(dx, du, lambda)`; this makes the rest.
+    pub fn dynamics_multipliers(&self, rows: &Rows, (dx, du): (&DMatrix<f64>, &DMatrix<f64>), lambda: &[f64], nu: &mut DMatrix<f64>) {
+        let n = self.a.len();
+        let nx = nu.nrows();
+        let sign = |upper: bool| if upper { 1.0 } else { -1.0 };
+        for k in (1..=n).rev() {
+            let (before, after) = nu.as_mut_slice().split_at_mut(k * nx);
+            let out = &mut before[(k - 1) * nx..];
+            out.copy_from_slice(&self.q_x.as_slice()[k * nx..(k + 1) * nx]);
+            let (q, xk) = (&self.q_xx[k], &dx.as_slice()[k * nx..(k + 1) * nx]);
+            for (i, o) in out.iter_mut().enumerate() {
+                *o += (0..nx).map(|j| q[(i, j)] * xk[j]).sum::<f64>();
+            }
+            if k < n {
+                let (s, a, next) = (&self.s_xu[k], &self.a[k], &after[..nx]);
+                let uk = du.column(k);
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o += (0..uk.len()).map(|j| s[(i, j)] * uk[j]).sum::<f64>();
+                    *o += (0..nx).map(|j| a[(j, i)] * next[j]).sum::<f64>();
+                }
+            }
+            for r in rows.stage_start[k]..rows.stage_start[k + 1] {
+                let (row, l) = (&rows.rows[r], sign(rows.rows[r].upper) * lambda[r]);
+                match row.kind {
+                    RowKind::State { i, .. } => out[i] += l,
+                    RowKind::Path { i, .. } => (0..nx).for_each(|j| out[j] += l * self.g_x[k][(i, j)]),
+                    RowKind::Terminal { i } => (0..nx).for_each(|j| out[j] += l * self.g_n_x[(i, j)]),
+                    RowKind::Control { .. } | RowKind::Slack { .. } => {}
+                }
+            }
+        }
     }
 }

@@ -299,9 +299,11 @@ impl<M: OcpModel> RtiSolver<M> {
     }
 
     /// Forgets the QP's warm start: the next QP starts cold, as on a new
-    /// solver. The guess setters keep it.
+    /// solver, and the exact Hessian's multiplier estimates are zero
+    /// again. The guess setters keep both.
     pub fn reset_warm_start(&mut self) {
         self.qp_solver.forget_warm_start();
+        self.curvature.forget();
         self.prepared = false;
     }
 

@@ -1,6 +1,7 @@
 //! Multiple-shooting linearization around the current guess, and the
 //! Gauss-Newton blocks of the cost.
 
+use super::curvature::Curvature;
 use super::data::ProblemData;
 use crate::linalg::{col, col_mut, gemm, gemm_tn};
 use crate::model::{wrap_angle, ModelError, OcpModel};
@@ -34,6 +35,10 @@ pub struct Linearization {
     w_jx_n: DMatrix<f64>,
     w_res_n: DVector<f64>,
     f: DVector<f64>,
+    /// A general cost's value and gradients.
+    cost_value: [f64; 1],
+    cost_gx: DVector<f64>,
+    cost_gu: DVector<f64>,
     /// The structural nonzeros of `dr/dx` and `dr/du` (stage) and `dr_N/dx`
     /// (terminal, without `u`), from the model's patterns.
     stage_pattern: ResidualPattern,
@@ -63,6 +68,9 @@ impl Linearization {
             w_jx_n: DMatrix::zeros(nyn, nx),
             w_res_n: DVector::zeros(nyn),
             f: DVector::zeros(nx),
+            cost_value: [0.0],
+            cost_gx: DVector::zeros(nx),
+            cost_gu: DVector::zeros(nu),
             stage_pattern: ResidualPattern::new(ny, M::STAGE_JAC_X_NZ, M::STAGE_JAC_U_NZ),
             terminal_pattern: ResidualPattern::new(nyn, M::TERMINAL_JAC_X_NZ, &[]),
             no_u: DMatrix::zeros(nyn, 0),
@@ -71,9 +79,11 @@ impl Linearization {
         }
     }
 
-    /// Linearizes around the guess of `d`, adding `lm I` to every Hessian block.
-    /// Allocation-free.
-    pub fn compute<M: OcpModel>(&mut self, d: &ProblemData, lm: f64) -> Result<(), ModelError> {
+    /// Linearizes around the guess of `d`, adding `lm I` to every Hessian
+    /// block and, where it is active, the curvature of `curv` (general
+    /// costs, the exact Hessian) with its regularization. Allocation-free.
+    pub fn compute<M: OcpModel>(&mut self, d: &ProblemData, lm: f64, curv: &mut Curvature) -> Result<(), ModelError> {
+        let curved = curv.active::<M>();
         let (x, u, p, yref, w_n) = (&d.x, &d.u, &d.p, &d.yref, &d.w_n);
         let n = self.qp.a.len();
         let mut cost = 0.0;
@@ -117,6 +127,18 @@ impl Linearization {
                     self.qp.r_uu[k][(i, i)] += lm;
                 }
             }
+            if curved {
+                if M::HAS_STAGE_COST {
+                    M::stage_cost_grad(xk, uk, pk, &mut self.cost_value, self.cost_gx.as_mut_slice(), self.cost_gu.as_mut_slice())?;
+                    cost += self.cost_value[0];
+                    // QP units: half the cost.
+                    self.qp.q_x.column_mut(k).axpy(0.5, &self.cost_gx, 1.0);
+                    self.qp.r_u.column_mut(k).axpy(0.5, &self.cost_gu, 1.0);
+                }
+                let blocks = (&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
+                curv.add_stage::<M>(k, (xk, uk, pk), self.w_res.as_slice(), blocks)?;
+                curv.regularize(&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
+            }
 
             if M::NG > 0 {
                 M::path_constraints_jac(
@@ -150,6 +172,15 @@ impl Linearization {
         for i in 0..self.qp.q_xx[n].nrows() {
             self.qp.q_xx[n][(i, i)] += lm;
         }
+        if curved {
+            if M::HAS_TERMINAL_COST {
+                M::terminal_cost_grad(xn, pn, &mut self.cost_value, self.cost_gx.as_mut_slice())?;
+                cost += self.cost_value[0];
+                self.qp.q_x.column_mut(n).axpy(0.5, &self.cost_gx, 1.0);
+            }
+            curv.add_terminal::<M>((xn, pn), self.w_res_n.as_slice(), &mut self.qp.q_xx[n])?;
+            curv.regularize(&mut self.qp.q_xx[n], &mut self.no_s, &mut self.no_uu);
+        }
         if M::NGN > 0 {
             M::terminal_constraints_jac(xn, pn, self.qp.g_n.as_mut_slice(), self.qp.g_n_x.as_mut_slice())?;
         }
@@ -170,7 +201,8 @@ impl Linearization {
         Ok(())
     }
 
-    /// The cost `sum ||r_k - yref_k||^2_W + ||r_N - yref_N||^2_WN` at `(x, u)`,
+    /// The cost `sum ||r_k - yref_k||^2_W + ||r_N - yref_N||^2_WN` (and the
+    /// general costs) at `(x, u)`,
     /// without derivatives. Allocation-free.
     /// The trajectories `(x, u)` may be other than the guess (a line search's trial).
     pub fn cost_at<M: OcpModel>(&mut self, x: &DMatrix<f64>, u: &DMatrix<f64>, d: &ProblemData) -> Result<f64, ModelError> {
@@ -182,11 +214,19 @@ impl Linearization {
             residual_minus_reference(self.res.as_mut_slice(), col(yref, k), M::STAGE_RESIDUAL_ANGLES);
             self.w_res.gemv(1.0, &d.w[k], &self.res, 0.0);
             cost += self.res.dot(&self.w_res);
+            if M::HAS_STAGE_COST {
+                M::stage_cost(col(x, k), col(u, k), col(p, k), &mut self.cost_value)?;
+                cost += self.cost_value[0];
+            }
         }
         M::terminal_residual(col(x, n), col(p, n), self.res_n.as_mut_slice())?;
         residual_minus_reference(self.res_n.as_mut_slice(), d.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
         self.w_res_n.gemv(1.0, w_n, &self.res_n, 0.0);
         cost += self.res_n.dot(&self.w_res_n);
+        if M::HAS_TERMINAL_COST {
+            M::terminal_cost(col(x, n), col(p, n), &mut self.cost_value)?;
+            cost += self.cost_value[0];
+        }
         if let Some(arr) = d.arrival() {
             for i in 0..self.f.len() {
                 self.f[i] = x[(i, 0)] - arr.x_hat[i];

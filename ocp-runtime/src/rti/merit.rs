@@ -90,7 +90,8 @@ impl<M: OcpModel> RtiSolver<M> {
         let result = self.backtrack_from(&x_old, &u_old);
         (self.x_old, self.u_old) = (x_old, u_old);
         self.prepared = false;
-        result
+        self.curvature.shorten(result?);
+        Ok(())
     }
 
     /// [`RtiSolver::merit_parts`] at the guess (moved out and back, which
@@ -102,7 +103,8 @@ impl<M: OcpModel> RtiSolver<M> {
         parts
     }
 
-    fn backtrack_from(&mut self, x_old: &DMatrix<f64>, u_old: &DMatrix<f64>) -> Result<(), SolverError> {
+    /// The backtracking itself; returns the step's length.
+    fn backtrack_from(&mut self, x_old: &DMatrix<f64>, u_old: &DMatrix<f64>) -> Result<f64, SolverError> {
         let sigma = self.merit_sigma;
         let (f0, h0) = self.merit_parts(x_old, u_old)?;
         let merit0 = f0 + sigma * h0;
@@ -114,7 +116,7 @@ impl<M: OcpModel> RtiSolver<M> {
             let (f, h) = self.merit_at_guess()?;
             let merit = f + sigma * h;
             if (merit.is_finite() && merit <= merit0 + ARMIJO * alpha * predicted) || alpha <= LEAST_STEP {
-                return Ok(());
+                return Ok(alpha);
             }
             alpha *= 0.5;
             for ((x, &old), &d) in self.data.x.iter_mut().zip(x_old.iter()).zip(self.dx.iter()) {

@@ -2,6 +2,7 @@
 //! condensed or sparse QP, a preparation/feedback split, and no heap
 //! allocation after [`RtiSolver::new`].
 
+mod curvature;
 mod data;
 pub(crate) mod linearize;
 mod merit;
@@ -19,8 +20,9 @@ use crate::model::OcpModel;
 use crate::qp::matrix::MatrixSolver;
 use crate::qp::riccati::RiccatiIpm;
 use crate::qp::{OcpQpSolver, QpStatus, Rows};
-use crate::settings::{QpSettings, SolverSettings};
+use crate::settings::{Hessian, QpSettings, SolverSettings};
 use crate::timing::Timings;
+use curvature::Curvature;
 use data::ProblemData;
 use nalgebra::{DMatrix, DVector};
 use row_rhs::row_rhs_into;
@@ -91,6 +93,8 @@ pub struct RtiSolver<M: OcpModel> {
     data: ProblemData,
     // The workspace of the steps.
     lin: Linearization,
+    /// What the Gauss-Newton Hessian leaves out, and the multipliers for it.
+    curvature: Curvature,
     rows: Rows,
     qp_solver: Box<dyn OcpQpSolver>,
     dx0: DVector<f64>,
@@ -120,6 +124,9 @@ impl<M: OcpModel> RtiSolver<M> {
     /// end. The guess starts at zero, references at zero, weights at identity.
     pub fn new(settings: SolverSettings) -> Result<Self, SolverError> {
         settings.validate()?;
+        if settings.hessian == Hessian::Exact && !M::HAS_EXACT_HESSIAN {
+            return Err(SolverError::Model(crate::ModelError::NoHessian));
+        }
         let n = settings.horizon.unwrap_or(M::HORIZON);
         let (nx, nu) = (M::NX, M::NU);
         let rows = Rows::new::<M>(n, settings.free_initial_state);
@@ -129,11 +136,13 @@ impl<M: OcpModel> RtiSolver<M> {
                 Box::new(MatrixSolver::clarabel((nx, nu, M::NG, M::NGN), n, rows.clone(), c).map_err(|_| SolverError::QpSetup)?)
             }
         };
+        let curvature = Curvature::new::<M>(n, settings.hessian, settings.regularization);
         Ok(RtiSolver {
             n,
             data: ProblemData::new::<M>(n, settings.free_initial_state),
             settings,
             lin: Linearization::new::<M>(n, &rows),
+            curvature,
             rows,
             qp_solver,
             dx0: DVector::zeros(nx),
@@ -188,7 +197,7 @@ impl<M: OcpModel> RtiSolver<M> {
     pub fn prepare(&mut self) -> Result<(), SolverError> {
         self.advanced = None;
         let t0 = Instant::now();
-        self.lin.compute::<M>(&self.data, self.settings.levenberg_marquardt)?;
+        self.lin.compute::<M>(&self.data, self.settings.levenberg_marquardt, &mut self.curvature)?;
         let t1 = Instant::now();
         self.linearization_ok = self.lin.vectors_are_finite();
         if self.linearization_ok {
@@ -340,6 +349,8 @@ impl<M: OcpModel> RtiSolver<M> {
     /// The QP's solution into `dx`, `du`, then the step.
     fn take_step(&mut self) {
         self.qp_solver.step_into(&self.lin.qp, self.dx0.as_slice(), &mut self.dx, &mut self.du);
+        let lambda = self.qp_solver.row_multipliers();
+        self.curvature.take_qp_multipliers(&self.lin.qp, &self.rows, (&self.dx, &self.du), lambda);
         self.apply_step();
     }
 
@@ -412,6 +423,7 @@ impl<M: OcpModel> RtiSolver<M> {
             col_mut(&mut self.data.x, n).copy_from_slice(self.sim.as_slice());
         }
         self.qp_solver.shift_warm_start();
+        self.curvature.shift();
         self.prepared = false;
     }
 

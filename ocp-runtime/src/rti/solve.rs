@@ -110,6 +110,7 @@ impl<M: OcpModel> RtiSolver<M> {
             }
         }
         self.prepared = false;
+        self.curvature.shorten(alpha);
         Ok(())
     }
 }

@@ -32,6 +32,56 @@ pub enum Globalization {
     MeritLineSearch,
 }
 
+/// The Hessian of each step's QP.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Hessian {
+    /// Gauss-Newton: `J' W J` of the least-squares residuals, positive
+    /// semidefinite and free of second derivatives; a general cost
+    /// (`stage_cost`, `terminal_cost`) still enters with its exact Hessian.
+    GaussNewton,
+    /// The exact Hessian of the Lagrangian: the residuals' and the general
+    /// costs' curvature, and the dynamics' and the path and terminal
+    /// constraints' contracted with their multipliers (the last QP's, along
+    /// the step taken), from the second derivatives the macro emitted.
+    /// Kept convex by [`SolverSettings::regularization`].
+    Exact,
+}
+
+/// How each stage block `[Q S; S' R]` of the QP's Hessian is made positive
+/// definite where it is not, once the exact Hessian or a general cost put
+/// curvature in it (a Gauss-Newton block of least squares alone is left as
+/// it is). The solution a solve converges to does not depend on it: only the
+/// steps towards it do.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Regularization {
+    /// The blocks unchanged: a back end may fail on an indefinite one.
+    None,
+    /// Eigenvalues below `min_eigenvalue` raised to it (acados's `PROJECT`).
+    Project {
+        /// The smallest eigenvalue a block keeps.
+        min_eigenvalue: f64,
+    },
+    /// Eigenvalues replaced by their magnitudes, at least `min_eigenvalue`
+    /// (acados's `MIRROR`): negative curvature becomes positive curvature
+    /// of the same size, which keeps steps short where the model is concave.
+    Mirror {
+        /// The smallest eigenvalue a block keeps.
+        min_eigenvalue: f64,
+    },
+}
+
+impl Regularization {
+    /// The eigenvalue map, or `None` for [`Regularization::None`].
+    pub(crate) fn map(self) -> Option<impl Fn(f64) -> f64> {
+        let (floor, mirror) = match self {
+            Regularization::None => return None,
+            Regularization::Project { min_eigenvalue } => (min_eigenvalue, false),
+            Regularization::Mirror { min_eigenvalue } => (min_eigenvalue, true),
+        };
+        Some(move |l: f64| if mirror { l.abs().max(floor) } else { l.max(floor) })
+    }
+}
+
 /// Settings of an [`RtiSolver`](crate::RtiSolver).
 #[derive(Clone, Debug)]
 pub struct SolverSettings {
@@ -50,6 +100,10 @@ pub struct SolverSettings {
     /// How [`RtiSolver::solve`](crate::RtiSolver::solve) takes each step
     /// (the RTI loop's `feedback` always takes the full step).
     pub globalization: Globalization,
+    /// The QP's Hessian: Gauss-Newton or exact.
+    pub hessian: Hessian,
+    /// How a stage block of the Hessian with curvature in it is kept convex.
+    pub regularization: Regularization,
     /// Estimation: the initial state is a variable, weighted by the arrival
     /// cost ([`RtiSolver::set_arrival_cost`](crate::RtiSolver::set_arrival_cost)),
     /// as in moving horizon estimation. Needs [`QpSettings::Riccati`].
@@ -58,7 +112,7 @@ pub struct SolverSettings {
 
 impl Default for SolverSettings {
     /// The Riccati interior-point method (allocation-free), and the
-    /// thesis's 10 iterations at 1e-4.
+    /// thesis's 10 Gauss-Newton iterations at 1e-4.
     fn default() -> Self {
         SolverSettings {
             horizon: None,
@@ -67,6 +121,8 @@ impl Default for SolverSettings {
             kkt_tolerance: 1e-4,
             levenberg_marquardt: 0.0,
             globalization: Globalization::FullStep,
+            hessian: Hessian::GaussNewton,
+            regularization: Regularization::Project { min_eigenvalue: 1e-4 },
             free_initial_state: false,
         }
     }
@@ -107,6 +163,18 @@ impl SolverSettings {
         self
     }
 
+    /// Sets the QP's Hessian.
+    pub fn hessian(mut self, h: Hessian) -> Self {
+        self.hessian = h;
+        self
+    }
+
+    /// Sets how blocks with curvature are kept convex.
+    pub fn regularization(mut self, r: Regularization) -> Self {
+        self.regularization = r;
+        self
+    }
+
     /// Makes the initial state a variable (estimation).
     pub fn free_initial_state(mut self, on: bool) -> Self {
         self.free_initial_state = on;
@@ -133,6 +201,11 @@ impl SolverSettings {
         self.qp.validate()?;
         if !(self.levenberg_marquardt.is_finite() && self.levenberg_marquardt >= 0.0) {
             return Err(SolverError::Settings("levenberg_marquardt must be finite and not negative"));
+        }
+        if let Regularization::Project { min_eigenvalue } | Regularization::Mirror { min_eigenvalue } = self.regularization {
+            if !(min_eigenvalue.is_finite() && min_eigenvalue > 0.0) {
+                return Err(SolverError::Settings("a regularization's min_eigenvalue must be positive and finite"));
+            }
         }
         Ok(())
     }

@@ -110,6 +110,11 @@ impl OcpQpSolver for MatrixSolver {
         (kkt, z[self.slack_offset()..].iter().fold(0.0f64, |m, &s| m.max(s)))
     }
 
+    fn row_multipliers(&self) -> &[f64] {
+        // The catalog's rows sit below the equalities (the sparse form's dynamics).
+        &self.backend.dual()[self.builder.out().qp.m_eq..]
+    }
+
     fn multiplier_bound(&self) -> f64 {
         crate::linalg::max_abs(self.backend.dual())
     }

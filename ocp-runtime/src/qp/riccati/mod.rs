@@ -517,6 +517,10 @@ impl<D: StageDims> OcpQpSolver for RiccatiIpm<D> {
         (kkt, self.s.iter().fold(0.0f64, |m, &s| m.max(s)))
     }
 
+    fn row_multipliers(&self) -> &[f64] {
+        &self.lam
+    }
+
     fn multiplier_bound(&self) -> f64 {
         max_abs(&self.lam).max(max_abs(self.nu_mult.as_slice()))
     }

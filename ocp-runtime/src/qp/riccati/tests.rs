@@ -419,3 +419,25 @@ fn the_tangent_step_is_the_first_order_move_of_the_solution() {
     let moved_by = (&again.x - &ipm.x).amax();
     assert!(moved_by > 1e-5, "the move itself is {moved_by:e}");
 }
+
+#[test]
+fn dynamics_multipliers_from_stationarity_are_the_ipms_own() {
+    // The exact Hessian contracts the dynamics with multipliers that every
+    // back end must give; they are rebuilt from (dx, du, lambda) alone.
+    let mut rng = StdRng::seed_from_u64(29);
+    for sh in shapes() {
+        let rows = catalog(&sh);
+        let dx0: Vec<f64> = if sh.free_x0 { vec![0.0; NX] } else { (0..NX).map(|_| rng.gen_range(-0.5..0.5)).collect() };
+        let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+        qp.q_x *= 10.0;
+        let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-12).warm_start(false));
+        assert!(ipm.prepare(&qp));
+        assert_eq!(ipm.solve(&qp, &dx0), QpStatus::Solved);
+        let (mut dx, mut du) = (DMatrix::zeros(NX, sh.n + 1), DMatrix::zeros(NU, sh.n));
+        ipm.step_into(&qp, &dx0, &mut dx, &mut du);
+        let mut nu = DMatrix::zeros(NX, sh.n);
+        qp.dynamics_multipliers(&rows, (&dx, &du), ipm.row_multipliers(), &mut nu);
+        let diff = (&nu - &ipm.nu_mult).amax();
+        assert!(diff < 1e-7 * (1.0 + ipm.nu_mult.amax()), "n {}: {diff:e} from the IPM's {}", sh.n, ipm.nu_mult);
+    }
+}
