@@ -42,7 +42,9 @@ use proc_macro::TokenStream;
 /// `param` (each a list of names, `name[n]` for an indexed family),
 /// `dynamics ode(euler | rk4, dt = .., steps = ..) { der(x) = ..; }` or
 /// `dynamics discrete(dt = ..) { next(x) = ..; }`, `stage_residual { r; .. }`,
-/// `terminal_residual { .. }`, `bounds { lo <= x <= hi; .. }`,
+/// `terminal_residual { .. }` (least-squares rows, weighted at run time),
+/// `stage_cost { c; .. }` and `terminal_cost { .. }` (any smooth
+/// expressions, summed into the cost: economic MPC), `bounds { lo <= x <= hi; .. }`,
 /// `path_constraints { lo <= g <= hi; soft(l1 = .., l2 = ..) g <= hi; }` and
 /// `terminal_constraints { .. }`. Blocks take `let` bindings and
 /// `for i in a..b { .. }` loops over compile-time ranges; `const` names
@@ -51,6 +53,12 @@ use proc_macro::TokenStream;
 /// compile error at its span: a family holds at most 10,000 scalars, a
 /// declaration unrolls at most 100,000 loop iterations in all and builds at
 /// most 2,000,000 expression nodes, and no divisor may fold to zero.
+///
+/// Besides the functions and their Jacobians, the model carries the exact
+/// Hessians of its stage and terminal Lagrangians (the residuals, the
+/// costs, the dynamics through the integrator and the constraints, each
+/// contracted with a multiplier), for `Hessian::Exact` and for the general
+/// costs' curvature; see `OcpModel::stage_hessian`.
 #[proc_macro]
 pub fn ocp(input: TokenStream) -> TokenStream {
     let problem = syn::parse_macro_input!(input as ast::Problem);

@@ -4,7 +4,7 @@
 //! (references/cart_pole.py writes references/cart_pole.json).
 
 use generated_examples::models::gallery::{cart_pole_setup, CartPole, CART_POLE_X0 as X0};
-use ocp_runtime::{Globalization, Hessian, Regularization, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{Globalization, Hessian, Regularization, RiccatiSettings, RtiSolver, SolverSettings, Termination};
 
 fn reference_objective() -> f64 {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../references/cart_pole.json")).unwrap();
@@ -39,17 +39,25 @@ fn full_steps_and_the_merit_line_search_swing_the_pole_up_to_ipopts_optimum() {
 }
 
 #[test]
-fn the_exact_hessian_reaches_the_same_optimum_after_a_long_crawl() {
-    // The exact Hessian, projected, converges quadratically at the end
-    // (KKT 0.7, 6e-3, 7e-5, 4e-7, 5e-9 in its last iterations) but first
-    // crawls for about 100 iterations past a stationary region near
-    // objective 1381; mirroring the eigenvalues instead stays there.
+fn the_exact_hessian_reaches_the_same_optimum() {
+    // Convexified (the default), full steps: 31 iterations to the residuals
+    // 1e-8, quadratic at the end. With the merit line search: 315, after
+    // lingering near objective 1320. Projecting each block instead: about
+    // 210, after a crawl past a stationary region near 1381.
     let ipopt = reference_objective();
-    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch] {
-        let settings = SolverSettings::default().hessian(Hessian::Exact).globalization(globalization);
-        let (report, objective) = solve_with(settings.regularization(Regularization::Project { min_eigenvalue: 1e-4 }));
-        eprintln!("exact, {globalization:?}: {report:?}, objective {objective} (IPOPT {ipopt})");
-        assert!(report.converged, "{globalization:?}: {report:?}");
-        assert!((objective - ipopt).abs() < 1e-6 * ipopt, "{globalization:?}: {objective} against IPOPT's {ipopt}");
+    let exact = || SolverSettings::default().hessian(Hessian::Exact).termination(Termination::residuals(1e-8));
+    let projected = Regularization::Project { min_eigenvalue: 1e-4 };
+    let cases = [
+        ("convexified, full steps", exact(), true),
+        ("convexified, merit", exact().globalization(Globalization::MeritLineSearch), true),
+        ("projected, full steps", exact().regularization(projected), true),
+    ];
+    for (label, settings, converges) in cases {
+        let (report, objective) = solve_with(settings);
+        eprintln!("exact, {label}: {report:?}, objective {objective} (IPOPT {ipopt})");
+        assert_eq!(report.converged, converges, "{label}: {report:?}");
+        if converges {
+            assert!((objective - ipopt).abs() < 1e-6 * ipopt, "{label}: {objective} against IPOPT's {ipopt}");
+        }
     }
 }

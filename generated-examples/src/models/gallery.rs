@@ -74,3 +74,44 @@ pub fn cart_pole_setup(s: &mut RtiSolver<CartPole>) -> Result<(), SolverError> {
     }
     Ok(())
 }
+
+ocp! {
+    /// An isothermal van de Vusse reactor (A -> B -> C, 2A -> D) whose
+    /// feed rate `f` (1/h) is chosen to make B: the economic stage cost
+    /// `-dt f c_B` (B leaving with the outflow), a small price `1e-4 f^2`
+    /// on the feed as a least-squares row, and B left in the tank valued
+    /// at the end. Concentrations in mol/L, time in hours.
+    pub struct Cstr;
+    horizon = 40;
+    const k1 = 50.0, k2 = 100.0, k3 = 10.0, caf = 10.0, h = 0.005, price_n = 0.05;
+    state ca, cb;
+    control f;
+    dynamics ode(rk4, dt = 0.005, steps = 2) {
+        der(ca) = f * (caf - ca) - k1 * ca - k3 * sq(ca);
+        der(cb) = -f * cb + k1 * ca - k2 * cb;
+    }
+    stage_residual { f; }
+    stage_cost { -h * f * cb; }
+    terminal_cost { -price_n * cb; }
+    bounds {
+        5.0 <= f <= 150.0;
+        0.0 <= ca <= 10.0;
+        0.0 <= cb <= 10.0;
+    }
+}
+
+/// The reactor's start.
+pub const CSTR_X0: [f64; 2] = [1.0, 0.5];
+
+/// The feed's price `1e-4` as the weight of [`Cstr`]'s residual row; the
+/// naive guess: every state at the start, the feed at its lower bound.
+pub fn cstr_setup(s: &mut RtiSolver<Cstr>) -> Result<(), SolverError> {
+    s.set_weights_diagonal(&[1e-4])?;
+    for k in 0..=s.horizon() {
+        s.set_state_guess(k, &CSTR_X0)?;
+    }
+    for k in 0..s.horizon() {
+        s.set_control_guess(k, &[5.0])?;
+    }
+    Ok(())
+}

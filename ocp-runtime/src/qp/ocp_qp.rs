@@ -132,4 +132,64 @@ impl OcpQp {
             }
         }
     }
+
+    /// The residuals of the first-order conditions at the linearization
+    /// point (the step zero) with the multipliers `nu` (dynamics, as
+    /// [`OcpQp::dynamics_multipliers`]) and `lambda` (rows), in QP units:
+    /// stationarity `max |g + E' nu + C' lambda|` over the controls and the
+    /// states (but a fixed `x_0`), equality `max |d|`, inequality the largest
+    /// violation of a hard row (`max -rhs`), complementarity
+    /// `max |lambda_r rhs_r|` over the hard rows. A soft row's violation is
+    /// its slack's business, priced in the cost, so it enters neither.
+    /// `scratch` holds at least `nx + nu` values.
+    pub fn kkt_residuals(&self, rows: &Rows, (nu, lambda): (&DMatrix<f64>, &[f64]), free_x0: bool, scratch: &mut [f64]) -> [f64; 4] {
+        let n = self.a.len();
+        let (nx, nu_) = (self.q_x.nrows(), self.r_u.nrows());
+        let mut stationarity = 0.0f64;
+        let (gx, gu) = scratch[..nx + nu_].split_at_mut(nx);
+        for k in 0..=n {
+            gx.copy_from_slice(&self.q_x.as_slice()[k * nx..(k + 1) * nx]);
+            gu.fill(0.0);
+            if k < n {
+                gu.copy_from_slice(&self.r_u.as_slice()[k * nu_..(k + 1) * nu_]);
+                let (a, b, next) = (&self.a[k], &self.b[k], nu.column(k));
+                for (i, g) in gx.iter_mut().enumerate() {
+                    *g += (0..nx).map(|j| a[(j, i)] * next[j]).sum::<f64>();
+                }
+                for (i, g) in gu.iter_mut().enumerate() {
+                    *g += (0..nx).map(|j| b[(j, i)] * next[j]).sum::<f64>();
+                }
+            }
+            if k > 0 {
+                gx.iter_mut().zip(nu.column(k - 1).iter()).for_each(|(g, v)| *g -= v);
+            }
+            for r in rows.stage_start[k]..rows.stage_start[k + 1] {
+                let row = &rows.rows[r];
+                let l = if row.upper { lambda[r] } else { -lambda[r] };
+                match row.kind {
+                    RowKind::Control { i, .. } => gu[i] += l,
+                    RowKind::State { i, .. } => gx[i] += l,
+                    RowKind::Path { i, .. } => {
+                        (0..nx).for_each(|j| gx[j] += l * self.g_x[k][(i, j)]);
+                        (0..nu_).for_each(|j| gu[j] += l * self.g_u[k][(i, j)]);
+                    }
+                    RowKind::Terminal { i } => (0..nx).for_each(|j| gx[j] += l * self.g_n_x[(i, j)]),
+                    RowKind::Slack { .. } => {}
+                }
+            }
+            let x_counts = k > 0 || free_x0;
+            let worst_x = if x_counts { gx.iter().fold(0.0f64, |m, v| m.max(v.abs())) } else { 0.0 };
+            stationarity = stationarity.max(worst_x).max(gu.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+        }
+        let equality = self.d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let (mut inequality, mut complementarity) = (0.0f64, 0.0f64);
+        for (r, row) in rows.rows.iter().enumerate() {
+            if row.slack.is_some() {
+                continue;
+            }
+            inequality = inequality.max(-self.rhs[r]);
+            complementarity = complementarity.max((lambda[r] * self.rhs[r]).abs());
+        }
+        [stationarity, equality, inequality, complementarity]
+    }
 }

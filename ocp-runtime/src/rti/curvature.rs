@@ -1,27 +1,21 @@
 //! The curvature a Gauss-Newton Hessian leaves out: the exact Hessian of
-//! each stage's Lagrangian (with the multipliers of the last QP, taken
-//! along the step), the exact Hessian of a general cost, and the
+//! each stage's Lagrangian (with the multiplier estimates of
+//! [`Multipliers`]), the exact Hessian of a general cost, and the
 //! regularization that keeps the stage blocks convex.
 
+use super::convexity::ReducedHessian;
+use super::multipliers::Multipliers;
 use crate::linalg::{col, map_eigenvalues};
 use crate::model::{ModelError, OcpModel};
-use crate::qp::{OcpQp, RowKind, Rows};
+use crate::qp::{OcpQp, Rows};
 use crate::settings::{Hessian, Regularization};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 /// The multiplier estimates and the buffers of the exact Hessian.
 pub(crate) struct Curvature {
-    exact: bool,
+    /// The exact Hessian was asked for.
+    pub exact: bool,
     regularization: Regularization,
-    /// The multipliers' estimates: of the dynamics (`nx x N`), of the path
-    /// constraints (`ng x N`) and of the terminal ones, in QP units.
-    nu: DMatrix<f64>,
-    mu: DMatrix<f64>,
-    mu_n: DVector<f64>,
-    /// The estimates before the last QP's, for a shortened step.
-    nu_prev: DMatrix<f64>,
-    mu_prev: DMatrix<f64>,
-    mu_n_prev: DVector<f64>,
     /// The Lagrangians' multiplier arguments (see [`OcpModel::stage_hessian`]).
     lam: Vec<f64>,
     lam_n: Vec<f64>,
@@ -32,21 +26,22 @@ pub(crate) struct Curvature {
     block: Vec<f64>,
     vectors: Vec<f64>,
     scaled: Vec<f64>,
+    /// [`Regularization::Convexify`]'s check and its last shift.
+    reduced: ReducedHessian,
+    last_shift: f64,
 }
+
+/// [`Regularization::Convexify`]'s first shift, and the largest it tries.
+const FIRST_SHIFT: f64 = 1e-4;
+const LARGEST_SHIFT: f64 = 1e12;
 
 impl Curvature {
     /// The buffers for `n` stages of `M`.
-    pub fn new<M: OcpModel>(n: usize, hessian: Hessian, regularization: Regularization) -> Self {
+    pub fn new<M: OcpModel>(hessian: Hessian, regularization: Regularization) -> Self {
         let (nx, nz) = (M::NX, M::NX + M::NU);
         Curvature {
             exact: hessian == Hessian::Exact,
             regularization,
-            nu: DMatrix::zeros(nx, n),
-            mu: DMatrix::zeros(M::NG, n),
-            mu_n: DVector::zeros(M::NGN),
-            nu_prev: DMatrix::zeros(nx, n),
-            mu_prev: DMatrix::zeros(M::NG, n),
-            mu_n_prev: DVector::zeros(M::NGN),
             lam: vec![0.0; M::STAGE_MULTIPLIERS],
             lam_n: vec![0.0; M::TERMINAL_MULTIPLIERS],
             hess: vec![0.0; nz * nz],
@@ -54,6 +49,8 @@ impl Curvature {
             block: vec![0.0; nz * nz],
             vectors: vec![0.0; nz * nz],
             scaled: vec![0.0; nz * nz],
+            reduced: ReducedHessian::new(nx, M::NU),
+            last_shift: 0.0,
         }
     }
 
@@ -69,7 +66,7 @@ impl Curvature {
     /// dynamics' and the path constraints' (with their multipliers).
     pub fn add_stage<M: OcpModel>(
         &mut self,
-        k: usize,
+        (k, est): (usize, &Multipliers),
         (x, u, p): (&[f64], &[f64], &[f64]),
         w_res: &[f64],
         (q, s, r): (&mut DMatrix<f64>, &mut DMatrix<f64>, &mut DMatrix<f64>),
@@ -80,8 +77,8 @@ impl Curvature {
         lam[ny] = if M::HAS_STAGE_COST { 0.5 } else { 0.0 };
         if self.exact {
             lam[..ny].copy_from_slice(w_res);
-            lam[ny + 1..ny + 1 + nx].copy_from_slice(col(&self.nu, k));
-            lam[ny + 1 + nx..ny + 1 + nx + ng].copy_from_slice(col(&self.mu, k));
+            lam[ny + 1..ny + 1 + nx].copy_from_slice(col(est.nu(), k));
+            lam[ny + 1 + nx..ny + 1 + nx + ng].copy_from_slice(est.mu(k));
         } else if !M::HAS_STAGE_COST {
             return Ok(());
         }
@@ -100,14 +97,20 @@ impl Curvature {
     }
 
     /// Adds the terminal curvature at `(x_N, p_N)` to `Q_N`.
-    pub fn add_terminal<M: OcpModel>(&mut self, (x, p): (&[f64], &[f64]), w_res: &[f64], q: &mut DMatrix<f64>) -> Result<(), ModelError> {
+    pub fn add_terminal<M: OcpModel>(
+        &mut self,
+        est: &Multipliers,
+        (x, p): (&[f64], &[f64]),
+        w_res: &[f64],
+        q: &mut DMatrix<f64>,
+    ) -> Result<(), ModelError> {
         let nyn = M::NYN;
         let lam = &mut self.lam_n;
         lam.fill(0.0);
         lam[nyn] = if M::HAS_TERMINAL_COST { 0.5 } else { 0.0 };
         if self.exact {
             lam[..nyn].copy_from_slice(w_res);
-            lam[nyn + 1..].copy_from_slice(self.mu_n.as_slice());
+            lam[nyn + 1..].copy_from_slice(est.mu_n());
         } else if !M::HAS_TERMINAL_COST {
             return Ok(());
         }
@@ -152,56 +155,35 @@ impl Curvature {
         }
     }
 
-    /// Takes the multipliers of the QP just solved (its step `(dx, du)`
-    /// and row multipliers `lambda`) as the estimates, the full step's;
-    /// the estimates before it are kept for [`Curvature::shorten`].
-    pub fn take_qp_multipliers(&mut self, qp: &OcpQp, rows: &Rows, step: (&DMatrix<f64>, &DMatrix<f64>), lambda: &[f64]) {
-        if !self.exact {
-            return;
+    /// [`Regularization::Convexify`] on the whole QP: its Hessian blocks
+    /// shifted by the smallest `delta I` tried that makes it strictly convex
+    /// on the dynamics and the rows `active` holds (the catalog and the
+    /// multiplier estimates; none where it is). Where the QP then fails
+    /// (its active set moved off those rows), [`RtiSolver`](super::RtiSolver)
+    /// convexifies again without them and solves once more. Where no shift up to 1e12 does,
+    /// the blocks are left for the back end to refuse. Returns the shift.
+    pub fn convexify(&mut self, qp: &mut OcpQp, active: Option<(&Rows, &[f64])>, free_x0: bool) -> f64 {
+        if self.regularization != Regularization::Convexify {
+            return 0.0;
         }
-        std::mem::swap(&mut self.nu, &mut self.nu_prev);
-        std::mem::swap(&mut self.mu, &mut self.mu_prev);
-        std::mem::swap(&mut self.mu_n, &mut self.mu_n_prev);
-        qp.dynamics_multipliers(rows, step, lambda, &mut self.nu);
-        self.mu.fill(0.0);
-        self.mu_n.fill(0.0);
-        for (row, &l) in rows.rows.iter().zip(lambda) {
-            let l = if row.upper { l } else { -l };
-            match row.kind {
-                RowKind::Path { k, i } => self.mu[(i, k)] += l,
-                RowKind::Terminal { i } => self.mu_n[i] += l,
-                RowKind::Control { .. } | RowKind::State { .. } | RowKind::Slack { .. } => {}
+        if self.reduced.is_convex(qp, active, 0.0, free_x0) {
+            self.last_shift /= 3.0;
+            return 0.0;
+        }
+        let mut shift = if self.last_shift > 0.0 { self.last_shift / 3.0 } else { FIRST_SHIFT };
+        while !self.reduced.is_convex(qp, active, shift, free_x0) {
+            shift *= 10.0;
+            if shift > LARGEST_SHIFT {
+                return 0.0;
             }
         }
-    }
-
-    /// After a step shortened to `alpha` of the QP's: the estimates the
-    /// same fraction of the way from the previous ones to the QP's.
-    pub fn shorten(&mut self, alpha: f64) {
-        if !self.exact || alpha == 1.0 {
-            return;
+        self.last_shift = shift;
+        let shifted = qp.q_xx.iter_mut().chain(qp.r_uu.iter_mut());
+        for m in shifted {
+            for i in 0..m.nrows() {
+                m[(i, i)] += shift;
+            }
         }
-        let blend = |est: &mut [f64], prev: &[f64]| est.iter_mut().zip(prev).for_each(|(e, p)| *e = p + alpha * (*e - p));
-        blend(self.nu.as_mut_slice(), self.nu_prev.as_slice());
-        blend(self.mu.as_mut_slice(), self.mu_prev.as_slice());
-        blend(self.mu_n.as_mut_slice(), self.mu_n_prev.as_slice());
-    }
-
-    /// The estimates one stage forward, as the guess is shifted.
-    pub fn shift(&mut self) {
-        for m in [&mut self.nu, &mut self.mu] {
-            let rows = m.nrows();
-            m.as_mut_slice().copy_within(rows.., 0);
-        }
-    }
-
-    /// The estimates forgotten: the next Hessian is the Gauss-Newton one
-    /// plus the costs' curvature.
-    pub fn forget(&mut self) {
-        for m in [&mut self.nu, &mut self.mu, &mut self.nu_prev, &mut self.mu_prev] {
-            m.fill(0.0);
-        }
-        self.mu_n.fill(0.0);
-        self.mu_n_prev.fill(0.0);
+        shift
     }
 }

@@ -303,7 +303,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// again. The guess setters keep both.
     pub fn reset_warm_start(&mut self) {
         self.qp_solver.forget_warm_start();
-        self.curvature.forget();
+        self.multipliers.forget();
         self.prepared = false;
     }
 

@@ -3,6 +3,7 @@
 
 use super::curvature::Curvature;
 use super::data::ProblemData;
+use super::multipliers::Multipliers;
 use crate::linalg::{col, col_mut, gemm, gemm_tn};
 use crate::model::{wrap_angle, ModelError, OcpModel};
 use crate::qp::{OcpQp, Rows};
@@ -81,8 +82,14 @@ impl Linearization {
 
     /// Linearizes around the guess of `d`, adding `lm I` to every Hessian
     /// block and, where it is active, the curvature of `curv` (general
-    /// costs, the exact Hessian) with its regularization. Allocation-free.
-    pub fn compute<M: OcpModel>(&mut self, d: &ProblemData, lm: f64, curv: &mut Curvature) -> Result<(), ModelError> {
+    /// costs, the exact Hessian with the estimates `est`) with its
+    /// regularization. Allocation-free.
+    pub fn compute<M: OcpModel>(
+        &mut self,
+        d: &ProblemData,
+        lm: f64,
+        (curv, est): (&mut Curvature, &Multipliers),
+    ) -> Result<(), ModelError> {
         let curved = curv.active::<M>();
         let (x, u, p, yref, w_n) = (&d.x, &d.u, &d.p, &d.yref, &d.w_n);
         let n = self.qp.a.len();
@@ -136,7 +143,7 @@ impl Linearization {
                     self.qp.r_u.column_mut(k).axpy(0.5, &self.cost_gu, 1.0);
                 }
                 let blocks = (&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
-                curv.add_stage::<M>(k, (xk, uk, pk), self.w_res.as_slice(), blocks)?;
+                curv.add_stage::<M>((k, est), (xk, uk, pk), self.w_res.as_slice(), blocks)?;
                 curv.regularize(&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
             }
 
@@ -178,7 +185,7 @@ impl Linearization {
                 cost += self.cost_value[0];
                 self.qp.q_x.column_mut(n).axpy(0.5, &self.cost_gx, 1.0);
             }
-            curv.add_terminal::<M>((xn, pn), self.w_res_n.as_slice(), &mut self.qp.q_xx[n])?;
+            curv.add_terminal::<M>(est, (xn, pn), self.w_res_n.as_slice(), &mut self.qp.q_xx[n])?;
             curv.regularize(&mut self.qp.q_xx[n], &mut self.no_s, &mut self.no_uu);
         }
         if M::NGN > 0 {

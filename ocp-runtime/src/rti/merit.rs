@@ -90,7 +90,7 @@ impl<M: OcpModel> RtiSolver<M> {
         let result = self.backtrack_from(&x_old, &u_old);
         (self.x_old, self.u_old) = (x_old, u_old);
         self.prepared = false;
-        self.curvature.shorten(result?);
+        self.multipliers.shorten(result?, &self.rows);
         Ok(())
     }
 

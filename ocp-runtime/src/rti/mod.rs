@@ -2,17 +2,19 @@
 //! condensed or sparse QP, a preparation/feedback split, and no heap
 //! allocation after [`RtiSolver::new`].
 
+mod convexity;
 mod curvature;
 mod data;
 pub(crate) mod linearize;
 mod merit;
+mod multipliers;
 mod report;
 mod row_rhs;
 mod solve;
 
 pub(crate) use data::is_diagonal;
 pub(crate) use linearize::Linearization;
-pub use report::{SolveReport, StepReport};
+pub use report::{KktResiduals, SolveReport, StepReport};
 
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut};
@@ -24,6 +26,7 @@ use crate::settings::{Hessian, QpSettings, SolverSettings};
 use crate::timing::Timings;
 use curvature::Curvature;
 use data::ProblemData;
+use multipliers::Multipliers;
 use nalgebra::{DMatrix, DVector};
 use row_rhs::row_rhs_into;
 use std::marker::PhantomData;
@@ -95,6 +98,10 @@ pub struct RtiSolver<M: OcpModel> {
     lin: Linearization,
     /// What the Gauss-Newton Hessian leaves out, and the multipliers for it.
     curvature: Curvature,
+    /// The multiplier estimates, tracked where the exact Hessian or a
+    /// running `solve` needs them.
+    multipliers: Multipliers,
+    track_multipliers: bool,
     rows: Rows,
     qp_solver: Box<dyn OcpQpSolver>,
     dx0: DVector<f64>,
@@ -108,7 +115,8 @@ pub struct RtiSolver<M: OcpModel> {
     last: Option<StepReport>,
     timings: Timings,
     sim: DVector<f64>,
-    /// Scratch for the weights' definiteness checks (the largest weight).
+    /// Scratch for the weights' definiteness checks (the largest weight)
+    /// and the KKT residuals.
     weight_scratch: Vec<f64>,
     /// The merit line search's scratch (constraint values) and penalty.
     merit_g: DVector<f64>,
@@ -136,13 +144,23 @@ impl<M: OcpModel> RtiSolver<M> {
                 Box::new(MatrixSolver::clarabel((nx, nu, M::NG, M::NGN), n, rows.clone(), c).map_err(|_| SolverError::QpSetup)?)
             }
         };
-        let curvature = Curvature::new::<M>(n, settings.hessian, settings.regularization);
+        // clarabel on the sparse QP needs its whole Hessian semidefinite,
+        // not only its reduction to the dynamics: it takes the projection.
+        let sparse = matches!(&settings.qp, QpSettings::Clarabel(c) if c.form == crate::QpForm::Sparse);
+        let regularization = match settings.regularization {
+            crate::Regularization::Convexify if sparse => crate::Regularization::Project { min_eigenvalue: 1e-4 },
+            r => r,
+        };
+        let curvature = Curvature::new::<M>(settings.hessian, regularization);
+        let multipliers = Multipliers::new((nx, M::NG, M::NGN), n, &rows);
         Ok(RtiSolver {
             n,
             data: ProblemData::new::<M>(n, settings.free_initial_state),
             settings,
             lin: Linearization::new::<M>(n, &rows),
             curvature,
+            multipliers,
+            track_multipliers: false,
             rows,
             qp_solver,
             dx0: DVector::zeros(nx),
@@ -154,7 +172,7 @@ impl<M: OcpModel> RtiSolver<M> {
             last: None,
             timings: Timings::default(),
             sim: DVector::zeros(nx),
-            weight_scratch: vec![0.0; M::NY.max(M::NYN).max(nx).pow(2)],
+            weight_scratch: vec![0.0; M::NY.max(M::NYN).max(nx).pow(2).max(nx + nu)],
             merit_g: DVector::zeros(M::NG),
             merit_gn: DVector::zeros(M::NGN),
             merit_sigma: 0.0,
@@ -197,7 +215,11 @@ impl<M: OcpModel> RtiSolver<M> {
     pub fn prepare(&mut self) -> Result<(), SolverError> {
         self.advanced = None;
         let t0 = Instant::now();
-        self.lin.compute::<M>(&self.data, self.settings.levenberg_marquardt, &mut self.curvature)?;
+        self.lin.compute::<M>(&self.data, self.settings.levenberg_marquardt, (&mut self.curvature, &self.multipliers))?;
+        if self.curvature.active::<M>() {
+            let active = Some((&self.rows, self.multipliers.lambda()));
+            self.curvature.convexify(&mut self.lin.qp, active, self.settings.free_initial_state);
+        }
         let t1 = Instant::now();
         self.linearization_ok = self.lin.vectors_are_finite();
         if self.linearization_ok {
@@ -328,7 +350,16 @@ impl<M: OcpModel> RtiSolver<M> {
     /// step, or reports why not.
     fn solve_and_step(&mut self) -> StepReport {
         let tq = Instant::now();
-        let (status, iterations) = self.solve_qp();
+        let (mut status, mut iterations) = self.solve_qp();
+        if !status.is_usable() && self.curvature.active::<M>() {
+            // Convex where the last active set holds, the QP may not be
+            // where its own leaves it: convex on the dynamics alone, again.
+            let shift = self.curvature.convexify(&mut self.lin.qp, None, self.settings.free_initial_state);
+            if shift > 0.0 && self.qp_solver.prepare(&self.lin.qp) {
+                let (retried, more) = self.solve_qp();
+                (status, iterations) = (retried, iterations + more);
+            }
+        }
         self.timings.qp = tq.elapsed();
         if status.is_usable() {
             self.take_step();
@@ -349,8 +380,10 @@ impl<M: OcpModel> RtiSolver<M> {
     /// The QP's solution into `dx`, `du`, then the step.
     fn take_step(&mut self) {
         self.qp_solver.step_into(&self.lin.qp, self.dx0.as_slice(), &mut self.dx, &mut self.du);
-        let lambda = self.qp_solver.row_multipliers();
-        self.curvature.take_qp_multipliers(&self.lin.qp, &self.rows, (&self.dx, &self.du), lambda);
+        if self.track_multipliers || self.curvature.exact {
+            let lambda = self.qp_solver.row_multipliers();
+            self.multipliers.take(&self.lin.qp, &self.rows, (&self.dx, &self.du), lambda);
+        }
         self.apply_step();
     }
 
@@ -423,7 +456,7 @@ impl<M: OcpModel> RtiSolver<M> {
             col_mut(&mut self.data.x, n).copy_from_slice(self.sim.as_slice());
         }
         self.qp_solver.shift_warm_start();
-        self.curvature.shift();
+        self.multipliers.shift();
         self.prepared = false;
     }
 

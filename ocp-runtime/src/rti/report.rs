@@ -39,13 +39,41 @@ impl StepReport {
     }
 }
 
+/// The first-order residuals of the NLP at the solution, with the
+/// multiplier estimates of its last QP (taken along the step), as acados
+/// reports them; in cost units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KktResiduals {
+    /// The largest entry of the Lagrangian's gradient (in the controls and
+    /// the states; not in a fixed initial state).
+    pub stationarity: f64,
+    /// The largest dynamics defect `|F(x_k, u_k) - x_{k+1}|`.
+    pub equality: f64,
+    /// The largest violation of a hard bound or constraint.
+    pub inequality: f64,
+    /// The largest product of a hard row's multiplier and its slack.
+    pub complementarity: f64,
+}
+
+impl KktResiduals {
+    /// Whether every residual is within its tolerance.
+    pub fn within(&self, tol: &crate::KktTolerances) -> bool {
+        self.stationarity <= tol.stationarity
+            && self.equality <= tol.equality
+            && self.inequality <= tol.inequality
+            && self.complementarity <= tol.complementarity
+    }
+}
+
 /// What [`RtiSolver::solve`](crate::RtiSolver::solve) did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveReport {
-    /// Iterations run.
+    /// QP steps taken.
     pub iterations: usize,
-    /// Whether the KKT tolerance was reached.
+    /// Whether the settings' [`Termination`](crate::Termination) test was met.
     pub converged: bool,
     /// The last step.
     pub last: StepReport,
+    /// The first-order residuals at the point it ended at.
+    pub residuals: KktResiduals,
 }

@@ -2,11 +2,11 @@
 //! optional backtracking line search on the simulated cost (the merit line
 //! search is in `merit.rs`).
 
-use super::{merit, RtiSolver, SolveReport};
+use super::{merit, KktResiduals, RtiSolver, SolveReport, StepReport};
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
-use crate::settings::Globalization;
+use crate::settings::{Globalization, Termination};
 
 impl<M: OcpModel> RtiSolver<M> {
     /// Iterates preparation and feedback from `x0` until the KKT value is
@@ -35,11 +35,24 @@ impl<M: OcpModel> RtiSolver<M> {
     }
 
     fn iterate_to_convergence(&mut self, x0: Option<&[f64]>) -> Result<SolveReport, SolverError> {
-        let mut last = None;
+        self.track_multipliers = true;
+        let report = self.iterate(x0);
+        self.track_multipliers = false;
+        report
+    }
+
+    fn iterate(&mut self, x0: Option<&[f64]>) -> Result<SolveReport, SolverError> {
+        let mut last: Option<StepReport> = None;
         self.merit_sigma = 0.0;
         let searched = self.settings.globalization != Globalization::FullStep;
         for it in 1..=self.settings.max_iterations {
             self.prepare()?;
+            if let (Some(r), Termination::Residuals(tol)) = (last, self.settings.termination) {
+                let residuals = self.kkt_residuals();
+                if residuals.within(&tol) {
+                    return Ok(SolveReport { iterations: it - 1, converged: true, last: r, residuals });
+                }
+            }
             if searched {
                 copy_matrix(&mut self.x_old, &self.data.x);
                 copy_matrix(&mut self.u_old, &self.data.u);
@@ -53,18 +66,43 @@ impl<M: OcpModel> RtiSolver<M> {
             };
             last = Some(r);
             if !r.step_taken {
-                return Ok(SolveReport { iterations: it, converged: false, last: r });
+                return self.report(it, false, r);
             }
             match self.settings.globalization {
                 Globalization::FullStep => {}
                 Globalization::SimulatedCost => self.backtrack()?,
                 Globalization::MeritLineSearch => self.merit_backtrack()?,
             }
-            if r.kkt < self.settings.kkt_tolerance {
-                return Ok(SolveReport { iterations: it, converged: true, last: r });
+            if self.settings.termination == Termination::StepMeasure && r.kkt < self.settings.kkt_tolerance {
+                return self.report(it, true, r);
             }
         }
-        Ok(SolveReport { iterations: self.settings.max_iterations, converged: false, last: last.expect("at least one iteration") })
+        let r = last.expect("at least one iteration");
+        let converged = match self.settings.termination {
+            Termination::StepMeasure => false,
+            Termination::Residuals(tol) => {
+                let report = self.report(self.settings.max_iterations, false, r)?;
+                return Ok(SolveReport { converged: report.residuals.within(&tol), ..report });
+            }
+        };
+        self.report(self.settings.max_iterations, converged, r)
+    }
+
+    /// The report of a solve that ends here, with the residuals at the
+    /// current guess (linearized anew for them).
+    fn report(&mut self, iterations: usize, converged: bool, last: StepReport) -> Result<SolveReport, SolverError> {
+        self.prepare()?;
+        Ok(SolveReport { iterations, converged, last, residuals: self.kkt_residuals() })
+    }
+
+    /// The first-order residuals at the last linearization with the
+    /// current multiplier estimates, in cost units (twice the QP's).
+    fn kkt_residuals(&mut self) -> KktResiduals {
+        let est = (self.multipliers.nu(), self.multipliers.lambda());
+        let free = self.settings.free_initial_state;
+        let [stationarity, equality, inequality, complementarity] =
+            self.lin.qp.kkt_residuals(&self.rows, est, free, self.weight_scratch.as_mut_slice());
+        KktResiduals { stationarity: 2.0 * stationarity, equality, inequality, complementarity: 2.0 * complementarity }
     }
 
     /// The cost of the trajectory simulated from `x_old`'s first state under
@@ -110,7 +148,7 @@ impl<M: OcpModel> RtiSolver<M> {
             }
         }
         self.prepared = false;
-        self.curvature.shorten(alpha);
+        self.multipliers.shorten(alpha, &self.rows);
         Ok(())
     }
 }

@@ -32,6 +32,48 @@ pub enum Globalization {
     MeritLineSearch,
 }
 
+/// When [`RtiSolver::solve`](crate::RtiSolver::solve) stops.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Termination {
+    /// ACADO's KKT value of the last QP, `|g' z| + sum |lambda_i b_i|`,
+    /// below [`SolverSettings::kkt_tolerance`]: a measure of the step
+    /// (the thesis's test). It floors where the QP's complementarity
+    /// does (about 1e-8 with the Riccati IPM on large bound rows).
+    StepMeasure,
+    /// The first-order residuals at the iterate, each below its tolerance
+    /// (acados's test; their values are in every
+    /// [`SolveReport`](crate::SolveReport)).
+    Residuals(KktTolerances),
+}
+
+/// Tolerances of [`Termination::Residuals`], in the units of
+/// [`KktResiduals`](crate::KktResiduals).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KktTolerances {
+    /// On the Lagrangian's gradient.
+    pub stationarity: f64,
+    /// On the dynamics' defects.
+    pub equality: f64,
+    /// On the hard bounds' and constraints' violations.
+    pub inequality: f64,
+    /// On the products of multipliers and constraint slacks.
+    pub complementarity: f64,
+}
+
+impl KktTolerances {
+    /// The same tolerance on every residual.
+    pub fn all(tol: f64) -> Self {
+        KktTolerances { stationarity: tol, equality: tol, inequality: tol, complementarity: tol }
+    }
+}
+
+impl Termination {
+    /// [`Termination::Residuals`] with one tolerance on every residual.
+    pub fn residuals(tol: f64) -> Self {
+        Termination::Residuals(KktTolerances::all(tol))
+    }
+}
+
 /// The Hessian of each step's QP.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Hessian {
@@ -68,13 +110,25 @@ pub enum Regularization {
         /// The smallest eigenvalue a block keeps.
         min_eigenvalue: f64,
     },
+    /// The Hessian as it is wherever the QP is strictly convex on its
+    /// dynamics (every reduced block `R + B'PB` of a Riccati recursion of the
+    /// Hessian positive definite), else the smallest shift `delta I` of
+    /// every block that makes it so: tried from a third of the last shift
+    /// (first 1e-4) upwards by factors of ten, IPOPT's inertia correction
+    /// on the stagewise QP. Blocks that are indefinite alone but convex
+    /// together, as where a cost is bilinear, keep their exact curvature.
+    /// The check holds the rows the last QP found active; should the QP
+    /// fail, it is convexified on the dynamics alone and solved again.
+    /// clarabel on the sparse QP needs every block semidefinite: there it
+    /// is [`Regularization::Project`] with `min_eigenvalue` 1e-4.
+    Convexify,
 }
 
 impl Regularization {
     /// The eigenvalue map, or `None` for [`Regularization::None`].
     pub(crate) fn map(self) -> Option<impl Fn(f64) -> f64> {
         let (floor, mirror) = match self {
-            Regularization::None => return None,
+            Regularization::None | Regularization::Convexify => return None,
             Regularization::Project { min_eigenvalue } => (min_eigenvalue, false),
             Regularization::Mirror { min_eigenvalue } => (min_eigenvalue, true),
         };
@@ -91,8 +145,10 @@ pub struct SolverSettings {
     pub qp: QpSettings,
     /// Bound on iterations of [`RtiSolver::solve`](crate::RtiSolver::solve).
     pub max_iterations: usize,
-    /// KKT tolerance of [`RtiSolver::solve`](crate::RtiSolver::solve).
+    /// Tolerance of [`Termination::StepMeasure`].
     pub kkt_tolerance: f64,
+    /// When [`RtiSolver::solve`](crate::RtiSolver::solve) stops.
+    pub termination: Termination,
     /// Levenberg-Marquardt term `mu I` added to the Gauss-Newton Hessian of
     /// every stage: keeps the QP strictly convex where the residual
     /// Jacobians lose rank (quartic costs at the origin).
@@ -119,10 +175,11 @@ impl Default for SolverSettings {
             qp: QpSettings::default(),
             max_iterations: 10,
             kkt_tolerance: 1e-4,
+            termination: Termination::StepMeasure,
             levenberg_marquardt: 0.0,
             globalization: Globalization::FullStep,
             hessian: Hessian::GaussNewton,
-            regularization: Regularization::Project { min_eigenvalue: 1e-4 },
+            regularization: Regularization::Convexify,
             free_initial_state: false,
         }
     }
@@ -148,6 +205,12 @@ impl SolverSettings {
     /// Sets the KKT tolerance of `solve`.
     pub fn kkt_tolerance(mut self, tol: f64) -> Self {
         self.kkt_tolerance = tol;
+        self
+    }
+
+    /// Sets when `solve` stops.
+    pub fn termination(mut self, t: Termination) -> Self {
+        self.termination = t;
         self
     }
 
@@ -201,6 +264,11 @@ impl SolverSettings {
         self.qp.validate()?;
         if !(self.levenberg_marquardt.is_finite() && self.levenberg_marquardt >= 0.0) {
             return Err(SolverError::Settings("levenberg_marquardt must be finite and not negative"));
+        }
+        if let Termination::Residuals(t) = self.termination {
+            if ![t.stationarity, t.equality, t.inequality, t.complementarity].iter().all(|v| v.is_finite() && *v > 0.0) {
+                return Err(SolverError::Settings("every KKT tolerance must be positive and finite"));
+            }
         }
         if let Regularization::Project { min_eigenvalue } | Regularization::Mirror { min_eigenvalue } = self.regularization {
             if !(min_eigenvalue.is_finite() && min_eigenvalue > 0.0) {
