@@ -1,12 +1,13 @@
 //! Shared set-up of the RTI benchmarks: solvers for the thesis's problems,
 //! configured as in their scenarios and warmed up along a closed loop.
 
-use generated_examples::models::gallery::{cart_pole_setup, obstacle_setup, CartPole, Obstacle, CART_POLE_X0};
+use generated_examples::models::chain::{chain_line, chain_setup, Chain5, CHAIN_START_END};
+use generated_examples::models::gallery::{cart_pole_setup, cstr_setup, obstacle_setup, CartPole, Cstr, Obstacle, CART_POLE_X0, CSTR_X0};
 use generated_examples::models::relative::{input_weights, measurement_weights, NOISE_CASES};
 use generated_examples::models::unicycle::s5_weights;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GroundMpcS3, UnicycleQuartic};
 use generated_examples::scenarios::chapter6::stacked_weights;
-use ocp_runtime::{ClarabelSettings, Mhe, MheSettings, OcpModel, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Hessian, Mhe, MheSettings, OcpModel, QpSettings, RiccatiSettings, RtiSolver, SolverSettings};
 use std::f64::consts::FRAC_PI_2;
 
 /// The QP paths: (label, back end).
@@ -45,7 +46,18 @@ fn warmed<M: OcpModel>(
     configure: impl Fn(&mut RtiSolver<M>),
     warm: usize,
 ) -> (RtiSolver<M>, Vec<f64>) {
-    let mut s = RtiSolver::<M>::new(SolverSettings::default().qp(qp)).unwrap();
+    warmed_with(SolverSettings::default().qp(qp), x0, p, configure, warm)
+}
+
+/// [`warmed`] with all the settings given.
+fn warmed_with<M: OcpModel>(
+    settings: SolverSettings,
+    x0: &[f64],
+    p: &[f64],
+    configure: impl Fn(&mut RtiSolver<M>),
+    warm: usize,
+) -> (RtiSolver<M>, Vec<f64>) {
+    let mut s = RtiSolver::<M>::new(settings).unwrap();
     s.set_parameters_all(p).unwrap();
     configure(&mut s);
     s.initialize_by_simulation(x0, &vec![0.0; M::NU]).unwrap();
@@ -69,6 +81,23 @@ pub fn obstacle(qp: QpSettings) -> (RtiSolver<Obstacle>, Vec<f64>) {
 /// The gallery's cart-pole (N = 40) after 10 closed-loop steps from hanging.
 pub fn cart_pole(qp: QpSettings) -> (RtiSolver<CartPole>, Vec<f64>) {
     warmed::<CartPole>(qp, &CART_POLE_X0, &[], |s| cart_pole_setup(s).unwrap(), 10)
+}
+
+/// The obstacle problem with the exact Hessian (convexified).
+pub fn obstacle_exact(qp: QpSettings) -> (RtiSolver<Obstacle>, Vec<f64>) {
+    let settings = SolverSettings::default().qp(qp).hessian(Hessian::Exact);
+    warmed_with::<Obstacle>(settings, &[0.0, 0.0, 0.0], &[], |s| obstacle_setup(s).unwrap(), 10)
+}
+
+/// The gallery's economic reactor (N = 40; Gauss-Newton on its
+/// least-squares row, the general cost's exact Hessian) after 10 steps.
+pub fn cstr(qp: QpSettings) -> (RtiSolver<Cstr>, Vec<f64>) {
+    warmed::<Cstr>(qp, &CSTR_X0, &[], |s| cstr_setup(s).unwrap(), 10)
+}
+
+/// The chain of 5 masses (nx 21, N = 40) after 10 closed-loop steps.
+pub fn chain5(qp: QpSettings) -> (RtiSolver<Chain5>, Vec<f64>) {
+    warmed::<Chain5>(qp, &chain_line(5, CHAIN_START_END), &[], |s| chain_setup(s, 5).unwrap(), 10)
 }
 
 /// S1's MPC (N = 20) after 10 closed-loop steps.

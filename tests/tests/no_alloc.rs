@@ -190,6 +190,11 @@ fn gallery_rti_loops_allocate_nothing() {
     assert_eq!(loop_allocations::<Obstacle>(riccati(), &[0.0, 0.0, 0.0], &[]), (0, 0), "obstacle");
     assert_eq!(loop_allocations::<CartPole>(riccati(), &CART_POLE_X0, &[]), (0, 0), "cart-pole");
     assert_eq!(loop_allocations_split::<Obstacle>(riccati(), &[0.0, 0.0, 0.0], &[], true), (0, 0), "obstacle, advanced step");
+    // A general cost (its Hessian and the convexity check) and nx 21.
+    use generated_examples::models::chain::{chain_line, Chain5, CHAIN_START_END};
+    use generated_examples::models::gallery::{Cstr, CSTR_X0};
+    assert_eq!(loop_allocations::<Cstr>(riccati(), &CSTR_X0, &[]), (0, 0), "reactor");
+    assert_eq!(loop_allocations::<Chain5>(riccati(), &chain_line(5, CHAIN_START_END), &[]), (0, 0), "chain");
 }
 
 #[test]
