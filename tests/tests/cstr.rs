@@ -68,7 +68,8 @@ fn the_exact_hessian_reaches_ipopts_optimum_in_a_few_newton_steps() {
         let iterations = check(&format!("riccati, exact, {globalization:?}"), s, true);
         assert!(iterations <= 10, "{globalization:?}: {iterations}");
     }
-    let condensed = SolverSettings::default().qp(ClarabelSettings::condensed()).hessian(Hessian::Exact);
+    let condensed =
+        SolverSettings::default().qp(ClarabelSettings::condensed()).hessian(Hessian::Exact).globalization(Globalization::FullStep);
     assert!(check("condensed clarabel, exact", condensed, true) <= 10);
 }
 
@@ -79,10 +80,11 @@ fn gauss_newton_needs_the_merit_line_search_and_the_sparse_form_the_projection()
     // line search converges in 32. clarabel on the sparse QP takes the
     // projected blocks, and converges linearly: about 200 iterations with
     // either Hessian.
-    let gn = || SolverSettings::default().qp(riccati());
+    let gn = || SolverSettings::default().qp(riccati()).globalization(Globalization::FullStep);
     check("riccati, Gauss-Newton, full steps", gn(), false);
     check("riccati, Gauss-Newton, merit", gn().globalization(Globalization::MeritLineSearch), true);
     for hessian in [Hessian::GaussNewton, Hessian::Exact] {
-        check(&format!("sparse clarabel, {hessian:?}"), SolverSettings::default().qp(ClarabelSettings::sparse()).hessian(hessian), true);
+        let sparse = SolverSettings::default().qp(ClarabelSettings::sparse()).hessian(hessian).globalization(Globalization::FullStep);
+        check(&format!("sparse clarabel, {hessian:?}"), sparse, true);
     }
 }

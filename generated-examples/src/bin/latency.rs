@@ -4,7 +4,7 @@
 
 use clap::Parser;
 use generated_examples::scenarios::latency::{mean, percentiles, run, StepSplit};
-use ocp_runtime::{ClarabelSettings, QpSettings, RiccatiSettings, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Globalization, QpSettings, RiccatiSettings, SolverSettings};
 
 #[derive(Parser)]
 #[command(about = "RTI latency of the S1/S2 MPC, true-state feedback and Euler plant (issue 8's setting)")]
@@ -67,7 +67,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         QpSettings::Riccati(r) => ("Riccati IPM", r.tolerance),
         QpSettings::Clarabel(c) => ("clarabel, sparse", c.tolerance),
     };
-    let settings = SolverSettings::default().qp(qp);
+    // The warm-up's `solve` takes full steps, as the loop does.
+    let settings = SolverSettings::default().qp(qp).globalization(Globalization::FullStep);
     settings.validate()?;
     let mut r = run(a.s2, a.case, a.steps, settings.clone(), split, a.warm_up)?;
     for _ in 1..a.repeats.max(1) {

@@ -153,8 +153,9 @@ pub struct SolverSettings {
     /// every stage: keeps the QP strictly convex where the residual
     /// Jacobians lose rank (quartic costs at the origin).
     pub levenberg_marquardt: f64,
-    /// How [`RtiSolver::solve`](crate::RtiSolver::solve) takes each step
-    /// (the RTI loop's `feedback` always takes the full step).
+    /// How [`RtiSolver::solve`](crate::RtiSolver::solve) takes each step:
+    /// by default the merit line search (the RTI loop's `feedback` always
+    /// takes the full step).
     pub globalization: Globalization,
     /// The QP's Hessian: Gauss-Newton or exact.
     pub hessian: Hessian,
@@ -168,7 +169,8 @@ pub struct SolverSettings {
 
 impl Default for SolverSettings {
     /// The Riccati interior-point method (allocation-free), and the
-    /// thesis's 10 Gauss-Newton iterations at 1e-4.
+    /// thesis's 10 Gauss-Newton iterations at 1e-4; `solve` backtracks
+    /// on the merit function.
     fn default() -> Self {
         SolverSettings {
             horizon: None,
@@ -177,7 +179,7 @@ impl Default for SolverSettings {
             kkt_tolerance: 1e-4,
             termination: Termination::StepMeasure,
             levenberg_marquardt: 0.0,
-            globalization: Globalization::FullStep,
+            globalization: Globalization::MeritLineSearch,
             hessian: Hessian::GaussNewton,
             regularization: Regularization::Convexify,
             free_initial_state: false,
