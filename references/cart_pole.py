@@ -5,9 +5,9 @@ hanging; zero force). Writes references/cart_pole.json.
 
     pip install casadi==3.8.2 && python3 references/cart_pole.py
 """
-import json
 import math
 import casadi as ca
+from ipopt_common import header, integrate, solve, write
 
 N, DT, STEPS = 40, 0.05, 2
 MC, MP, L, G = 1.0, 0.1, 0.8, 9.81
@@ -25,18 +25,8 @@ def f(x, u):
     return ca.vertcat(x[2], x[3], dv, dw)
 
 
-def rk4(x, u, h):
-    k1 = f(x, u)
-    k2 = f(x + h / 2 * k1, u)
-    k3 = f(x + h / 2 * k2, u)
-    k4 = f(x + h * k3, u)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
 def step(x, u):
-    for _ in range(STEPS):
-        x = rk4(x, u, DT / STEPS)
-    return x
+    return integrate(f, x, u, DT, STEPS)
 
 
 opti = ca.Opti()
@@ -50,21 +40,8 @@ for k in range(N):
     opti.subject_to(opti.bounded(-FMAX, U[0, k], FMAX))
 cost += sum(WN[i] * X[i, N] ** 2 for i in range(4))
 opti.subject_to(X[:, 0] == ca.DM(X0))
-opti.minimize(cost)
 opti.set_initial(X, ca.repmat(ca.DM(X0), 1, N + 1))
 opti.set_initial(U, 0)
-opti.solver("ipopt", {"print_time": False}, {"tol": 1e-10, "print_level": 0, "max_iter": 3000})
-sol = opti.solve()
-stats = sol.stats()
-out = {
-    "problem": "cart-pole swing-up (tests/tests/cart_pole.rs)",
-    "solver": "IPOPT " + ca.__version__ + " via CasADi, tol 1e-10, naive guess",
-    "iterations": stats["iter_count"],
-    "status": stats["return_status"],
-    "objective": float(sol.value(cost)),
-    "x": sol.value(X).T.tolist(),
-    "u": [[v] for v in sol.value(U).tolist()],
-}
-with open(__file__.replace(".py", ".json"), "w") as fh:
-    json.dump(out, fh, indent=1)
+out = {**header("cart-pole swing-up (tests/tests/cart_pole.rs)"), **solve(opti, X, U, cost)}
+write(out, __file__)
 print(out["status"], out["iterations"], out["objective"])

@@ -7,8 +7,8 @@ references/chain.json, one entry per number of masses.
 
     pip install casadi==3.8.2 && python3 references/chain.py
 """
-import json
 import casadi as ca
+from ipopt_common import header, integrate, solve, write
 
 N, DT, STEPS = 40, 0.05, 2
 REST, STIFF, MASS, G = 0.033, 1.0, 0.033, 9.81
@@ -44,17 +44,10 @@ def ode(n, x, u):
 
 
 def step(n, x, u):
-    h = DT / STEPS
-    for _ in range(STEPS):
-        k1 = ode(n, x, u)
-        k2 = ode(n, x + h / 2 * k1, u)
-        k3 = ode(n, x + h / 2 * k2, u)
-        k4 = ode(n, x + h * k3, u)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+    return integrate(lambda x, u: ode(n, x, u), x, u, DT, STEPS)
 
 
-def solve(n):
+def solve_chain(n):
     nx = 6 * n - 9
     npos, nvel = 3 * (n - 1), 3 * (n - 2)
     w = [25.0] * npos + [1.0] * nvel
@@ -69,27 +62,14 @@ def solve(n):
         opti.subject_to(opti.bounded(-1, U[:, k], 1))
     cost += sum(10 * w[i] * (X[i, N] - target[i]) ** 2 for i in range(nx))
     opti.subject_to(X[:, 0] == ca.DM(x0))
-    opti.minimize(cost)
     opti.set_initial(X, ca.repmat(ca.DM(x0), 1, N + 1))
     opti.set_initial(U, 0)
-    opti.solver("ipopt", {"print_time": False}, {"tol": 1e-10, "print_level": 0, "max_iter": 3000})
-    sol = opti.solve()
-    stats = sol.stats()
-    print(n, stats["return_status"], stats["iter_count"], float(sol.value(cost)))
-    return {
-        "iterations": stats["iter_count"],
-        "status": stats["return_status"],
-        "objective": float(sol.value(cost)),
-        "x": sol.value(X).T.tolist(),
-        "u": sol.value(U).T.tolist(),
-    }
+    out = solve(opti, X, U, cost)
+    print(n, out["status"], out["iterations"], out["objective"])
+    return out
 
 
-out = {
-    "problem": "hanging chains of 3, 4, 5 masses (tests/tests/chain.rs)",
-    "solver": "IPOPT " + ca.__version__ + " via CasADi, tol 1e-10, naive guess",
-}
+out = header("hanging chains of 3, 4, 5 masses (tests/tests/chain.rs)")
 for n in (3, 4, 5):
-    out[str(n)] = solve(n)
-with open(__file__.replace(".py", ".json"), "w") as fh:
-    json.dump(out, fh, indent=1)
+    out[str(n)] = solve_chain(n)
+write(out, __file__)

@@ -8,8 +8,8 @@ references/cstr.json.
 
     pip install casadi==3.8.2 && python3 references/cstr.py
 """
-import json
 import casadi as ca
+from ipopt_common import header, integrate, solve, write
 
 N, DT, STEPS = 40, 0.005, 2
 K1, K2, K3, CAF = 50.0, 100.0, 10.0, 10.0
@@ -24,18 +24,8 @@ def f(x, u):
     return ca.vertcat(u[0] * (CAF - ca_) - K1 * ca_ - K3 * ca_ ** 2, -u[0] * cb + K1 * ca_ - K2 * cb)
 
 
-def rk4(x, u, h):
-    k1 = f(x, u)
-    k2 = f(x + h / 2 * k1, u)
-    k3 = f(x + h / 2 * k2, u)
-    k4 = f(x + h * k3, u)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
 def step(x, u):
-    for _ in range(STEPS):
-        x = rk4(x, u, DT / STEPS)
-    return x
+    return integrate(f, x, u, DT, STEPS)
 
 
 opti = ca.Opti()
@@ -49,21 +39,8 @@ for k in range(N):
     opti.subject_to(opti.bounded(0.0, X[:, k + 1], CAF))
 cost += -PRICE_N * X[1, N]
 opti.subject_to(X[:, 0] == ca.DM(X0))
-opti.minimize(cost)
 opti.set_initial(X, ca.repmat(ca.DM(X0), 1, N + 1))
 opti.set_initial(U, F_LO)
-opti.solver("ipopt", {"print_time": False}, {"tol": 1e-10, "print_level": 0, "max_iter": 3000})
-sol = opti.solve()
-stats = sol.stats()
-out = {
-    "problem": "economic van de Vusse CSTR (tests/tests/cstr.rs)",
-    "solver": "IPOPT " + ca.__version__ + " via CasADi, tol 1e-10, naive guess",
-    "iterations": stats["iter_count"],
-    "status": stats["return_status"],
-    "objective": float(sol.value(cost)),
-    "x": sol.value(X).T.tolist(),
-    "u": [[v] for v in sol.value(U).tolist()],
-}
-with open(__file__.replace(".py", ".json"), "w") as fh:
-    json.dump(out, fh, indent=1)
+out = {**header("economic van de Vusse CSTR (tests/tests/cstr.rs)"), **solve(opti, X, U, cost)}
+write(out, __file__)
 print(out["status"], out["iterations"], out["objective"])

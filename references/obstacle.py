@@ -5,8 +5,8 @@ interval of 0.1 s), cost, bounds and constraint, from the same naive guess
 
     pip install casadi==3.8.2 && python3 references/obstacle.py
 """
-import json
 import casadi as ca
+from ipopt_common import header, integrate, solve, write
 
 N, DT = 30, 0.1
 X0 = [0.0, 0.0, 0.0]
@@ -21,11 +21,7 @@ def f(x, u):
 
 
 def rk4(x, u, h):
-    k1 = f(x, u)
-    k2 = f(x + h / 2 * k1, u)
-    k3 = f(x + h / 2 * k2, u)
-    k4 = f(x + h * k3, u)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return integrate(f, x, u, h, 1)
 
 
 opti = ca.Opti()
@@ -43,21 +39,8 @@ for k in range(1, N + 1):
 rn = X[:, N] - ca.DM(TARGET)
 cost += sum(WN[i] * rn[i] ** 2 for i in range(3))
 opti.subject_to(X[:, 0] == ca.DM(X0))
-opti.minimize(cost)
 opti.set_initial(X, ca.repmat(ca.DM(X0), 1, N + 1))
 opti.set_initial(U, 0)
-opti.solver("ipopt", {"print_time": False}, {"tol": 1e-10, "print_level": 0})
-sol = opti.solve()
-stats = sol.stats()
-out = {
-    "problem": "unicycle past a hard circular obstacle (tests/tests/obstacle.rs)",
-    "solver": "IPOPT " + ca.__version__ + " via CasADi, tol 1e-10, naive guess",
-    "iterations": stats["iter_count"],
-    "status": stats["return_status"],
-    "objective": float(sol.value(cost)),
-    "x": sol.value(X).T.tolist(),
-    "u": sol.value(U).T.tolist(),
-}
-with open(__file__.replace(".py", ".json"), "w") as fh:
-    json.dump(out, fh, indent=1)
+out = {**header("unicycle past a hard circular obstacle (tests/tests/obstacle.rs)"), **solve(opti, X, U, cost)}
+write(out, __file__)
 print(out["status"], out["iterations"], out["objective"])

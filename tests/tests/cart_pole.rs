@@ -7,9 +7,7 @@ use generated_examples::models::gallery::{cart_pole_setup, CartPole, CART_POLE_X
 use ocp_runtime::{Globalization, Hessian, Regularization, RiccatiSettings, RtiSolver, SolverSettings, Termination};
 
 fn reference_objective() -> f64 {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../references/cart_pole.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    v["objective"].as_f64().unwrap()
+    ocp_tests::reference("cart_pole", None).objective
 }
 
 fn solve(globalization: Globalization, lm: f64) -> (ocp_runtime::SolveReport, f64) {

@@ -8,13 +8,8 @@ use generated_examples::models::chain::{chain_setup, Chain3, Chain4, Chain5, CHA
 use ocp_runtime::{Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverSettings, Termination};
 
 fn reference(masses: usize) -> (f64, Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../references/chain.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let r = &v[masses.to_string()];
-    let rows = |key: &str| -> Vec<Vec<f64>> {
-        r[key].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|e| e.as_f64().unwrap()).collect()).collect()
-    };
-    (r["objective"].as_f64().unwrap(), rows("x"), rows("u"))
+    let r = ocp_tests::reference("chain", Some(&masses.to_string()));
+    (r.objective, r.x, r.u)
 }
 
 /// Solves the chain of `masses` with `hessian` to the residuals 1e-8 and

@@ -11,20 +11,10 @@ use generated_examples::models::gallery::{obstacle_setup, Obstacle};
 use ocp_runtime::{
     ClarabelSettings, Globalization, Hessian, QpSettings, Regularization, RiccatiSettings, RtiSolver, SolverSettings, Termination,
 };
-
-struct Reference {
-    objective: f64,
-    x: Vec<Vec<f64>>,
-    u: Vec<Vec<f64>>,
-}
+use ocp_tests::Reference;
 
 fn reference() -> Reference {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../references/obstacle.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let rows = |key: &str| -> Vec<Vec<f64>> {
-        v[key].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|e| e.as_f64().unwrap()).collect()).collect()
-    };
-    Reference { objective: v["objective"].as_f64().unwrap(), x: rows("x"), u: rows("u") }
+    ocp_tests::reference("obstacle", None)
 }
 
 fn solver(qp: QpSettings, globalization: Globalization) -> RtiSolver<Obstacle> {
