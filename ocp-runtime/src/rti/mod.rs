@@ -1,6 +1,6 @@
-//! The real-time iteration (RTI) solver: multiple shooting, Gauss-Newton,
-//! condensed or sparse QP, a preparation/feedback split, and no heap
-//! allocation after [`RtiSolver::new`].
+//! The real-time iteration (RTI) solver: multiple shooting, Gauss-Newton
+//! or the exact Hessian, condensed or sparse QP, a preparation/feedback
+//! split, and no heap allocation after [`RtiSolver::new`].
 
 mod convexity;
 mod curvature;
@@ -32,7 +32,8 @@ use row_rhs::row_rhs_into;
 use std::marker::PhantomData;
 use std::time::Instant;
 
-/// An RTI Gauss-Newton solver for the model `M`.
+/// An RTI solver for the model `M` (Gauss-Newton by default; see
+/// [`SolverSettings::hessian`](crate::SolverSettings::hessian)).
 ///
 /// The usual real-time loop, with preparation between samples:
 ///

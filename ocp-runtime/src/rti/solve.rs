@@ -1,6 +1,7 @@
-//! `RtiSolver::solve`: Gauss-Newton iterations to convergence, with an
-//! optional backtracking line search on the simulated cost (the merit line
-//! search is in `merit.rs`).
+//! `RtiSolver::solve`: SQP iterations (Gauss-Newton or the exact Hessian)
+//! until the step measure or the KKT residuals say converged, each step
+//! full or backtracked (on the simulated cost here, on the merit function
+//! in `merit.rs`).
 
 use super::{merit, KktResiduals, RtiSolver, SolveReport, StepReport};
 use crate::error::{check_finite, check_len, SolverError};
