@@ -2,7 +2,9 @@
 //! configured as in their scenarios and warmed up along a closed loop.
 
 use generated_examples::models::chain::{chain_line, chain_setup, Chain5, CHAIN_START_END};
-use generated_examples::models::gallery::{cart_pole_setup, cstr_setup, obstacle_setup, CartPole, Cstr, Obstacle, CART_POLE_X0, CSTR_X0};
+use generated_examples::models::gallery::{
+    cart_pole_setup, cstr_setup, obstacle_setup, race_car_setup, CartPole, Cstr, Obstacle, RaceCar, CART_POLE_X0, CSTR_X0, RACE_CAR_X0,
+};
 use generated_examples::models::relative::{input_weights, measurement_weights, NOISE_CASES};
 use generated_examples::models::unicycle::s5_weights;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GroundMpcS3, UnicycleQuartic};
@@ -93,6 +95,11 @@ pub fn obstacle_exact(qp: QpSettings) -> (RtiSolver<Obstacle>, Vec<f64>) {
 /// least-squares row, the general cost's exact Hessian) after 10 steps.
 pub fn cstr(qp: QpSettings) -> (RtiSolver<Cstr>, Vec<f64>) {
     warmed::<Cstr>(qp, &CSTR_X0, &[], |s| cstr_setup(s).unwrap(), 10)
+}
+
+/// The gallery's race car (N = 40) after 10 closed-loop steps.
+pub fn race_car(qp: QpSettings) -> (RtiSolver<RaceCar>, Vec<f64>) {
+    warmed::<RaceCar>(qp, &RACE_CAR_X0, &[], |s| race_car_setup(s).unwrap(), 10)
 }
 
 /// The chain of 5 masses (nx 21, N = 40) after 10 closed-loop steps.

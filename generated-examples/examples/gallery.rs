@@ -68,6 +68,7 @@ fn main() {
     rows::<Obstacle>("obstacle", ipopt("obstacle", None), &[0.0, 0.0, 0.0], 1e-10, &obstacle_setup);
     rows::<CartPole>("cart-pole", ipopt("cart_pole", None), &CART_POLE_X0, 1e-10, &cart_pole_setup);
     rows::<Cstr>("reactor", ipopt("cstr", None), &CSTR_X0, 1e-10, &cstr_setup);
+    rows::<RaceCar>("race car", ipopt("race_car", None), &RACE_CAR_X0, 1e-12, &race_car_setup);
     let start = |m: usize| chain_line(m, CHAIN_START_END);
     rows::<Chain3>("chain 3", ipopt("chain", Some("3")), &start(3), 1e-12, &|s| chain_setup(s, 3));
     rows::<Chain4>("chain 4", ipopt("chain", Some("4")), &start(4), 1e-12, &|s| chain_setup(s, 4));

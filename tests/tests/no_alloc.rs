@@ -192,8 +192,9 @@ fn gallery_rti_loops_allocate_nothing() {
     assert_eq!(loop_allocations_split::<Obstacle>(riccati(), &[0.0, 0.0, 0.0], &[], true), (0, 0), "obstacle, advanced step");
     // A general cost (its Hessian and the convexity check) and nx 21.
     use generated_examples::models::chain::{chain_line, Chain5, CHAIN_START_END};
-    use generated_examples::models::gallery::{Cstr, CSTR_X0};
+    use generated_examples::models::gallery::{Cstr, RaceCar, CSTR_X0, RACE_CAR_X0};
     assert_eq!(loop_allocations::<Cstr>(riccati(), &CSTR_X0, &[]), (0, 0), "reactor");
+    assert_eq!(loop_allocations::<RaceCar>(riccati(), &RACE_CAR_X0, &[]), (0, 0), "race car");
     assert_eq!(loop_allocations::<Chain5>(riccati(), &chain_line(5, CHAIN_START_END), &[]), (0, 0), "chain");
 }
 

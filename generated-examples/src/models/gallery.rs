@@ -115,3 +115,55 @@ pub fn cstr_setup(s: &mut RtiSolver<Cstr>) -> Result<(), SolverError> {
     }
     Ok(())
 }
+
+ocp! {
+    /// A kinematic bicycle on a winding track, in the track's curvilinear
+    /// coordinates: progress `s`, lateral offset `n`, heading `alpha`
+    /// relative to the track, speed `v`; the controls are the acceleration
+    /// `a` and the steering angle `delta`. The track's curvature is
+    /// `kappa(s) = 0.5 sin(0.5 s)` (1/m); the car stays within 0.3 m of its
+    /// centre line.
+    pub struct RaceCar;
+    horizon = 40;
+    const wheelbase = 0.3, half_width = 0.3;
+    state s, n, alpha, v;
+    control a, delta;
+    dynamics ode(rk4, dt = 0.05, steps = 2) {
+        let kappa = 0.5 * sin(0.5 * s);
+        let sdot = v * cos(alpha) / (1.0 - n * kappa);
+        der(s) = sdot;
+        der(n) = v * sin(alpha);
+        der(alpha) = v * tan(delta) / wheelbase - kappa * sdot;
+        der(v) = a;
+    }
+    stage_residual { s; n; alpha; v; a; delta; }
+    terminal_residual { s; n; alpha; v; }
+    bounds {
+        -4.0 <= a <= 2.0;
+        -0.5 <= delta <= 0.5;
+    }
+    path_constraints(with_terminal) {
+        -half_width <= n <= half_width;
+    }
+}
+
+/// The race car's start: 0.1 m off the centre line, heading along it, at 1 m/s.
+pub const RACE_CAR_X0: [f64; 4] = [0.0, 0.1, 0.0, 1.0];
+
+/// The race car's set-up: the progress reference `s_k = 3 t_k` (3 m/s, faster
+/// than it starts) weighted 1, the offset 1, the heading 0.1, the speed
+/// against 3 m/s 0.1, the controls 0.01 and 1 (the terminal weights ten
+/// times the stage's); the guess every state at the start, zero controls.
+pub fn race_car_setup(s: &mut RtiSolver<RaceCar>) -> Result<(), SolverError> {
+    s.set_weights_diagonal(&[1.0, 1.0, 0.1, 0.1, 0.01, 1.0])?;
+    s.set_terminal_weight_diagonal(&[10.0, 10.0, 1.0, 1.0])?;
+    let horizon = s.horizon();
+    for k in 0..horizon {
+        s.set_reference(k, &[3.0 * 0.05 * k as f64, 0.0, 0.0, 3.0, 0.0, 0.0])?;
+    }
+    s.set_terminal_reference(&[3.0 * 0.05 * horizon as f64, 0.0, 0.0, 3.0])?;
+    for k in 0..=horizon {
+        s.set_state_guess(k, &RACE_CAR_X0)?;
+    }
+    Ok(())
+}
