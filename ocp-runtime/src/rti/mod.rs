@@ -457,7 +457,7 @@ impl<M: OcpModel> RtiSolver<M> {
             col_mut(&mut self.data.x, n).copy_from_slice(self.sim.as_slice());
         }
         self.qp_solver.shift_warm_start();
-        self.multipliers.shift();
+        self.multipliers.shift(&self.rows);
         self.prepared = false;
     }
 

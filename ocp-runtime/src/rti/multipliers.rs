@@ -3,6 +3,7 @@
 //! what the KKT residuals of `solve` are measured with.
 
 use crate::linalg::col;
+use crate::qp::riccati::shift_map;
 use crate::qp::{OcpQp, RowKind, Rows};
 use nalgebra::{DMatrix, DVector};
 
@@ -19,6 +20,10 @@ pub(crate) struct Multipliers {
     /// The estimates before the last QP's, for a shortened step.
     nu_prev: DMatrix<f64>,
     lambda_prev: DVector<f64>,
+    /// Per row, the row one stage later in the same place (as the Riccati
+    /// IPM shifts its warm start), and the scratch of that shift.
+    shift_src: Vec<usize>,
+    lambda_shifted: DVector<f64>,
 }
 
 impl Multipliers {
@@ -32,6 +37,8 @@ impl Multipliers {
             mu_n: DVector::zeros(ngn),
             nu_prev: DMatrix::zeros(nx, n),
             lambda_prev: DVector::zeros(rows.len()),
+            shift_src: shift_map(rows, n),
+            lambda_shifted: DVector::zeros(rows.len()),
         }
     }
 
@@ -92,13 +99,16 @@ impl Multipliers {
         }
     }
 
-    /// The stagewise estimates one stage forward, as the guess is shifted
-    /// (the rows' stay: `solve` takes them anew before it measures them).
-    pub fn shift(&mut self) {
-        for m in [&mut self.nu, &mut self.mu] {
-            let rows = m.nrows();
-            m.as_mut_slice().copy_within(rows.., 0);
+    /// Every estimate one stage forward, as the guess is shifted: the
+    /// rows' too, which the convexity check reads as the active set.
+    pub fn shift(&mut self, rows: &Rows) {
+        let rows_nu = self.nu.nrows();
+        self.nu.as_mut_slice().copy_within(rows_nu.., 0);
+        self.lambda_shifted.as_mut_slice().copy_from_slice(self.lambda.as_slice());
+        for (l, &src) in self.lambda.iter_mut().zip(&self.shift_src) {
+            *l = self.lambda_shifted[src];
         }
+        self.derive_constraints(rows);
     }
 
     /// Every estimate zero.

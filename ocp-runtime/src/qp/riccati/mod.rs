@@ -46,7 +46,7 @@ use crate::settings::RiccatiSettings;
 use nalgebra::{DMatrix, DVector};
 use row_matrix::{RowLayout, RowMatrix, StageTerms};
 use std::marker::PhantomData;
-use warm_start::shift_map;
+pub(crate) use warm_start::shift_map;
 
 /// The stage sizes a [`RiccatiIpm`] is compiled for. They are constants,
 /// not fields, so that the recursion's small dense kernels (Cholesky
