@@ -78,15 +78,10 @@ impl<M: OcpModel> RtiSolver<M> {
                 return self.report(it, true, r);
             }
         }
-        let r = last.expect("at least one iteration");
-        let converged = match self.settings.termination {
-            Termination::StepMeasure => false,
-            Termination::Residuals(tol) => {
-                let report = self.report(self.settings.max_iterations, false, r)?;
-                return Ok(SolveReport { converged: report.residuals.within(&tol), ..report });
-            }
-        };
-        self.report(self.settings.max_iterations, converged, r)
+        // Out of iterations: the residuals may still say converged.
+        let report = self.report(self.settings.max_iterations, false, last.expect("at least one iteration"))?;
+        let converged = matches!(self.settings.termination, Termination::Residuals(tol) if report.residuals.within(&tol));
+        Ok(SolveReport { converged, ..report })
     }
 
     /// The report of a solve that ends here, with the residuals at the
