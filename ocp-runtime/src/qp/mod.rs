@@ -76,6 +76,12 @@ pub(crate) trait OcpQpSolver {
     /// The next solve starts cold.
     fn forget_warm_start(&mut self) {}
 
+    /// Whether it needs every stage block of the Hessian positive
+    /// semidefinite, not only the QP convex on its dynamics.
+    fn needs_semidefinite_blocks(&self) -> bool {
+        false
+    }
+
     /// `(variables, rows)` of the QP as this back end sees it.
     fn size(&self) -> (usize, usize);
 

@@ -145,11 +145,11 @@ impl<M: OcpModel> RtiSolver<M> {
                 Box::new(MatrixSolver::clarabel((nx, nu, M::NG, M::NGN), n, rows.clone(), c).map_err(|_| SolverError::QpSetup)?)
             }
         };
-        // clarabel on the sparse QP needs its whole Hessian semidefinite,
-        // not only its reduction to the dynamics: it takes the projection.
-        let sparse = matches!(&settings.qp, QpSettings::Clarabel(c) if c.form == crate::QpForm::Sparse);
+        // A back end that needs each block semidefinite takes the projection.
         let regularization = match settings.regularization {
-            crate::Regularization::Convexify if sparse => crate::Regularization::Project { min_eigenvalue: 1e-4 },
+            crate::Regularization::Convexify if qp_solver.needs_semidefinite_blocks() => {
+                crate::Regularization::Project { min_eigenvalue: 1e-4 }
+            }
             r => r,
         };
         let curvature = Curvature::new::<M>(settings.hessian, regularization);

@@ -119,6 +119,13 @@ impl OcpQpSolver for MatrixSolver {
         crate::linalg::max_abs(self.backend.dual())
     }
 
+    fn needs_semidefinite_blocks(&self) -> bool {
+        // clarabel needs its whole Hessian semidefinite: the sparse form's
+        // is the stage blocks themselves, the condensed form's their
+        // reduction to the dynamics.
+        matches!(self.builder, Builder::Sparse(_))
+    }
+
     fn size(&self) -> (usize, usize) {
         let qp = &self.builder.out().qp;
         (qp.n, qp.m())
