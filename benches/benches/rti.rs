@@ -10,7 +10,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use generated_examples::models::{RelativeMhe20, RelativeMhe30};
-use ocp_benches::{cart_pole, chain5, cstr, mhe, obstacle, obstacle_exact, paths, race_car, s1, s2, s3, s5};
+use ocp_benches::{cart_pole, chain5, crane, cstr, mhe, obstacle, obstacle_exact, paths, quadrotor, race_car, s1, s2, s3, s5};
 use ocp_runtime::{OcpModel, RtiSolver};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -148,6 +148,8 @@ fn bench(c: &mut Criterion) {
         phases(c, "cstr", label, || cstr(qp.clone()));
         phases(c, "chain5", label, || chain5(qp.clone()));
         phases(c, "race-car", label, || race_car(qp.clone()));
+        phases(c, "quadrotor", label, || quadrotor(qp.clone()));
+        phases(c, "crane", label, || crane(qp.clone()));
     }
     mhe_update::<RelativeMhe20>(c, "mhe-s1");
     mhe_update::<RelativeMhe30>(c, "mhe-s2");

@@ -3,7 +3,8 @@
 
 use generated_examples::models::chain::{chain_line, chain_setup, Chain5, CHAIN_START_END};
 use generated_examples::models::gallery::{
-    cart_pole_setup, cstr_setup, obstacle_setup, race_car_setup, CartPole, Cstr, Obstacle, RaceCar, CART_POLE_X0, CSTR_X0, RACE_CAR_X0,
+    cart_pole_setup, crane_setup, cstr_setup, obstacle_setup, quadrotor_setup, race_car_setup, CartPole, Crane, Cstr, Obstacle, Quadrotor,
+    RaceCar, CART_POLE_X0, CRANE_X0, CSTR_X0, QUADROTOR_X0, RACE_CAR_X0,
 };
 use generated_examples::models::relative::{input_weights, measurement_weights, NOISE_CASES};
 use generated_examples::models::unicycle::s5_weights;
@@ -100,6 +101,16 @@ pub fn cstr(qp: QpSettings) -> (RtiSolver<Cstr>, Vec<f64>) {
 /// The gallery's race car (N = 40) after 10 closed-loop steps.
 pub fn race_car(qp: QpSettings) -> (RtiSolver<RaceCar>, Vec<f64>) {
     warmed::<RaceCar>(qp, &RACE_CAR_X0, &[], |s| race_car_setup(s).unwrap(), 10)
+}
+
+/// The gallery's quadrotor (nx 13, N = 40) after 10 closed-loop steps.
+pub fn quadrotor(qp: QpSettings) -> (RtiSolver<Quadrotor>, Vec<f64>) {
+    warmed::<Quadrotor>(qp, &QUADROTOR_X0, &[], |s| quadrotor_setup(s).unwrap(), 10)
+}
+
+/// The gallery's crane (N = 40) after 10 closed-loop steps.
+pub fn crane(qp: QpSettings) -> (RtiSolver<Crane>, Vec<f64>) {
+    warmed::<Crane>(qp, &CRANE_X0, &[], |s| crane_setup(s).unwrap(), 10)
 }
 
 /// The chain of 5 masses (nx 21, N = 40) after 10 closed-loop steps.

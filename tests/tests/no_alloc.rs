@@ -196,6 +196,9 @@ fn gallery_rti_loops_allocate_nothing() {
     assert_eq!(loop_allocations::<Cstr>(riccati(), &CSTR_X0, &[]), (0, 0), "reactor");
     assert_eq!(loop_allocations::<RaceCar>(riccati(), &RACE_CAR_X0, &[]), (0, 0), "race car");
     assert_eq!(loop_allocations::<Chain5>(riccati(), &chain_line(5, CHAIN_START_END), &[]), (0, 0), "chain");
+    use generated_examples::models::gallery::{Crane, Quadrotor, CRANE_X0, QUADROTOR_X0};
+    assert_eq!(loop_allocations::<Quadrotor>(riccati(), &QUADROTOR_X0, &[]), (0, 0), "quadrotor");
+    assert_eq!(loop_allocations::<Crane>(riccati(), &CRANE_X0, &[]), (0, 0), "crane");
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! Problems the thesis does not have, each checked against IPOPT
-//! (`references/*.py` write the references; `tests/tests/obstacle.rs` and
-//! `tests/tests/cart_pole.rs` compare): the gallery of issue 20.
+//! (`references/*.py` write the references; a test of the same name under
+//! `tests/tests/` compares, and `--example NAME` runs it).
 
 use ocp_runtime::{ocp, RtiSolver, SolverError};
 
@@ -164,6 +164,127 @@ pub fn race_car_setup(s: &mut RtiSolver<RaceCar>) -> Result<(), SolverError> {
     s.set_terminal_reference(&[3.0 * 0.05 * horizon as f64, 0.0, 0.0, 3.0])?;
     for k in 0..=horizon {
         s.set_state_guess(k, &RACE_CAR_X0)?;
+    }
+    Ok(())
+}
+
+ocp! {
+    /// A quadrotor as a rigid body: position `p`, velocity `v` (world
+    /// frame, z up), attitude quaternion `q = (qw, qx, qy, qz)` (body to
+    /// world), body rates `w`; the controls are the four rotor thrusts (N)
+    /// in the plus configuration, rotors 1 and 3 on the body's x axis.
+    /// Rotor i's drag torque is `c T_i` about z, alternating in sign.
+    pub struct Quadrotor;
+    horizon = 40;
+    const mass = 0.5, g = 9.81, arm = 0.17, c = 0.01;
+    const inertia = [3.2e-3, 3.2e-3, 5.5e-3];
+    state px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz;
+    control t[4];
+    dynamics ode(rk4, dt = 0.05, steps = 1) {
+        let thrust = t[0] + t[1] + t[2] + t[3];
+        der(px) = vx;
+        der(py) = vy;
+        der(pz) = vz;
+        // The thrust along the body's z axis, rotated into the world frame.
+        der(vx) = 2.0 * (qw * qy + qx * qz) * thrust / mass;
+        der(vy) = 2.0 * (qy * qz - qw * qx) * thrust / mass;
+        der(vz) = (qw * qw - qx * qx - qy * qy + qz * qz) * thrust / mass - g;
+        der(qw) = -0.5 * (qx * wx + qy * wy + qz * wz);
+        der(qx) = 0.5 * (qw * wx + qy * wz - qz * wy);
+        der(qy) = 0.5 * (qw * wy + qz * wx - qx * wz);
+        der(qz) = 0.5 * (qw * wz + qx * wy - qy * wx);
+        // Euler's equations: J w' = tau - w x J w.
+        der(wx) = (arm * (t[1] - t[3]) - (inertia[2] - inertia[1]) * wy * wz) / inertia[0];
+        der(wy) = (arm * (t[2] - t[0]) - (inertia[0] - inertia[2]) * wz * wx) / inertia[1];
+        der(wz) = (c * (t[0] - t[1] + t[2] - t[3]) - (inertia[1] - inertia[0]) * wx * wy) / inertia[2];
+    }
+    stage_residual {
+        px; py; pz; vx; vy; vz; qx; qy; qz; wx; wy; wz;
+        for i in 0..4 { t[i]; }
+    }
+    terminal_residual { px; py; pz; vx; vy; vz; qx; qy; qz; wx; wy; wz; }
+    bounds { for i in 0..4 { 0.0 <= t[i] <= 3.0; } }
+}
+
+/// The quadrotor's start: hovering level at the origin.
+pub const QUADROTOR_X0: [f64; 13] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Each rotor's thrust in hover, `m g / 4`.
+pub const QUADROTOR_HOVER: f64 = 0.5 * 9.81 / 4.0;
+
+/// The quadrotor's set-up: fly to `(1, 1, 0.5)` and hover there level. The
+/// position weighted 10, the velocity 1, the attitude's vector part 1, the
+/// rates 0.1, the thrusts against hover 0.1 (the terminal ten times the
+/// stage's); the guess every state at the start, zero thrust.
+pub fn quadrotor_setup(s: &mut RtiSolver<Quadrotor>) -> Result<(), SolverError> {
+    let mut w = [0.0; 16];
+    w[..3].fill(10.0);
+    w[3..9].fill(1.0);
+    w[9..12].fill(0.1);
+    w[12..].fill(0.1);
+    s.set_weights_diagonal(&w)?;
+    let mut wn = [0.0; 12];
+    wn.iter_mut().zip(&w).for_each(|(n, w)| *n = 10.0 * w);
+    s.set_terminal_weight_diagonal(&wn)?;
+    let mut r = [0.0; 16];
+    r[..3].copy_from_slice(&[1.0, 1.0, 0.5]);
+    r[12..].fill(QUADROTOR_HOVER);
+    for k in 0..s.horizon() {
+        s.set_reference(k, &r)?;
+    }
+    s.set_terminal_reference(&r[..12])?;
+    for k in 0..=s.horizon() {
+        s.set_state_guess(k, &QUADROTOR_X0)?;
+    }
+    Ok(())
+}
+
+ocp! {
+    /// An overhead crane with a hoist (ACADO's crane example, kinematic
+    /// form): the cart's position `x`, the rope's length `l`, the load's
+    /// swing angle `theta` and their rates; the controls are the cart's and
+    /// the hoist's accelerations. The load hangs at `(x + l sin theta,
+    /// -l cos theta)`; the residual tracks the load, not the cart, and the
+    /// swing is bounded.
+    pub struct Crane;
+    horizon = 40;
+    const g = 9.81;
+    state x, l, theta, vx, vl, omega;
+    control ax, al;
+    dynamics ode(rk4, dt = 0.1, steps = 2) {
+        der(x) = vx;
+        der(l) = vl;
+        der(theta) = omega;
+        der(vx) = ax;
+        der(vl) = al;
+        der(omega) = -(ax * cos(theta) + g * sin(theta) + 2.0 * vl * omega) / l;
+    }
+    stage_residual { x + l * sin(theta); l; vx; vl; omega; ax; al; }
+    terminal_residual { x + l * sin(theta); l; vx; vl; omega; }
+    bounds {
+        -2.0 <= ax <= 2.0;
+        -1.0 <= al <= 1.0;
+        -0.1 <= theta <= 0.1;
+        0.2 <= l <= 1.5;
+    }
+}
+
+/// The crane's start: the cart at rest at the origin, the load 0.5 m below it.
+pub const CRANE_X0: [f64; 6] = [0.0, 0.5, 0.0, 0.0, 0.0, 0.0];
+
+/// The crane's set-up: carry the load 2 m and lower it to 1 m below the
+/// rail. The load's position weighted 10, the rope's length 10, the rates
+/// 0.1, the accelerations 0.1 (the terminal ten times the stage's); the
+/// guess every state at the start, zero accelerations.
+pub fn crane_setup(s: &mut RtiSolver<Crane>) -> Result<(), SolverError> {
+    s.set_weights_diagonal(&[10.0, 10.0, 0.1, 0.1, 0.1, 0.1, 0.1])?;
+    s.set_terminal_weight_diagonal(&[100.0, 100.0, 1.0, 1.0, 1.0])?;
+    for k in 0..s.horizon() {
+        s.set_reference(k, &[2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])?;
+    }
+    s.set_terminal_reference(&[2.0, 1.0, 0.0, 0.0, 0.0])?;
+    for k in 0..=s.horizon() {
+        s.set_state_guess(k, &CRANE_X0)?;
     }
     Ok(())
 }
