@@ -67,8 +67,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         QpSettings::Riccati(r) => ("Riccati IPM", r.tolerance),
         QpSettings::Clarabel(c) => ("clarabel, sparse", c.tolerance),
     };
-    // The warm-up's `solve` takes full steps, as the loop does.
-    let settings = SolverSettings::default().qp(qp).globalization(Globalization::FullStep);
+    // The warm-up's `solve` takes full steps, as the loop does, at most the
+    // thesis's 10 of them.
+    let settings = SolverSettings::default().qp(qp).globalization(Globalization::FullStep).max_iterations(10);
     settings.validate()?;
     let mut r = run(a.s2, a.case, a.steps, settings.clone(), split, a.warm_up)?;
     for _ in 1..a.repeats.max(1) {

@@ -85,6 +85,13 @@ pub(crate) trait OcpQpSolver {
     /// `(variables, rows)` of the QP as this back end sees it.
     fn size(&self) -> (usize, usize);
 
+    /// The tolerance the next solves are solved to.
+    fn tolerance(&self) -> f64;
+
+    /// Solves to `tol` from the next solve on (`solve` tightens it as the
+    /// NLP's residuals fall).
+    fn set_tolerance(&mut self, tol: f64);
+
     /// The tangent steps of the advanced-step split, where the back end
     /// has them.
     fn tangents(&mut self) -> Option<&mut dyn Tangents> {

@@ -7,7 +7,13 @@ use super::{merit, KktResiduals, RtiSolver, SolveReport, StepReport};
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
-use crate::settings::{Globalization, Termination};
+use crate::settings::{Globalization, KktTolerances, Termination};
+
+/// [`RtiSolver::qp_tolerance_for`]: the QP's tolerance as a share of the
+/// tightest residual tolerance.
+const QP_TOLERANCE_SHARE: f64 = 1e-4;
+/// Below this the IPM's steps are rounding.
+const QP_TOLERANCE_FLOOR: f64 = 1e-14;
 
 impl<M: OcpModel> RtiSolver<M> {
     /// Iterates preparation and feedback from `x0` until the KKT value is
@@ -37,9 +43,24 @@ impl<M: OcpModel> RtiSolver<M> {
 
     fn iterate_to_convergence(&mut self, x0: Option<&[f64]>) -> Result<SolveReport, SolverError> {
         self.track_multipliers = true;
+        let configured = self.qp_solver.tolerance();
+        if let Termination::Residuals(tol) = self.settings.termination {
+            self.qp_solver.set_tolerance(Self::qp_tolerance_for(&tol, configured));
+        }
         let report = self.iterate(x0);
+        self.qp_solver.set_tolerance(configured);
         self.track_multipliers = false;
         report
+    }
+
+    /// The QP tolerance of a solve that stops on the residuals `tol`: a
+    /// share of the tightest, so that the QP's own error does not floor
+    /// the NLP's residuals (the Riccati IPM relaxes its stationarity test
+    /// a thousandfold at tight tolerances, and scales it by the gradient).
+    /// The configured one where that is tighter already.
+    fn qp_tolerance_for(tol: &KktTolerances, configured: f64) -> f64 {
+        let tightest = [tol.stationarity, tol.equality, tol.inequality, tol.complementarity].into_iter().fold(f64::INFINITY, f64::min);
+        configured.min((QP_TOLERANCE_SHARE * tightest).max(QP_TOLERANCE_FLOOR))
     }
 
     fn iterate(&mut self, x0: Option<&[f64]>) -> Result<SolveReport, SolverError> {

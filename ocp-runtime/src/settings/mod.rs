@@ -147,7 +147,11 @@ pub struct SolverSettings {
     pub max_iterations: usize,
     /// Tolerance of [`Termination::StepMeasure`].
     pub kkt_tolerance: f64,
-    /// When [`RtiSolver::solve`](crate::RtiSolver::solve) stops.
+    /// When [`RtiSolver::solve`](crate::RtiSolver::solve) stops. On the
+    /// residuals, `solve` solves its QPs to a ten-thousandth of the
+    /// tightest residual tolerance where the QP's own tolerance is looser,
+    /// so that the QP's error does not floor the residuals; the RTI loop
+    /// keeps the configured one.
     pub termination: Termination,
     /// Levenberg-Marquardt term `mu I` added to the Gauss-Newton Hessian of
     /// every stage: keeps the QP strictly convex where the residual
@@ -168,14 +172,15 @@ pub struct SolverSettings {
 }
 
 impl Default for SolverSettings {
-    /// The Riccati interior-point method (allocation-free), and the
-    /// thesis's 10 Gauss-Newton iterations at 1e-4; `solve` backtracks
-    /// on the merit function.
+    /// The Riccati interior-point method (allocation-free), Gauss-Newton,
+    /// and for `solve` at most 200 iterations, stopped on the step measure
+    /// at 1e-4 (the thesis's test), each step backtracked on the merit
+    /// function.
     fn default() -> Self {
         SolverSettings {
             horizon: None,
             qp: QpSettings::default(),
-            max_iterations: 10,
+            max_iterations: 200,
             kkt_tolerance: 1e-4,
             termination: Termination::StepMeasure,
             levenberg_marquardt: 0.0,

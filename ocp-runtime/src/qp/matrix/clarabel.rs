@@ -20,6 +20,7 @@ pub struct ClarabelBackend {
     // clarabel takes vector updates as `Vec`s only.
     q: Vec<f64>,
     b: Vec<f64>,
+    settings: DefaultSettings<f64>,
 }
 
 fn csc(rows: usize, cols: usize, pattern: &[(usize, usize)], values: &[f64]) -> CscMatrix<f64> {
@@ -53,6 +54,7 @@ impl ClarabelBackend {
     /// Creates the solver for `qp`'s dimensions and pattern, with its current values.
     pub fn new(qp: &Qp, settings: &ClarabelSettings) -> Result<Self, String> {
         let settings = clarabel_settings(settings)?;
+        let kept = settings.clone();
         let p_values: Vec<f64> = qp.p_pattern.iter().map(|&(r, c)| qp.p[(r, c)]).collect();
         let a_values: Vec<f64> = qp.a_pattern.iter().map(|&(r, c)| qp.a[(r, c)]).collect();
         let p = csc(qp.n, qp.n, &qp.p_pattern, &p_values);
@@ -74,6 +76,7 @@ impl ClarabelBackend {
             a_pattern: qp.a_pattern.clone(),
             q: qp.q.as_slice().to_vec(),
             b: qp.b.as_slice().to_vec(),
+            settings: kept,
         })
     }
 }
@@ -117,5 +120,17 @@ impl QpBackend for ClarabelBackend {
 
     fn iterations(&self) -> u32 {
         self.solver.solution.iterations
+    }
+
+    fn tolerance(&self) -> f64 {
+        self.settings.tol_feas
+    }
+
+    fn set_tolerance(&mut self, tol: f64) {
+        self.settings.tol_gap_abs = tol;
+        self.settings.tol_gap_rel = tol;
+        self.settings.tol_feas = tol;
+        // A tolerance is a setting clarabel takes between solves.
+        let _ = self.solver.update_settings(self.settings.clone());
     }
 }

@@ -108,6 +108,10 @@ pub trait QpBackend {
     fn dual(&self) -> &[f64];
     /// Iterations of the last solve.
     fn iterations(&self) -> u32;
+    /// The tolerance of its gap and feasibility tests.
+    fn tolerance(&self) -> f64;
+    /// Sets that tolerance for the next solves.
+    fn set_tolerance(&mut self, tol: f64);
 }
 
 /// The QP with its initial-state dependence kept apart, so that the

@@ -119,6 +119,14 @@ impl OcpQpSolver for MatrixSolver {
         crate::linalg::max_abs(self.backend.dual())
     }
 
+    fn tolerance(&self) -> f64 {
+        self.backend.tolerance()
+    }
+
+    fn set_tolerance(&mut self, tol: f64) {
+        self.backend.set_tolerance(tol);
+    }
+
     fn needs_semidefinite_blocks(&self) -> bool {
         // clarabel needs its whole Hessian semidefinite: the sparse form's
         // is the stage blocks themselves, the condensed form's their

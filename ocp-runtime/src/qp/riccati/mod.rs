@@ -525,6 +525,14 @@ impl<D: StageDims> OcpQpSolver for RiccatiIpm<D> {
         max_abs(&self.lam).max(max_abs(self.nu_mult.as_slice()))
     }
 
+    fn tolerance(&self) -> f64 {
+        self.settings.tolerance
+    }
+
+    fn set_tolerance(&mut self, tol: f64) {
+        self.settings.tolerance = tol;
+    }
+
     fn shift_warm_start(&mut self) {
         self.shift_multipliers();
     }
