@@ -18,7 +18,9 @@ use proc_macro::TokenStream;
 
 /// Declares an optimal control problem and generates its model type.
 ///
-/// ```ignore
+/// ```
+/// use ocp_runtime::{ocp, OcpModel, RtiSolver, SolverSettings};
+///
 /// ocp! {
 ///     /// Unicycle, exact discretization.
 ///     pub struct Unicycle;
@@ -36,6 +38,68 @@ use proc_macro::TokenStream;
 ///     stage_residual { sq(x); sqrt(5.0) * y; sq(theta); sq(v); sq(w); }
 ///     bounds { -0.6 <= v <= 0.6; -2 <= x <= 2; }
 /// }
+///
+/// # fn main() -> Result<(), ocp_runtime::SolverError> {
+/// assert_eq!((Unicycle::NX, Unicycle::NU, Unicycle::NY), (3, 2, 5));
+/// // The squared rows' Jacobians vanish at the zero guess: a
+/// // Levenberg-Marquardt term keeps the Gauss-Newton QP strictly convex.
+/// let mut mpc = RtiSolver::<Unicycle>::new(SolverSettings::default().levenberg_marquardt(1e-2))?;
+/// mpc.set_weights_diagonal(&[1.0; 5])?;
+/// mpc.prepare()?;
+/// let step = mpc.feedback(&[1.0, 0.5, 0.0])?;
+/// assert!(step.qp_status.is_usable(), "{step:?}");
+/// assert!(mpc.control()[0].abs() <= 0.6 + 1e-6, "{:?}", mpc.control());
+/// # Ok(())
+/// # }
+/// ```
+///
+/// Every other construct of the language, in one declaration: constants
+/// and constant arrays, indexed families of states and controls, stage
+/// parameters, `let` bindings and compile-time loops, a general
+/// (economic) cost beside least-squares rows, hard and soft path
+/// constraints (`with_terminal`: on stage N too) and terminal
+/// constraints.
+///
+/// ```
+/// use ocp_runtime::{ocp, OcpModel, RtiSolver, SolverSettings};
+///
+/// ocp! {
+///     /// Two carts on a line, each pushed by its own force.
+///     pub struct Carts;
+///     horizon = 20;
+///     const carts = 2, dt = 0.1;
+///     const mass = [1.0, 2.0];
+///     state p[carts], v[carts];
+///     control f[carts];
+///     param gap;
+///     dynamics ode(rk4, dt = dt, steps = 2) {
+///         for i in 0..carts {
+///             der(p[i]) = v[i];
+///             der(v[i]) = f[i] / mass[i];
+///         }
+///     }
+///     stage_residual { for i in 0..carts { p[i]; v[i]; f[i]; } }
+///     stage_cost { let spread = p[1] - p[0]; 0.1 * sq(spread - gap); }
+///     terminal_residual { for i in 0..carts { p[i]; v[i]; } }
+///     bounds { for i in 0..carts { -1.0 <= f[i] <= 1.0; } }
+///     path_constraints(with_terminal) {
+///         p[1] - p[0] >= 0.2;
+///         soft(l1 = 10.0, l2 = 1.0) v[0] + v[1] <= 1.0;
+///     }
+///     terminal_constraints { -0.5 <= v[0] <= 0.5; }
+/// }
+///
+/// # fn main() -> Result<(), ocp_runtime::SolverError> {
+/// assert_eq!((Carts::NX, Carts::NU, Carts::NP), (4, 2, 1));
+/// assert!(Carts::HAS_STAGE_COST && Carts::HAS_EXACT_HESSIAN);
+/// let mut mpc = RtiSolver::<Carts>::new(SolverSettings::default())?;
+/// mpc.set_weights_diagonal(&[1.0; 6])?;
+/// mpc.set_parameters_all(&[0.5])?;
+/// let report = mpc.solve(&[0.0, 0.5, 0.0, 0.0])?;
+/// assert!(report.converged);
+/// assert!(mpc.state(mpc.horizon())[1] - mpc.state(mpc.horizon())[0] >= 0.2 - 1e-6);
+/// # Ok(())
+/// # }
 /// ```
 ///
 /// Sections: `horizon = N;`, `const a = .., b = ..;`, `state`, `control`,
@@ -67,7 +131,9 @@ pub fn ocp(input: TokenStream) -> TokenStream {
 
 /// Declares a moving horizon estimator and generates its model type.
 ///
-/// ```ignore
+/// ```
+/// use ocp_runtime::{mhe, Mhe, MheSettings, OcpModel};
+///
 /// mhe! {
 ///     pub struct RelativePose;
 ///     window = 30;                       // N_E intervals, N_E + 1 measurements
@@ -82,6 +148,16 @@ pub fn ocp(input: TokenStream) -> TokenStream {
 ///     measurement { huber(0.05) sqrt(sq(x) + sq(y)); angle atan2(y, x); }
 ///     bounds { -0.25 <= v <= 0.6; }
 /// }
+///
+/// # fn main() -> Result<(), ocp_runtime::SolverError> {
+/// assert_eq!((RelativePose::NX, RelativePose::NMEAS), (3, 2));
+/// let mut mhe = Mhe::<RelativePose>::new(MheSettings::default(), &[100.0, 100.0], &[10.0; 4])?;
+/// mhe.initialize(&[1.0, 0.5, 0.0], &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])?;
+/// let (range, bearing) = ((1.25f64).sqrt(), (0.5f64).atan2(1.0));
+/// let report = mhe.update(Some(&[range, bearing]), Some(&[0.0; 4]))?;
+/// assert_eq!(report.samples, 1);
+/// # Ok(())
+/// # }
 /// ```
 ///
 /// The model is an `OcpModel` whose controls are the inputs: the stage
