@@ -141,8 +141,8 @@ pub fn print_solve(report: &SolveReport, objective: f64, reference: &Reference) 
 pub fn print_trajectory<M: OcpModel>(s: &RtiSolver<M>, every: usize) {
     let row = |v: &[f64]| v.iter().map(|e| format!("{e:>9.4}")).collect::<Vec<_>>().join(" ");
     for k in (0..=s.horizon()).step_by(every.max(1)) {
-        let u = if k < s.horizon() { row(s.control_at(k)) } else { String::new() };
-        println!("k {k:>3}  x {}  u {u}", row(s.state(k)));
+        let u = if k < s.horizon() { row(s.controls().column(k).as_slice()) } else { String::new() };
+        println!("k {k:>3}  x {}  u {u}", row(s.states().column(k).as_slice()));
     }
     println!();
 }

@@ -97,7 +97,8 @@ use proc_macro::TokenStream;
 /// mpc.set_parameters_all(&[0.5])?;
 /// let report = mpc.solve(&[0.0, 0.5, 0.0, 0.0])?;
 /// assert!(report.converged);
-/// assert!(mpc.state(mpc.horizon())[1] - mpc.state(mpc.horizon())[0] >= 0.2 - 1e-6);
+/// let last = mpc.state(mpc.horizon())?;
+/// assert!(last[1] - last[0] >= 0.2 - 1e-6);
 /// # Ok(())
 /// # }
 /// ```

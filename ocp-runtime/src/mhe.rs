@@ -304,7 +304,7 @@ impl<M: OcpModel> Mhe<M> {
         self.drop_pending();
         self.append_input(u)?;
         let n = self.n;
-        let (x, p) = (self.solver.state(n), self.solver.parameters(n));
+        let (x, _, p) = self.solver.stage_data(n);
         M::terminal_residual(x, p, &mut self.r.as_mut_slice()[..M::NMEAS])?;
         self.y_predicted.copy_from_slice(&self.r.as_slice()[..M::NMEAS]);
         // A prediction the model cannot make (not finite) counts as lost.
@@ -446,7 +446,8 @@ impl<M: OcpModel> Mhe<M> {
                         *g = u[i].clamp(M::CONTROL_LOWER[i], M::CONTROL_UPPER[i]);
                     }
                     self.solver.set_control_guess(n - 1, self.u_guess.as_slice())?;
-                    M::dynamics(self.solver.state(n - 1), self.u_guess.as_slice(), self.solver.parameters(n - 1), self.f.as_mut_slice())?;
+                    let (x, _, p) = self.solver.stage_data(n - 1);
+                    M::dynamics(x, self.u_guess.as_slice(), p, self.f.as_mut_slice())?;
                     if self.f.iter().all(|v| v.is_finite()) {
                         self.solver.set_state_guess(n, self.f.as_slice())?;
                     }
@@ -518,9 +519,9 @@ impl<M: OcpModel> Mhe<M> {
             if !self.y_ok[k] {
                 continue;
             }
-            let (x, p) = (self.solver.state(k), self.solver.parameters(k));
+            let (x, w, p) = self.solver.stage_data(k);
             if k < n {
-                M::stage_residual(x, self.solver.control_at(k), p, self.r.as_mut_slice())?;
+                M::stage_residual(x, w, p, self.r.as_mut_slice())?;
             } else {
                 M::terminal_residual(x, p, &mut self.r.as_mut_slice()[..nm])?;
             }
@@ -588,9 +589,7 @@ impl<M: OcpModel> Mhe<M> {
     /// QR, the new weight `A_1 = P_1^-1`.
     fn update_arrival_cost(&mut self) -> Result<(), SolverError> {
         let (nx, nu, nm) = (M::NX, M::NU, M::NMEAS);
-        let xs = self.solver.state(0);
-        let ws = self.solver.control_at(0);
-        let p = self.solver.parameters(0);
+        let (xs, ws, p) = self.solver.stage_data(0);
         M::stage_residual_jac(xs, ws, p, self.r.as_mut_slice(), self.jx.as_mut_slice(), self.ju.as_mut_slice())?;
         M::dynamics_jac(xs, ws, p, self.f.as_mut_slice(), self.fx.as_mut_slice(), self.fu.as_mut_slice())?;
         // R_A from the Cholesky factor of A (upper = L').
@@ -743,11 +742,12 @@ impl<M: OcpModel> Mhe<M> {
 
     /// The current estimate (the window's last state).
     pub fn estimate(&self) -> &[f64] {
-        self.solver.state(self.n)
+        self.solver.stage_data(self.n).0
     }
 
-    /// The estimated inputs of interval `k` of the window (`N_E - 1` is the newest).
-    pub fn input_estimate(&self, k: usize) -> &[f64] {
+    /// The estimated inputs of interval `k` of the window (`N_E - 1` is the
+    /// newest; one beyond is [`SolverError::StageOutOfRange`]).
+    pub fn input_estimate(&self, k: usize) -> Result<&[f64], SolverError> {
         self.solver.control_at(k)
     }
 

@@ -69,6 +69,12 @@ fn non_finite_and_misshapen_input_is_refused_and_changes_nothing() {
         assert!(matches!(s.set_state_bounds(&[-0.5, f64::NEG_INFINITY], &[-1.0, f64::INFINITY]), Err(SolverError::Bound { .. })));
         assert!(matches!(s.set_control_bounds(&[f64::NEG_INFINITY], &[1.0]), Err(SolverError::Bound { .. })));
         assert_eq!(s.controls(), &before, "{qp:?}: refused input changed the solution");
+        // Getters take only the horizon's stages (they used to clamp).
+        assert_eq!(s.state(10).unwrap(), s.states().column(10).as_slice());
+        assert!(matches!(s.state(11), Err(SolverError::StageOutOfRange { stage: 11, horizon: 10 })));
+        assert_eq!(s.control_at(9).unwrap(), s.controls().column(9).as_slice());
+        assert!(matches!(s.control_at(10), Err(SolverError::StageOutOfRange { stage: 10, horizon: 10 })));
+        assert!(matches!(s.parameters(11), Err(SolverError::StageOutOfRange { stage: 11, horizon: 10 })));
         // The next step works.
         let r = s.feedback(&[1.0, 0.0]).unwrap();
         assert!(r.step_taken && r.qp_status.is_usable(), "{r:?}");

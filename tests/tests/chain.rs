@@ -30,9 +30,9 @@ fn check<M: OcpModel>(masses: usize, hessian: Hessian) -> usize {
     assert!((objective - objective_ref).abs() < 1e-8 * objective_ref, "{masses}: {objective} against {objective_ref}");
     let mut worst = 0.0f64;
     for k in 0..=s.horizon() {
-        worst = s.state(k).iter().zip(&x_ref[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
+        worst = s.state(k).unwrap().iter().zip(&x_ref[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
         if k < s.horizon() {
-            worst = s.control_at(k).iter().zip(&u_ref[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
+            worst = s.control_at(k).unwrap().iter().zip(&u_ref[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
         }
     }
     assert!(worst < 1e-6, "{masses} masses, {hessian:?}: trajectories {worst:e} from IPOPT's");

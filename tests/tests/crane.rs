@@ -20,11 +20,11 @@ fn check(label: &str, settings: SolverSettings) -> usize {
     let mut worst = 0.0f64;
     let mut swing_active = 0;
     for k in 0..=s.horizon() {
-        worst = s.state(k).iter().zip(&reference.x[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
+        worst = s.state(k).unwrap().iter().zip(&reference.x[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
         if k < s.horizon() {
-            worst = s.control_at(k).iter().zip(&reference.u[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
+            worst = s.control_at(k).unwrap().iter().zip(&reference.u[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
         }
-        let theta = s.state(k)[2];
+        let theta = s.state(k).unwrap()[2];
         assert!(theta.abs() <= 0.1 + 1e-9, "{label}: stage {k} swings {theta}");
         swing_active += usize::from(theta.abs() > 0.1 - 1e-7);
     }

@@ -33,11 +33,11 @@ fn check(label: &str, settings: SolverSettings, converges: bool) -> usize {
     let mut worst = 0.0f64;
     for k in 0..=s.horizon() {
         for i in 0..2 {
-            worst = worst.max((s.state(k)[i] - reference.x[k][i]).abs());
+            worst = worst.max((s.state(k).unwrap()[i] - reference.x[k][i]).abs());
         }
         if k < s.horizon() {
             // The feed is in the tens: relative.
-            worst = worst.max((s.control_at(k)[0] - reference.u[k][0]).abs() / 30.0);
+            worst = worst.max((s.control_at(k).unwrap()[0] - reference.u[k][0]).abs() / 30.0);
         }
     }
     assert!(worst < 1e-5, "{label}: trajectories {worst:e} from IPOPT's");

@@ -54,15 +54,15 @@ fn check_against_ipopt(label: &str, mut s: RtiSolver<Obstacle>) -> usize {
         let mut worst = 0.0f64;
         for k in 0..=s.horizon() {
             for i in 0..3 {
-                worst = worst.max((s.state(k)[i] - reference.x[k][i]).abs());
+                worst = worst.max((s.state(k).unwrap()[i] - reference.x[k][i]).abs());
             }
             if k < s.horizon() {
                 for i in 0..2 {
-                    worst = worst.max((s.control_at(k)[i] - reference.u[k][i]).abs());
+                    worst = worst.max((s.control_at(k).unwrap()[i] - reference.u[k][i]).abs());
                 }
             }
             if k > 0 {
-                let (x, y) = (s.state(k)[0] - 1.5, s.state(k)[1] - 0.05);
+                let (x, y) = (s.state(k).unwrap()[0] - 1.5, s.state(k).unwrap()[1] - 0.05);
                 assert!(x * x + y * y >= 0.25 - 1e-8, "{qp}: stage {k} inside the obstacle");
             }
         }
@@ -176,10 +176,10 @@ fn solve_estimation_solves_a_window_with_a_free_initial_state() {
     let report = s.solve_estimation().unwrap();
     assert!(report.converged, "{report:?}");
     let reference = reference();
-    assert!(s.state(0).iter().all(|v| v.abs() < 1e-3), "x_0 = {:?}", s.state(0));
+    assert!(s.state(0).unwrap().iter().all(|v| v.abs() < 1e-3), "x_0 = {:?}", s.state(0).unwrap());
     for k in 0..s.horizon() {
         for i in 0..2 {
-            assert!((s.control_at(k)[i] - reference.u[k][i]).abs() < 1e-2, "u[{k}][{i}]");
+            assert!((s.control_at(k).unwrap()[i] - reference.u[k][i]).abs() < 1e-2, "u[{k}][{i}]");
         }
     }
 }

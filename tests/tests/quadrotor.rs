@@ -21,16 +21,16 @@ fn check(label: &str, settings: SolverSettings) -> usize {
     assert!((objective - reference.objective).abs() < 1e-6 * reference.objective, "{label}: {objective} against {}", reference.objective);
     let mut worst = 0.0f64;
     for k in 0..=s.horizon() {
-        worst = s.state(k).iter().zip(&reference.x[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
+        worst = s.state(k).unwrap().iter().zip(&reference.x[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
         if k < s.horizon() {
-            worst = s.control_at(k).iter().zip(&reference.u[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
+            worst = s.control_at(k).unwrap().iter().zip(&reference.u[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
         }
     }
     assert!(worst < 1e-5, "{label}: trajectories {worst:e} from IPOPT's");
     // The quaternion stays a unit one along the solution, to RK4's
     // truncation error (5e-6 at the first, fastest turn).
     for k in 0..=s.horizon() {
-        let q = &s.state(k)[6..10];
+        let q = &s.state(k).unwrap()[6..10];
         let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!((norm - 1.0).abs() < 1e-4, "{label}: |q_{k}| = {norm}");
     }

@@ -115,13 +115,13 @@ fn unconstrained_rti_equals_lqr() {
         assert!(rep.step_taken, "{form:?}: {rep:?}");
         for k in 0..n {
             for i in 0..2 {
-                let err = (s.control_at(k)[i] - us[k][i]).abs();
-                assert!(err < 1e-9, "{form:?}: u[{k}][{i}] = {} vs LQR {} (err {err:e})", s.control_at(k)[i], us[k][i]);
+                let err = (s.control_at(k).unwrap()[i] - us[k][i]).abs();
+                assert!(err < 1e-9, "{form:?}: u[{k}][{i}] = {} vs LQR {} (err {err:e})", s.control_at(k).unwrap()[i], us[k][i]);
             }
         }
         for k in 0..=n {
             for i in 0..3 {
-                assert!((s.state(k)[i] - xs[k][i]).abs() < 1e-9, "{form:?}: x[{k}][{i}]");
+                assert!((s.state(k).unwrap()[i] - xs[k][i]).abs() < 1e-9, "{form:?}: x[{k}][{i}]");
             }
         }
         // A second iteration from the solution changes nothing: KKT ~ 0.
@@ -233,20 +233,20 @@ fn active_bounds_condensed_equals_sparse_equals_dense_reference() {
         let mut worst: f64 = 0.0;
         for k in 0..n {
             for i in 0..2 {
-                worst = worst.max((s.control_at(k)[i] - us_ref[k * 2 + i]).abs());
+                worst = worst.max((s.control_at(k).unwrap()[i] - us_ref[k * 2 + i]).abs());
             }
         }
         eprintln!("{form:?}: largest control error against the reference {worst:e}, {} QP iterations", rep.last.qp_iterations);
         for k in 0..n {
             for i in 0..2 {
-                let got = s.control_at(k)[i];
+                let got = s.control_at(k).unwrap()[i];
                 let want = us_ref[k * 2 + i];
                 assert!((got - want).abs() < 1e-6, "{form:?}: u[{k}][{i}] = {got} vs reference {want}");
             }
         }
         for k in 0..=n {
             for i in 0..3 {
-                assert!((s.state(k)[i] - xs_ref[k * 3 + i]).abs() < 1e-6, "{form:?}: x[{k}][{i}]");
+                assert!((s.state(k).unwrap()[i] - xs_ref[k * 3 + i]).abs() < 1e-6, "{form:?}: x[{k}][{i}]");
             }
         }
         sols.push(s.controls().clone());
@@ -297,10 +297,10 @@ fn assert_paths_agree<M: OcpModel>(x0: &[f64], p: &[f64], setup: &dyn Fn(&mut Rt
         let lead = &mut lead[0];
         for s in others.iter_mut() {
             for k in 0..=lead.horizon() {
-                s.set_state_guess(k, lead.state(k)).unwrap();
+                s.set_state_guess(k, lead.state(k).unwrap()).unwrap();
             }
             for k in 0..lead.horizon() {
-                s.set_control_guess(k, lead.control_at(k)).unwrap();
+                s.set_control_guess(k, lead.control_at(k).unwrap()).unwrap();
             }
         }
         let r = lead.feedback(&x).unwrap();
@@ -391,10 +391,10 @@ fn warm_started_ipm_follows_the_reference_closed_loop() {
     for step in 0..30 {
         for s in [&mut warm, &mut cold] {
             for k in 0..=lead.horizon() {
-                s.set_state_guess(k, lead.state(k)).unwrap();
+                s.set_state_guess(k, lead.state(k).unwrap()).unwrap();
             }
             for k in 0..lead.horizon() {
-                s.set_control_guess(k, lead.control_at(k)).unwrap();
+                s.set_control_guess(k, lead.control_at(k).unwrap()).unwrap();
             }
         }
         let r = lead.feedback(&x).unwrap();
@@ -448,10 +448,10 @@ fn speculative_start_agrees_with_clarabel_on_its_own_loop() {
     let (mut worst, mut worst_short, mut short, mut counted) = (0.0f64, 0.0f64, 0, 0);
     for step in 0..60 {
         for k in 0..=ipm.horizon() {
-            reference.set_state_guess(k, ipm.state(k)).unwrap();
+            reference.set_state_guess(k, ipm.state(k).unwrap()).unwrap();
         }
         for k in 0..ipm.horizon() {
-            reference.set_control_guess(k, ipm.control_at(k)).unwrap();
+            reference.set_control_guess(k, ipm.control_at(k).unwrap()).unwrap();
         }
         let r = reference.feedback(&x).unwrap();
         let ri = ipm.feedback(&x).unwrap();

@@ -107,11 +107,11 @@ fn run_with<M: OcpModel>(c: &S5Config, warm_from_quadratic: bool) -> Result<S5Re
         // The quartic Gauss-Newton model is also flat where states and
         // controls vanish (every residual Jacobian is zero there).
         for k in 0..c.horizon {
-            let u = q.control_at(k);
+            let u = q.control_at(k)?;
             s.set_control_guess(k, &[u[0] + nudge[0], u[1] + nudge[1]])?;
         }
         for k in 0..=c.horizon {
-            s.set_state_guess(k, q.state(k))?;
+            s.set_state_guess(k, q.state(k)?)?;
         }
     }
     let mut out = S5Result::default();

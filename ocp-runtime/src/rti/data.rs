@@ -346,8 +346,9 @@ impl<M: OcpModel> RtiSolver<M> {
     }
 
     /// The parameters of stage `k`.
-    pub fn parameters(&self, stage: usize) -> &[f64] {
-        col(&self.data.p, stage.min(self.n))
+    pub fn parameters(&self, stage: usize) -> Result<&[f64], SolverError> {
+        self.check_stage(stage, self.n)?;
+        Ok(col(&self.data.p, stage))
     }
 
     /// The first control of the current solution (after a failed step: of
@@ -356,14 +357,24 @@ impl<M: OcpModel> RtiSolver<M> {
         col(&self.data.u, 0)
     }
 
-    /// The predicted state at stage `k` (`0..=N`).
-    pub fn state(&self, stage: usize) -> &[f64] {
-        col(&self.data.x, stage.min(self.n))
+    /// The predicted state at stage `k` (`0..=N`; a stage beyond is
+    /// [`SolverError::StageOutOfRange`]).
+    pub fn state(&self, stage: usize) -> Result<&[f64], SolverError> {
+        self.check_stage(stage, self.n)?;
+        Ok(col(&self.data.x, stage))
     }
 
-    /// The control at stage `k` (`0..N`).
-    pub fn control_at(&self, stage: usize) -> &[f64] {
-        col(&self.data.u, stage.min(self.n - 1))
+    /// The control at stage `k` (`0..N`; a stage beyond is
+    /// [`SolverError::StageOutOfRange`]).
+    pub fn control_at(&self, stage: usize) -> Result<&[f64], SolverError> {
+        self.check_stage(stage, self.n - 1)?;
+        Ok(col(&self.data.u, stage))
+    }
+
+    /// Stage `k`'s state, control and parameters, for a stage the caller
+    /// knows is in range (the estimator's window).
+    pub(crate) fn stage_data(&self, k: usize) -> (&[f64], &[f64], &[f64]) {
+        (col(&self.data.x, k), col(&self.data.u, k.min(self.n - 1)), col(&self.data.p, k))
     }
 
     /// All predicted states, `NX x (N + 1)`, one column per stage.

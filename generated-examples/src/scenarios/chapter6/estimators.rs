@@ -182,7 +182,7 @@ impl<Est: OcpModel> Estimators<Est> {
         let first = window.saturating_sub(step);
         let m = self.mhes.len();
         let mean = |i: usize| {
-            let total: f64 = self.mhes.iter().map(|h| (first..window).map(|k| h.input_estimate(k)[i]).sum::<f64>()).sum();
+            let total: f64 = self.mhes.iter().map(|h| (first..window).map(|k| h.solver().controls()[(i, k)]).sum::<f64>()).sum();
             total / (m * (window - first)) as f64
         };
         [mean(ivxo), 0.0, ivzo.map_or(0.0, mean), mean(iwzo)]

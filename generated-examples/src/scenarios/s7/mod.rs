@@ -181,7 +181,7 @@ struct Robot {
 fn occupancy(s: &RtiSolver<GridRobot>, grid: &Grid, n: u32) -> Vec<Tuple> {
     (0..=s.horizon())
         .map(|k| {
-            let x = s.state(k);
+            let x = s.states().column(k);
             Tuple { time: n + k as u32, cell: grid.quantize(x[0], x[1]) }
         })
         .collect()
@@ -253,13 +253,13 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
                 net.broadcast(i, &full);
             }
             controls[i] = [r.solver.control()[0], r.solver.control()[1]];
-            predictions[i] = (0..=c.horizon).map(|k| [r.solver.state(k)[0], r.solver.state(k)[1]]).collect();
+            predictions[i] = (0..=c.horizon).map(|k| [r.solver.states()[(0, k)], r.solver.states()[(1, k)]]).collect();
         }
         let mut next = [[0.0; 3]; ROBOTS];
         let mut costs = [0.0; ROBOTS];
         for (i, r) in robots.iter_mut().enumerate() {
             costs[i] = stage_cost(&r.x, &controls[i], &TARGETS[i]);
-            GridRobot::dynamics(&r.x, &controls[i], r.solver.parameters(0), &mut next[i])?;
+            GridRobot::dynamics(&r.x, &controls[i], r.solver.parameters(0)?, &mut next[i])?;
             r.x = next[i];
             r.solver.shift();
         }
