@@ -4,6 +4,7 @@
 //! manner of Fig. 6.3-6.9.
 
 use clap::{Parser, ValueEnum};
+use generated_examples::cli::{nonnegative, probability};
 use generated_examples::report::progress;
 use generated_examples::scenarios::chapter6::{print_tables, run, write_outputs, Faults, LoopConfig, Scenario};
 use std::error::Error;
@@ -88,26 +89,6 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "results/chapter6")]
     out: PathBuf,
-}
-
-/// A probability, in [0, 1].
-fn probability(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
-    if (0.0..=1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("{v} is not a probability: give a value in [0, 1]"))
-    }
-}
-
-/// A finite value, at least 0.
-fn nonnegative(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("{v} is out of range: give a finite value of at least 0"))
-    }
 }
 
 fn parse_burst(s: &str) -> Result<(f64, f64), Box<dyn Error>> {

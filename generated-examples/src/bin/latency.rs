@@ -3,6 +3,7 @@
 //! machine it ran on, and the closed-loop cost.
 
 use clap::Parser;
+use generated_examples::cli::{count, positive_up_to};
 use generated_examples::scenarios::latency::{mean, percentiles, run, StepSplit};
 use ocp_runtime::{ClarabelSettings, Globalization, QpSettings, RiccatiSettings, SolverSettings};
 
@@ -13,10 +14,10 @@ struct Args {
     #[arg(long)]
     s2: bool,
     /// Case 1 or 2.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = count(1, 2))]
     case: usize,
     /// Steps (default 375 for S1, 750 for S2).
-    #[arg(long)]
+    #[arg(long, value_parser = count(1, 10_000_000))]
     steps: Option<usize>,
     /// Use clarabel (the reference back end) instead of the Riccati IPM.
     #[arg(long)]
@@ -24,7 +25,7 @@ struct Args {
     /// Run the (deterministic) closed loop this many times and keep each
     /// step's fastest time per phase, as the OpEn peer reports: what is
     /// left is the solver's own time, less the machine's noise.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = count(1, 1000))]
     repeats: usize,
     /// Advanced step: the QP is solved in the preparation at the predicted
     /// state, the feedback is its tangent step to the measured one.
@@ -32,7 +33,7 @@ struct Args {
     advanced_step: bool,
     /// The QP tolerance (`RiccatiSettings::tolerance`, default 1e-6, or
     /// `ClarabelSettings::tolerance`, default 1e-10).
-    #[arg(long)]
+    #[arg(long, value_parser = positive_up_to(0.1))]
     qp_tolerance: Option<f64>,
     /// Before the loop, solve the first step's problem at the initial state
     /// (`RtiSolver::solve`), as a controller does before its first deadline:

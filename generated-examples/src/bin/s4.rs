@@ -3,6 +3,7 @@
 //! figures of Fig. 6.2.
 
 use clap::Parser;
+use generated_examples::cli::{count, positive_up_to};
 use generated_examples::report::plot::{line_plot, Scale, Series};
 use generated_examples::report::{progress, write_csv};
 use generated_examples::scenarios::s4::run_case;
@@ -13,10 +14,10 @@ use std::path::PathBuf;
 #[command(about = "S4: MHE vs EKF for relative localization (thesis Sec. 6.5.1, Fig. 6.2)")]
 struct Args {
     /// Monte-Carlo runs per noise case (3 robots each).
-    #[arg(long, default_value_t = 15)]
+    #[arg(long, default_value_t = 15, value_parser = count(1, 10_000))]
     runs: usize,
     /// Seconds per run (at 10 Hz).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = positive_up_to(1e6))]
     seconds: f64,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 2016)]

@@ -2,6 +2,7 @@
 //! constraints. Prints a summary, writes CSV and SVG figures.
 
 use clap::Parser;
+use generated_examples::cli::count;
 use generated_examples::report::plot::{line_plot, Scale, Series};
 use generated_examples::report::{progress, write_csv};
 use generated_examples::scenarios::s5::{figure_3_10_starts, run, Cost, S5Config, S5Result, StepMode};
@@ -12,7 +13,7 @@ use std::path::PathBuf;
 #[command(about = "S5: point stabilization of the unicycle with quartic vs quadratic running costs (thesis Ch. 3)")]
 struct Args {
     /// Closed-loop steps of the Fig. 3.7 runs.
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 120, value_parser = count(1, 1_000_000))]
     steps: usize,
     /// Output folder for CSV and figures.
     #[arg(long, default_value = "results/s5")]

@@ -3,6 +3,7 @@
 //! SVG figures.
 
 use clap::Parser;
+use generated_examples::cli::count;
 use generated_examples::models::path_following::{path_point, DELTA};
 use generated_examples::report::plot::{line_plot, Scale, Series};
 use generated_examples::report::{progress, write_csv};
@@ -21,7 +22,7 @@ struct Args {
     #[arg(long)]
     rti: bool,
     /// Give up a run after this many steps.
-    #[arg(long, default_value_t = 400)]
+    #[arg(long, default_value_t = 400, value_parser = count(1, 1_000_000))]
     max_steps: usize,
 }
 

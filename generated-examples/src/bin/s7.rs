@@ -3,6 +3,7 @@
 //! `--horizon-table` 5.3), writes CSV and the figures of Fig. 5.4-5.6.
 
 use clap::Parser;
+use generated_examples::cli::count;
 use generated_examples::report::plot::{line_plot, Scale, Series};
 use generated_examples::report::{progress, write_csv};
 use generated_examples::scenarios::s7::{run, S7Config, S7Result, D_MIN, ROBOTS};
@@ -16,10 +17,10 @@ struct Args {
     #[arg(long, default_value = "results/s7")]
     out: PathBuf,
     /// Horizon `N`.
-    #[arg(long, default_value_t = 9)]
+    #[arg(long, default_value_t = 9, value_parser = count(1, 1000))]
     horizon: usize,
     /// Gauss-Newton iterations per robot and step, at most.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = count(1, 10_000))]
     max_iterations: usize,
     /// Also search the smallest horizon that meets (5.9) for each cell width (Table 5.3).
     #[arg(long)]
