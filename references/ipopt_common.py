@@ -19,7 +19,7 @@ def integrate(f, x, u, dt, steps):
 def solve(opti, X, U, cost, max_iter=3000):
     """Solves `opti` with IPOPT at tol 1e-10; its outcome and trajectories."""
     opti.minimize(cost)
-    opti.solver("ipopt", {"print_time": False}, {"tol": 1e-10, "print_level": 0, "max_iter": max_iter})
+    opti.solver("ipopt", {"print_time": False}, {"tol": 1e-10, "print_level": 0, "max_iter": max_iter, "bound_relax_factor": 0.0})
     sol = opti.solve()
     stats = sol.stats()
     u = sol.value(U)
