@@ -18,6 +18,18 @@ pub struct Reference {
     pub u: Vec<Vec<f64>>,
 }
 
+impl Reference {
+    /// The largest difference between `s`'s trajectories and IPOPT's, over
+    /// every state of stages `0..=N` and every control of `0..N`.
+    pub fn largest_gap<M: OcpModel>(&self, s: &RtiSolver<M>) -> f64 {
+        let mut worst = 0.0f64;
+        for (column, row) in s.states().column_iter().zip(&self.x).chain(s.controls().column_iter().zip(&self.u)) {
+            worst = column.iter().zip(row).fold(worst, |m, (a, b)| m.max((a - b).abs()));
+        }
+        worst
+    }
+}
+
 /// Reads `references/{file}.json`, or its entry `key` where the file holds
 /// several (the chains, one per number of masses). Panics with the path if
 /// the file is missing or malformed: the references are part of the

@@ -7,15 +7,11 @@ use generated_examples::models::chain::chain_line;
 use generated_examples::models::chain::{chain_setup, Chain3, Chain4, Chain5, CHAIN_START_END};
 use ocp_runtime::{Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverSettings, Termination};
 
-fn reference(masses: usize) -> (f64, Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    let r = ocp_tests::reference("chain", Some(&masses.to_string()));
-    (r.objective, r.x, r.u)
-}
-
 /// Solves the chain of `masses` with `hessian` to the residuals 1e-8 and
 /// checks it against IPOPT's; returns the iterations.
 fn check<M: OcpModel>(masses: usize, hessian: Hessian) -> usize {
-    let (objective_ref, x_ref, u_ref) = reference(masses);
+    let reference = ocp_tests::reference("chain", Some(&masses.to_string()));
+    let objective_ref = reference.objective;
     let settings = SolverSettings::default()
         .qp(RiccatiSettings::default().tolerance(1e-12))
         .hessian(hessian)
@@ -28,13 +24,7 @@ fn check<M: OcpModel>(masses: usize, hessian: Hessian) -> usize {
     eprintln!("{masses} masses, {hessian:?}: {report:?}, objective {objective} (IPOPT {objective_ref})");
     assert!(report.converged, "{masses} masses, {hessian:?}: {report:?}");
     assert!((objective - objective_ref).abs() < 1e-8 * objective_ref, "{masses}: {objective} against {objective_ref}");
-    let mut worst = 0.0f64;
-    for k in 0..=s.horizon() {
-        worst = s.state(k).unwrap().iter().zip(&x_ref[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
-        if k < s.horizon() {
-            worst = s.control_at(k).unwrap().iter().zip(&u_ref[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
-        }
-    }
+    let worst = reference.largest_gap(&s);
     assert!(worst < 1e-6, "{masses} masses, {hessian:?}: trajectories {worst:e} from IPOPT's");
     report.iterations
 }

@@ -17,13 +17,9 @@ fn check(label: &str, settings: SolverSettings) -> usize {
     let objective = s.objective().unwrap();
     eprintln!("{label}: {report:?}, objective {objective} (IPOPT {})", reference.objective);
     assert!(report.converged, "{label}: {report:?}");
-    let mut worst = 0.0f64;
+    let worst = reference.largest_gap(&s);
     let mut swing_active = 0;
     for k in 0..=s.horizon() {
-        worst = s.state(k).unwrap().iter().zip(&reference.x[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
-        if k < s.horizon() {
-            worst = s.control_at(k).unwrap().iter().zip(&reference.u[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
-        }
         let theta = s.state(k).unwrap()[2];
         assert!(theta.abs() <= 0.1 + 1e-9, "{label}: stage {k} swings {theta}");
         swing_active += usize::from(theta.abs() > 0.1 - 1e-7);

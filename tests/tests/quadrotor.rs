@@ -19,13 +19,7 @@ fn check(label: &str, settings: SolverSettings) -> usize {
     eprintln!("{label}: {report:?}, objective {objective} (IPOPT {})", reference.objective);
     assert!(report.converged, "{label}: {report:?}");
     assert!((objective - reference.objective).abs() < 1e-6 * reference.objective, "{label}: {objective} against {}", reference.objective);
-    let mut worst = 0.0f64;
-    for k in 0..=s.horizon() {
-        worst = s.state(k).unwrap().iter().zip(&reference.x[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
-        if k < s.horizon() {
-            worst = s.control_at(k).unwrap().iter().zip(&reference.u[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
-        }
-    }
+    let worst = reference.largest_gap(&s);
     assert!(worst < 1e-5, "{label}: trajectories {worst:e} from IPOPT's");
     // The quaternion stays a unit one along the solution, to RK4's
     // truncation error (5e-6 at the first, fastest turn).

@@ -23,12 +23,8 @@ fn check(label: &str, settings: SolverSettings, converges: bool) -> usize {
         return report.iterations;
     }
     assert!((objective - reference.objective).abs() < 1e-7 * reference.objective, "{label}: {objective} against {}", reference.objective);
-    let mut worst = 0.0f64;
+    let worst = reference.largest_gap(&s);
     for k in 0..=s.horizon() {
-        worst = s.state(k).unwrap().iter().zip(&reference.x[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
-        if k < s.horizon() {
-            worst = s.control_at(k).unwrap().iter().zip(&reference.u[k]).fold(worst, |m, (a, b)| m.max((a - b).abs()));
-        }
         assert!(s.state(k).unwrap()[1].abs() <= 0.3 + 1e-8, "{label}: stage {k} off the track");
     }
     assert!(worst < 1e-5, "{label}: trajectories {worst:e} from IPOPT's");
