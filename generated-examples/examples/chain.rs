@@ -11,7 +11,7 @@ use generated_examples::models::chain::{chain_line, chain_setup, Chain5, CHAIN_S
 use ocp_runtime::{RtiSolver, SolverError, SolverSettings, Termination};
 
 fn main() -> Result<(), SolverError> {
-    // The default solve (Gauss-Newton, merit line search), stopped on the
+    // The default solve (exact Hessian, filter line search), stopped on the
     // KKT residuals.
     let settings = SolverSettings::default().termination(Termination::residuals(1e-8));
     let mut solver = RtiSolver::<Chain5>::new(settings)?;

@@ -9,7 +9,7 @@ use generated_examples::models::gallery::{crane_setup, Crane, CRANE_X0};
 use ocp_runtime::{RtiSolver, SolverError, SolverSettings, Termination};
 
 fn main() -> Result<(), SolverError> {
-    // The default solve (Gauss-Newton, merit line search), stopped on the
+    // The default solve (exact Hessian, filter line search), stopped on the
     // KKT residuals.
     let settings = SolverSettings::default().termination(Termination::residuals(1e-8));
     let mut solver = RtiSolver::<Crane>::new(settings)?;

@@ -72,7 +72,7 @@ pub fn solve_every_way<M: OcpModel>(
     setup: &dyn Fn(&mut RtiSolver<M>) -> Result<(), SolverError>,
 ) -> Result<(), SolverError> {
     for hessian in [Hessian::GaussNewton, Hessian::Exact] {
-        for globalization in [Globalization::FullStep, Globalization::MeritLineSearch] {
+        for globalization in [Globalization::FullStep, Globalization::MeritLineSearch, Globalization::FilterLineSearch] {
             let settings = SolverSettings::default()
                 .qp(RiccatiSettings::default().tolerance(qp_tolerance))
                 .hessian(hessian)

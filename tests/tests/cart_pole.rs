@@ -11,7 +11,7 @@ fn reference_objective() -> f64 {
 }
 
 fn solve(globalization: Globalization, lm: f64) -> (ocp_runtime::SolveReport, f64) {
-    solve_with(SolverSettings::default().globalization(globalization).levenberg_marquardt(lm))
+    solve_with(SolverSettings::default().hessian(Hessian::GaussNewton).globalization(globalization).levenberg_marquardt(lm))
 }
 
 fn solve_with(settings: SolverSettings) -> (ocp_runtime::SolveReport, f64) {
@@ -39,16 +39,18 @@ fn full_steps_and_the_merit_line_search_swing_the_pole_up_to_ipopts_optimum() {
 #[test]
 fn the_exact_hessian_reaches_the_same_optimum() {
     // Convexified (the default), full steps: 31 iterations to the residuals
-    // 1e-8, quadratic at the end. With the merit line search: 315, after
-    // lingering near objective 1320. Projecting each block instead: about
+    // 1e-8, quadratic at the end; with the filter line search 41. With the
+    // merit line search: 315, after lingering near objective 1320 (its
+    // penalty weight cuts every step that raises the defects). Projecting each block instead: about
     // 210, after a crawl past a stationary region near 1381.
     let ipopt = reference_objective();
     let exact = || SolverSettings::default().hessian(Hessian::Exact).termination(Termination::residuals(1e-8));
     let projected = Regularization::Project { min_eigenvalue: 1e-4 };
     let cases = [
-        ("convexified, full steps", exact(), true),
+        ("convexified, full steps", exact().globalization(Globalization::FullStep), true),
+        ("convexified, filter (the default)", exact(), true),
         ("convexified, merit", exact().globalization(Globalization::MeritLineSearch), true),
-        ("projected, full steps", exact().regularization(projected), true),
+        ("projected, full steps", exact().globalization(Globalization::FullStep).regularization(projected), true),
     ];
     for (label, settings, converges) in cases {
         let (report, objective) = solve_with(settings);

@@ -33,11 +33,12 @@ fn check(label: &str, settings: SolverSettings) -> usize {
 
 #[test]
 fn the_crane_reaches_ipopts_optimum_with_the_swing_bound_active() {
-    // IPOPT: 23 iterations. Gauss-Newton: 10 (merit, the default) and
-    // full steps; the exact Hessian 6 either way.
-    check("Gauss-Newton, merit (default)", SolverSettings::default());
-    check("Gauss-Newton, full steps", SolverSettings::default().globalization(Globalization::FullStep));
-    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch] {
+    // IPOPT: 23 iterations. Gauss-Newton: 14 (merit) and 11 (full
+    // steps); the exact Hessian 6 every way (the filter is the default).
+    let gn = || SolverSettings::default().hessian(Hessian::GaussNewton);
+    check("Gauss-Newton, merit", gn().globalization(Globalization::MeritLineSearch));
+    check("Gauss-Newton, full steps", gn().globalization(Globalization::FullStep));
+    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch, Globalization::FilterLineSearch] {
         let exact = SolverSettings::default().hessian(Hessian::Exact).globalization(globalization);
         assert!(check(&format!("exact, {globalization:?}"), exact) <= 8);
     }

@@ -52,8 +52,9 @@ fn riccati() -> QpSettings {
 fn the_exact_hessian_reaches_ipopts_optimum_in_a_few_newton_steps() {
     // IPOPT: 10 iterations. The reduced Hessian is convex though the stage
     // blocks are not (Regularization::Convexify keeps them exact):
-    // 7 iterations with full steps, 8 with the merit line search.
-    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch] {
+    // 7 iterations with full steps and the filter, 8 with the merit line
+    // search.
+    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch, Globalization::FilterLineSearch] {
         let s = SolverSettings::default().qp(riccati()).hessian(Hessian::Exact).globalization(globalization);
         let iterations = check(&format!("riccati, exact, {globalization:?}"), s, true);
         assert!(iterations <= 10, "{globalization:?}: {iterations}");
@@ -70,7 +71,7 @@ fn gauss_newton_needs_the_merit_line_search_and_the_sparse_form_the_projection()
     // line search converges in 32. clarabel on the sparse QP takes the
     // projected blocks, and converges linearly: about 200 iterations with
     // either Hessian.
-    let gn = || SolverSettings::default().qp(riccati()).globalization(Globalization::FullStep);
+    let gn = || SolverSettings::default().qp(riccati()).hessian(Hessian::GaussNewton).globalization(Globalization::FullStep);
     check("riccati, Gauss-Newton, full steps", gn(), false);
     check("riccati, Gauss-Newton, merit", gn().globalization(Globalization::MeritLineSearch), true);
     for hessian in [Hessian::GaussNewton, Hessian::Exact] {

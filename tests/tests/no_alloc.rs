@@ -218,20 +218,25 @@ fn exact_hessian_rti_loops_allocate_nothing() {
 }
 
 #[test]
-fn solve_with_the_merit_line_search_allocates_nothing() {
-    // S1: soft and hard path rows, terminal rows, bounds.
+fn solve_with_either_line_search_allocates_nothing() {
+    // S1: soft and hard path rows, terminal rows, bounds; the exact Hessian
+    // (solve's default) and Gauss-Newton.
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
-    let settings = SolverSettings::default().globalization(Globalization::MeritLineSearch).max_iterations(5);
-    let mut s = RtiSolver::<AerialMpcS1>::new(settings).unwrap();
-    s.set_parameters_all(&S1_P).unwrap();
-    s.initialize_by_simulation(&S1_X0, &[0.0; 9]).unwrap();
-    s.solve(&S1_X0).unwrap();
-    let (n, bytes) = count(|| {
-        s.shift();
-        s.solve(&S1_X0).unwrap();
-        s.objective().unwrap();
-    });
-    assert_eq!((n, bytes), (0, 0));
+    for globalization in [Globalization::FilterLineSearch, Globalization::MeritLineSearch] {
+        for hessian in [Hessian::Exact, Hessian::GaussNewton] {
+            let settings = SolverSettings::default().globalization(globalization).solve_hessian(hessian).max_iterations(5);
+            let mut s = RtiSolver::<AerialMpcS1>::new(settings).unwrap();
+            s.set_parameters_all(&S1_P).unwrap();
+            s.initialize_by_simulation(&S1_X0, &[0.0; 9]).unwrap();
+            s.solve(&S1_X0).unwrap();
+            let (n, bytes) = count(|| {
+                s.shift();
+                s.solve(&S1_X0).unwrap();
+                s.objective().unwrap();
+            });
+            assert_eq!((n, bytes), (0, 0), "{globalization:?}, {hessian:?}");
+        }
+    }
 }
 
 #[test]

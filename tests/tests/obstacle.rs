@@ -18,7 +18,7 @@ fn reference() -> Reference {
 }
 
 fn solver(qp: QpSettings, globalization: Globalization) -> RtiSolver<Obstacle> {
-    solver_with(SolverSettings::default().qp(qp).globalization(globalization))
+    solver_with(SolverSettings::default().qp(qp).hessian(Hessian::GaussNewton).globalization(globalization))
 }
 
 fn solver_with(settings: SolverSettings) -> RtiSolver<Obstacle> {

@@ -33,11 +33,13 @@ fn check(label: &str, settings: SolverSettings) -> usize {
 
 #[test]
 fn the_quadrotor_reaches_ipopts_optimum_from_zero_thrust() {
-    // IPOPT: 19 iterations. Gauss-Newton: 27 (merit, the default), 23 with
-    // full steps; the exact Hessian 11 (full steps) and 20 (merit).
-    check("Gauss-Newton, merit (default)", SolverSettings::default());
-    check("Gauss-Newton, full steps", SolverSettings::default().globalization(Globalization::FullStep));
-    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch] {
+    // IPOPT: 19 iterations. Gauss-Newton: 28 (merit), 23 with full steps;
+    // the exact Hessian 11 (full steps and the filter, the default) and 20
+    // (merit).
+    let gn = || SolverSettings::default().hessian(Hessian::GaussNewton);
+    check("Gauss-Newton, merit", gn().globalization(Globalization::MeritLineSearch));
+    check("Gauss-Newton, full steps", gn().globalization(Globalization::FullStep));
+    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch, Globalization::FilterLineSearch] {
         let exact = SolverSettings::default().hessian(Hessian::Exact).globalization(globalization);
         assert!(check(&format!("exact, {globalization:?}"), exact) <= 25);
     }

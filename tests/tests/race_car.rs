@@ -33,12 +33,13 @@ fn check(label: &str, settings: SolverSettings, converges: bool) -> usize {
 
 #[test]
 fn the_race_car_reaches_ipopts_optimum_at_the_track_edge() {
-    // IPOPT: 20 iterations. Exact Hessian: 5 either way; Gauss-Newton with
+    // IPOPT: 20 iterations. Exact Hessian: 5 every way; Gauss-Newton with
     // the merit line search 30; full Gauss-Newton steps cycle.
-    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch] {
+    for globalization in [Globalization::FullStep, Globalization::MeritLineSearch, Globalization::FilterLineSearch] {
         let exact = SolverSettings::default().hessian(Hessian::Exact).globalization(globalization);
         assert!(check(&format!("exact, {globalization:?}"), exact, true) <= 8);
     }
-    check("Gauss-Newton, merit", SolverSettings::default(), true);
-    check("Gauss-Newton, full steps", SolverSettings::default().globalization(Globalization::FullStep), false);
+    let gn = || SolverSettings::default().hessian(Hessian::GaussNewton);
+    check("Gauss-Newton, merit", gn().globalization(Globalization::MeritLineSearch), true);
+    check("Gauss-Newton, full steps", gn().globalization(Globalization::FullStep), false);
 }

@@ -5,7 +5,7 @@
 use clap::Parser;
 use generated_examples::cli::{count, positive_up_to};
 use generated_examples::scenarios::latency::{mean, percentiles, run, StepSplit};
-use ocp_runtime::{ClarabelSettings, Globalization, QpSettings, RiccatiSettings, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Globalization, Hessian, QpSettings, RiccatiSettings, SolverSettings};
 
 #[derive(Parser)]
 #[command(about = "RTI latency of the S1/S2 MPC, true-state feedback and Euler plant (issue 8's setting)")]
@@ -70,7 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     // The warm-up's `solve` takes full steps, as the loop does, at most the
     // thesis's 10 of them.
-    let settings = SolverSettings::default().qp(qp).globalization(Globalization::FullStep).max_iterations(10);
+    let settings = SolverSettings::default().qp(qp).hessian(Hessian::GaussNewton).globalization(Globalization::FullStep).max_iterations(10);
     settings.validate()?;
     let mut r = run(a.s2, a.case, a.steps, settings.clone(), split, a.warm_up)?;
     for _ in 1..a.repeats.max(1) {

@@ -3,7 +3,7 @@
 
 use crate::models::unicycle::s5_weights;
 use crate::models::{UnicycleQuadratic, UnicycleQuartic};
-use ocp_runtime::{Globalization, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 /// Which running cost.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -74,6 +74,7 @@ fn configure<M: OcpModel>(c: &S5Config) -> Result<RtiSolver<M>, SolverError> {
     // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
     // a cold start, as the results in the closing notes of issue 6 were.
     let settings = SolverSettings::default()
+        .hessian(Hessian::GaussNewton)
         .qp(RiccatiSettings::default().tolerance(1e-11).warm_start(false))
         .horizon(c.horizon)
         .kkt_tolerance(c.kkt_tolerance)

@@ -4,7 +4,7 @@
 use super::StepMode;
 use crate::models::path_following::{path_point, s6_weights, EPSILON, HORIZON};
 use crate::models::PathFollowing;
-use ocp_runtime::{Globalization, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 /// The path's end point `z^r` (4.8).
 pub fn path_end() -> [f64; 4] {
@@ -146,6 +146,7 @@ pub fn run_with<M: OcpModel>(c: &S6Config) -> Result<S6Result, SolverError> {
     // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
     // a cold start, as the results in the closing notes of issue 6 were.
     let settings = SolverSettings::default()
+        .hessian(Hessian::GaussNewton)
         .qp(RiccatiSettings::default().tolerance(1e-11).warm_start(false))
         .horizon(HORIZON)
         .kkt_tolerance(c.kkt_tolerance)

@@ -13,7 +13,8 @@ use nalgebra::DMatrix;
 
 /// The multiplier estimates and the buffers of the exact Hessian.
 pub(crate) struct Curvature {
-    /// The exact Hessian was asked for.
+    /// The QPs take the exact Hessian: the RTI loop's setting, or
+    /// `solve`'s while it runs.
     pub exact: bool,
     regularization: Regularization,
     /// The Lagrangians' multiplier arguments (see [`OcpModel::stage_hessian`]).

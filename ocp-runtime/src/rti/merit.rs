@@ -27,7 +27,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// units), and the infeasibility: the l1 norm of the defects and of the
     /// hard rows' violations (the rows the QP has: a fixed `x_0`'s bounds
     /// and state-only rows at stage 0 are not among them).
-    fn merit_parts(&mut self, x: &DMatrix<f64>, u: &DMatrix<f64>) -> Result<(f64, f64), SolverError> {
+    pub(super) fn merit_parts(&mut self, x: &DMatrix<f64>, u: &DMatrix<f64>) -> Result<(f64, f64), SolverError> {
         let mut cost = self.lin.cost_at::<M>(x, u, &self.data)?;
         let mut infeasibility = 0.0;
         let free = self.settings.free_initial_state;
@@ -96,7 +96,7 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// [`RtiSolver::merit_parts`] at the guess (moved out and back, which
     /// neither allocates nor copies).
-    fn merit_at_guess(&mut self) -> Result<(f64, f64), SolverError> {
+    pub(super) fn merit_at_guess(&mut self) -> Result<(f64, f64), SolverError> {
         let (x, u) = (std::mem::take(&mut self.data.x), std::mem::take(&mut self.data.u));
         let parts = self.merit_parts(&x, &u);
         (self.data.x, self.data.u) = (x, u);

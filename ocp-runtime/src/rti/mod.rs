@@ -5,6 +5,7 @@
 mod convexity;
 mod curvature;
 mod data;
+mod filter;
 pub(crate) mod linearize;
 mod merit;
 mod multipliers;
@@ -123,6 +124,8 @@ pub struct RtiSolver<M: OcpModel> {
     merit_g: DVector<f64>,
     merit_gn: DVector<f64>,
     merit_sigma: f64,
+    /// The filter line search's filter.
+    filter: filter::Filter,
     x_old: DMatrix<f64>,
     u_old: DMatrix<f64>,
     _model: PhantomData<M>,
@@ -133,7 +136,8 @@ impl<M: OcpModel> RtiSolver<M> {
     /// end. The guess starts at zero, references at zero, weights at identity.
     pub fn new(settings: SolverSettings) -> Result<Self, SolverError> {
         settings.validate()?;
-        if settings.hessian == Hessian::Exact && !M::HAS_EXACT_HESSIAN {
+        let asks_exact = settings.hessian == Hessian::Exact || settings.solve_hessian == Some(Hessian::Exact);
+        if asks_exact && !M::HAS_EXACT_HESSIAN {
             return Err(SolverError::Model(crate::ModelError::NoHessian));
         }
         let n = settings.horizon.unwrap_or(M::HORIZON);
@@ -177,6 +181,7 @@ impl<M: OcpModel> RtiSolver<M> {
             merit_g: DVector::zeros(M::NG),
             merit_gn: DVector::zeros(M::NGN),
             merit_sigma: 0.0,
+            filter: filter::Filter::new(),
             x_old: DMatrix::zeros(nx, n + 1),
             u_old: DMatrix::zeros(nu, n),
             _model: PhantomData,

@@ -7,7 +7,7 @@ use super::{merit, KktResiduals, RtiSolver, SolveReport, StepReport};
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
-use crate::settings::{Globalization, KktTolerances, Termination};
+use crate::settings::{Globalization, Hessian, KktTolerances, Termination};
 
 /// [`RtiSolver::qp_tolerance_for`]: the QP's tolerance as a share of the
 /// tightest residual tolerance.
@@ -47,7 +47,15 @@ impl<M: OcpModel> RtiSolver<M> {
         if let Termination::Residuals(tol) = self.settings.termination {
             self.qp_solver.set_tolerance(Self::qp_tolerance_for(&tol, configured));
         }
+        let rti_exact = self.curvature.exact;
+        self.curvature.exact = self.settings.solve_hessian_for(M::HAS_EXACT_HESSIAN) == Hessian::Exact;
         let report = self.iterate(x0);
+        if self.curvature.exact != rti_exact {
+            // The last preparation's Hessian is solve's: the next feedback
+            // prepares anew with the RTI loop's.
+            self.curvature.exact = rti_exact;
+            self.prepared = false;
+        }
         self.qp_solver.set_tolerance(configured);
         self.track_multipliers = false;
         report
@@ -94,6 +102,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 Globalization::FullStep => {}
                 Globalization::SimulatedCost => self.backtrack()?,
                 Globalization::MeritLineSearch => self.merit_backtrack()?,
+                Globalization::FilterLineSearch => self.filter_backtrack(it == 1)?,
             }
             if self.settings.termination == Termination::StepMeasure && r.kkt < self.settings.kkt_tolerance {
                 return self.report(it, true, r);

@@ -30,6 +30,15 @@ pub enum Globalization {
     /// predicted decrease. `sigma` follows the QP's multipliers (twice the
     /// largest, in cost units, and never decreasing within a solve).
     MeritLineSearch,
+    /// Backtracking on the multiple-shooting trajectories with a filter
+    /// (IPOPT's line search): a trial point is taken where it reduces the
+    /// infeasibility (the defects and the hard rows' violations, as for
+    /// [`Globalization::MeritLineSearch`]) or the cost enough, and no
+    /// earlier point was better in both; near feasibility a cost-driven
+    /// step needs Armijo's decrease of the cost. No penalty weight: a step
+    /// that trades some feasibility for cost is not refused far from a
+    /// solution, where an l1 merit with a large weight takes tiny steps.
+    FilterLineSearch,
 }
 
 /// When [`RtiSolver::solve`](crate::RtiSolver::solve) stops.
@@ -158,11 +167,19 @@ pub struct SolverSettings {
     /// Jacobians lose rank (quartic costs at the origin).
     pub levenberg_marquardt: f64,
     /// How [`RtiSolver::solve`](crate::RtiSolver::solve) takes each step:
-    /// by default the merit line search (the RTI loop's `feedback` always
+    /// by default the filter line search (the RTI loop's `feedback` always
     /// takes the full step).
     pub globalization: Globalization,
-    /// The QP's Hessian: Gauss-Newton or exact.
+    /// The Hessian of the RTI loop's QPs ([`RtiSolver::prepare`](crate::RtiSolver::prepare)
+    /// and `feedback`): Gauss-Newton by default.
     pub hessian: Hessian,
+    /// The Hessian of [`RtiSolver::solve`](crate::RtiSolver::solve)'s
+    /// iterations. `None` (the default) takes the exact Hessian where the
+    /// model has one (every model but those too large for the macro to
+    /// differentiate twice), else Gauss-Newton: iterated to convergence,
+    /// Gauss-Newton is only linear where constraints or dynamics have
+    /// curvature at the solution, and cycles on some problems.
+    pub solve_hessian: Option<Hessian>,
     /// How a stage block of the Hessian with curvature in it is kept convex.
     pub regularization: Regularization,
     /// Estimation: the initial state is a variable, weighted by the arrival
@@ -172,10 +189,10 @@ pub struct SolverSettings {
 }
 
 impl Default for SolverSettings {
-    /// The Riccati interior-point method (allocation-free), Gauss-Newton,
-    /// and for `solve` at most 200 iterations, stopped on the step measure
-    /// at 1e-4 (the thesis's test), each step backtracked on the merit
-    /// function.
+    /// The Riccati interior-point method (allocation-free), Gauss-Newton
+    /// in the RTI loop, and for `solve` the exact Hessian, at most 200
+    /// iterations, stopped on the step measure at 1e-4 (the thesis's
+    /// test), each step backtracked by the filter line search.
     fn default() -> Self {
         SolverSettings {
             horizon: None,
@@ -184,8 +201,9 @@ impl Default for SolverSettings {
             kkt_tolerance: 1e-4,
             termination: Termination::StepMeasure,
             levenberg_marquardt: 0.0,
-            globalization: Globalization::MeritLineSearch,
+            globalization: Globalization::FilterLineSearch,
             hessian: Hessian::GaussNewton,
+            solve_hessian: None,
             regularization: Regularization::Convexify,
             free_initial_state: false,
         }
@@ -233,10 +251,28 @@ impl SolverSettings {
         self
     }
 
-    /// Sets the QP's Hessian.
+    /// Sets the Hessian of every QP: the RTI loop's and `solve`'s.
     pub fn hessian(mut self, h: Hessian) -> Self {
         self.hessian = h;
+        self.solve_hessian = Some(h);
         self
+    }
+
+    /// Sets the Hessian of `solve`'s iterations alone (the RTI loop keeps
+    /// [`SolverSettings::hessian`]).
+    pub fn solve_hessian(mut self, h: Hessian) -> Self {
+        self.solve_hessian = Some(h);
+        self
+    }
+
+    /// The Hessian `solve` iterates with for a model that has the exact
+    /// Hessian (`has_exact`) or not.
+    pub(crate) fn solve_hessian_for(&self, has_exact: bool) -> Hessian {
+        match self.solve_hessian {
+            Some(h) => h,
+            None if has_exact => Hessian::Exact,
+            None => Hessian::GaussNewton,
+        }
     }
 
     /// Sets how blocks with curvature are kept convex.

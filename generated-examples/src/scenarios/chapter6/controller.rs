@@ -4,7 +4,7 @@
 
 use super::config::{Layout, LoopConfig, ScenarioData};
 use super::summary::Sample;
-use ocp_runtime::{Globalization, OcpModel, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, Hessian, OcpModel, RtiSolver, SolverError, SolverSettings};
 use std::time::Instant;
 
 /// The MPC and the vectors it is given every sample.
@@ -27,8 +27,11 @@ impl<Mpc: OcpModel> Controller<Mpc> {
     /// The MPC with the weights (6.15) for `lay`'s robots.
     pub fn new(cfg: &LoopConfig, lay: &Layout, sc: &ScenarioData) -> Result<Self, SolverError> {
         // The thesis's iterations: full Gauss-Newton steps, whatever `solve`'s default.
-        let settings =
-            SolverSettings::default().max_iterations(cfg.mpc_iterations.max(1)).kkt_tolerance(1e-4).globalization(Globalization::FullStep);
+        let settings = SolverSettings::default()
+            .hessian(Hessian::GaussNewton)
+            .max_iterations(cfg.mpc_iterations.max(1))
+            .kkt_tolerance(1e-4)
+            .globalization(Globalization::FullStep);
         let mut mpc = RtiSolver::<Mpc>::new(settings)?;
         let (w, wn) = super::stacked_weights(lay.robots, lay.aerial);
         mpc.set_weights_diagonal(&w)?;

@@ -15,7 +15,7 @@ use crate::models::grid_robot::{stage_parameters, DELTA, OTHERS, S7_WEIGHTS};
 use crate::models::GridRobot;
 use comm::{Network, Receiver, Sender, Tuple};
 use grid::{inflated_side, min_cell_width, Grid};
-use ocp_runtime::{Globalization, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 /// Number of robots `P`.
 pub const ROBOTS: usize = OTHERS + 1;
@@ -194,6 +194,7 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
     // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
     // a cold start, as the results in the closing notes of issue 6 were.
     let settings = SolverSettings::default()
+        .hessian(Hessian::GaussNewton)
         .qp(RiccatiSettings::default().tolerance(1e-11).warm_start(false))
         .horizon(c.horizon)
         .kkt_tolerance(1e-8)
