@@ -386,7 +386,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// The QP's solution into `dx`, `du`, then the step.
     fn take_step(&mut self) {
         self.qp_solver.step_into(&self.lin.qp, self.dx0.as_slice(), &mut self.dx, &mut self.du);
-        if self.track_multipliers || self.curvature.exact {
+        if self.tracks_multipliers() {
             let lambda = self.qp_solver.row_multipliers();
             self.multipliers.take(&self.lin.qp, &self.rows, (&self.dx, &self.du), lambda);
         }
@@ -462,8 +462,18 @@ impl<M: OcpModel> RtiSolver<M> {
             col_mut(&mut self.data.x, n).copy_from_slice(self.sim.as_slice());
         }
         self.qp_solver.shift_warm_start();
-        self.multipliers.shift(&self.rows);
+        if self.tracks_multipliers() {
+            self.multipliers.shift(&self.rows);
+        }
         self.prepared = false;
+    }
+
+    /// Whether the steps update the multiplier estimates: in `solve`, and
+    /// where a QP's Hessian reads them (the exact Hessian) or its
+    /// convexity check does (a general cost's curvature). A Gauss-Newton
+    /// loop of least squares alone skips them: nothing there reads them.
+    fn tracks_multipliers(&self) -> bool {
+        self.track_multipliers || self.curvature.active::<M>()
     }
 
     /// The cost at the last linearization point.
