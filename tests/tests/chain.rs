@@ -44,3 +44,30 @@ fn the_chains_have_the_benchmarks_sizes() {
     assert_eq!((Chain3::NX, Chain4::NX, Chain5::NX), (9, 15, 21));
     assert_eq!((Chain3::NU, Chain3::NY, Chain5::NY), (3, 12, 24));
 }
+
+#[test]
+fn the_riccati_ipm_solves_the_chains_qp_to_the_tolerance_asked() {
+    // The first QP of the 5-mass chain (nx 21) at tolerance 1e-10, against
+    // the same QP solved to 1e-14: with the largest complementarity held
+    // to the tolerance (as `solve` does on the KKT residuals) the controls
+    // agree to about the tolerance; with the default floor (1e-8), to
+    // about 4e-8.
+    use ocp_runtime::IpmTuning;
+    let first_controls = |tol: f64, complementarity_floor: f64| {
+        let tuning = IpmTuning { complementarity_floor, ..IpmTuning::default() };
+        let settings = SolverSettings::default().qp(RiccatiSettings { tuning, ..RiccatiSettings::default().tolerance(tol) });
+        let mut s = RtiSolver::<Chain5>::new(settings).unwrap();
+        chain_setup(&mut s, 5).unwrap();
+        s.prepare().unwrap();
+        let report = s.feedback(&chain_line(5, CHAIN_START_END)).unwrap();
+        assert_eq!(report.qp_status, ocp_runtime::QpStatus::Solved, "tolerance {tol}: {report:?}");
+        s.controls().clone_owned()
+    };
+    let exact = first_controls(1e-14, 1e-14);
+    let gap = |u: nalgebra::DMatrix<f64>| (u - &exact).abs().max();
+    let to_the_tolerance = gap(first_controls(1e-10, 1e-10));
+    let floored = gap(first_controls(1e-10, IpmTuning::default().complementarity_floor));
+    eprintln!("controls from the exact QP solution: {to_the_tolerance:e} (floor at the tolerance), {floored:e} (default floor)");
+    assert!(to_the_tolerance < 1e-9, "{to_the_tolerance:e}");
+    assert!(floored > to_the_tolerance);
+}

@@ -92,6 +92,12 @@ pub(crate) trait OcpQpSolver {
     /// NLP's residuals fall).
     fn set_tolerance(&mut self, tol: f64);
 
+    /// Solves to the tolerance on every residual (`true`), or with the
+    /// floors a back end keeps for the robustness of real-time steps (the
+    /// Riccati IPM's [`IpmTuning::complementarity_floor`](crate::IpmTuning::complementarity_floor)).
+    /// `solve` asks for it while it stops on the KKT residuals.
+    fn set_floorless(&mut self, _floorless: bool) {}
+
     /// The tangent steps of the advanced-step split, where the back end
     /// has them.
     fn tangents(&mut self) -> Option<&mut dyn Tangents> {

@@ -44,9 +44,11 @@ impl<M: OcpModel> RtiSolver<M> {
     fn iterate_to_convergence(&mut self, x0: Option<&[f64]>) -> Result<SolveReport, SolverError> {
         self.track_multipliers = true;
         let configured = self.qp_solver.tolerance();
+        let on_residuals = matches!(self.settings.termination, Termination::Residuals(_));
         if let Termination::Residuals(tol) = self.settings.termination {
             self.qp_solver.set_tolerance(Self::qp_tolerance_for(&tol, configured));
         }
+        self.qp_solver.set_floorless(on_residuals);
         let rti_exact = self.curvature.exact;
         self.curvature.exact = self.settings.solve_hessian_for(M::HAS_EXACT_HESSIAN) == Hessian::Exact;
         let report = self.iterate(x0);
@@ -57,6 +59,7 @@ impl<M: OcpModel> RtiSolver<M> {
             self.prepared = false;
         }
         self.qp_solver.set_tolerance(configured);
+        self.qp_solver.set_floorless(false);
         self.track_multipliers = false;
         report
     }

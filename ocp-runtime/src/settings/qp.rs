@@ -179,7 +179,12 @@ pub struct IpmTuning {
     pub stationarity_floor: f64,
     /// The largest complementarity must be below `max(tol, this)`, not
     /// only the mean: single rows near their corner can keep the controls
-    /// far from the solution.
+    /// far from the solution. Below the floor it is not asked for, so at
+    /// tolerances under it the solution is about as close as the floor
+    /// allows, not the tolerance: real-time steps need no more, and S7's
+    /// nearly active soft rows fail more QPs without it (`benches/NOTES.md`).
+    /// `solve` stopping on the KKT residuals holds it to the tolerance
+    /// itself; set it to the tolerance to have that in the RTI loop too.
     pub complementarity_floor: f64,
     /// Residuals within this factor of the tolerances make a stop
     /// [`QpStatus::AlmostSolved`](crate::QpStatus::AlmostSolved).

@@ -125,6 +125,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         let tuning = self.settings.tuning;
         let mut corrections = if self.start == Start::Speculative { tuning.speculative_corrections } else { 0 };
         let mut fewest_crossing = usize::MAX / 2;
+        let comp_max_tol = if self.floorless { tol } else { tol.max(tuning.complementarity_floor) };
         // The scale of stationarity's tolerance, for this QP.
         let scale = 1.0 + max_abs(lin.q_x.as_slice()).max(max_abs(lin.r_u.as_slice()));
         // `limit` grows with the corrections.
@@ -152,7 +153,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             // The largest complementarity too, not only the mean: single rows
             // near their corner can keep the solution far from the QP's.
             let mu_max = max_product(&self.t, &self.lam);
-            let comp_ok = mu < tol && mu_max < tol.max(tuning.complementarity_floor);
+            let comp_ok = mu < tol && mu_max < comp_max_tol;
             let solved = |stat: f64, rdyn: f64, rprim: f64| stat < stat_tol && rdyn < tol && rprim < tol && comp_ok;
             if partial && !solved(stat, rdyn, rprim) {
                 (stat, rdyn, rprim) = self.residuals(lin, b, Residuals::All);
@@ -169,7 +170,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.status = QpStatus::Solved;
                 return self.status;
             }
-            if corrections > 0 && full_primal_step && mu_max >= tol.max(tuning.complementarity_floor) {
+            if corrections > 0 && full_primal_step && mu_max >= comp_max_tol {
                 // A speculative step landed but left rows with both slack
                 // and multiplier away from zero (a row near its corner,
                 // whose products then fall slowly): guess them from where

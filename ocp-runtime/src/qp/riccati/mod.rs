@@ -122,6 +122,10 @@ pub struct RiccatiIpm<D: StageDims> {
     chol0: DMatrix<f64>,
     chol0_inv: DVector<f64>,
     settings: RiccatiSettings,
+    /// The largest complementarity is held to the tolerance itself, not
+    /// to [`IpmTuning::complementarity_floor`](crate::IpmTuning::complementarity_floor)
+    /// (see [`OcpQpSolver::set_floorless`]).
+    floorless: bool,
     c: RowMatrix,
     /// Per stage, the rows as the assembly adds them (see [`StageTerms`]).
     stage_terms: Vec<StageTerms>,
@@ -269,6 +273,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             chol0: DMatrix::zeros(nx, nx),
             chol0_inv: DVector::zeros(nx),
             settings,
+            floorless: false,
             c,
             stage_terms,
             slack_weight: vec![0.0; ns],
@@ -531,6 +536,10 @@ impl<D: StageDims> OcpQpSolver for RiccatiIpm<D> {
 
     fn set_tolerance(&mut self, tol: f64) {
         self.settings.tolerance = tol;
+    }
+
+    fn set_floorless(&mut self, floorless: bool) {
+        self.floorless = floorless;
     }
 
     fn shift_warm_start(&mut self) {
