@@ -13,8 +13,9 @@
 //!
 //! What a program gets from this one dependency: `ocp!` and `mhe!`, which
 //! compile a declared problem into an [`OcpModel`]; [`RtiSolver`], the
-//! real-time iteration MPC (and [`RtiSolver::solve`] to convergence, with
-//! [`Globalization`]); [`Mhe`] and [`Ekf`], the estimators; each QP back
+//! real-time iteration MPC, Gauss-Newton by default (and [`RtiSolver::solve`]
+//! to convergence, by default with the exact Hessian and a filter line
+//! search, [`Globalization`]); [`Mhe`] and [`Ekf`], the estimators; each QP back
 //! end's settings ([`RiccatiSettings`], [`ClarabelSettings`]). The
 //! smallest complete MPC:
 //!
