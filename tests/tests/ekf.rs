@@ -76,3 +76,39 @@ fn a_singular_innovation_covariance_is_reported_and_changes_nothing() {
     ekf.predict(&[0.0]).unwrap();
     ekf.correct(&[1.2, 3.4]).unwrap();
 }
+
+mhe! {
+    /// Three states (so that the covariance's length `NX * NX` differs from
+    /// `NX + NX`), one drifting by a parameter.
+    pub struct Drift;
+    window = 3;
+    state p, v, w;
+    input a;
+    param c;
+    dynamics discrete(dt = 0.1) {
+        next(p) = p + 0.1 * v + c;
+        next(v) = v + 0.1 * a;
+        next(w) = w;
+    }
+    measurement { p; w; }
+}
+
+#[test]
+fn the_parameters_enter_the_prediction_and_a_refused_set_changes_nothing() {
+    let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    let predicted_p = |c: Option<f64>| {
+        let mut ekf = Ekf::<Drift>::new(&[0.1], &[0.1, 0.1]).unwrap();
+        ekf.initialize(&[1.0, 2.0, 3.0], &identity).unwrap();
+        if let Some(c) = c {
+            ekf.set_parameters(&[c]).unwrap();
+            // The wrong length is refused and leaves `c` as it was.
+            assert!(matches!(ekf.set_parameters(&[7.0, 7.0]), Err(SolverError::Dimension { .. })));
+        }
+        ekf.predict(&[0.0]).unwrap();
+        ekf.estimate()[0]
+    };
+    assert!((predicted_p(None) - 1.2).abs() < 1e-15);
+    assert!((predicted_p(Some(0.5)) - 1.7).abs() < 1e-15);
+    let mut ekf = Ekf::<Drift>::new(&[0.1], &[0.1, 0.1]).unwrap();
+    assert!(ekf.initialize(&[1.0, 2.0, 3.0], &identity[..6]).is_err());
+}

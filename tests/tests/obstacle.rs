@@ -183,3 +183,17 @@ fn solve_estimation_solves_a_window_with_a_free_initial_state() {
         }
     }
 }
+
+#[test]
+fn the_filter_line_search_makes_gauss_newton_converge_where_its_full_steps_cycle() {
+    // Gauss-Newton's full steps cycle here (the test above); along the
+    // same steps the filter reaches IPOPT's optimum (in 146 iterations:
+    // Gauss-Newton converges only linearly with the obstacle active).
+    let settings = SolverSettings::default()
+        .qp(RiccatiSettings::default())
+        .hessian(Hessian::GaussNewton)
+        .globalization(Globalization::FilterLineSearch)
+        .termination(Termination::residuals(1e-8));
+    let iterations = check_against_ipopt("Gauss-Newton, filter", solver_with(settings));
+    assert!(iterations > 20, "{iterations}: the full-step default would be as good");
+}

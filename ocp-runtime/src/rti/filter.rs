@@ -195,4 +195,51 @@ mod tests {
         assert_eq!(f.len, FILTER_CAPACITY);
         assert!(f.pairs[..f.len].iter().all(|&(t, _)| t > 3.0));
     }
+
+    #[test]
+    fn the_bounds_follow_the_first_infeasibility() {
+        // theta_max = 1e4 max(theta0, 1), theta_min = 1e-4 max(theta0, 1).
+        let mut f = Filter::new();
+        f.reset(100.0);
+        assert!(!f.refuses(5e5, 0.0) && f.refuses(2e6, 0.0));
+        // Below theta_min (1e-2) a cost-driven step needs Armijo: a step that
+        // halves the infeasibility but raises the cost is refused.
+        assert_eq!(judge(&f, (5e-3, 10.0, -10.0), 1.0, (2.5e-3, 11.0)), Trial::Refused);
+        // Above it the same trade is a feasibility step.
+        f.reset(1.0);
+        assert_eq!(judge(&f, (0.5, 10.0, -10.0), 1.0, (0.25, 11.0)), Trial::FeasibilityStep);
+    }
+
+    #[test]
+    fn a_kept_pair_carries_both_margins() {
+        let mut f = Filter::new();
+        f.reset(1.0);
+        f.augment(2.0, 10.0);
+        // Kept as ((1 - 1e-5) 2, 10 - 1e-5 2): a point between the cost and
+        // the cost less its margin is still refused.
+        assert!(f.refuses(2.0, 10.0 - 1e-5));
+        assert!(!f.refuses(2.0, 10.0 - 3e-5));
+    }
+
+    #[test]
+    fn a_new_pair_drops_only_the_pairs_it_dominates() {
+        let mut f = Filter::new();
+        f.reset(1.0);
+        f.augment(5.0, 1.0);
+        // Less infeasible but costlier: both pairs stay.
+        f.augment(1.0, 10.0);
+        assert_eq!(f.len, 2);
+        assert!(f.refuses(6.0, 2.0), "the first pair must still refuse what it dominates");
+        // Better in both than the first: it goes.
+        f.augment(4.0, 0.5);
+        assert_eq!(f.len, 2);
+    }
+
+    #[test]
+    fn a_trial_point_that_is_not_finite_is_refused() {
+        let mut f = Filter::new();
+        f.reset(1.0);
+        assert_eq!(judge(&f, (0.5, 10.0, -1.0), 1.0, (f64::NAN, 0.0)), Trial::Refused);
+        assert_eq!(judge(&f, (0.5, 10.0, -1.0), 1.0, (0.1, f64::NAN)), Trial::Refused);
+    }
 }
