@@ -242,4 +242,21 @@ mod tests {
         assert_eq!(judge(&f, (0.5, 10.0, -1.0), 1.0, (f64::NAN, 0.0)), Trial::Refused);
         assert_eq!(judge(&f, (0.5, 10.0, -1.0), 1.0, (0.1, f64::NAN)), Trial::Refused);
     }
+
+    #[test]
+    fn the_sufficient_decreases_are_ipopts() {
+        let mut f = Filter::new();
+        f.reset(1.0);
+        // Feasibility-driven (theta0 = 0.5 above theta_min): the
+        // infeasibility must fall by its margin 1e-5 theta0, or the cost by 1e-5 theta0.
+        let current = (0.5, 10.0, -1e-3);
+        assert_eq!(judge(&f, current, 1.0, (0.5 * (1.0 - 0.5e-5), 10.0)), Trial::Refused);
+        assert_eq!(judge(&f, current, 1.0, (0.5 * (1.0 - 2e-5), 10.0)), Trial::FeasibilityStep);
+        assert_eq!(judge(&f, current, 1.0, (0.5, 10.0 - 0.25e-5)), Trial::Refused);
+        assert_eq!(judge(&f, current, 1.0, (0.5, 10.0 - 1e-5)), Trial::FeasibilityStep);
+        // Cost-driven (theta0 below theta_min): Armijo's 1e-4 alpha slope.
+        let current = (1e-9, 10.0, -2.0);
+        assert_eq!(judge(&f, current, 0.5, (1e-9, 10.0 - 0.5e-4)), Trial::Refused);
+        assert_eq!(judge(&f, current, 0.5, (1e-9, 10.0 - 2e-4)), Trial::CostStep);
+    }
 }
