@@ -9,7 +9,6 @@
 
 use super::RtiSolver;
 use crate::error::SolverError;
-use crate::linalg::{copy_matrix, dot};
 use crate::model::OcpModel;
 use nalgebra::DMatrix;
 
@@ -112,16 +111,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// along it until the filter accepts the trial point, and leaves the
     /// accepted point in `(x, u)`.
     pub(super) fn filter_backtrack(&mut self, first: bool) -> Result<(), SolverError> {
-        copy_matrix(&mut self.dx, &self.data.x);
-        self.dx -= &self.x_old;
-        copy_matrix(&mut self.du, &self.data.u);
-        self.du -= &self.u_old;
-        let (x_old, u_old) = (std::mem::take(&mut self.x_old), std::mem::take(&mut self.u_old));
-        let result = self.filter_search(&x_old, &u_old, first);
-        (self.x_old, self.u_old) = (x_old, u_old);
-        self.prepared = false;
-        self.multipliers.shorten(result?, &self.rows);
-        Ok(())
+        self.along_step(|s, x_old, u_old| s.filter_search(x_old, u_old, first))
     }
 
     /// The backtracking itself; returns the step's length.
@@ -130,8 +120,7 @@ impl<M: OcpModel> RtiSolver<M> {
         if first {
             self.filter.reset(theta0);
         }
-        // The cost's gradient is twice the QP's (it minimizes half the cost).
-        let slope = 2.0 * (dot(self.lin.qp.q_x.as_slice(), self.dx.as_slice()) + dot(self.lin.qp.r_u.as_slice(), self.du.as_slice()));
+        let slope = self.cost_slope();
         let mut alpha = 1.0;
         loop {
             let (phi, theta) = self.merit_at_guess()?;
@@ -143,12 +132,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 return Ok(alpha);
             }
             alpha *= 0.5;
-            for ((x, &old), &d) in self.data.x.iter_mut().zip(x_old.iter()).zip(self.dx.iter()) {
-                *x = old + alpha * d;
-            }
-            for ((u, &old), &d) in self.data.u.iter_mut().zip(u_old.iter()).zip(self.du.iter()) {
-                *u = old + alpha * d;
-            }
+            self.move_along_step(alpha, x_old, u_old);
         }
     }
 }

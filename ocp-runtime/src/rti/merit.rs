@@ -82,16 +82,43 @@ impl<M: OcpModel> RtiSolver<M> {
     pub(super) fn merit_backtrack(&mut self) -> Result<(), SolverError> {
         // The penalty exceeds the multipliers (cost units are twice the QP's).
         self.merit_sigma = self.merit_sigma.max(4.0 * self.qp_solver.multiplier_bound());
+        self.along_step(Self::backtrack_from)
+    }
+
+    /// After a full QP step from `(x_old, u_old)` to `(x, u)`: the step
+    /// into `(dx, du)`, then `search` along it (which leaves the accepted
+    /// point in `(x, u)` and returns its length), the multiplier estimates
+    /// shortened with it. Shared by both line searches.
+    pub(super) fn along_step(
+        &mut self,
+        search: impl FnOnce(&mut Self, &DMatrix<f64>, &DMatrix<f64>) -> Result<f64, SolverError>,
+    ) -> Result<(), SolverError> {
         copy_matrix(&mut self.dx, &self.data.x);
         self.dx -= &self.x_old;
         copy_matrix(&mut self.du, &self.data.u);
         self.du -= &self.u_old;
         let (x_old, u_old) = (std::mem::take(&mut self.x_old), std::mem::take(&mut self.u_old));
-        let result = self.backtrack_from(&x_old, &u_old);
+        let result = search(self, &x_old, &u_old);
         (self.x_old, self.u_old) = (x_old, u_old);
         self.prepared = false;
         self.multipliers.shorten(result?, &self.rows);
         Ok(())
+    }
+
+    /// The cost's directional derivative along `(dx, du)`, in cost units
+    /// (twice the QP's gradient: the QP minimizes half the cost).
+    pub(super) fn cost_slope(&self) -> f64 {
+        2.0 * (dot(self.lin.qp.q_x.as_slice(), self.dx.as_slice()) + dot(self.lin.qp.r_u.as_slice(), self.du.as_slice()))
+    }
+
+    /// The guess at `alpha` along `(dx, du)` from `(x_old, u_old)`.
+    pub(super) fn move_along_step(&mut self, alpha: f64, x_old: &DMatrix<f64>, u_old: &DMatrix<f64>) {
+        for ((x, &old), &d) in self.data.x.iter_mut().zip(x_old.iter()).zip(self.dx.iter()) {
+            *x = old + alpha * d;
+        }
+        for ((u, &old), &d) in self.data.u.iter_mut().zip(u_old.iter()).zip(self.du.iter()) {
+            *u = old + alpha * d;
+        }
     }
 
     /// [`RtiSolver::merit_parts`] at the guess (moved out and back, which
@@ -108,9 +135,7 @@ impl<M: OcpModel> RtiSolver<M> {
         let sigma = self.merit_sigma;
         let (f0, h0) = self.merit_parts(x_old, u_old)?;
         let merit0 = f0 + sigma * h0;
-        // The cost's gradient is twice the QP's (it minimizes half the cost).
-        let slope = 2.0 * (dot(self.lin.qp.q_x.as_slice(), self.dx.as_slice()) + dot(self.lin.qp.r_u.as_slice(), self.du.as_slice()));
-        let predicted = (slope - sigma * h0).min(0.0);
+        let predicted = (self.cost_slope() - sigma * h0).min(0.0);
         let mut alpha = 1.0;
         loop {
             let (f, h) = self.merit_at_guess()?;
@@ -119,12 +144,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 return Ok(alpha);
             }
             alpha *= 0.5;
-            for ((x, &old), &d) in self.data.x.iter_mut().zip(x_old.iter()).zip(self.dx.iter()) {
-                *x = old + alpha * d;
-            }
-            for ((u, &old), &d) in self.data.u.iter_mut().zip(u_old.iter()).zip(self.du.iter()) {
-                *u = old + alpha * d;
-            }
+            self.move_along_step(alpha, x_old, u_old);
         }
     }
 }
