@@ -132,3 +132,30 @@ fn s2_case_2_loop_applies_controls_exactly_inside_their_bounds() {
     assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
     assert!(s.worst_control_violation <= 0.0, "control bound violated by {:e}", s.worst_control_violation);
 }
+
+/// A 20 s blackout of every packet (S2, from 20 s to 40 s): each robot
+/// unmeasured for longer than the MHE's window is driven on its
+/// reference's speeds, its estimators restart from the first reading after
+/// it (keeping the heading dead-reckoned on the commanded speeds), and ten
+/// seconds later every estimate and every robot is back. (Before, the MPC
+/// steered on estimates that drifted on held odometry, the robots left the
+/// MHE's region X, and the estimates stayed 2-3 m off.)
+#[test]
+fn s2_estimates_and_tracking_recover_after_a_long_blackout() {
+    use generated_examples::scenarios::chapter6::Faults;
+    let faults = Faults { burst: Some((20.0, 20.0)), ..Faults::default() };
+    let cfg = LoopConfig { steps: Some(600), faults, ..LoopConfig::new(Scenario::S2) };
+    let (samples, s) = run(&cfg, |_, _| {}).unwrap();
+    assert!(s.qp_failures.is_empty(), "QP failures {:?}", s.qp_failures);
+    assert_eq!(s.restarts, 3, "one restart per robot");
+    assert!(s.blind_robot_steps > 3 * 150, "{} robot-steps blind", s.blind_robot_steps);
+    let dist = |a: &[f64; 4], b: &[f64; 4]| (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>().sqrt();
+    let after: Vec<_> = samples.iter().filter(|x| x.t >= 50.0).collect();
+    for i in 0..3 {
+        let est = after.iter().map(|x| dist(&x.estimate[i], &x.truth[i])).fold(0.0, f64::max);
+        let track = after.iter().map(|x| dist(&x.truth[i], &x.reference[i])).fold(0.0, f64::max);
+        eprintln!("robot {i}, from 10 s after the blackout: worst estimation error {est:.3} m, worst tracking error {track:.3} m");
+        assert!(est < 0.25, "robot {i}: estimate still {est} m off");
+        assert!(track < 0.5, "robot {i}: still {track} m from its reference");
+    }
+}

@@ -4,7 +4,7 @@
 
 use super::config::{Layout, LoopConfig, ScenarioData};
 use super::summary::Sample;
-use ocp_runtime::{Globalization, Hessian, OcpModel, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{wrap_angle, Globalization, Hessian, OcpModel, RtiSolver, SolverError, SolverSettings};
 use std::time::Instant;
 
 /// The MPC and the vectors it is given every sample.
@@ -21,6 +21,8 @@ pub(super) struct Controller<Mpc: OcpModel> {
     theta_ref_prev: Vec<f64>,
     /// The MPC's prediction of the next initial state (advanced step).
     predicted: Option<Vec<f64>>,
+    /// The controls applied: the MPC's, or a blind robot's reference speeds.
+    applied: Vec<f64>,
 }
 
 impl<Mpc: OcpModel> Controller<Mpc> {
@@ -47,15 +49,24 @@ impl<Mpc: OcpModel> Controller<Mpc> {
             p: [0.0; 5],
             theta_ref_prev: sc.refs.iter().map(|c| c.state(0.0, &sc.observer, 0.0)[3]).collect(),
             predicted: None,
+            applied: vec![0.0; nu],
         })
     }
 
-    /// The stacked initial state: the estimates of `s`, or the true states.
+    /// The stacked initial state: the estimates of `s`, or the true states,
+    /// each heading moved by whole turns to within half a turn of the
+    /// robot's reference heading. (An estimator that restarts finds the
+    /// heading only modulo a turn; unmoved, a whole turn's difference would
+    /// make the MPC spin the robot around.)
     pub fn set_initial_state(&mut self, s: &Sample, lay: &Layout, true_state: bool) {
         let m = lay.robots;
+        let theta_kc = lay.state_comps().len() - 1;
         for (kc, &c) in lay.state_comps().iter().enumerate() {
             for i in 0..m {
-                self.x0[kc * m + i] = if true_state { s.truth[i][c] } else { s.estimate[i][c] };
+                let v = if true_state { s.truth[i][c] } else { s.estimate[i][c] };
+                let off = v - self.theta_ref_prev[i];
+                let turned = kc == theta_kc && off.abs() > std::f64::consts::PI;
+                self.x0[kc * m + i] = if turned { self.theta_ref_prev[i] + wrap_angle(off) } else { v };
             }
         }
     }
@@ -145,10 +156,36 @@ impl<Mpc: OcpModel> Controller<Mpc> {
         s.qp_status = Some(report.qp_status);
         s.qp_iterations = report.qp_iterations;
         s.max_slack = report.max_slack;
+        Ok(())
+    }
+
+    /// The stacked controls to apply at time `t`: the MPC's, except that a
+    /// robot flagged in `blind` (its estimate is dead reckoning, see
+    /// [`super::estimators::Estimators::stale`]) gets its reference's speeds.
+    /// Steering on an estimate that has drifted drives the robot after the
+    /// drift, out of the sensors' region; the reference's speeds keep it
+    /// near its reference until it is measured again. With the advanced
+    /// step, the next initial state is predicted from these controls.
+    pub fn applied_controls(
+        &mut self,
+        cfg: &LoopConfig,
+        blind: &[bool],
+        t: f64,
+        sc: &ScenarioData,
+        lay: &Layout,
+    ) -> Result<&[f64], SolverError> {
+        let m = lay.robots;
+        self.applied.copy_from_slice(self.mpc.control());
+        for (i, _) in blind.iter().enumerate().filter(|(_, &b)| b) {
+            let sp = sc.refs[i].speeds(t, &sc.observer);
+            for (kc, &c) in lay.control_comps().iter().enumerate() {
+                self.applied[kc * m + i] = sp[c];
+            }
+        }
         if cfg.advanced_step {
             let xp = self.predicted.get_or_insert_with(|| vec![0.0; Mpc::NX]);
-            Mpc::dynamics(&self.x0, self.mpc.control(), &self.p, xp)?;
+            Mpc::dynamics(&self.x0, &self.applied, &self.p, xp)?;
         }
-        Ok(())
+        Ok(&self.applied)
     }
 }

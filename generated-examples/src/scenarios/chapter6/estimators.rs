@@ -57,14 +57,22 @@ pub(super) fn read_sensors(
 pub(super) struct Estimators<Est: OcpModel> {
     pub mhes: Vec<Mhe<Est>>,
     ekfs: Vec<Ekf<Est>>,
-    /// The last odometry each EKF received (it holds it through a lost packet).
-    last_u: Vec<Vec<f64>>,
+    /// Each robot's last odometry packet received, `(vx, vz, wz, vxo, vzo, wzo)`.
+    last_odometry: Vec<[f64; 6]>,
+    /// The odometry channels the estimators read, this sample.
+    u: Vec<f64>,
     /// The odometry channels of `(vx, vz, wz, vxo, vzo, wzo)` the estimator reads.
     in_idx: &'static [usize],
     /// The components of `(x, y, z, theta)` it estimates.
     est_comps: &'static [usize],
     /// The prior's weight at the first sample.
     a0: Vec<f64>,
+    /// Per robot: the sample of its last measurement.
+    last_measured: Vec<usize>,
+    /// Per robot: the sample its MHE last started (or restarted) at.
+    started: Vec<usize>,
+    /// The observer's speeds last estimated, held while no MHE has data.
+    last_observer_speeds: Option<[f64; 4]>,
 }
 
 impl<Est: OcpModel> Estimators<Est> {
@@ -94,18 +102,41 @@ impl<Est: OcpModel> Estimators<Est> {
         for (k, &c) in est_comps.iter().enumerate() {
             a0[k * (nxe + 1)] = 1.0 / prior_std[c];
         }
-        Ok(Estimators { mhes, ekfs, last_u: vec![vec![0.0; in_idx.len()]; lay.robots], in_idx, est_comps, a0 })
+        let m = lay.robots;
+        Ok(Estimators {
+            mhes,
+            ekfs,
+            last_odometry: vec![[0.0; 6]; m],
+            u: vec![0.0; in_idx.len()],
+            in_idx,
+            est_comps,
+            a0,
+            last_measured: vec![0; m],
+            started: vec![0; m],
+            last_observer_speeds: None,
+        })
+    }
+
+    /// Whether robot `i` has had no measurement for more than `samples`
+    /// samples: its estimate is dead reckoning.
+    pub fn stale(&self, i: usize, step: usize, samples: usize) -> bool {
+        step - self.last_measured[i] > samples
     }
 
     /// Robot `i`'s estimators on its reading and its odometry of the last
     /// sample; the estimates, their standard deviations and the times
-    /// into `s`.
+    /// into `s`. A lost odometry packet is replaced by what the controller
+    /// knows: the speeds it `commanded` the robot, `(vx, vz, wz)`, and the
+    /// observer's speeds of the last packet received. (Holding the robot's
+    /// last reading instead lets the estimate drift from the robot as soon
+    /// as the commands change, and the MPC then steers after the drift.)
     pub fn update(
         &mut self,
         i: usize,
         step: usize,
         r: &Reading,
         odometry: &[f64; 6],
+        commanded: &[f64; 3],
         cfg: &LoopConfig,
         aerial: bool,
         s: &mut Sample,
@@ -113,28 +144,49 @@ impl<Est: OcpModel> Estimators<Est> {
         // Ground robots (z = 0) read range and azimuth only.
         let y = &r.y[..Est::NMEAS];
         let t0 = Instant::now();
-        if step == 0 {
-            self.initialize(i, y, cfg.faults.far_initial_estimate, aerial)?;
+        // After a gap longer than the window no measurement is left in it:
+        // the MHE restarts from the new reading as at the first sample, and
+        // the arrival cost it carried through the gap is dropped. (Its
+        // estimate had drifted on odometry alone, and its hard state bounds
+        // may hold it far from where the robot reappears.)
+        let window = self.mhes[i].window();
+        let restart = step > 0 && !r.y_lost && step - self.last_measured[i] > window;
+        if step == 0 || restart {
+            // A restart keeps the heading the MHE dead-reckoned through the
+            // gap (on the commanded turn rates): the reading gives only the
+            // position, and (6.14)'s heading 0 can be half a turn off.
+            let heading = restart.then(|| self.mhes[i].estimate()[Est::NX - 1]);
+            self.initialize(i, y, cfg.faults.far_initial_estimate && step == 0, aerial, heading)?;
+            self.started[i] = step;
         } else {
-            let u: Vec<f64> = self.in_idx.iter().map(|&k| odometry[k]).collect();
-            let (y_read, u_read) = (if r.y_lost { None } else { Some(y) }, if r.u_lost { None } else { Some(&u[..]) });
+            if r.u_lost {
+                let held = &mut self.last_odometry[i];
+                held[..3].copy_from_slice(commanded);
+            } else {
+                self.last_odometry[i] = *odometry;
+            }
+            for (v, &k) in self.u.iter_mut().zip(self.in_idx) {
+                *v = self.last_odometry[i][k];
+            }
+            let y_read = if r.y_lost { None } else { Some(y) };
             if cfg.advanced_step {
-                self.mhes[i].prepare_update(u_read)?;
+                self.mhes[i].prepare_update(Some(&self.u))?;
                 let tf = Instant::now();
                 self.mhes[i].finish_update(y_read)?;
                 s.mhe_finish_seconds.push(tf.elapsed().as_secs_f64());
             } else {
-                self.mhes[i].update(y_read, u_read)?;
+                self.mhes[i].update(y_read, Some(&self.u))?;
             }
-            if !r.u_lost {
-                self.last_u[i].copy_from_slice(&u);
-            }
-            self.ekfs[i].predict(&self.last_u[i])?;
+            self.ekfs[i].predict(&self.u)?;
             if !r.y_lost {
                 self.ekfs[i].correct(y)?;
             }
         }
+        if !r.y_lost {
+            self.last_measured[i] = step;
+        }
         s.mhe_seconds.push(t0.elapsed().as_secs_f64());
+        s.restarted.push(restart);
         let mut ek = [0.0; 4];
         for (k, &c) in self.est_comps.iter().enumerate() {
             ek[c] = self.ekfs[i].estimate()[k];
@@ -154,8 +206,12 @@ impl<Est: OcpModel> Estimators<Est> {
 
     /// The first sample: both estimators start at the guess (6.14) from the
     /// first reading (or 1 m, 0.3 m and pi/2 off it), then take that reading.
-    fn initialize(&mut self, i: usize, y: &[f64], far: bool, aerial: bool) -> Result<(), SolverError> {
+    /// A restart gives the `heading` to start from.
+    fn initialize(&mut self, i: usize, y: &[f64], far: bool, aerial: bool, heading: Option<f64>) -> Result<(), SolverError> {
         let mut g = if aerial { initial_guess(y).to_vec() } else { vec![y[0] * y[1].cos(), y[0] * y[1].sin(), 0.0] };
+        if let Some(h) = heading {
+            g[Est::NX - 1] = h;
+        }
         if far {
             let offsets: &[f64] = if aerial { &[1.0, 1.0, 0.3, FRAC_PI_2] } else { &[1.0, 1.0, FRAC_PI_2] };
             for (v, o) in g.iter_mut().zip(offsets) {
@@ -174,17 +230,25 @@ impl<Est: OcpModel> Estimators<Est> {
     }
 
     /// The observer's speeds `(vxo, vyo, vzo, wzo)` as the MHEs estimate
-    /// them: every MHE estimates them, averaged over the window's intervals
-    /// that hold data and over the robots.
-    pub fn observer_speeds(&self, step: usize, aerial: bool) -> [f64; 4] {
+    /// them: every MHE estimates them, averaged over the intervals of its
+    /// window since it (re)started and over the robots. While no MHE has
+    /// such an interval (just after every one restarted), the last
+    /// estimate, or `fallback` if there is none.
+    pub fn observer_speeds(&mut self, step: usize, aerial: bool, fallback: [f64; 4]) -> [f64; 4] {
         let (ivxo, ivzo, iwzo) = if aerial { (3, Some(4), 5) } else { (2, None, 3) };
         let window = self.mhes[0].window();
-        let first = window.saturating_sub(step);
-        let m = self.mhes.len();
+        let first = |r: usize| window.saturating_sub(step - self.started[r]);
+        let intervals: usize = (0..self.mhes.len()).map(|r| window - first(r)).sum();
+        if intervals == 0 {
+            return self.last_observer_speeds.unwrap_or(fallback);
+        }
         let mean = |i: usize| {
-            let total: f64 = self.mhes.iter().map(|h| (first..window).map(|k| h.solver().controls()[(i, k)]).sum::<f64>()).sum();
-            total / (m * (window - first)) as f64
+            let total: f64 =
+                self.mhes.iter().enumerate().map(|(r, h)| (first(r)..window).map(|k| h.solver().controls()[(i, k)]).sum::<f64>()).sum();
+            total / intervals as f64
         };
-        [mean(ivxo), 0.0, ivzo.map_or(0.0, mean), mean(iwzo)]
+        let speeds = [mean(ivxo), 0.0, ivzo.map_or(0.0, mean), mean(iwzo)];
+        self.last_observer_speeds = Some(speeds);
+        speeds
     }
 }

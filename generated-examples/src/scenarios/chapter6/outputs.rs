@@ -63,6 +63,12 @@ pub fn print_tables(name: &str, s: &Summary) {
     println!("  (true states; the MPC keeps its estimates a margin of {:.2} m further apart)", s.margin);
     println!("worst control bound violation {:.2e}", s.worst_control_violation.max(0.0));
     println!("steps with a softened collision constraint: {}", s.softened_steps);
+    if s.restarts + s.blind_robot_steps > 0 {
+        println!(
+            "measurement gaps longer than the MHE window: {} robot-steps driven blind on the reference's speeds, {} estimator restarts",
+            s.blind_robot_steps, s.restarts
+        );
+    }
     if s.lost_measurements + s.lost_odometry + s.outliers > 0 {
         println!(
             "faults: {} measurements and {} odometry packets lost, {} outliers; EKF beside the MHE: RMSE {}",

@@ -26,10 +26,12 @@ pub fn run(cfg: &LoopConfig, progress: impl FnMut(usize, usize)) -> Result<(Vec<
     }
 }
 
-/// The simulated world: the robots' true states, their odometry, and the
-/// observer's speed reading (frozen by a fault).
+/// The simulated world: the robots' true states, the speeds they were
+/// commanded and their odometry, and the observer's speed reading (frozen
+/// by a fault).
 struct World {
     truth: Vec<[f64; 4]>,
+    commanded: Vec<[f64; 3]>,
     odometry: Vec<[f64; 6]>,
     observer_reading: [f64; 4],
     frozen_observer: Option<[f64; 6]>,
@@ -49,8 +51,13 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
     let mut counts = FaultCounts::default();
     let mut estimators = Estimators::<Est>::new(&lay, NOISE_CASES[1])?;
     let mut controller = Controller::<Mpc>::new(cfg, &lay, &sc)?;
-    let mut world =
-        World { truth: sc.x0.clone(), odometry: vec![[0.0; 6]; lay.robots], observer_reading: sc.observer, frozen_observer: None };
+    let mut world = World {
+        truth: sc.x0.clone(),
+        commanded: vec![[0.0; 3]; lay.robots],
+        odometry: vec![[0.0; 6]; lay.robots],
+        observer_reading: sc.observer,
+        frozen_observer: None,
+    };
     let mut samples = Vec::with_capacity(steps + 1);
     for step in 0..=steps {
         let t = step as f64 * sc.delta;
@@ -60,18 +67,25 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         let in_burst = f.burst.is_some_and(|(b, d)| t >= b && t < b + d);
         for i in 0..lay.robots {
             let reading = read_sensors(&world.truth[i], step, in_burst, &noise, &mut rng, (f, &mut fault_rng), &mut counts);
-            estimators.update(i, step, &reading, &world.odometry[i], cfg, lay.aerial, &mut s)?;
+            estimators.update(i, step, &reading, &world.odometry[i], &world.commanded[i], cfg, lay.aerial, &mut s)?;
         }
         // 2. The MPC from the stacked estimates, with the observer's speeds
         // as the MHEs estimate them (or its raw reading).
         controller.set_initial_state(&s, &lay, cfg.true_state_feedback);
-        let obs =
-            if !cfg.raw_observer_odometry && step > 0 { estimators.observer_speeds(step, lay.aerial) } else { world.observer_reading };
+        let obs = if !cfg.raw_observer_odometry && step > 0 {
+            estimators.observer_speeds(step, lay.aerial, world.observer_reading)
+        } else {
+            world.observer_reading
+        };
         controller.set_parameters(obs, cfg.margin)?;
         controller.set_references(step, t, &sc, &lay, &mut s)?;
         controller.solve(cfg, &mut s)?;
-        // 3. The first controls applied; the plant moves; odometry reads them back.
-        apply_controls(controller.mpc.control(), &lay, &sc, cfg, &noise, &mut rng, &mut world, &mut s);
+        // 3. The first controls applied (a robot unmeasured for longer than
+        // the MHE's window driven blind); the plant moves; odometry reads them back.
+        let window = estimators.mhes[0].window();
+        s.blind = (0..lay.robots).map(|i| estimators.stale(i, step, window)).collect();
+        let u = controller.applied_controls(cfg, &s.blind, t, &sc, &lay)?;
+        apply_controls(u, &lay, &sc, cfg, &noise, &mut rng, &mut world, &mut s);
         controller.mpc.shift();
         samples.push(s);
         progress(step, steps);
@@ -104,6 +118,7 @@ fn apply_controls(
             ui[c] = u[kc * m + i];
         }
         s.control.push(ui);
+        world.commanded[i] = ui;
         world.odometry[i] = noise.odometry(&ui, &sc.observer, rng);
         for k in [0, 1, 3, 4] {
             world.odometry[i][k] += f.odometry_bias;

@@ -35,6 +35,12 @@ pub struct Sample {
     pub qp_iterations: u32,
     /// The largest slack of a soft constraint.
     pub max_slack: f64,
+    /// Per robot: its estimators restarted from this sample's reading
+    /// after a gap in its measurements longer than the MHE's window.
+    pub restarted: Vec<bool>,
+    /// Per robot: it was driven blind (its reference's speeds, not the
+    /// MPC's controls) because its last measurement was too old.
+    pub blind: Vec<bool>,
 }
 
 /// Mean and maximum of a series.
@@ -100,6 +106,10 @@ pub struct Summary {
     pub worst_control_violation: f64,
     /// Steps with a softened soft constraint.
     pub softened_steps: usize,
+    /// Estimator restarts after a gap in the measurements (all robots).
+    pub restarts: usize,
+    /// Robot-steps driven blind on the reference's speeds.
+    pub blind_robot_steps: usize,
     /// Steps whose QP failed, with the status.
     pub qp_failures: Vec<(usize, QpStatus)>,
     /// Steps longer than the sample time.
@@ -187,6 +197,8 @@ pub(super) fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: 
         if s.max_slack > 1e-6 {
             sum.softened_steps += 1;
         }
+        sum.restarts += s.restarted.iter().filter(|&&r| r).count();
+        sum.blind_robot_steps += s.blind.iter().filter(|&&b| b).count();
         if let Some(st) = s.qp_status {
             if !st.is_usable() {
                 sum.qp_failures.push(((s.t / delta).round() as usize, st));
