@@ -17,6 +17,9 @@ pub enum Kind {
 pub struct Problem {
     pub kind: Kind,
     pub attrs: Vec<Attribute>,
+    /// The path of the runtime crate in the emitted code: `::ocp_runtime`,
+    /// or what `#[ocp(crate = "..")]` names (for a renamed dependency).
+    pub runtime: syn::Path,
     pub vis: Visibility,
     pub name: Ident,
     pub items: Vec<Item>,

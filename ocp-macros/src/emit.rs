@@ -1,5 +1,5 @@
 //! A lowered [`Model`] into Rust: a unit type implementing
-//! `::ocp_runtime::OcpModel`, each function straight-line code over
+//! `ocp_runtime::OcpModel`, each function straight-line code over
 //! fixed-size arrays (so no index can panic), one `let` per shared node.
 
 use crate::ast::Problem;
@@ -193,14 +193,14 @@ fn method(g: &Graph, lay: &Layout, fn_name: &str, inputs: &[Arg], outputs: &[Out
         let len = a.len;
         let s = a.name;
         params.push(quote!(#n: &[f64]));
-        checks.push(quote!(let #n: &[f64; #len] = ::ocp_runtime::model::fixed(#n, #s)?;));
+        checks.push(quote!(let #n: &[f64; #len] = __ocp_rt::model::fixed(#n, #s)?;));
     }
     for o in outputs {
         let n = format_ident!("{}", o.name);
         let len = o.len;
         let s = o.name;
         params.push(quote!(#n: &mut [f64]));
-        checks.push(quote!(let #n: &mut [f64; #len] = ::ocp_runtime::model::fixed_mut(#n, #s)?;));
+        checks.push(quote!(let #n: &mut [f64; #len] = __ocp_rt::model::fixed_mut(#n, #s)?;));
     }
     let code = body(g, lay, outputs);
     let roots: Vec<Id> = outputs.iter().flat_map(|o| o.writes.iter().map(|w| w.1)).collect();
@@ -208,12 +208,12 @@ fn method(g: &Graph, lay: &Layout, fn_name: &str, inputs: &[Arg], outputs: &[Out
     let tree = g.tree_ops(&roots);
     let nonzeros = roots.len();
     let entries: usize = outputs.iter().map(|o| o.len).sum();
-    stats.push(quote!(::ocp_runtime::CodegenStats {
+    stats.push(quote!(__ocp_rt::CodegenStats {
         function: #fn_name, ops: #ops, tree_ops: #tree, nonzeros: #nonzeros, entries: #entries
     }));
     quote! {
         #[inline]
-        fn #fname(#(#params),*) -> ::core::result::Result<(), ::ocp_runtime::ModelError> {
+        fn #fname(#(#params),*) -> ::core::result::Result<(), __ocp_rt::ModelError> {
             #(#checks)*
             #code
             Ok(())
@@ -231,7 +231,7 @@ fn soft(cs: &[Constraint]) -> TokenStream {
         None => quote!(None),
         Some((l1, l2)) => {
             let (l1, l2) = (float(l1), float(l2));
-            quote!(Some(::ocp_runtime::SoftPenalty { l1: #l1, l2: #l2 }))
+            quote!(Some(__ocp_rt::SoftPenalty { l1: #l1, l2: #l2 }))
         }
     });
     quote!(&[#(#items),*])
@@ -327,11 +327,11 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
         quote!(#stage #terminal)
     } else {
         quote! {
-            fn stage_hessian(x: &[f64], u: &[f64], p: &[f64], lam: &[f64], hess: &mut [f64]) -> ::core::result::Result<(), ::ocp_runtime::ModelError> {
-                Err(::ocp_runtime::ModelError::NoHessian)
+            fn stage_hessian(x: &[f64], u: &[f64], p: &[f64], lam: &[f64], hess: &mut [f64]) -> ::core::result::Result<(), __ocp_rt::ModelError> {
+                Err(__ocp_rt::ModelError::NoHessian)
             }
-            fn terminal_hessian(x: &[f64], p: &[f64], lam: &[f64], hess: &mut [f64]) -> ::core::result::Result<(), ::ocp_runtime::ModelError> {
-                Err(::ocp_runtime::ModelError::NoHessian)
+            fn terminal_hessian(x: &[f64], p: &[f64], lam: &[f64], hess: &mut [f64]) -> ::core::result::Result<(), __ocp_rt::ModelError> {
+                Err(__ocp_rt::ModelError::NoHessian)
             }
         }
     };
@@ -342,13 +342,13 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
             method(g, &lay, "ode", &[x(), u(), p()], &[out], &mut stats)
         }
         None => quote! {
-            fn ode(x: &[f64], u: &[f64], p: &[f64], xdot: &mut [f64]) -> ::core::result::Result<(), ::ocp_runtime::ModelError> {
-                Err(::ocp_runtime::ModelError::NoOde)
+            fn ode(x: &[f64], u: &[f64], p: &[f64], xdot: &mut [f64]) -> ::core::result::Result<(), __ocp_rt::ModelError> {
+                Err(__ocp_rt::ModelError::NoOde)
             }
         },
     };
 
-    let Problem { attrs, vis, name, .. } = problem;
+    let Problem { attrs, runtime, vis, name, .. } = problem;
     let name_str = name.to_string();
     let horizon = m.horizon;
     let dt = match m.dt {
@@ -377,8 +377,13 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
         #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
         #vis struct #name;
 
+        // The runtime under one private name, inside an anonymous const so
+        // that two declarations in one module do not clash: the emitted
+        // code then follows a renamed dependency (`#[ocp(crate = "..")]`).
+        const _: () = {
+        use #runtime as __ocp_rt;
         #[allow(unused_variables, clippy::all)]
-        impl ::ocp_runtime::OcpModel for #name {
+        impl __ocp_rt::OcpModel for #name {
             const NAME: &'static str = #name_str;
             const NX: usize = #nx;
             const NU: usize = #nu;
@@ -402,11 +407,11 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
             const MEASUREMENT_HUBER: &'static [f64] = #meas_huber;
             const PATH_LOWER: &'static [f64] = #pc_lo;
             const PATH_UPPER: &'static [f64] = #pc_hi;
-            const PATH_SOFT: &'static [Option<::ocp_runtime::SoftPenalty>] = #pc_soft;
+            const PATH_SOFT: &'static [Option<__ocp_rt::SoftPenalty>] = #pc_soft;
             const PATH_USES_CONTROL: &'static [bool] = &[#(#path_uses_u),*];
             const TERMINAL_LOWER: &'static [f64] = #tc_lo;
             const TERMINAL_UPPER: &'static [f64] = #tc_hi;
-            const TERMINAL_SOFT: &'static [Option<::ocp_runtime::SoftPenalty>] = #tc_soft;
+            const TERMINAL_SOFT: &'static [Option<__ocp_rt::SoftPenalty>] = #tc_soft;
             const DYNAMICS_JAC_X_NZ: &'static [usize] = #dyn_jx_nz;
             const DYNAMICS_JAC_U_NZ: &'static [usize] = #dyn_ju_nz;
             const STAGE_JAC_X_NZ: &'static [usize] = #st_jx_nz;
@@ -424,12 +429,13 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
             const TERMINAL_MULTIPLIERS: usize = #terminal_multipliers;
             const STAGE_HESSIAN_NZ: &'static [usize] = #stage_h_nz;
             const TERMINAL_HESSIAN_NZ: &'static [usize] = #terminal_h_nz;
-            const CODEGEN_STATS: &'static [::ocp_runtime::CodegenStats] = &[#(#stats),*];
+            const CODEGEN_STATS: &'static [__ocp_rt::CodegenStats] = &[#(#stats),*];
 
             #(#methods)*
             #hessians
             #ode
         }
+        };
     }
 }
 

@@ -119,6 +119,11 @@ use proc_macro::TokenStream;
 /// declaration unrolls at most 100,000 loop iterations in all and builds at
 /// most 2,000,000 expression nodes, and no divisor may fold to zero.
 ///
+/// The generated code names the runtime `::ocp_runtime`. Under a renamed
+/// dependency (`my_ocp = { package = "ocp-runtime", .. }`), say so on the
+/// struct, as serde's `#[serde(crate = "..")]` does:
+/// `#[ocp(crate = "my_ocp")] pub struct Name;` (in `mhe!` too).
+///
 /// Besides the functions and their Jacobians, the model carries the exact
 /// Hessians of its stage and terminal Lagrangians (the residuals, the
 /// costs, the dynamics through the integrator and the constraints, each

@@ -25,7 +25,8 @@ impl Parse for Problem {
 
 fn parse_problem(input: ParseStream, kind: Kind) -> syn::Result<Problem> {
     {
-        let attrs = input.call(Attribute::parse_outer)?;
+        let mut attrs = input.call(Attribute::parse_outer)?;
+        let runtime = runtime_path(&mut attrs)?;
         let vis: Visibility = input.parse()?;
         if !input.peek(Token![struct]) {
             return Err(input.error("expected `struct Name;` first: the name of the generated problem type, e.g. `pub struct Unicycle;`"));
@@ -37,8 +38,33 @@ fn parse_problem(input: ParseStream, kind: Kind) -> syn::Result<Problem> {
         while !input.is_empty() {
             items.push(parse_item(input, kind)?);
         }
-        Ok(Problem { kind, attrs, vis, name, items })
+        Ok(Problem { kind, attrs, runtime, vis, name, items })
     }
+}
+
+/// Takes `#[ocp(crate = "path")]` out of `attrs` (serde's convention for a
+/// renamed dependency): the path the emitted code names the runtime by.
+/// Without it, `::ocp_runtime`.
+fn runtime_path(attrs: &mut Vec<Attribute>) -> syn::Result<syn::Path> {
+    let mut path: syn::Path = syn::parse_quote!(::ocp_runtime);
+    let mut kept = Vec::with_capacity(attrs.len());
+    for attr in attrs.drain(..) {
+        if !attr.path().is_ident("ocp") {
+            kept.push(attr);
+            continue;
+        }
+        attr.parse_nested_meta(|meta| {
+            if meta.path.is_ident("crate") {
+                let s: syn::LitStr = meta.value()?.parse()?;
+                path = s.parse()?;
+                Ok(())
+            } else {
+                Err(meta.error("unknown `ocp` option: the only one is `crate = \"path::to::ocp_runtime\"`"))
+            }
+        })?;
+    }
+    *attrs = kept;
+    Ok(path)
 }
 
 fn parse_item(input: ParseStream, kind: Kind) -> syn::Result<Item> {
