@@ -441,3 +441,20 @@ fn dynamics_multipliers_from_stationarity_are_the_ipms_own() {
         assert!(diff < 1e-7 * (1.0 + ipm.nu_mult.amax()), "n {}: {diff:e} from the IPM's {}", sh.n, ipm.nu_mult);
     }
 }
+
+#[test]
+fn the_initial_state_tangent_needs_a_factorization_and_a_fixed_initial_state() {
+    // Before any solve there are no factors to step on; with a free
+    // initial state (an estimation window) x_0 is not the tangent's input.
+    let mut rng = StdRng::seed_from_u64(17);
+    for free_x0 in [false, true] {
+        let sh = Shape { n: 5, soft: vec![true, false], ngn: 1, duplicate: false, free_x0 };
+        let rows = catalog(&sh);
+        let dx0 = vec![0.1, 0.0, -0.1];
+        let qp = random_qp(&sh, &rows, &mut rng, &dx0);
+        let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10));
+        assert!(!ipm.tangent_ready(), "free_x0 {free_x0}: ready before any solve");
+        check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+        assert_eq!(ipm.tangent_ready(), !free_x0, "free_x0 {free_x0}: after a solve");
+    }
+}
