@@ -117,10 +117,10 @@ impl<Est: OcpModel> Estimators<Est> {
         })
     }
 
-    /// Whether robot `i` has had no measurement for more than `samples`
-    /// samples: its estimate is dead reckoning.
-    pub fn stale(&self, i: usize, step: usize, samples: usize) -> bool {
-        step - self.last_measured[i] > samples
+    /// Whether robot `i` has had no measurement for longer than its MHE's
+    /// window: none is left in the window, and its estimate is dead reckoning.
+    pub fn stale(&self, i: usize, step: usize) -> bool {
+        step - self.last_measured[i] > self.mhes[i].window()
     }
 
     /// Robot `i`'s estimators on its reading and its odometry of the last
@@ -149,8 +149,7 @@ impl<Est: OcpModel> Estimators<Est> {
         // the arrival cost it carried through the gap is dropped. (Its
         // estimate had drifted on odometry alone, and its hard state bounds
         // may hold it far from where the robot reappears.)
-        let window = self.mhes[i].window();
-        let restart = step > 0 && !r.y_lost && step - self.last_measured[i] > window;
+        let restart = step > 0 && !r.y_lost && self.stale(i, step);
         if step == 0 || restart {
             // A restart keeps the heading the MHE dead-reckoned through the
             // gap (on the commanded turn rates): the reading gives only the

@@ -82,8 +82,7 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         controller.solve(cfg, &mut s)?;
         // 3. The first controls applied (a robot unmeasured for longer than
         // the MHE's window driven blind); the plant moves; odometry reads them back.
-        let window = estimators.mhes[0].window();
-        s.blind = (0..lay.robots).map(|i| estimators.stale(i, step, window)).collect();
+        s.blind = (0..lay.robots).map(|i| estimators.stale(i, step)).collect();
         let u = controller.applied_controls(cfg, &s.blind, t, &sc, &lay)?;
         apply_controls(u, &lay, &sc, cfg, &noise, &mut rng, &mut world, &mut s);
         controller.mpc.shift();
