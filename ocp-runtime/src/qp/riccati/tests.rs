@@ -9,7 +9,7 @@ use super::{RiccatiIpm, StageDims};
 use crate::model::SoftPenalty;
 use crate::qp::matrix::MatrixSolver;
 use crate::qp::rows::{Row, RowsByKind, Slack};
-use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows};
+use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows, Tangents};
 use crate::settings::{ClarabelSettings, RiccatiSettings};
 use nalgebra::{DMatrix, DVector};
 use rand::rngs::StdRng;
@@ -456,5 +456,39 @@ fn the_initial_state_tangent_needs_a_factorization_and_a_fixed_initial_state() {
         assert!(!ipm.tangent_ready(), "free_x0 {free_x0}: ready before any solve");
         check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
         assert_eq!(ipm.tangent_ready(), !free_x0, "free_x0 {free_x0}: after a solve");
+    }
+}
+
+#[test]
+fn a_tangent_may_exceed_a_hard_row_by_the_scaled_tolerance_only() {
+    // The allowance is 1e2 * tolerance * (1 + |rhs|): with rhs = 2, a state
+    // 2.5 * 1e2 * tolerance past its bound passes and 3.5 times does not.
+    let mut rng = StdRng::seed_from_u64(23);
+    let sh = Shape { n: 4, soft: vec![true], ngn: 0, duplicate: false, free_x0: false };
+    let rows = catalog(&sh);
+    let dx0 = vec![0.1, 0.0, -0.1];
+    let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+    let state_rows: Vec<(usize, usize)> = (0..rows.len())
+        .filter_map(|r| match rows.rows[r].kind {
+            RowKind::State { k, i: 0 } => Some((r, k)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(state_rows.len(), sh.n, "one upper state bound per stage after the first");
+    for &(r, _) in &state_rows {
+        qp.rhs[r] = 2.0;
+    }
+    let tolerance = 1e-8;
+    let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(tolerance));
+    check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+    let unit = 1e2 * tolerance;
+    let (dx, du) = (DMatrix::zeros(NX, sh.n + 1), DMatrix::zeros(NU, sh.n));
+    assert!(ipm.tangent_satisfies_hard_rows(&qp, &dx, &du), "zero step");
+    for &(_, k) in &state_rows {
+        for (units, passes) in [(2.5, true), (3.5, false)] {
+            let mut past = dx.clone();
+            past[(0, k)] = 2.0 + units * unit;
+            assert_eq!(ipm.tangent_satisfies_hard_rows(&qp, &past, &du), passes, "stage {k}, {units} units past");
+        }
     }
 }
