@@ -26,6 +26,10 @@ pub struct Problem {
 }
 
 /// One top-level item of a declaration.
+#[allow(
+    clippy::large_enum_variant,
+    reason = "a declaration has a few items, parsed once at compile time; boxing would only add noise to every match"
+)]
 pub enum Item {
     Horizon {
         keyword: Ident,
@@ -125,6 +129,10 @@ pub struct Dynamics {
 }
 
 /// The statements inside a block.
+#[allow(
+    clippy::large_enum_variant,
+    reason = "a declaration has a few statements, parsed once at compile time; boxing would only add noise to every match"
+)]
 pub enum Stmt {
     /// `let name = expr;`
     Let { name: Ident, value: Expr },

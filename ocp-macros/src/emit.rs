@@ -159,6 +159,7 @@ fn jac(name: &'static str, rows: &[Vec<Id>], cols: usize) -> Output {
 
 /// Column-major nonzeros of a symmetric matrix given by its lower
 /// triangle (`rows[i][j]`, `j <= i`), both triangles written.
+#[allow(clippy::needless_range_loop, reason = "the loop reads both triangles, `lower[i][j]` and `lower[j][i]`")]
 fn symmetric(name: &'static str, lower: &[Vec<Id>]) -> Output {
     let n = lower.len();
     let mut writes = Vec::new();

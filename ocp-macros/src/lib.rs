@@ -6,6 +6,8 @@
 //! `emit` (the `::ocp_runtime::OcpModel` implementation). See the crate
 //! README and `ocp_runtime` for the language and the solvers.
 
+#![warn(missing_docs)]
+
 mod ast;
 mod emit;
 mod errors;

@@ -123,6 +123,7 @@ impl<M: OcpModel> Ekf<M> {
     /// Measurement update with `y`; the innovation of angle rows is wrapped.
     /// An innovation covariance that cannot be inverted (no measurement
     /// noise on a known state) is reported, and the estimate is kept.
+    #[allow(clippy::needless_range_loop, reason = "`i` indexes the reading, the residual, the angle flags and the innovation together")]
     pub fn correct(&mut self, y: &[f64]) -> Result<(), SolverError> {
         check_input("measurement", M::NMEAS, y)?;
         let nm = M::NMEAS;

@@ -206,6 +206,7 @@ impl<M: OcpModel> Mhe<M> {
     /// Overrides the Huber thresholds declared with `huber(k)`, one per
     /// measurement row in the row's units; `f64::INFINITY` makes a row plain
     /// least squares. Takes effect at the next update.
+    #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "`!(v > 0.0)` also refuses NaN")]
     pub fn set_huber_thresholds(&mut self, k: &[f64]) -> Result<(), SolverError> {
         check_len("Huber thresholds", M::NMEAS, k)?;
         if k.iter().any(|&v| !(v > 0.0)) {
@@ -328,6 +329,10 @@ impl<M: OcpModel> Mhe<M> {
     /// measurement keeps the prepared solution, which held the predicted
     /// one. A bad `y` is refused and the update stays pending. After a
     /// tangent step the estimate's covariance is that of the prepared solution.
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "`i` indexes the predicted and measured readings, the angle flags and the weights together"
+    )]
     pub fn finish_update(&mut self, y: Option<&[f64]>) -> Result<MheReport, SolverError> {
         let Some(pending) = self.pending else {
             return Err(SolverError::Settings("finish_update needs a prepare_update before it"));
@@ -587,6 +592,7 @@ impl<M: OcpModel> Mhe<M> {
     /// input residuals. A QR of `M` gives the mean and covariance of `dz`;
     /// through `x_1 = F + [X U] dz` they give the new `x_hat` and, by a second
     /// QR, the new weight `A_1 = P_1^-1`.
+    #[allow(clippy::needless_range_loop, reason = "`i` indexes rows of the QR stack, its right-hand side and the weights together")]
     fn update_arrival_cost(&mut self) -> Result<(), SolverError> {
         let (nx, nu, nm) = (M::NX, M::NU, M::NMEAS);
         let (xs, ws, p) = self.solver.stage_data(0);
@@ -691,6 +697,7 @@ impl<M: OcpModel> Mhe<M> {
 
     /// The covariance of the current estimate: an information filter pass
     /// along the window's linearization, from the arrival cost.
+    #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "`!(d > 0.0)` also refuses NaN")]
     fn compute_covariance(&mut self) {
         // On slices with the model's sizes as constants: the kernels unroll
         // for the 4 x 4 blocks (see `linalg::cholesky_sized`).

@@ -14,6 +14,7 @@ type Eval<'a> = dyn Fn(&[f64], &[f64], &mut [f64]) + 'a;
 /// in the inputs `z` (`which` = 0 for x, 1 for u). Entries outside the
 /// declared sparsity must be untouched (they hold NaN on entry) and the true
 /// derivative there must vanish.
+#[allow(clippy::too_many_arguments, reason = "a test helper: the point, the block and its sparsity, spelled at each call")]
 fn check_jacobian(label: &str, f: &Eval, x: &[f64], u: &[f64], which: usize, rows: usize, jac: &[f64], nz: &[usize]) {
     let cols = if which == 0 { x.len() } else { u.len() };
     assert_eq!(jac.len(), rows * cols);

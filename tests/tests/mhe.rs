@@ -5,9 +5,12 @@ use generated_examples::models::RelativeMhe30;
 use generated_examples::scenarios::chapter6::{measure, s1_observer, s1_references};
 use ocp_runtime::{Mhe, MheSettings, OcpModel, SolverError};
 
+/// A run's true states, controls and odometry, one entry per sample.
+type Run = (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 6]>);
+
 /// A robot flying S1's first reference circle, simulated with the
 /// estimator's own discrete model: readings without noise.
-fn exact_run(steps: usize) -> (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 6]>) {
+fn exact_run(steps: usize) -> Run {
     let circle = s1_references(1)[0];
     let o = s1_observer(1);
     let delta = 0.1;
@@ -166,7 +169,7 @@ fn run_with_range_errors<M: OcpModel>(mhe: &mut Mhe<M>, ys: &[[f64; 3]], us: &[[
 
 /// The exact run's readings with a deterministic error of about 2 cm and
 /// 0.02 rad, so that every measurement differs from the model's prediction.
-fn noisy_run(steps: usize) -> (Vec<[f64; 4]>, Vec<[f64; 3]>, Vec<[f64; 6]>) {
+fn noisy_run(steps: usize) -> Run {
     let (xs, mut ys, us) = exact_run(steps);
     for (n, y) in ys.iter_mut().enumerate() {
         for (i, v) in y.iter_mut().enumerate() {

@@ -91,8 +91,8 @@ fn lqr_controls(n: usize) -> (Vec<DVector<f64>>, Vec<DVector<f64>>) {
     }
     let mut x = DVector::from_column_slice(&X0);
     let (mut xs, mut us) = (vec![x.clone()], vec![]);
-    for k in 0..n {
-        let u = -&gains[k] * &x;
+    for gain in &gains {
+        let u = -gain * &x;
         x = &a * &x + &b * &u;
         us.push(u);
         xs.push(x.clone());
@@ -101,6 +101,7 @@ fn lqr_controls(n: usize) -> (Vec<DVector<f64>>, Vec<DVector<f64>>) {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop, reason = "`k` and `i` index the solver's stages and the reference's together")]
 fn unconstrained_rti_equals_lqr() {
     let n = Linear::HORIZON;
     let (xs, us) = lqr_controls(n);
@@ -133,6 +134,7 @@ fn unconstrained_rti_equals_lqr() {
 
 /// The same problem as a full-space QP in (x_0..x_N, u_0..u_{N-1}), built
 /// here from A and B and solved by clarabel directly.
+#[allow(clippy::needless_range_loop, reason = "`k`, `i` and `j` place stage blocks in the full-space matrix")]
 fn dense_reference(n: usize) -> (Vec<f64>, Vec<f64>) {
     use clarabel::algebra::CscMatrix;
     use clarabel::solver::*;

@@ -84,6 +84,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         bar.inc(1);
         let figure = i < 6;
         reached += (figure && r.reached_target && r.value_strictly_decreasing()) as usize;
+        #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "`!(k < tol)` counts a NaN residual as not converged")]
         let not_converged = r.kkt.iter().filter(|&&k| !(k < c.kkt_tolerance)).count();
         bar.suspend(|| {
             println!(

@@ -82,6 +82,7 @@ pub fn run(
     }
 }
 
+#[allow(clippy::needless_range_loop, reason = "`k` is the stage, for the state guess at every stage and the control guess before the last")]
 fn run_with<M: OcpModel>(
     delta: f64,
     case: usize,

@@ -91,6 +91,7 @@ fn diag(v: &[f64]) -> Vec<f64> {
 
 /// Runs `runs` Monte-Carlo runs of `steps` samples for noise case `case`
 /// (1..=3), every robot of every run; `progress` is called after each run.
+#[allow(clippy::needless_range_loop, reason = "`n` is the sample: it also starts the estimators and indexes the records")]
 pub fn run_case(case: usize, runs: usize, steps: usize, seed: u64, mut progress: impl FnMut()) -> Result<CaseResult, SolverError> {
     let (sigma_r, sigma_a) = NOISE_CASES[case - 1];
     let noise = Noise::new(sigma_r, sigma_a);

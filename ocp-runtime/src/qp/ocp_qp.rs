@@ -101,6 +101,7 @@ impl OcpQp {
     /// the states, `dx_N` back to `dx_1`:
     /// `nu_{k-1} = Q_k dx_k + S_k du_k + q_k + A_k' nu_k + sum_r lambda_r C_r,x`.
     /// Every back end gives `(dx, du, lambda)`; this makes the rest.
+    #[allow(clippy::needless_range_loop, reason = "`r` is a row's global index into both the rows and the multipliers")]
     pub fn dynamics_multipliers(&self, rows: &Rows, (dx, du): (&DMatrix<f64>, &DMatrix<f64>), lambda: &[f64], nu: &mut DMatrix<f64>) {
         let n = self.a.len();
         let nx = nu.nrows();
@@ -142,6 +143,7 @@ impl OcpQp {
     /// `max |lambda_r rhs_r|` over the hard rows. A soft row's violation is
     /// its slack's business, priced in the cost, so it enters neither.
     /// `scratch` holds at least `nx + nu` values.
+    #[allow(clippy::needless_range_loop, reason = "`r` is a row's global index into both the rows and the multipliers")]
     pub fn kkt_residuals(&self, rows: &Rows, (nu, lambda): (&DMatrix<f64>, &[f64]), free_x0: bool, scratch: &mut [f64]) -> [f64; 4] {
         let n = self.a.len();
         let (nx, nu_) = (self.q_x.nrows(), self.r_u.nrows());

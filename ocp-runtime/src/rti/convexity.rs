@@ -95,6 +95,7 @@ impl ReducedHessian {
 impl ReducedHessian {
     /// Stage `k`'s blocks into `q`, `s`, `r` (`s`, `r` zero at stage `N`),
     /// with `penalty c c'` for each active row `c`.
+    #[allow(clippy::needless_range_loop, reason = "`r` is a row's global index into both the rows and the multipliers")]
     fn stage_blocks(&mut self, qp: &OcpQp, active: Option<(&Rows, &[f64])>, k: usize, penalty: f64) {
         let n = qp.a.len();
         copy_matrix(&mut self.q, &qp.q_xx[k]);

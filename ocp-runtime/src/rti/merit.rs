@@ -27,6 +27,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// units), and the infeasibility: the l1 norm of the defects and of the
     /// hard rows' violations (the rows the QP has: a fixed `x_0`'s bounds
     /// and state-only rows at stage 0 are not among them).
+    #[allow(clippy::needless_range_loop, reason = "`i` indexes the iterate and both bounds together")]
     pub(super) fn merit_parts(&mut self, x: &DMatrix<f64>, u: &DMatrix<f64>) -> Result<(f64, f64), SolverError> {
         let mut cost = self.lin.cost_at::<M>(x, u, &self.data)?;
         let mut infeasibility = 0.0;

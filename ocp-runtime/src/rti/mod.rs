@@ -308,6 +308,7 @@ impl<M: OcpModel> RtiSolver<M> {
         self.feedback_inner(x0, false)
     }
 
+    #[allow(clippy::needless_range_loop, reason = "`i` indexes the measured state, the first stage and the step together")]
     fn feedback_inner(&mut self, x0: &[f64], free: bool) -> Result<StepReport, SolverError> {
         let advanced = self.advanced.take().filter(|_| self.prepared);
         if !self.prepared {

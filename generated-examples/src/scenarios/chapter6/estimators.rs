@@ -130,6 +130,10 @@ impl<Est: OcpModel> Estimators<Est> {
     /// observer's speeds of the last packet received. (Holding the robot's
     /// last reading instead lets the estimate drift from the robot as soon
     /// as the commands change, and the MPC then steers after the drift.)
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "one robot's reading, odometry and commands of one sample; a struct for them would be built and taken apart at the one call"
+    )]
     pub fn update(
         &mut self,
         i: usize,

@@ -188,9 +188,7 @@ pub(super) fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: 
             for j in i + 1..m {
                 sum.min_pair_distance = sum.min_pair_distance.min(pos_err(&s.truth[i], &s.truth[j]));
             }
-            for c in 0..3 {
-                let (lo, hi) = limits[c];
-                let u = s.control[i][c];
+            for (&(lo, hi), &u) in limits.iter().zip(&s.control[i]) {
                 sum.worst_control_violation = sum.worst_control_violation.max(lo - u).max(u - hi);
             }
         }

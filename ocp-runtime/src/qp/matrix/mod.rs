@@ -15,6 +15,7 @@ use nalgebra::{DMatrix, DVectorView};
 use sparse::Sparse;
 
 /// The matrices of one form.
+#[allow(clippy::large_enum_variant, reason = "one builder per solver, made once and never moved on the real-time path")]
 enum Builder {
     Condensed(Condensed),
     Sparse(Sparse),

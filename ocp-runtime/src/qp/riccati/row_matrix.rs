@@ -282,6 +282,10 @@ pub(super) struct RowLayout {
 impl RowLayout {
     /// The layout of `rows` over `n` stages of `(nx, nu)`, with each row's
     /// structural nonzeros in `(x_k, u_k)` (`Rows::nonzeros`).
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "`e` is an entry's index into the compressed rows' offsets and into the recorded entry list"
+    )]
     pub(super) fn new(rows: &Rows, row_nz: Vec<Vec<usize>>, n: usize, (nx, nu): (usize, usize)) -> Self {
         let m = rows.len();
         let ns = rows.slacks.len();

@@ -140,6 +140,7 @@ impl<D: StageDims> RiccatiIpm<D> {
 /// Per row, the same row one stage later where stages `k` and `k + 1` have
 /// the same rows (as every stage between the first and the last does);
 /// slack rows follow their constraint's row. Other rows map to themselves.
+#[allow(clippy::needless_range_loop, reason = "`r` indexes both the rows and the source map")]
 pub(crate) fn shift_map(rows: &Rows, n: usize) -> Vec<usize> {
     let m = rows.len();
     let mut src: Vec<usize> = (0..m).collect();
