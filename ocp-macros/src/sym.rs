@@ -613,6 +613,9 @@ pub fn eval_op2(op: Op2, a: f64, b: f64) -> f64 {
 }
 
 #[cfg(test)]
+mod simplify_tests;
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
