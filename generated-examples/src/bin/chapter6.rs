@@ -86,9 +86,10 @@ struct Args {
     /// Run the fault table instead: the fault-free run and each fault in turn.
     #[arg(long)]
     fault_table: bool,
-    /// Output folder.
-    #[arg(long, default_value = "results/chapter6")]
-    out: PathBuf,
+    /// Output folder [default: results/chapter6/<scenario>, with -case<N> for S1 and S2],
+    /// so that runs of different scenarios and cases keep their own figures.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 fn parse_burst(s: &str) -> Result<(f64, f64), Box<dyn Error>> {
@@ -210,7 +211,12 @@ fn main() -> Result<(), Box<dyn Error>> {
     })?;
     bar.finish_and_clear();
     print_tables(&name, &summary);
-    write_outputs(&args.out, &samples, &summary, scenario != Scenario::S3)?;
-    println!("\nCSV and SVG figures in {}", args.out.display());
+    let out = args.out.unwrap_or_else(|| {
+        let case = if scenario == Scenario::S3 { String::new() } else { format!("-case{}", args.case) };
+        let scenario = format!("{scenario:?}").to_lowercase();
+        PathBuf::from("results/chapter6").join(scenario + &case)
+    });
+    write_outputs(&out, &samples, &summary, scenario != Scenario::S3)?;
+    println!("\nCSV and SVG figures in {}", out.display());
     Ok(())
 }
