@@ -48,44 +48,79 @@ fn bounds(series: &[Series], log: bool) -> (f64, f64, f64, f64) {
     (x0, x1, y0, y1)
 }
 
-/// Draws `series` into an SVG file at `path`.
+/// Draws `series` into an SVG file at `path`, the legend beside the chart.
 pub fn line_plot(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series], scale: Scale) -> Result<(), Box<dyn Error>> {
+    line_plot_shaded(path, title, x_label, y_label, series, scale, None)
+}
+
+/// Periods of the x axis drawn as grey bands behind the curves, with their
+/// legend entry.
+pub struct Shading<'a> {
+    /// Legend entry.
+    pub label: &'a str,
+    /// `(start, end)` of each band.
+    pub intervals: &'a [(f64, f64)],
+}
+
+const SHADE: RGBColor = RGBColor(215, 215, 215);
+
+/// [`line_plot`] with grey bands behind the curves.
+pub fn line_plot_shaded(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    scale: Scale,
+    shading: Option<Shading>,
+) -> Result<(), Box<dyn Error>> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    let root = SVGBackend::new(path, (800, 560)).into_drawing_area();
+    let root = SVGBackend::new(path, (1000, 560)).into_drawing_area();
     root.fill(&WHITE)?;
+    // The legend in its own panel: inside the chart it covered the data.
+    let (plot_area, legend_area) = root.split_horizontally(760);
     let (mut x0, mut x1, mut y0, mut y1) = bounds(series, scale == Scale::LogY);
     if scale == Scale::Equal {
         let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
         let half = ((x1 - x0).max(y1 - y0) / 2.0) * 1.1;
         (x0, x1, y0, y1) = (cx - half, cx + half, cy - half, cy + half);
     }
-    let mut builder = ChartBuilder::on(&root);
-    builder.caption(title, ("sans-serif", 20)).margin(12).x_label_area_size(40).y_label_area_size(70);
+    let mut builder = ChartBuilder::on(&plot_area);
+    builder.caption(title, ("sans-serif", 18)).margin(12).x_label_area_size(40).y_label_area_size(70);
     let palette = |i: usize| Palette99::pick(i).stroke_width(2);
+    let bands = shading.as_ref().map_or(&[][..], |s| s.intervals);
     if scale == Scale::LogY {
-        let mut chart = builder.build_cartesian_2d(x0..x1, (y0..y1 * 1.5).log_scale())?;
+        let (lo, hi) = (y0, y1 * 1.5);
+        let mut chart = builder.build_cartesian_2d(x0..x1, (lo..hi).log_scale())?;
         chart.configure_mesh().x_desc(x_label).y_desc(y_label).y_label_formatter(&|v| format!("{v:.0e}")).draw()?;
+        chart.draw_series(bands.iter().map(|&(a, b)| Rectangle::new([(a, lo), (b, hi)], SHADE.filled())))?;
         for (i, s) in series.iter().enumerate() {
             let pts = s.points.iter().map(|&(x, y)| (x, y.max(y0)));
-            chart
-                .draw_series(LineSeries::new(pts, palette(i)))?
-                .label(&s.label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], palette(i)));
+            chart.draw_series(LineSeries::new(pts, palette(i)))?;
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     } else {
         let pad = 0.05 * (y1 - y0);
-        let mut chart = builder.build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
+        let (lo, hi) = (y0 - pad, y1 + pad);
+        let mut chart = builder.build_cartesian_2d(x0..x1, lo..hi)?;
         chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw()?;
+        chart.draw_series(bands.iter().map(|&(a, b)| Rectangle::new([(a, lo), (b, hi)], SHADE.filled())))?;
         for (i, s) in series.iter().enumerate() {
-            chart
-                .draw_series(LineSeries::new(s.points.iter().copied(), palette(i)))?
-                .label(&s.label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], palette(i)));
+            chart.draw_series(LineSeries::new(s.points.iter().copied(), palette(i)))?;
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+    }
+    let font = ("sans-serif", 13).into_font();
+    let row = |k: usize| 50 + 20 * k as i32;
+    for (i, s) in series.iter().enumerate() {
+        let y = row(i);
+        legend_area.draw(&PathElement::new(vec![(8, y), (32, y)], palette(i)))?;
+        legend_area.draw(&Text::new(s.label.as_str(), (38, y - 7), font.clone()))?;
+    }
+    if let Some(s) = &shading {
+        let y = row(series.len());
+        legend_area.draw(&Rectangle::new([(8, y - 6), (32, y + 6)], SHADE.filled()))?;
+        legend_area.draw(&Text::new(s.label, (38, y - 7), font.clone()))?;
     }
     root.present()?;
     Ok(())

@@ -2,7 +2,7 @@
 //! accuracy table, and CSV and SVG figures of every trajectory.
 
 use super::summary::{Sample, Summary};
-use crate::report::plot::{line_plot, Scale, Series};
+use crate::report::plot::{line_plot, line_plot_shaded, Scale, Series, Shading};
 use crate::report::write_csv;
 use std::error::Error;
 use std::path::Path;
@@ -137,8 +137,12 @@ pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) 
         line_plot(&out.join("trajectories_side.svg"), "Altitude against time (side view)", "t [s]", "z [m]", &side, Scale::Linear)?;
     }
     // Estimation errors of robot 1 with 3-sigma bounds (Fig. 6.5).
-    let comps: &[(usize, &str)] = if aerial { &[(0, "x"), (1, "y"), (2, "z"), (3, "theta")] } else { &[(0, "x"), (1, "y"), (3, "theta")] };
-    for &(c, name) in comps {
+    let comps: &[(usize, &str, &str)] = if aerial {
+        &[(0, "x", "m"), (1, "y", "m"), (2, "z", "m"), (3, "theta", "rad")]
+    } else {
+        &[(0, "x", "m"), (1, "y", "m"), (3, "theta", "rad")]
+    };
+    for &(c, name, unit) in comps {
         let err = series(format!("error in {name}"), &|s| (s.t, s.estimate[0][c] - s.truth[0][c]));
         let up = series("+3 sigma".into(), &|s| (s.t, 3.0 * s.estimate_std[0][c]));
         let down = series("-3 sigma".into(), &|s| (s.t, -3.0 * s.estimate_std[0][c]));
@@ -146,7 +150,7 @@ pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) 
             &out.join(format!("estimation_error_robot1_{name}.svg")),
             &format!("Robot 1: estimation error in {name} and its 3-sigma bounds (Fig. 6.5)"),
             "t [s]",
-            name,
+            &format!("error in {name} [{unit}]"),
             &[err, up, down],
             Scale::Linear,
         )?;
@@ -159,22 +163,46 @@ pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) 
             (s.t, d)
         }));
     }
-    track.push(series("collision constraint softened (0/1)".into(), &|s| (s.t, if s.max_slack > 1e-6 { 1.0 } else { 0.0 })));
-    line_plot(&out.join("tracking_error.svg"), "Position tracking error", "t [s]", "||p - p_ref|| [m]", &track, Scale::Linear)?;
+    let softened = softened_periods(samples);
+    line_plot_shaded(
+        &out.join("tracking_error.svg"),
+        "Position tracking error",
+        "t [s]",
+        "||p - p_ref|| [m]",
+        &track,
+        Scale::Linear,
+        Some(Shading { label: "collision constraint softened", intervals: &softened }),
+    )?;
     // Controls with their limits (Fig. 6.6 / 6.9).
-    let controls: &[(usize, &str, f64, f64)] = if aerial {
-        &[(0, "vx", -0.25, 0.6), (1, "vz", -0.25, 0.6), (2, "wz", -0.7, 0.7)]
+    let controls: &[(usize, &str, &str, f64, f64)] = if aerial {
+        &[(0, "vx", "m/s", -0.25, 0.6), (1, "vz", "m/s", -0.25, 0.6), (2, "wz", "rad/s", -0.7, 0.7)]
     } else {
-        &[(0, "vx", -0.25, 0.6), (2, "wz", -0.7, 0.7)]
+        &[(0, "vx", "m/s", -0.25, 0.6), (2, "wz", "rad/s", -0.7, 0.7)]
     };
-    for &(c, name, lo, hi) in controls {
+    for &(c, name, unit, lo, hi) in controls {
         let mut v = Vec::new();
         for i in 0..m {
             v.push(series(format!("robot {}", i + 1), &|s| (s.t, s.control[i][c])));
+            v.push(series(format!("robot {} reference", i + 1), &|s| (s.t, s.reference_speeds[i][c])));
         }
         v.push(series("lower limit".into(), &|s| (s.t, lo)));
         v.push(series("upper limit".into(), &|s| (s.t, hi)));
-        line_plot(&out.join(format!("control_{name}.svg")), &format!("Control {name} with its limits"), "t [s]", name, &v, Scale::Linear)?;
+        let title = format!("Control {name}, its reference and its limits");
+        line_plot(&out.join(format!("control_{name}.svg")), &title, "t [s]", &format!("{name} [{unit}]"), &v, Scale::Linear)?;
     }
     Ok(())
+}
+
+/// The periods, from sample to next sample, in which the MPC softened a
+/// collision constraint (its slack positive).
+fn softened_periods(samples: &[Sample]) -> Vec<(f64, f64)> {
+    let mut periods: Vec<(f64, f64)> = Vec::new();
+    for (k, s) in samples.iter().enumerate().filter(|(_, s)| s.max_slack > 1e-6) {
+        let end = samples.get(k + 1).map_or(s.t, |next| next.t);
+        match periods.last_mut() {
+            Some(last) if last.1 >= s.t => last.1 = end,
+            _ => periods.push((s.t, end)),
+        }
+    }
+    periods
 }

@@ -20,6 +20,9 @@ pub struct Sample {
     pub reference: Vec<[f64; 4]>,
     /// Applied `(vx, vz, wz)`.
     pub control: Vec<[f64; 3]>,
+    /// Each reference's speeds `(vx, vz, wz)` at `t`: the controls that
+    /// would keep a robot on its reference.
+    pub reference_speeds: Vec<[f64; 3]>,
     /// Seconds per MHE update (with the EKF's on the same readings).
     pub mhe_seconds: Vec<f64>,
     /// With the advanced-step split, seconds from each measurement to its
