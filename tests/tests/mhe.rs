@@ -148,7 +148,9 @@ fn huber_thresholds_are_checked_and_infinite_ones_give_least_squares() {
     assert_eq!(mhe.huber_thresholds(), RelativeMhe30Robust::MEASUREMENT_HUBER);
     assert!(matches!(mhe.set_huber_thresholds(&[0.1, 0.1]), Err(SolverError::Dimension { .. })));
     assert!(matches!(mhe.set_huber_thresholds(&[0.1, -1.0, 0.1]), Err(SolverError::Settings(_))));
+    assert!(matches!(mhe.set_huber_thresholds(&[0.1, 0.0, 0.1]), Err(SolverError::Settings(_))), "a zero threshold");
     assert!(matches!(mhe.set_huber_thresholds(&[0.1, f64::NAN, 0.1]), Err(SolverError::Settings(_))));
+    assert_eq!(mhe.huber_thresholds(), RelativeMhe30Robust::MEASUREMENT_HUBER, "refused thresholds change nothing");
     mhe.set_huber_thresholds(&[f64::INFINITY; 3]).unwrap();
     // With infinite thresholds the robust model is the plain one, to the bit.
     let (_, ys, us) = exact_run(12);
@@ -380,4 +382,110 @@ fn mhe_settings_carry_the_qp_and_a_stop() {
     for i in 0..4 {
         assert!((e[i] - xs[40][i]).abs() < 1e-5, "state {i}: {} against {}", e[i], xs[40][i]);
     }
+}
+
+/// An odometry reading of 1e160 m/s, finite, whose weighted square
+/// overflows: refused by both update forms, the estimator unchanged, and
+/// the next good update taken.
+#[test]
+fn an_input_reading_whose_weighted_square_overflows_is_refused() {
+    let (_, ys, us) = exact_run(12);
+    let mut mhe = initialized_mhe::<RelativeMhe30>(&initial_guess(&ys[0]), 1e-3);
+    mhe.update(Some(&ys[0]), None).unwrap();
+    for n in 1..10 {
+        mhe.update(Some(&ys[n]), Some(&us[n - 1])).unwrap();
+    }
+    let before = mhe.estimate().to_vec();
+    let mut wild = us[9];
+    wild[0] = 1e160;
+    let whole = mhe.update(Some(&ys[10]), Some(&wild));
+    assert!(matches!(whole, Err(SolverError::NonFinite { index: 0, .. })), "the whole update took the reading: {whole:?}");
+    let split = mhe.prepare_update(Some(&wild));
+    assert!(matches!(split, Err(SolverError::NonFinite { index: 0, .. })), "the split update took the reading: {split:?}");
+    assert_eq!(mhe.estimate(), &before[..], "a refused reading changed the estimate");
+    mhe.update(Some(&ys[10]), Some(&us[9])).unwrap();
+}
+
+/// The prior moves for the first time when the window slides past its
+/// first sample: after `N + 1` updates the window holds samples `0..=N`
+/// and the prior is still the one given to `initialize`.
+#[test]
+fn the_arrival_cost_moves_once_the_window_is_full() {
+    let (_, ys, us) = exact_run(40);
+    let guess = initial_guess(&ys[0]);
+    let mut mhe = initialized_mhe::<RelativeMhe30>(&guess, 1e-3);
+    let n = mhe.window();
+    for k in 0..=n + 1 {
+        let prior = mhe.arrival_cost().0.as_slice().to_vec();
+        mhe.update(Some(&ys[k]), if k > 0 { Some(&us[k - 1][..]) } else { None }).unwrap();
+        let moved = mhe.arrival_cost().0.as_slice() != &prior[..];
+        assert_eq!(moved, k == n + 1, "update {k} of a window of {n}: prior moved {moved}");
+    }
+    assert_ne!(mhe.arrival_cost().0.as_slice(), &guess[..]);
+}
+
+/// The covariance is the inverse Hessian of the window's last state, on
+/// the linearization the update stepped on: the estimate's first-order
+/// response to a change `d` in reading `j` of the last sample is
+/// `P H_j' w_j d`, with `H` the reading's Jacobian (by differences) and
+/// `w` the measurement weights.
+#[test]
+fn the_covariance_gives_the_estimates_response_to_the_last_reading() {
+    let (_, ys, us) = exact_run(25);
+    let w = measurement_weights(0.0167, 0.0175);
+    let make = || initialized_mhe::<RelativeMhe30>(&initial_guess(&ys[0]), 1e-3);
+    let mut mhes: Vec<_> = (0..4).map(|_| make()).collect();
+    let last = ys.len() - 1;
+    for k in 0..last {
+        let u = if k > 0 { Some(&us[k - 1][..]) } else { None };
+        for m in mhes.iter_mut() {
+            m.update(Some(&ys[k]), u).unwrap();
+        }
+    }
+    let u = Some(&us[last - 1][..]);
+    mhes[0].update(Some(&ys[last]), u).unwrap();
+    let x: [f64; 4] = mhes[0].estimate().try_into().unwrap();
+    let p = mhes[0].covariance().clone();
+    let mut jac = [[0.0; 4]; 3];
+    for c in 0..4 {
+        let (mut xp, mut xm) = (x, x);
+        xp[c] += 1e-6;
+        xm[c] -= 1e-6;
+        let (fp, fm) = (measure(&xp), measure(&xm));
+        for r in 0..3 {
+            jac[r][c] = (fp[r] - fm[r]) / 2e-6;
+        }
+    }
+    let d = 1e-5;
+    for j in 0..3 {
+        let mut y = ys[last];
+        y[j] += d;
+        mhes[j + 1].update(Some(&y), u).unwrap();
+        for c in 0..4 {
+            let moved = (mhes[j + 1].estimate()[c] - x[c]) / d;
+            let want: f64 = (0..4).map(|i| p[(c, i)] * jac[j][i] * w[j]).sum();
+            let scale = (0..4).map(|i| (p[(c, i)] * jac[j][i] * w[j]).abs()).sum::<f64>();
+            assert!((moved - want).abs() <= 1e-3 * scale + 1e-9, "reading {j}, state {c}: moved {moved:e}, P H' w gives {want:e}");
+        }
+    }
+}
+
+/// On exact readings the window's estimated inputs are the odometry
+/// readings, the newest at `N_E - 1`; one interval beyond is an error.
+#[test]
+fn the_input_estimates_are_the_exact_readings() {
+    let (_, ys, us) = exact_run(40);
+    let mut mhe = initialized_mhe::<RelativeMhe30>(&initial_guess(&ys[0]), 1e-3);
+    mhe.update(Some(&ys[0]), None).unwrap();
+    for k in 1..ys.len() {
+        mhe.update(Some(&ys[k]), Some(&us[k - 1])).unwrap();
+    }
+    let n = mhe.window();
+    for back in 0..5 {
+        let est = mhe.input_estimate(n - 1 - back).unwrap();
+        let read = &us[ys.len() - 2 - back];
+        let err = est.iter().zip(read).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(err < 1e-6, "interval {}: {est:?} against the reading {read:?}", n - 1 - back);
+    }
+    assert!(matches!(mhe.input_estimate(n), Err(SolverError::StageOutOfRange { .. })));
 }
