@@ -80,7 +80,7 @@ impl<Mpc: OcpModel> Controller<Mpc> {
 
     /// The references of every stage from time `t`, with headings unwrapped
     /// along time and along the horizon; at the first sample also the
-    /// first guess. The references at `t` go into `s`.
+    /// first guess. The references and their speeds at `t` go into `s`.
     pub fn set_references(&mut self, step: usize, t: f64, sc: &ScenarioData, lay: &Layout, s: &mut Sample) -> Result<(), SolverError> {
         let (m, n, nx) = (lay.robots, self.mpc.horizon(), Mpc::NX);
         let est_comps = lay.state_comps();
@@ -95,6 +95,9 @@ impl<Mpc: OcpModel> Controller<Mpc> {
                     s.reference.push(st);
                 }
                 let sp = sc.refs[i].speeds(tk, &sc.observer);
+                if k == 0 {
+                    s.reference_speeds.push(sp);
+                }
                 for (kc, &c) in est_comps.iter().enumerate() {
                     let v = st[c];
                     if k < n {

@@ -79,7 +79,6 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         };
         controller.set_parameters(obs, cfg.margin)?;
         controller.set_references(step, t, &sc, &lay, &mut s)?;
-        s.reference_speeds = sc.refs.iter().map(|r| r.speeds(t, &sc.observer)).collect();
         controller.solve(cfg, &mut s)?;
         // 3. The first controls applied (a robot unmeasured for longer than
         // the MHE's window driven blind); the plant moves; odometry reads them back.
