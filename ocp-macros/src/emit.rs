@@ -383,6 +383,10 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
         // code then follows a renamed dependency (`#[ocp(crate = "..")]`).
         const _: () = {
         use #runtime as __ocp_rt;
+        // The float methods `core` lacks, for a `no_std` build; with `std`
+        // the inherent methods come first and this goes unused.
+        #[allow(unused_imports)]
+        use __ocp_rt::__private::Float as _;
         #[allow(unused_variables, clippy::all)]
         impl __ocp_rt::OcpModel for #name {
             const NAME: &'static str = #name_str;

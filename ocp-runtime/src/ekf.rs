@@ -33,7 +33,7 @@ pub struct Ekf<M: OcpModel> {
     tmp_xu: DMatrix<f64>,
     zero_u: DVector<f64>,
     innov: DVector<f64>,
-    _model: std::marker::PhantomData<M>,
+    _model: core::marker::PhantomData<M>,
 }
 
 impl<M: OcpModel> Ekf<M> {
@@ -70,7 +70,7 @@ impl<M: OcpModel> Ekf<M> {
             tmp_xu: DMatrix::zeros(nx, nu),
             zero_u: DVector::zeros(nu),
             innov: DVector::zeros(nm),
-            _model: std::marker::PhantomData,
+            _model: core::marker::PhantomData,
         })
     }
 

@@ -1,3 +1,4 @@
+#![no_std]
 #![warn(missing_docs)]
 //! The runtime of generated optimal-control solvers: the [`OcpModel`] trait
 //! that `ocp!` implements, and the real-time iteration solver that drives it.
@@ -10,6 +11,12 @@
 //! QP is solved beforehand at a prediction and the data, when it arrives,
 //! moves the solution along its tangent ([`RtiSolver::prepare_advanced`],
 //! [`Mhe::prepare_update`] and [`Mhe::finish_update`]).
+//!
+//! Features: `macros` (default) re-exports the macros; `std` (default) adds
+//! the clarabel back end, `std::error::Error` for [`SolverError`] and a
+//! clock on `std::time::Instant`. Without `std` the crate is `no_std` with
+//! `alloc`: the float functions come from `libm`, and [`Timings`] stay zero
+//! until [`RtiSolver::set_clock`] is given a [`Clock`].
 //!
 //! What a program gets from this one dependency: `ocp!` and `mhe!`, which
 //! compile a declared problem into an [`OcpModel`]; [`RtiSolver`], the
@@ -42,9 +49,15 @@
 //! # }
 //! ```
 
+#[macro_use]
+extern crate alloc;
+#[cfg(feature = "std")]
+extern crate std;
+
 mod ekf;
 mod error;
 mod linalg;
+mod math;
 mod mhe;
 pub mod model;
 mod qp;
@@ -54,6 +67,12 @@ mod timing;
 
 #[cfg(feature = "macros")]
 pub use ocp_macros::{mhe, ocp};
+
+/// What the code `ocp!` and `mhe!` emit names; not an API.
+#[doc(hidden)]
+pub mod __private {
+    pub use crate::math::Float;
+}
 
 /// The README's examples, run as doc tests.
 #[cfg(doctest)]
@@ -70,4 +89,4 @@ pub use settings::{
     ClarabelSettings, Globalization, Hessian, IpmTuning, KktTolerances, QpForm, QpSettings, Regularization, RiccatiSettings,
     SolverSettings, Termination,
 };
-pub use timing::Timings;
+pub use timing::{Clock, Timings};

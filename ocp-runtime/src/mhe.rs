@@ -22,10 +22,13 @@
 
 use crate::error::{check_input, check_len, check_nonnegative, check_symmetric, SolverError};
 use crate::linalg::{copy_matrix, gemm_sized, householder_qr_in_place, spd_inverse_in_place, spd_inverse_sized};
+#[allow(unused_imports, reason = "the float methods of `libm`, used only without std")]
+use crate::math::Float as _;
 use crate::model::wrap_angle;
 use crate::model::OcpModel;
 use crate::rti::{RtiSolver, StepReport};
 use crate::settings::{RiccatiSettings, SolverSettings};
+use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
 
 /// Weight that holds padded inputs at zero during start-up.

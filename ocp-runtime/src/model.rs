@@ -241,11 +241,13 @@ pub trait OcpModel: 'static {
 /// declares as angles are wrapped so).
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::PI;
+    use core::f64::consts::PI;
     if (-PI..=PI).contains(&a) {
         return a;
     }
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    // `f64::rem_euclid` as std writes it, which `core` lacks.
+    let r = (a + PI) % (2.0 * PI);
+    let w = if r < 0.0 { r + 2.0 * PI } else { r } - PI;
     if w == -PI {
         PI
     } else {

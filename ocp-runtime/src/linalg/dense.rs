@@ -6,6 +6,8 @@
 //! zeros of the model's Jacobians cost nothing.
 
 use super::sized::{cholesky_sized, spd_inverse_sized};
+#[allow(unused_imports, reason = "the float methods of `libm`, used only without std")]
+use crate::math::Float as _;
 use nalgebra::{DMatrix, Dyn, Matrix, RawStorage, RawStorageMut};
 
 type M<S> = Matrix<f64, Dyn, Dyn, S>;

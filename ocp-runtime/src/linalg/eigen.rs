@@ -2,6 +2,8 @@
 //! allocation: cyclic Jacobi rotations, which are accurate to the last
 //! digits on the stage blocks (tens of rows) where they are used.
 
+#[allow(unused_imports, reason = "the float methods of `libm`, used only without std")]
+use crate::math::Float as _;
 /// Sweeps of [`symmetric_eigen_in_place`] before it gives up.
 const MAX_SWEEPS: usize = 60;
 

@@ -2,6 +2,8 @@
 //! from code generic over a model's `NX`, `NU`, they unroll for them.
 
 use super::vector::{axpy, dot};
+#[allow(unused_imports, reason = "the float methods of `libm`, used only without std")]
+use crate::math::Float as _;
 
 /// Whether the symmetric column-major `n x n` matrix `w` is positive
 /// semidefinite up to rounding: a Cholesky factorization of

@@ -1,6 +1,7 @@
 //! Unit tests of the kernels against nalgebra and plain loops.
 
 use super::*;
+use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
 
 /// A dense test matrix with some zeros (the kernels skip them).

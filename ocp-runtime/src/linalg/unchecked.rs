@@ -5,6 +5,7 @@
 
 use super::sized::REGISTER_COLUMN;
 use super::vector::{all_finite, axpy};
+use alloc::vec::Vec;
 #[cfg(test)]
 use nalgebra::DMatrix;
 

@@ -5,6 +5,7 @@
 //! condensed QP through [`matrix::MatrixSolver`]. Nothing here knows the
 //! RTI solver that forms the QP.
 
+#[cfg(feature = "std")]
 pub(crate) mod matrix;
 pub(crate) mod ocp_qp;
 pub(crate) mod riccati;

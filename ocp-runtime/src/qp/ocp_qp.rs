@@ -13,6 +13,7 @@
 
 use super::rows::{RowKind, Rows};
 use crate::linalg::all_finite;
+use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
 
 /// The values of one stagewise QP over `N` stages.
@@ -72,6 +73,7 @@ impl OcpQp {
     /// Whether the matrices are finite (a back end that reads them whole
     /// checks this in its preparation; the Riccati IPM checks the entries it
     /// gathers instead).
+    #[cfg_attr(not(feature = "std"), allow(dead_code, reason = "only the clarabel back end, a `std` one, calls it"))]
     pub fn matrices_are_finite(&self) -> bool {
         let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| all_finite(m.as_slice()));
         all(&self.a)

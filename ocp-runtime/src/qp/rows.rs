@@ -3,6 +3,7 @@
 //! Both QP forms share this catalog; they differ in the coefficients.
 
 use crate::model::{OcpModel, SoftPenalty};
+use alloc::vec::Vec;
 
 /// What one inequality row constrains (`upper`: the row is `expr <= hi`,
 /// otherwise `-expr <= -lo`).

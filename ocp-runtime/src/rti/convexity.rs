@@ -83,7 +83,7 @@ impl ReducedHessian {
             add_diagonal(&mut self.next, shift);
             gemm_tn(1.0, a, &self.pa, 1.0, &mut self.next);
             gemm_tn(-1.0, &self.mt, &self.mt, 1.0, &mut self.next);
-            std::mem::swap(&mut self.p, &mut self.next);
+            core::mem::swap(&mut self.p, &mut self.next);
             if !self.p.iter().all(|v| v.is_finite()) {
                 return false;
             }

@@ -9,6 +9,7 @@ use crate::linalg::{col, map_eigenvalues};
 use crate::model::{ModelError, OcpModel};
 use crate::qp::{OcpQp, Rows};
 use crate::settings::{Hessian, Regularization};
+use alloc::vec::Vec;
 use nalgebra::DMatrix;
 
 /// The multiplier estimates and the buffers of the exact Hessian.

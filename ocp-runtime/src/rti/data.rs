@@ -6,6 +6,7 @@ use super::RtiSolver;
 use crate::error::{check_finite, check_len, check_nonnegative, check_symmetric, SolverError};
 use crate::linalg::{col, col_mut, is_positive_semidefinite};
 use crate::model::OcpModel;
+use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
 
 /// `||x_0 - x_hat||^2_A` on a free initial state.

@@ -9,6 +9,8 @@
 
 use super::RtiSolver;
 use crate::error::SolverError;
+#[allow(unused_imports, reason = "the float methods of `libm`, used only without std")]
+use crate::math::Float as _;
 use crate::model::OcpModel;
 use nalgebra::DMatrix;
 

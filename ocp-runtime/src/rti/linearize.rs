@@ -7,6 +7,7 @@ use super::multipliers::Multipliers;
 use crate::linalg::{col, col_mut, gemm, gemm_tn};
 use crate::model::{wrap_angle, ModelError, OcpModel};
 use crate::qp::{OcpQp, Rows};
+use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
 
 /// The linearization around the guess: the stagewise QP it makes (per

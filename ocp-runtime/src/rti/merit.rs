@@ -98,7 +98,7 @@ impl<M: OcpModel> RtiSolver<M> {
         self.dx -= &self.x_old;
         copy_matrix(&mut self.du, &self.data.u);
         self.du -= &self.u_old;
-        let (x_old, u_old) = (std::mem::take(&mut self.x_old), std::mem::take(&mut self.u_old));
+        let (x_old, u_old) = (core::mem::take(&mut self.x_old), core::mem::take(&mut self.u_old));
         let result = search(self, &x_old, &u_old);
         (self.x_old, self.u_old) = (x_old, u_old);
         self.prepared = false;
@@ -125,7 +125,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// [`RtiSolver::merit_parts`] at the guess (moved out and back, which
     /// neither allocates nor copies).
     pub(super) fn merit_at_guess(&mut self) -> Result<(f64, f64), SolverError> {
-        let (x, u) = (std::mem::take(&mut self.data.x), std::mem::take(&mut self.data.u));
+        let (x, u) = (core::mem::take(&mut self.data.x), core::mem::take(&mut self.data.u));
         let parts = self.merit_parts(&x, &u);
         (self.data.x, self.data.u) = (x, u);
         parts

@@ -2,6 +2,7 @@
 //! or the exact Hessian, condensed or sparse QP, a preparation/feedback
 //! split, and no heap allocation after [`RtiSolver::new`].
 
+use alloc::{boxed::Box, vec::Vec};
 mod convexity;
 mod curvature;
 mod data;
@@ -20,18 +21,18 @@ pub use report::{KktResiduals, SolveReport, StepReport};
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut};
 use crate::model::OcpModel;
+#[cfg(feature = "std")]
 use crate::qp::matrix::MatrixSolver;
 use crate::qp::riccati::RiccatiIpm;
 use crate::qp::{OcpQpSolver, QpStatus, Rows};
 use crate::settings::{Hessian, QpSettings, SolverSettings};
-use crate::timing::Timings;
+use crate::timing::{Clock, Stopwatch, Timings};
+use core::marker::PhantomData;
 use curvature::Curvature;
 use data::ProblemData;
 use multipliers::Multipliers;
 use nalgebra::{DMatrix, DVector};
 use row_rhs::row_rhs_into;
-use std::marker::PhantomData;
-use std::time::Instant;
 
 /// An RTI solver for the model `M` (Gauss-Newton by default; see
 /// [`SolverSettings::hessian`](crate::SolverSettings::hessian)).
@@ -50,7 +51,7 @@ use std::time::Instant;
 /// #     terminal_residual { p; v; }
 /// #     bounds { -1.0 <= a <= 1.0; }
 /// # }
-/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// # fn main() -> Result<(), Box<dyn core::error::Error>> {
 /// let mut solver = RtiSolver::<Cart>::new(SolverSettings::default())?;
 /// let mut x = [1.0, 0.0];
 /// for _ in 0..30 {
@@ -82,7 +83,7 @@ use std::time::Instant;
 /// #     stage_residual { p; v; a; }
 /// #     terminal_residual { p; v; }
 /// # }
-/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// # fn main() -> Result<(), Box<dyn core::error::Error>> {
 /// let mut solver = RtiSolver::<Cart>::new(SolverSettings::default())?;
 /// let (x, x0_predicted) = ([1.0, 0.0], [1.001, 0.0]);
 /// solver.prepare_advanced(&x0_predicted)?; // the QP, before the state is known
@@ -116,6 +117,7 @@ pub struct RtiSolver<M: OcpModel> {
     linearization_ok: bool,
     last: Option<StepReport>,
     timings: Timings,
+    stopwatch: Stopwatch,
     sim: DVector<f64>,
     /// Scratch for the weights' definiteness checks (the largest weight)
     /// and the KKT residuals.
@@ -145,9 +147,12 @@ impl<M: OcpModel> RtiSolver<M> {
         let rows = Rows::new::<M>(n, settings.free_initial_state);
         let qp_solver: Box<dyn OcpQpSolver> = match &settings.qp {
             QpSettings::Riccati(r) => Box::new(RiccatiIpm::<M>::new(n, &rows, rows.nonzeros::<M>(), *r, settings.free_initial_state)),
+            #[cfg(feature = "std")]
             QpSettings::Clarabel(c) => {
                 Box::new(MatrixSolver::clarabel((nx, nu, M::NG, M::NGN), n, rows.clone(), c).map_err(|_| SolverError::QpSetup)?)
             }
+            #[cfg(not(feature = "std"))]
+            QpSettings::Clarabel(_) => return Err(SolverError::Settings("the clarabel back end needs the `std` feature")),
         };
         // A back end that needs each block semidefinite takes the projection.
         let regularization = match settings.regularization {
@@ -176,6 +181,7 @@ impl<M: OcpModel> RtiSolver<M> {
             linearization_ok: false,
             last: None,
             timings: Timings::default(),
+            stopwatch: Stopwatch::default(),
             sim: DVector::zeros(nx),
             weight_scratch: vec![0.0; M::NY.max(M::NYN).max(nx).pow(2).max(nx + nu)],
             merit_g: DVector::zeros(M::NG),
@@ -220,23 +226,23 @@ impl<M: OcpModel> RtiSolver<M> {
     #[inline(never)]
     pub fn prepare(&mut self) -> Result<(), SolverError> {
         self.advanced = None;
-        let t0 = Instant::now();
+        let t0 = self.stopwatch.now();
         self.lin.compute::<M>(&self.data, self.settings.levenberg_marquardt, (&mut self.curvature, &self.multipliers))?;
         if self.curvature.active::<M>() {
             let active = Some((&self.rows, self.multipliers.lambda()));
             self.curvature.convexify(&mut self.lin.qp, active, self.settings.free_initial_state);
         }
-        let t1 = Instant::now();
+        let t1 = self.stopwatch.now();
         self.linearization_ok = self.lin.vectors_are_finite();
         if self.linearization_ok {
             row_rhs_into::<M>(&self.rows, &self.data, &mut self.lin.qp);
             // The back end checks the matrices it reads.
             self.linearization_ok = self.qp_solver.prepare(&self.lin.qp);
         }
-        let t2 = Instant::now();
-        self.timings.linearize = t1 - t0;
-        self.timings.condense = t2 - t1;
-        self.timings.preparation = t2 - t0;
+        let t2 = self.stopwatch.now();
+        self.timings.linearize = t1.saturating_sub(t0);
+        self.timings.condense = t2.saturating_sub(t1);
+        self.timings.preparation = t2.saturating_sub(t0);
         self.prepared = true;
         Ok(())
     }
@@ -270,7 +276,7 @@ impl<M: OcpModel> RtiSolver<M> {
         check_finite("predicted initial state", 0, x0_predicted)?;
         col_mut(&mut self.data.x, 0).copy_from_slice(x0_predicted);
         self.prepare()?;
-        let t0 = Instant::now();
+        let t0 = self.stopwatch.now();
         self.dx0.fill(0.0);
         let report = if self.linearization_ok {
             let (status, iterations) = self.solve_qp();
@@ -284,7 +290,7 @@ impl<M: OcpModel> RtiSolver<M> {
         } else {
             StepReport::not_taken(QpStatus::Failed, 0)
         };
-        self.timings.qp = t0.elapsed();
+        self.timings.qp = self.stopwatch.since(t0);
         self.timings.preparation += self.timings.qp;
         self.advanced = Some(report);
         Ok(())
@@ -314,7 +320,7 @@ impl<M: OcpModel> RtiSolver<M> {
         if !self.prepared {
             self.prepare()?;
         }
-        let t0 = Instant::now();
+        let t0 = self.stopwatch.now();
         for i in 0..M::NX {
             self.dx0[i] = if free { 0.0 } else { x0[i] - self.data.x[(i, 0)] };
         }
@@ -348,7 +354,7 @@ impl<M: OcpModel> RtiSolver<M> {
         };
         // The guess changed (or must be re-linearized after a failure).
         self.prepared = false;
-        self.timings.feedback = t0.elapsed();
+        self.timings.feedback = self.stopwatch.since(t0);
         self.last = Some(report);
         Ok(report)
     }
@@ -356,7 +362,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// Solves the prepared QP with the initial step `dx0` and takes its
     /// step, or reports why not.
     fn solve_and_step(&mut self) -> StepReport {
-        let tq = Instant::now();
+        let tq = self.stopwatch.now();
         let (mut status, mut iterations) = self.solve_qp();
         if !status.is_usable() && self.curvature.active::<M>() {
             // Convex where the last active set holds, the QP may not be
@@ -367,7 +373,7 @@ impl<M: OcpModel> RtiSolver<M> {
                 (status, iterations) = (retried, iterations + more);
             }
         }
-        self.timings.qp = tq.elapsed();
+        self.timings.qp = self.stopwatch.since(tq);
         if status.is_usable() {
             self.take_step();
             let (kkt, max_slack) = self.kkt_and_slack();
@@ -496,6 +502,13 @@ impl<M: OcpModel> RtiSolver<M> {
     /// Timings of the last preparation and feedback.
     pub fn timings(&self) -> Timings {
         self.timings
+    }
+
+    /// The clock [`timings`](Self::timings) reads, or `None` to stop timing
+    /// (the phases then report zero). Without the `std` feature there is
+    /// none until one is set here.
+    pub fn set_clock(&mut self, clock: Option<Clock>) {
+        self.stopwatch.set(clock);
     }
 
     /// Number of QP variables and rows (for diagnostics).

@@ -5,6 +5,7 @@
 use crate::linalg::col;
 use crate::qp::riccati::shift_map;
 use crate::qp::{OcpQp, RowKind, Rows};
+use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
 
 /// Multiplier estimates in QP units (half the cost).
@@ -66,8 +67,8 @@ impl Multipliers {
     /// multipliers `lambda`) as the estimates, the full step's; the ones
     /// before are kept for [`Multipliers::shorten`].
     pub fn take(&mut self, qp: &OcpQp, rows: &Rows, step: (&DMatrix<f64>, &DMatrix<f64>), lambda: &[f64]) {
-        std::mem::swap(&mut self.nu, &mut self.nu_prev);
-        std::mem::swap(&mut self.lambda, &mut self.lambda_prev);
+        core::mem::swap(&mut self.nu, &mut self.nu_prev);
+        core::mem::swap(&mut self.lambda, &mut self.lambda_prev);
         qp.dynamics_multipliers(rows, step, lambda, &mut self.nu);
         self.lambda.as_mut_slice().copy_from_slice(lambda);
         self.derive_constraints(rows);

@@ -5,6 +5,7 @@
 use super::dense::{Qp, QpBackend};
 use crate::qp::QpStatus;
 use crate::settings::ClarabelSettings;
+use alloc::{string::String, vec::Vec};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT,

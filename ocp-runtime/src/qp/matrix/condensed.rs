@@ -110,7 +110,7 @@ impl Condensed {
                 if i > j {
                     gemm(1.0, &ocp.q_xx[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 0.0, &mut self.v2);
                     gemm_tn(1.0, &ocp.a[i], &self.v, 1.0, &mut self.v2);
-                    std::mem::swap(&mut self.v, &mut self.v2);
+                    core::mem::swap(&mut self.v, &mut self.v2);
                 }
             }
         }
@@ -131,10 +131,10 @@ impl Condensed {
                 self.w2.copy_from(&ocp.q_x.column(i));
                 self.w2.gemv(1.0, &ocp.q_xx[i], &self.c.column(i), 1.0);
                 self.w2.gemv_tr(1.0, &ocp.a[i], &self.w, 1.0);
-                std::mem::swap(&mut self.w, &mut self.w2);
+                core::mem::swap(&mut self.w, &mut self.w2);
                 gemm(1.0, &ocp.q_xx[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut self.mx2);
                 gemm_tn(1.0, &ocp.a[i], &self.mx, 1.0, &mut self.mx2);
-                std::mem::swap(&mut self.mx, &mut self.mx2);
+                core::mem::swap(&mut self.mx, &mut self.mx2);
             }
         }
 

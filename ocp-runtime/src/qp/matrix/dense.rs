@@ -9,6 +9,7 @@
 
 use crate::qp::rows::Rows;
 use crate::qp::QpStatus;
+use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector, DVectorView};
 
 /// A QP with fixed dimensions and sparsity pattern.

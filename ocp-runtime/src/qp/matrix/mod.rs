@@ -2,6 +2,7 @@
 //! matrices, sparse (every stage's variables) or condensed (the states
 //! eliminated), and handed to a solver of [`dense::QpBackend`] (clarabel).
 
+use alloc::{boxed::Box, string::String};
 mod clarabel;
 mod condensed;
 mod dense;

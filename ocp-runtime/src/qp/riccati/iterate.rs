@@ -4,6 +4,8 @@
 
 use super::{Residuals, RiccatiIpm, StageDims, Start};
 use crate::linalg::{copy_matrix, max_abs, max_product, step_to_boundary};
+#[allow(unused_imports, reason = "the float methods of `libm`, used only without std")]
+use crate::math::Float as _;
 use crate::qp::{OcpQp, QpStatus};
 use nalgebra::DVector;
 

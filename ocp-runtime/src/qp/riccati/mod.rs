@@ -31,6 +31,7 @@
 //! [`RiccatiIpm::prepare_qp`] factorizes the first Newton system before the
 //! initial state arrives.
 
+use alloc::vec::Vec;
 mod factor;
 mod iterate;
 mod row_matrix;
@@ -43,9 +44,9 @@ use crate::linalg::{copy_matrix, dot, max_abs, sum_abs_products, SparseCols};
 use crate::model::OcpModel;
 use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows, Tangents};
 use crate::settings::RiccatiSettings;
+use core::marker::PhantomData;
 use nalgebra::{DMatrix, DVector};
 use row_matrix::{RowLayout, RowMatrix, StageTerms};
-use std::marker::PhantomData;
 pub(crate) use warm_start::shift_map;
 
 /// The stage sizes a [`RiccatiIpm`] is compiled for. They are constants,
@@ -414,7 +415,7 @@ impl<D: StageDims> RiccatiIpm<D> {
     /// `dx0`; the solution is in `x, u, s`. After [`RiccatiIpm::prepare_qp`]
     /// with the same `lin` and `b`, its first factorization is reused.
     fn solve_qp(&mut self, lin: &OcpQp, b: &DVector<f64>, dx0: &[f64]) -> QpStatus {
-        let prepared = std::mem::replace(&mut self.prepared, Prepared::Nothing);
+        let prepared = core::mem::replace(&mut self.prepared, Prepared::Nothing);
         let mut factorized = matches!(prepared, Prepared::Factorized { .. });
         let gathered = !matches!(prepared, Prepared::Nothing);
         self.factored &= factorized;

@@ -5,6 +5,7 @@
 
 use crate::linalg::{axpy, IndexedEntries};
 use crate::qp::{OcpQp, RowKind, Rows};
+use alloc::vec::Vec;
 
 /// Where a row's coefficients come from.
 #[derive(Clone, Copy, Debug)]

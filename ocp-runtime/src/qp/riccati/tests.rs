@@ -7,10 +7,10 @@
 
 use super::{RiccatiIpm, StageDims};
 use crate::model::SoftPenalty;
-use crate::qp::matrix::MatrixSolver;
 use crate::qp::rows::{Row, RowsByKind, Slack};
 use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows, Tangents};
-use crate::settings::{ClarabelSettings, RiccatiSettings};
+use crate::settings::RiccatiSettings;
+use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -335,8 +335,11 @@ fn warm_starts_from_the_shifted_multipliers_reach_the_same_solution() {
     }
 }
 
+#[cfg(feature = "std")]
 #[test]
 fn every_back_end_solves_the_same_stagewise_qp() {
+    use crate::qp::matrix::MatrixSolver;
+    use crate::settings::ClarabelSettings;
     let mut rng = StdRng::seed_from_u64(3);
     let sh = Shape { n: 5, soft: vec![false, true], ngn: 1, duplicate: false, free_x0: false };
     let rows = catalog(&sh);

@@ -4,8 +4,11 @@
 //! multipliers along with the guess.
 
 use super::{RiccatiIpm, StageDims, Start};
+#[allow(unused_imports, reason = "the float methods of `libm`, used only without std")]
+use crate::math::Float as _;
 use crate::qp::rows::Row;
 use crate::qp::{QpStatus, RowKind, Rows};
+use alloc::vec::Vec;
 use nalgebra::DVector;
 
 impl<D: StageDims> RiccatiIpm<D> {
@@ -83,7 +86,7 @@ impl<D: StageDims> RiccatiIpm<D> {
     /// The speculative start's Newton step into `xp, up, sp, dnu`: from
     /// what `prepare` made of it when it did (`presolved`), else whole.
     pub(super) fn speculative_step(&mut self) {
-        if std::mem::take(&mut self.presolved) {
+        if core::mem::take(&mut self.presolved) {
             // x_0 enters the gradient only through S_0' dx0 (Q_0 dx0 is on
             // the state gradient of stage 0, which a fixed x_0 does not
             // use), and the defect of stage 0 (A_0 dx0, added by `solve`).
