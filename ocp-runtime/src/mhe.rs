@@ -239,6 +239,15 @@ impl<M: OcpModel> Mhe<M> {
         self.solver.set_parameters_all(p)
     }
 
+    /// Changes the state bounds of the window (as
+    /// [`RtiSolver::set_state_bounds`]: finite exactly where the declaration
+    /// bounds a state). A refused call changes nothing.
+    pub fn set_state_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), SolverError> {
+        self.solver.set_state_bounds(lower, upper)?;
+        self.drop_pending();
+        Ok(())
+    }
+
     /// Sets the prior: the first guess `x0` and the weight `A0` (column-major,
     /// symmetric positive definite) of the arrival cost. Call before the
     /// first update (again to restart). A refused prior changes nothing.

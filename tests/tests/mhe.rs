@@ -489,3 +489,43 @@ fn the_input_estimates_are_the_exact_readings() {
     }
     assert!(matches!(mhe.input_estimate(n), Err(SolverError::StageOutOfRange { .. })));
 }
+
+#[test]
+fn state_bounds_set_at_run_time_hold_and_a_refused_set_changes_nothing() {
+    let (xs, ys, us) = exact_run(100);
+    let mut mhe = initialized_mhe::<RelativeMhe30>(&initial_guess(&ys[0]), 1e-3);
+    mhe.update(Some(&ys[0]), None).unwrap();
+    for n in 1..=65 {
+        mhe.update(Some(&ys[n]), Some(&us[n - 1])).unwrap();
+    }
+    assert!((mhe.estimate()[0] - xs[65][0]).abs() < 1e-6, "exact readings give the true state");
+    // The declaration bounds the three positions, not the orientation. A
+    // bound on x below the truth: the window's states must respect it.
+    let inf = f64::INFINITY;
+    let cap = xs[65][0] - 0.3;
+    let (lower, upper) = ([0.0, -3.0, 0.0, -inf], [cap, 3.0, 1.0, inf]);
+    let refused = [
+        mhe.set_state_bounds(&lower, &[inf, 3.0, 1.0, inf]),
+        mhe.set_state_bounds(&lower, &[cap, 3.0, 1.0, 10.0]),
+        mhe.set_state_bounds(&[0.0, -3.0, f64::NAN, -inf], &upper),
+        mhe.set_state_bounds(&[cap + 1.0, -3.0, 0.0, -inf], &upper),
+        mhe.set_state_bounds(&lower[..3], &upper),
+    ];
+    assert!(refused.iter().all(|r| matches!(r, Err(SolverError::Bound { .. } | SolverError::Dimension { .. }))), "{refused:?}");
+    let r = mhe.update(Some(&ys[66]), Some(&us[65])).unwrap();
+    assert!(r.step.step_taken && (mhe.estimate()[0] - xs[66][0]).abs() < 1e-6, "a refused set changed the bounds");
+    mhe.set_state_bounds(&lower, &upper).unwrap();
+    for n in 67..=70 {
+        mhe.update(Some(&ys[n]), Some(&us[n - 1])).unwrap();
+        assert!(mhe.estimate()[0] <= cap + 1e-6, "step {n}: {} above the bound {cap}", mhe.estimate()[0]);
+    }
+    mhe.set_state_bounds(&[0.0, -3.0, 0.0, -inf], &[6.0, 3.0, 1.0, inf]).unwrap();
+    // Lifted, the estimate is back within a centimetre in five real-time
+    // iterations and stays there (the arrival cost still carries some of
+    // the capped window).
+    for n in 71..=100 {
+        mhe.update(Some(&ys[n]), Some(&us[n - 1])).unwrap();
+        let e = (mhe.estimate()[0] - xs[n][0]).abs();
+        assert!(n < 75 || e < 1e-2, "step {n}: {e} from the truth once the bound is lifted");
+    }
+}
