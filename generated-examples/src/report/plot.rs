@@ -125,3 +125,50 @@ pub fn line_plot_shaded(
     root.present()?;
     Ok(())
 }
+
+/// Grouped bars: one group per category (`categories`), one bar per series
+/// in each, the legend beside the chart. Series values are per category.
+pub fn bar_chart(path: &Path, title: &str, y_label: &str, categories: &[&str], series: &[Series]) -> Result<(), Box<dyn Error>> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let root = SVGBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (plot_area, legend_area) = root.split_horizontally(760);
+    let top = series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|v| v.is_finite()).fold(0.0, f64::max);
+    let hi = if top > 0.0 { top * 1.1 } else { 1.0 };
+    let n = categories.len() as f64;
+    let mut chart = ChartBuilder::on(&plot_area)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..n, 0.0..hi)?;
+    chart.configure_mesh().disable_x_mesh().x_labels(0).y_desc(y_label).draw()?;
+    let colour = |i: usize| Palette99::pick(i).filled();
+    // Each category's unit of x: a margin of 0.15 on either side, the bars between.
+    let width = 0.7 / series.len().max(1) as f64;
+    for (i, s) in series.iter().enumerate() {
+        let bars = s.points.iter().enumerate().filter(|(_, p)| p.1.is_finite()).map(|(c, &(_, v))| {
+            let x = c as f64 + 0.15 + i as f64 * width;
+            Rectangle::new([(x, 0.0), (x + width * 0.9, v)], colour(i))
+        });
+        chart.draw_series(bars)?;
+    }
+    let font = ("sans-serif", 14).into_font();
+    // The category's name under its group: an anchor at the group's
+    // middle on the axis, the text a few pixels below it.
+    let names = categories
+        .iter()
+        .enumerate()
+        .map(|(c, name)| EmptyElement::at((c as f64 + 0.5, 0.0)) + Text::new(name.to_string(), (-24, 8), font.clone()));
+    chart.draw_series(names)?;
+    let row = |k: usize| 50 + 20 * k as i32;
+    for (i, s) in series.iter().enumerate() {
+        let y = row(i);
+        legend_area.draw(&Rectangle::new([(8, y - 6), (32, y + 6)], colour(i)))?;
+        legend_area.draw(&Text::new(s.label.as_str(), (38, y - 7), font.clone()))?;
+    }
+    root.present()?;
+    Ok(())
+}
