@@ -258,8 +258,10 @@ impl<M: OcpModel> Mhe<M> {
         // before anything is written.
         let nx = M::NX;
         check_symmetric(0, nx, a0)?;
-        let mut covariance = DMatrix::from_column_slice(nx, nx, a0);
-        if !spd_inverse_in_place(&mut covariance, &mut DMatrix::zeros(nx, nx)) {
+        // Inverted in the arrival update's scratch, so that a restart in a
+        // running loop allocates nothing either.
+        self.p2.copy_from_slice(a0);
+        if !spd_inverse_in_place(&mut self.p2, &mut self.tmp_xx) {
             return Err(SolverError::Settings(
                 "the arrival weight must be positive definite: a zero or singular weight leaves the prior's covariance \
                  undefined (for an uninformative prior, give a small weight such as 1e-6 I)",
@@ -280,7 +282,7 @@ impl<M: OcpModel> Mhe<M> {
         self.y_ok.iter_mut().for_each(|v| *v = false);
         self.u_ok.iter_mut().for_each(|v| *v = false);
         self.u_held.iter_mut().for_each(|v| *v = false);
-        self.covariance.copy_from(&covariance);
+        self.covariance.copy_from(&self.p2);
         Ok(())
     }
 

@@ -240,7 +240,7 @@ fn solve_with_either_line_search_allocates_nothing() {
 }
 
 #[test]
-fn mhe_and_ekf_updates_allocate_nothing() {
+fn mhe_and_ekf_updates_and_restarts_allocate_nothing() {
     use generated_examples::models::relative::{input_weights, measurement_weights, INPUT_STD};
     use generated_examples::models::RelativeMhe30;
     use generated_examples::scenarios::chapter6::{measure, plant_step};
@@ -280,8 +280,12 @@ fn mhe_and_ekf_updates_allocate_nothing() {
             ekf.predict(&odo).unwrap();
             ekf.correct(&y).unwrap();
         }
+        // A restart, as the Chapter 6 loop makes after a blackout.
+        mhe.initialize(&[x[0], x[1], x[2], 0.0], &a0).unwrap();
+        ekf.initialize(&[x[0], x[1], x[2], 0.0], &a0).unwrap();
+        mhe.update(Some(&y), None).unwrap();
     });
-    assert_eq!((n, bytes), (0, 0), "MHE and EKF updates allocated");
+    assert_eq!((n, bytes), (0, 0), "MHE and EKF updates or restarts allocated");
 }
 
 #[test]
