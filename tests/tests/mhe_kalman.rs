@@ -1,0 +1,62 @@
+//! On a linear model with Gaussian noise the MHE with its arrival-cost
+//! update is the Kalman filter: its newest estimate must equal the EKF's
+//! (itself checked against the Kalman filter written out, `ekf.rs`) at
+//! every sample, before the window fills and after, on noisy readings.
+
+use ocp_runtime::{mhe, Ekf, Mhe, MheSettings};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+mhe! {
+    /// Two positions driven by two measured speeds (standing still at zero
+    /// input, as the MHE's padding of a short window assumes), the first
+    /// position and the sum measured.
+    pub struct Planar;
+    window = 8;
+    state p, q;
+    input a, b;
+    dynamics discrete(dt = 0.1) {
+        next(p) = p + 0.1 * a;
+        next(q) = q + 0.1 * b + 0.05 * a;
+    }
+    measurement { p; p + q; }
+}
+
+#[test]
+fn on_a_linear_model_the_mhe_is_the_kalman_filter() {
+    let (input_std, meas_std) = ([0.3, 0.2], [0.05, 0.1]);
+    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
+    let settings = MheSettings { qp: ocp_runtime::RiccatiSettings { tolerance: 1e-12, ..Default::default() }, ..MheSettings::default() };
+    let mut mhe = Mhe::<Planar>::new(settings, &inv_sq(meas_std), &inv_sq(input_std)).unwrap();
+    let mut ekf = Ekf::<Planar>::new(&input_std, &meas_std).unwrap();
+    let (x0, p0) = ([0.4, -0.3], [0.2, 0.05, 0.05, 0.1]);
+    // The prior's weight is the covariance's inverse.
+    let det = p0[0] * p0[3] - p0[1] * p0[2];
+    let a0 = [p0[3] / det, -p0[1] / det, -p0[2] / det, p0[0] / det];
+    mhe.initialize(&x0, &a0).unwrap();
+    ekf.initialize(&x0, &p0).unwrap();
+    let mut rng = StdRng::seed_from_u64(7);
+    let mut x = [0.5, -0.1];
+    let mut u = [0.0; 2];
+    let mut worst: [f64; 2] = [0.0; 2];
+    for n in 0..40 {
+        // Noisy readings of a truth that wanders away from every guess.
+        let y = [x[0] + meas_std[0] * rng.gen_range(-1.5..1.5), x[0] + x[1] + meas_std[1] * rng.gen_range(-1.5..1.5)];
+        let reading = (n > 0).then_some(&u[..]);
+        mhe.update(Some(&y), reading).unwrap();
+        if let Some(u) = reading {
+            ekf.predict(u).unwrap();
+        }
+        ekf.correct(&y).unwrap();
+        let d = (0..2).map(|i| (mhe.estimate()[i] - ekf.estimate()[i]).abs()).fold(0.0, f64::max);
+        let filled = usize::from(n > mhe.window());
+        worst[filled] = worst[filled].max(d);
+        // The next interval's speeds, read with noise.
+        let true_u = [(0.3 * n as f64).sin(), 0.5 * (0.2 * n as f64).cos()];
+        u = [true_u[0] + input_std[0] * rng.gen_range(-1.0..1.0), true_u[1] + input_std[1] * rng.gen_range(-1.0..1.0)];
+        x = [x[0] + 0.1 * true_u[0], x[1] + 0.1 * true_u[1] + 0.05 * true_u[0]];
+    }
+    // Before the window fills, its padded stages stand still under a finite
+    // weight (1e6 on a zero input): 2.2e-8 measured. After, 2.3e-11.
+    assert!(worst[0] < 1e-6 && worst[1] < 1e-9, "MHE against Kalman filter: {worst:?} (before the window fills, after)");
+}
