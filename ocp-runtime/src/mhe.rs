@@ -646,9 +646,16 @@ impl<M: OcpModel> Mhe<M> {
             self.qr_rhs[nx + i] = v * res;
         }
         for i in 0..nu {
-            // A lost input reading still bounds the input a little, so that
-            // the marginal stays proper.
-            let w = if self.u_ok[0] { self.input_weight[i] } else { 1e-6 * self.input_weight[i] };
+            // A held reading keeps the weight it had in the window; a lost
+            // one still bounds the input a little, so that the marginal
+            // stays proper.
+            let w = if self.u_ok[0] {
+                self.input_weight[i]
+            } else if self.u_held[0] {
+                HELD_WEIGHT * self.input_weight[i]
+            } else {
+                1e-6 * self.input_weight[i]
+            };
             let v = w.sqrt();
             self.qr[(nx + nm + i, nx + i)] = v;
             self.qr_rhs[nx + nm + i] = v * (self.u[(i, 0)] - ws[i]);

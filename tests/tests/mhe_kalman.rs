@@ -60,3 +60,56 @@ fn on_a_linear_model_the_mhe_is_the_kalman_filter() {
     // weight (1e6 on a zero input): 2.2e-8 measured. After, 2.3e-11.
     assert!(worst[0] < 1e-6 && worst[1] < 1e-9, "MHE against Kalman filter: {worst:?} (before the window fills, after)");
 }
+
+#[test]
+fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
+    use nalgebra::{Matrix2, Vector2};
+    // The Kalman filter written out: the lost interval predicts with the
+    // reading before it and four times the input covariance (a quarter of
+    // the weight).
+    let (input_std, meas_std) = ([0.3, 0.2], [0.05, 0.1]);
+    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
+    let settings = MheSettings { qp: ocp_runtime::RiccatiSettings { tolerance: 1e-12, ..Default::default() }, ..MheSettings::default() };
+    let mut mhe = Mhe::<Planar>::new(settings, &inv_sq(meas_std), &inv_sq(input_std)).unwrap();
+    let g = Matrix2::new(0.1, 0.0, 0.05, 0.1);
+    let h = Matrix2::new(1.0, 0.0, 1.0, 1.0);
+    let q = Matrix2::from_diagonal(&Vector2::new(input_std[0].powi(2), input_std[1].powi(2)));
+    let r = Matrix2::from_diagonal(&Vector2::new(meas_std[0].powi(2), meas_std[1].powi(2)));
+    let (mut xk, mut pk) = (Vector2::new(0.4, -0.3), Matrix2::new(0.2, 0.05, 0.05, 0.1));
+    let a0 = pk.try_inverse().unwrap();
+    mhe.initialize(xk.as_slice(), a0.as_slice()).unwrap();
+    let mut rng = StdRng::seed_from_u64(11);
+    let (mut x, mut u, mut last_reading) = ([0.5, -0.1], [0.0; 2], [0.0; 2]);
+    // Lost readings before the window fills, after it, and two in a row.
+    let lost = [3, 14, 22, 23];
+    let mut worst: f64 = 0.0;
+    for n in 0..45 {
+        let y = [x[0] + meas_std[0] * rng.gen_range(-1.5..1.5), x[0] + x[1] + meas_std[1] * rng.gen_range(-1.5..1.5)];
+        let reading = if n == 0 || lost.contains(&n) { None } else { Some(u) };
+        mhe.update(Some(&y), reading.as_ref().map(|u| &u[..])).unwrap();
+        if n > 0 {
+            let (used, scale) = match reading {
+                Some(u) => (u, 1.0),
+                None => (last_reading, 4.0),
+            };
+            last_reading = used;
+            xk += g * Vector2::from(used);
+            pk = pk + g * q * g.transpose() * scale;
+        }
+        let s = h * pk * h.transpose() + r;
+        let gain = pk * h.transpose() * s.try_inverse().unwrap();
+        xk += gain * (Vector2::from(y) - h * xk);
+        pk = (Matrix2::identity() - gain * h) * pk;
+        if n > 0 {
+            let d = (0..2).map(|i| (mhe.estimate()[i] - xk[i]).abs()).fold(0.0, f64::max);
+            worst = worst.max(d);
+        }
+        let true_u = [(0.3 * n as f64).sin(), 0.5 * (0.2 * n as f64).cos()];
+        u = [true_u[0] + input_std[0] * rng.gen_range(-1.0..1.0), true_u[1] + input_std[1] * rng.gen_range(-1.0..1.0)];
+        x = [x[0] + 0.1 * true_u[0], x[1] + 0.1 * true_u[1] + 0.05 * true_u[0]];
+    }
+    // 1.6e-8 measured (the padding, as above). Before the arrival cost kept
+    // a held reading's weight, 4e-3 from the sample its interval left the
+    // window, 2.5e-2 at most.
+    assert!(worst < 1e-6, "MHE against the Kalman filter with held readings: {worst:e}");
+}
