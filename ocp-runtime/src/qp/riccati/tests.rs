@@ -495,3 +495,38 @@ fn a_tangent_may_exceed_a_hard_row_by_the_scaled_tolerance_only() {
         }
     }
 }
+
+#[test]
+fn a_warm_start_lifts_small_products_to_the_centrality_keeping_their_ratio() {
+    use super::Start;
+    let sh = shapes()[1].clone();
+    let rows = catalog(&sh);
+    let settings = RiccatiSettings::default();
+    let (floor, centrality) = (settings.tuning.warm_start_floor, settings.tuning.warm_start_centrality);
+    let mut ipm = new_ipm(&sh, &rows, settings);
+    let m = ipm.t.len();
+    // Per row, in turn: a product below the centrality, one above it, and
+    // a slack below the floor (then a product below the centrality too).
+    let (slacks, multipliers) = ([0.05, 2.0, 1e-5], [0.02, 1.0, 3.0]);
+    let b = DVector::from_fn(m, |i, _| slacks[i % 3]);
+    for (i, l) in ipm.lam.iter_mut().enumerate() {
+        *l = multipliers[i % 3];
+    }
+    ipm.start_point(&b, Start::Warm);
+    for i in 0..m {
+        let (t0, l0) = (slacks[i % 3].max(floor), multipliers[i % 3].max(floor));
+        let (t, l) = (ipm.t[i], ipm.lam[i]);
+        if t0 * l0 < centrality {
+            assert!((t * l - centrality).abs() < 1e-14, "row {i}: product {} not lifted to {centrality}", t * l);
+            assert!((t / l - t0 / l0).abs() < 1e-12 * (t0 / l0), "row {i}: the ratio moved");
+        } else {
+            assert_eq!((t, l), (t0, l0), "row {i}: a product above the centrality was moved");
+        }
+        assert_eq!(ipm.sigma[i], l * (1.0 / t));
+    }
+    // Cold: slacks at least one, multipliers one.
+    ipm.start_point(&b, Start::Cold);
+    for i in 0..m {
+        assert_eq!((ipm.t[i], ipm.lam[i]), (slacks[i % 3].max(1.0), 1.0), "row {i}");
+    }
+}
