@@ -25,7 +25,7 @@ impl StageDims for Dims {
 }
 
 /// The rows of a test QP.
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 struct Shape {
     n: usize,
     /// Path rows per stage; `soft[i]`: row `i` is soft, with both sides.
@@ -528,5 +528,48 @@ fn a_warm_start_lifts_small_products_to_the_centrality_keeping_their_ratio() {
     ipm.start_point(&b, Start::Cold);
     for i in 0..m {
         assert_eq!((ipm.t[i], ipm.lam[i]), (slacks[i % 3].max(1.0), 1.0), "row {i}");
+    }
+}
+
+#[test]
+fn the_shift_maps_each_row_to_its_twin_one_stage_later() {
+    use super::shift_map;
+    // With 7 terminal rows the last stage has as many rows as the one
+    // before it, in another layout: the map must not take one for the other.
+    let equal_counts = Shape { n: 4, soft: vec![false, true], ngn: 7, duplicate: false, free_x0: false };
+    for sh in shapes().into_iter().chain([equal_counts]) {
+        let rows = catalog(&sh);
+        let src = shift_map(&rows, sh.n);
+        assert_eq!(src.len(), rows.len());
+        let stage = |r: usize| rows.stage_start.iter().rposition(|&s| s <= r).unwrap();
+        let same = |a: &Row, b: &Row| {
+            core::mem::discriminant(&a.kind) == core::mem::discriminant(&b.kind)
+                && a.upper == b.upper
+                && a.slack.is_some() == b.slack.is_some()
+        };
+        let slack_row = |j: usize| rows.rows.iter().position(|row| matches!(row.kind, RowKind::Slack { j: i } if i == j)).unwrap();
+        let mut moved = 0;
+        for (r, &s) in src.iter().enumerate() {
+            let (a, b) = (&rows.rows[r], &rows.rows[s]);
+            if matches!(a.kind, RowKind::Slack { .. }) {
+                continue;
+            }
+            if let (Some(j), true) = (a.slack, s != r) {
+                // A soft row's slack row follows it.
+                let jn = b.slack.unwrap();
+                assert_eq!(src[slack_row(j)], slack_row(jn), "{sh:?}: the slack row of row {r} does not follow it");
+            }
+            if s == r {
+                continue;
+            }
+            moved += 1;
+            assert!(same(a, b), "{sh:?}: row {r} mapped to a row of another kind");
+            assert_eq!(stage(s), stage(r) + 1, "{sh:?}: row {r} mapped to a row not one stage later");
+            assert_eq!(s - rows.stage_start[stage(s)], r - rows.stage_start[stage(r)], "{sh:?}: row {r} to another position");
+        }
+        // Every stage with the next one's layout moves: from 1 to N - 2 at
+        // least (stage 0 has no state rows, stage N none of the controls).
+        let interior: usize = (1..sh.n.saturating_sub(1)).map(|k| rows.stage_start[k + 1] - rows.stage_start[k]).sum();
+        assert!(moved >= interior, "{sh:?}: {moved} rows moved, {interior} expected at least");
     }
 }
