@@ -64,6 +64,35 @@ pub struct Shading<'a> {
 
 const SHADE: RGBColor = RGBColor(215, 215, 215);
 
+/// How a curve is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Line {
+    /// A solid line, two pixels wide.
+    Solid,
+    /// A solid line, one pixel wide (an estimate beside the truth).
+    Thin,
+    /// Dashes (a reference).
+    Dashed,
+    /// A mark at each point, no line (a fixed position).
+    Points,
+}
+
+/// A curve's colour (an index into the palette) and its line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Style {
+    /// Palette index: curves of one robot share it.
+    pub colour: usize,
+    /// The line.
+    pub line: Line,
+}
+
+impl Style {
+    /// A solid line in colour `colour`.
+    pub fn solid(colour: usize) -> Self {
+        Style { colour, line: Line::Solid }
+    }
+}
+
 /// [`line_plot`] with grey bands behind the curves.
 pub fn line_plot_shaded(
     path: &Path,
@@ -71,6 +100,68 @@ pub fn line_plot_shaded(
     x_label: &str,
     y_label: &str,
     series: &[Series],
+    scale: Scale,
+    shading: Option<Shading>,
+) -> Result<(), Box<dyn Error>> {
+    let styles: Vec<Style> = (0..series.len()).map(Style::solid).collect();
+    line_plot_styled(path, (title, x_label, y_label), series, &styles, scale, shading)
+}
+
+fn shape(style: Style) -> ShapeStyle {
+    let colour = Palette99::pick(style.colour);
+    match style.line {
+        Line::Solid | Line::Dashed => colour.stroke_width(2),
+        Line::Thin => colour.stroke_width(1),
+        Line::Points => colour.filled(),
+    }
+}
+
+/// Draws one curve of `style` into `chart`.
+fn draw_curve<DB: DrawingBackend, CT: CoordTranslate<From = (f64, f64)>>(
+    chart: &mut ChartContext<DB, CT>,
+    points: Vec<(f64, f64)>,
+    style: Style,
+) -> Result<(), Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    match style.line {
+        Line::Solid | Line::Thin => {
+            chart.draw_series(LineSeries::new(points, shape(style)))?;
+        }
+        Line::Dashed => {
+            chart.draw_series(DashedLineSeries::new(points, 8, 5, shape(style)))?;
+        }
+        Line::Points => {
+            chart.draw_series(points.into_iter().map(|p| Circle::new(p, 5, shape(style))))?;
+        }
+    }
+    Ok(())
+}
+
+/// The legend's sample of `style` at row `y`.
+fn legend_sample<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, y: i32, style: Style) -> Result<(), Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    match style.line {
+        Line::Solid | Line::Thin => area.draw(&PathElement::new(vec![(8, y), (32, y)], shape(style)))?,
+        Line::Dashed => {
+            area.draw(&PathElement::new(vec![(8, y), (16, y)], shape(style)))?;
+            area.draw(&PathElement::new(vec![(22, y), (32, y)], shape(style)))?;
+        }
+        Line::Points => area.draw(&Circle::new((20, y), 5, shape(style)))?,
+    }
+    Ok(())
+}
+
+/// [`line_plot_shaded`] with a [`Style`] per curve; `labels` are the
+/// title and the two axes'.
+pub fn line_plot_styled(
+    path: &Path,
+    (title, x_label, y_label): (&str, &str, &str),
+    series: &[Series],
+    styles: &[Style],
     scale: Scale,
     shading: Option<Shading>,
 ) -> Result<(), Box<dyn Error>> {
@@ -89,16 +180,15 @@ pub fn line_plot_shaded(
     }
     let mut builder = ChartBuilder::on(&plot_area);
     builder.caption(title, ("sans-serif", 18)).margin(12).x_label_area_size(40).y_label_area_size(70);
-    let palette = |i: usize| Palette99::pick(i).stroke_width(2);
     let bands = shading.as_ref().map_or(&[][..], |s| s.intervals);
+    let style = |i: usize| styles.get(i).copied().unwrap_or(Style::solid(i));
     if scale == Scale::LogY {
         let (lo, hi) = (y0, y1 * 1.5);
         let mut chart = builder.build_cartesian_2d(x0..x1, (lo..hi).log_scale())?;
         chart.configure_mesh().x_desc(x_label).y_desc(y_label).y_label_formatter(&|v| format!("{v:.0e}")).draw()?;
         chart.draw_series(bands.iter().map(|&(a, b)| Rectangle::new([(a, lo), (b, hi)], SHADE.filled())))?;
         for (i, s) in series.iter().enumerate() {
-            let pts = s.points.iter().map(|&(x, y)| (x, y.max(y0)));
-            chart.draw_series(LineSeries::new(pts, palette(i)))?;
+            draw_curve(&mut chart, s.points.iter().map(|&(x, y)| (x, y.max(y0))).collect(), style(i))?;
         }
     } else {
         let pad = 0.05 * (y1 - y0);
@@ -107,14 +197,14 @@ pub fn line_plot_shaded(
         chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw()?;
         chart.draw_series(bands.iter().map(|&(a, b)| Rectangle::new([(a, lo), (b, hi)], SHADE.filled())))?;
         for (i, s) in series.iter().enumerate() {
-            chart.draw_series(LineSeries::new(s.points.iter().copied(), palette(i)))?;
+            draw_curve(&mut chart, s.points.clone(), style(i))?;
         }
     }
     let font = ("sans-serif", 13).into_font();
     let row = |k: usize| 50 + 20 * k as i32;
     for (i, s) in series.iter().enumerate() {
         let y = row(i);
-        legend_area.draw(&PathElement::new(vec![(8, y), (32, y)], palette(i)))?;
+        legend_sample(&legend_area, y, style(i))?;
         legend_area.draw(&Text::new(s.label.as_str(), (38, y - 7), font.clone()))?;
     }
     if let Some(s) = &shading {
@@ -122,6 +212,69 @@ pub fn line_plot_shaded(
         legend_area.draw(&Rectangle::new([(8, y - 6), (32, y + 6)], SHADE.filled()))?;
         legend_area.draw(&Text::new(s.label, (38, y - 7), font.clone()))?;
     }
+    root.present()?;
+    Ok(())
+}
+
+/// One curve in space.
+pub struct Series3 {
+    /// Legend entry.
+    pub label: String,
+    /// Points `(x, y, z)`.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// Curves in space, seen from above at an angle, each with its [`Style`];
+/// the legend beside the chart.
+pub fn line_plot_3d(path: &Path, title: &str, series: &[Series3], styles: &[Style]) -> Result<(), Box<dyn Error>> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let root = SVGBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (plot_area, legend_area) = root.split_horizontally(760);
+    let range = |f: &dyn Fn(&(f64, f64, f64)) -> f64| {
+        let (lo, hi) =
+            series.iter().flat_map(|s| s.points.iter().map(f)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        if lo.is_finite() && hi > lo {
+            (lo, hi)
+        } else {
+            (lo.min(0.0), lo.max(0.0) + 1.0)
+        }
+    };
+    let ((x0, x1), (y0, y1), (z0, z1)) = (range(&|p| p.0), range(&|p| p.1), range(&|p| p.2));
+    let mut chart =
+        ChartBuilder::on(&plot_area).caption(title, ("sans-serif", 18)).margin(12).build_cartesian_3d(x0..x1, z0..z1, y0..y1)?;
+    chart.with_projection(|mut p| {
+        p.pitch = 0.5;
+        p.yaw = 0.6;
+        p.scale = 0.8;
+        p.into_matrix()
+    });
+    chart.configure_axes().draw()?;
+    let style = |i: usize| styles.get(i).copied().unwrap_or(Style::solid(i));
+    for (i, s) in series.iter().enumerate() {
+        // plotters' 3-D y axis is the vertical one: (x, z, y).
+        let pts = s.points.iter().map(|&(x, y, z)| (x, z, y));
+        match style(i).line {
+            Line::Solid | Line::Thin => {
+                chart.draw_series(LineSeries::new(pts, shape(style(i))))?;
+            }
+            Line::Dashed => {
+                chart.draw_series(DashedLineSeries::new(pts, 8, 5, shape(style(i))))?;
+            }
+            Line::Points => {
+                chart.draw_series(pts.map(|p| Circle::new(p, 6, shape(style(i)))))?;
+            }
+        }
+    }
+    let font = ("sans-serif", 13).into_font();
+    for (i, s) in series.iter().enumerate() {
+        let y = 50 + 20 * i as i32;
+        legend_sample(&legend_area, y, style(i))?;
+        legend_area.draw(&Text::new(s.label.as_str(), (38, y - 7), font.clone()))?;
+    }
+    legend_area.draw(&Text::new("x, y, z [m], observer frame", (8, 50 + 20 * series.len() as i32 + 10), font))?;
     root.present()?;
     Ok(())
 }

@@ -2,8 +2,9 @@
 //! accuracy table, and CSV and SVG figures of every trajectory.
 
 use super::summary::{Sample, Summary};
-use crate::report::plot::{line_plot, line_plot_shaded, Scale, Series, Shading};
+use crate::report::plot::{line_plot, line_plot_3d, line_plot_styled, Line, Scale, Series, Series3, Shading, Style};
 use crate::report::write_csv;
+use ocp_runtime::wrap_angle;
 use std::error::Error;
 use std::path::Path;
 
@@ -120,21 +121,46 @@ pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) 
     write_csv(&out.join("trajectories.csv"), &h, rows)?;
 
     let series = |label: String, f: &dyn Fn(&Sample) -> (f64, f64)| Series { label, points: samples.iter().map(f).collect() };
-    // Top view: true, estimated, reference (Fig. 6.3 / 6.7).
+    // Each robot in its own colour: the truth solid, the estimate thin, the
+    // reference dashed; the observer, at the origin of the relative frame,
+    // a mark in the next colour.
+    let style = |colour: usize, line: Line| Style { colour, line };
     let mut top = Vec::new();
+    let mut top_styles = Vec::new();
     for i in 0..m {
         top.push(series(format!("robot {} true", i + 1), &|s| (s.truth[i][0], s.truth[i][1])));
         top.push(series(format!("robot {} estimate", i + 1), &|s| (s.estimate[i][0], s.estimate[i][1])));
         top.push(series(format!("robot {} reference", i + 1), &|s| (s.reference[i][0], s.reference[i][1])));
+        top_styles.extend([style(i, Line::Solid), style(i, Line::Thin), style(i, Line::Dashed)]);
     }
-    line_plot(&out.join("trajectories_top.svg"), "Relative trajectories, top view", "x [m]", "y [m]", &top, Scale::Equal)?;
+    top.push(Series { label: "observer".into(), points: vec![(0.0, 0.0)] });
+    top_styles.push(style(m, Line::Points));
+    let labels = ("Relative trajectories, top view (Fig. 6.3 / 6.7)", "x [m]", "y [m]");
+    line_plot_styled(&out.join("trajectories_top.svg"), labels, &top, &top_styles, Scale::Equal, None)?;
     if aerial {
+        let mut space = Vec::new();
+        let mut space_styles = Vec::new();
+        let path = |label: String, f: &dyn Fn(&Sample) -> [f64; 4]| Series3 {
+            label,
+            points: samples.iter().map(f).map(|p| (p[0], p[1], p[2])).collect(),
+        };
+        for i in 0..m {
+            space.push(path(format!("robot {} true", i + 1), &|s| s.truth[i]));
+            space.push(path(format!("robot {} reference", i + 1), &|s| s.reference[i]));
+            space_styles.extend([style(i, Line::Solid), style(i, Line::Dashed)]);
+        }
+        space.push(Series3 { label: "observer".into(), points: vec![(0.0, 0.0, 0.0)] });
+        space_styles.push(style(m, Line::Points));
+        line_plot_3d(&out.join("trajectories_3d.svg"), "Relative trajectories in space (Fig. 6.3)", &space, &space_styles)?;
         let mut side = Vec::new();
+        let mut side_styles = Vec::new();
         for i in 0..m {
             side.push(series(format!("robot {} true z", i + 1), &|s| (s.t, s.truth[i][2])));
             side.push(series(format!("robot {} reference z", i + 1), &|s| (s.t, s.reference[i][2])));
+            side_styles.extend([style(i, Line::Solid), style(i, Line::Dashed)]);
         }
-        line_plot(&out.join("trajectories_side.svg"), "Altitude against time (side view)", "t [s]", "z [m]", &side, Scale::Linear)?;
+        let labels = ("Altitude against time (side view)", "t [s]", "z [m]");
+        line_plot_styled(&out.join("trajectories_side.svg"), labels, &side, &side_styles, Scale::Linear, None)?;
     }
     // Estimation errors of robot 1 with 3-sigma bounds (Fig. 6.5).
     let comps: &[(usize, &str, &str)] = if aerial {
@@ -155,40 +181,50 @@ pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) 
             Scale::Linear,
         )?;
     }
-    // Tracking errors (Fig. 6.4 / 6.8).
+    // Tracking errors, position and orientation (Fig. 6.4 / 6.8).
     let mut track = Vec::new();
+    let mut track_theta = Vec::new();
     for i in 0..m {
         track.push(series(format!("robot {}", i + 1), &|s| {
             let d = (0..3).map(|k| (s.truth[i][k] - s.reference[i][k]).powi(2)).sum::<f64>().sqrt();
             (s.t, d)
         }));
+        track_theta.push(series(format!("robot {}", i + 1), &|s| (s.t, wrap_angle(s.truth[i][3] - s.reference[i][3]))));
     }
     let softened = softened_periods(samples);
-    line_plot_shaded(
-        &out.join("tracking_error.svg"),
-        "Position tracking error",
-        "t [s]",
-        "||p - p_ref|| [m]",
-        &track,
-        Scale::Linear,
-        Some(Shading { label: "collision constraint softened", intervals: &softened }),
-    )?;
-    // Controls with their limits (Fig. 6.6 / 6.9).
+    let robots: Vec<Style> = (0..m).map(Style::solid).collect();
+    for (file, what, curves) in [
+        ("tracking_error.svg", ("Position tracking error", "t [s]", "||p - p_ref|| [m]"), &track),
+        ("tracking_error_orientation.svg", ("Orientation tracking error", "t [s]", "theta - theta_ref [rad]"), &track_theta),
+    ] {
+        let shading = Some(Shading { label: "collision constraint softened", intervals: &softened });
+        line_plot_styled(&out.join(file), what, curves, &robots, Scale::Linear, shading)?;
+    }
+    // Controls with their references and limits (Fig. 6.6 / 6.9).
     let controls: &[(usize, &str, &str, f64, f64)] = if aerial {
         &[(0, "vx", "m/s", -0.25, 0.6), (1, "vz", "m/s", -0.25, 0.6), (2, "wz", "rad/s", -0.7, 0.7)]
     } else {
         &[(0, "vx", "m/s", -0.25, 0.6), (2, "wz", "rad/s", -0.7, 0.7)]
     };
     for &(c, name, unit, lo, hi) in controls {
-        let mut v = Vec::new();
+        let (mut v, mut styles) = (Vec::new(), Vec::new());
         for i in 0..m {
             v.push(series(format!("robot {}", i + 1), &|s| (s.t, s.control[i][c])));
             v.push(series(format!("robot {} reference", i + 1), &|s| (s.t, s.reference_speeds[i][c])));
+            styles.extend([style(i, Line::Solid), style(i, Line::Dashed)]);
         }
         v.push(series("lower limit".into(), &|s| (s.t, lo)));
         v.push(series("upper limit".into(), &|s| (s.t, hi)));
+        styles.extend([style(m, Line::Thin), style(m, Line::Thin)]);
         let title = format!("Control {name}, its reference and its limits");
-        line_plot(&out.join(format!("control_{name}.svg")), &title, "t [s]", &format!("{name} [{unit}]"), &v, Scale::Linear)?;
+        line_plot_styled(
+            &out.join(format!("control_{name}.svg")),
+            (&title, "t [s]", &format!("{name} [{unit}]")),
+            &v,
+            &styles,
+            Scale::Linear,
+            None,
+        )?;
     }
     Ok(())
 }
