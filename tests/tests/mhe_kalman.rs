@@ -94,7 +94,7 @@ fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
             };
             last_reading = used;
             xk += g * Vector2::from(used);
-            pk = pk + g * q * g.transpose() * scale;
+            pk += g * q * g.transpose() * scale;
         }
         let s = h * pk * h.transpose() + r;
         let gain = pk * h.transpose() * s.try_inverse().unwrap();
