@@ -306,6 +306,10 @@ fn random_qps_match_a_dense_kkt_solve() {
             let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10).warm_start(false));
             let dx0 = if sh.free_x0 { vec![0.0; NX] } else { dx0 };
             check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+            // Exact Newton steps take these QPs in 7-11 iterations from the
+            // cold start; a wrong search direction still ends at the
+            // solution, but slowly.
+            assert!(ipm.iterations <= 16, "{sh:?}, trial {trial}: {} iterations", ipm.iterations);
         }
     }
 }
