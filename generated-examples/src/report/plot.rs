@@ -1,5 +1,6 @@
 //! Line plots as SVG, through `plotters`.
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::error::Error;
 use std::path::Path;
@@ -107,6 +108,35 @@ pub fn line_plot_shaded(
     line_plot_styled(path, (title, x_label, y_label), series, &styles, scale, shading)
 }
 
+/// Curve `i`'s style: the one given, else solid in colour `i`.
+fn style_of(styles: &[Style], i: usize) -> Style {
+    styles.get(i).copied().unwrap_or(Style::solid(i))
+}
+
+/// The file at `path` (its folder made), white, `height` pixels high,
+/// split into the chart's area and the legend's panel beside it; the
+/// whole is returned first, to present.
+fn canvas(path: &Path, height: u32) -> Result<[DrawingArea<SVGBackend<'_>, Shift>; 3], Box<dyn Error>> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let root = SVGBackend::new(path, (1000, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    // The legend in its own panel: inside the chart it covered the data.
+    let (plot_area, legend_area) = root.split_horizontally(760);
+    Ok([root, plot_area, legend_area])
+}
+
+/// Legend entry `k`'s label; returns the row's y, where its sample goes.
+fn legend_label<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, k: usize, label: &str) -> Result<i32, Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let y = 50 + 20 * k as i32;
+    area.draw(&Text::new(label, (38, y - 7), ("sans-serif", 13).into_font()))?;
+    Ok(y)
+}
+
 fn shape(style: Style) -> ShapeStyle {
     let colour = Palette99::pick(style.colour);
     match style.line {
@@ -116,10 +146,10 @@ fn shape(style: Style) -> ShapeStyle {
     }
 }
 
-/// Draws one curve of `style` into `chart`.
-fn draw_curve<DB: DrawingBackend, CT: CoordTranslate<From = (f64, f64)>>(
+/// Draws one curve of `style` into `chart`, in the plane or in space.
+fn draw_curve<DB: DrawingBackend, CT: CoordTranslate<From = P>, P: Clone + 'static>(
     chart: &mut ChartContext<DB, CT>,
-    points: Vec<(f64, f64)>,
+    points: Vec<P>,
     style: Style,
 ) -> Result<(), Box<dyn Error>>
 where
@@ -140,7 +170,7 @@ where
 }
 
 /// The legend's sample of `style` at row `y`.
-fn legend_sample<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, y: i32, style: Style) -> Result<(), Box<dyn Error>>
+fn legend_sample<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, y: i32, style: Style) -> Result<(), Box<dyn Error>>
 where
     DB::ErrorType: 'static,
 {
@@ -165,13 +195,7 @@ pub fn line_plot_styled(
     scale: Scale,
     shading: Option<Shading>,
 ) -> Result<(), Box<dyn Error>> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    let root = SVGBackend::new(path, (1000, 560)).into_drawing_area();
-    root.fill(&WHITE)?;
-    // The legend in its own panel: inside the chart it covered the data.
-    let (plot_area, legend_area) = root.split_horizontally(760);
+    let [root, plot_area, legend_area] = canvas(path, 560)?;
     let (mut x0, mut x1, mut y0, mut y1) = bounds(series, scale == Scale::LogY);
     if scale == Scale::Equal {
         let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
@@ -181,7 +205,7 @@ pub fn line_plot_styled(
     let mut builder = ChartBuilder::on(&plot_area);
     builder.caption(title, ("sans-serif", 18)).margin(12).x_label_area_size(40).y_label_area_size(70);
     let bands = shading.as_ref().map_or(&[][..], |s| s.intervals);
-    let style = |i: usize| styles.get(i).copied().unwrap_or(Style::solid(i));
+    let style = |i: usize| style_of(styles, i);
     if scale == Scale::LogY {
         let (lo, hi) = (y0, y1 * 1.5);
         let mut chart = builder.build_cartesian_2d(x0..x1, (lo..hi).log_scale())?;
@@ -200,17 +224,13 @@ pub fn line_plot_styled(
             draw_curve(&mut chart, s.points.clone(), style(i))?;
         }
     }
-    let font = ("sans-serif", 13).into_font();
-    let row = |k: usize| 50 + 20 * k as i32;
     for (i, s) in series.iter().enumerate() {
-        let y = row(i);
+        let y = legend_label(&legend_area, i, &s.label)?;
         legend_sample(&legend_area, y, style(i))?;
-        legend_area.draw(&Text::new(s.label.as_str(), (38, y - 7), font.clone()))?;
     }
     if let Some(s) = &shading {
-        let y = row(series.len());
+        let y = legend_label(&legend_area, series.len(), s.label)?;
         legend_area.draw(&Rectangle::new([(8, y - 6), (32, y + 6)], SHADE.filled()))?;
-        legend_area.draw(&Text::new(s.label, (38, y - 7), font.clone()))?;
     }
     root.present()?;
     Ok(())
@@ -227,12 +247,7 @@ pub struct Series3 {
 /// Curves in space, seen from above at an angle, each with its [`Style`];
 /// the legend beside the chart.
 pub fn line_plot_3d(path: &Path, title: &str, series: &[Series3], styles: &[Style]) -> Result<(), Box<dyn Error>> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    let root = SVGBackend::new(path, (1000, 700)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (plot_area, legend_area) = root.split_horizontally(760);
+    let [root, plot_area, legend_area] = canvas(path, 700)?;
     let range = |f: &dyn Fn(&(f64, f64, f64)) -> f64| {
         let (lo, hi) =
             series.iter().flat_map(|s| s.points.iter().map(f)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
@@ -252,29 +267,13 @@ pub fn line_plot_3d(path: &Path, title: &str, series: &[Series3], styles: &[Styl
         p.into_matrix()
     });
     chart.configure_axes().draw()?;
-    let style = |i: usize| styles.get(i).copied().unwrap_or(Style::solid(i));
     for (i, s) in series.iter().enumerate() {
         // plotters' 3-D y axis is the vertical one: (x, z, y).
-        let pts = s.points.iter().map(|&(x, y, z)| (x, z, y));
-        match style(i).line {
-            Line::Solid | Line::Thin => {
-                chart.draw_series(LineSeries::new(pts, shape(style(i))))?;
-            }
-            Line::Dashed => {
-                chart.draw_series(DashedLineSeries::new(pts, 8, 5, shape(style(i))))?;
-            }
-            Line::Points => {
-                chart.draw_series(pts.map(|p| Circle::new(p, 6, shape(style(i)))))?;
-            }
-        }
+        draw_curve(&mut chart, s.points.iter().map(|&(x, y, z)| (x, z, y)).collect(), style_of(styles, i))?;
+        let y = legend_label(&legend_area, i, &s.label)?;
+        legend_sample(&legend_area, y, style_of(styles, i))?;
     }
-    let font = ("sans-serif", 13).into_font();
-    for (i, s) in series.iter().enumerate() {
-        let y = 50 + 20 * i as i32;
-        legend_sample(&legend_area, y, style(i))?;
-        legend_area.draw(&Text::new(s.label.as_str(), (38, y - 7), font.clone()))?;
-    }
-    legend_area.draw(&Text::new("x, y, z [m], observer frame", (8, 50 + 20 * series.len() as i32 + 10), font))?;
+    legend_label(&legend_area, series.len() + 1, "x, y, z [m], observer frame")?;
     root.present()?;
     Ok(())
 }
@@ -282,12 +281,7 @@ pub fn line_plot_3d(path: &Path, title: &str, series: &[Series3], styles: &[Styl
 /// Grouped bars: one group per category (`categories`), one bar per series
 /// in each, the legend beside the chart. Series values are per category.
 pub fn bar_chart(path: &Path, title: &str, y_label: &str, categories: &[&str], series: &[Series]) -> Result<(), Box<dyn Error>> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    let root = SVGBackend::new(path, (1000, 560)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (plot_area, legend_area) = root.split_horizontally(760);
+    let [root, plot_area, legend_area] = canvas(path, 560)?;
     let top = series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|v| v.is_finite()).fold(0.0, f64::max);
     let hi = if top > 0.0 { top * 1.1 } else { 1.0 };
     let n = categories.len() as f64;
@@ -316,11 +310,9 @@ pub fn bar_chart(path: &Path, title: &str, y_label: &str, categories: &[&str], s
         .enumerate()
         .map(|(c, name)| EmptyElement::at((c as f64 + 0.5, 0.0)) + Text::new(name.to_string(), (-24, 8), font.clone()));
     chart.draw_series(names)?;
-    let row = |k: usize| 50 + 20 * k as i32;
     for (i, s) in series.iter().enumerate() {
-        let y = row(i);
+        let y = legend_label(&legend_area, i, &s.label)?;
         legend_area.draw(&Rectangle::new([(8, y - 6), (32, y + 6)], colour(i)))?;
-        legend_area.draw(&Text::new(s.label.as_str(), (38, y - 7), font.clone()))?;
     }
     root.present()?;
     Ok(())
