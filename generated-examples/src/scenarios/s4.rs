@@ -43,6 +43,20 @@ impl MheRegion {
             MheRegion::Wide => ([-50.0, -50.0, 0.0, -inf], [50.0, 50.0, 1.0, inf]),
         }
     }
+
+    fn contains(self, x: &[f64; 4]) -> bool {
+        let (lower, upper) = self.bounds();
+        (0..4).all(|i| (lower[i]..=upper[i]).contains(&x[i]))
+    }
+
+    /// An MHE of the relative state with these settings and weights, its
+    /// states bounded to this region.
+    fn mhe(self, settings: &MheSettings, (wy, wu): (&[f64], &[f64])) -> Result<Mhe<RelativeMhe30>, SolverError> {
+        let mut m = Mhe::<RelativeMhe30>::new(settings.clone(), wy, wu)?;
+        let (lower, upper) = self.bounds();
+        m.set_state_bounds(&lower, &upper)?;
+        Ok(m)
+    }
 }
 
 /// One noise case's Monte-Carlo result: RMSE over all robot runs, per step.
@@ -148,13 +162,7 @@ pub struct MultiStart {
 impl MultiStart {
     /// Four estimators with these settings, weights and state bounds.
     pub fn new(settings: MheSettings, weights: (&[f64], &[f64]), region: MheRegion) -> Result<Self, SolverError> {
-        let (lower, upper) = region.bounds();
-        let mut starts = Vec::new();
-        for _ in 0..4 {
-            let mut m = Mhe::<RelativeMhe30>::new(settings.clone(), weights.0, weights.1)?;
-            m.set_state_bounds(&lower, &upper)?;
-            starts.push(m);
-        }
+        let starts = (0..4).map(|_| region.mhe(&settings, weights)).collect::<Result<_, _>>()?;
         Ok(MultiStart { starts, best: 0, chosen: false })
     }
 
@@ -228,9 +236,7 @@ pub fn run_case(
     // Section 6.5: at most 10 Gauss-Newton iterations, KKT tolerance 1e-4.
     let settings = MheSettings { iterations: 10, kkt_tolerance: 1e-4, ..MheSettings::default() };
     let (wy, wu) = (measurement_weights(sigma_r, sigma_a), input_weights());
-    let mut mhe = Mhe::<RelativeMhe30>::new(settings.clone(), &wy, &wu)?;
-    let (lower, upper) = region.bounds();
-    mhe.set_state_bounds(&lower, &upper)?;
+    let mut mhe = region.mhe(&settings, (&wy, &wu))?;
     let mut multi = MultiStart::new(settings, (&wy, &wu), region)?;
     let sqrt = |v: &[f64]| v.iter().map(|s| s.sqrt()).collect::<Vec<_>>();
     let mut ekf = Ekf::<RelativeMhe30>::new(&sqrt(&INPUT_STD), &sqrt(&[sigma_r, sigma_a, sigma_a]))?;
@@ -245,7 +251,7 @@ pub fn run_case(
             let mut odometry = [0.0; 6];
             for n in 0..=steps {
                 let y = noise.measurement(&x, &mut rng);
-                outside += !((0.0..=6.0).contains(&x[0]) && (-3.0..=3.0).contains(&x[1]) && (0.0..=1.0).contains(&x[2])) as usize;
+                outside += !MheRegion::Thesis.contains(&x) as usize;
                 let t0 = Instant::now();
                 let report = if n == 0 {
                     let g = initial_guess(&y);
