@@ -22,26 +22,58 @@ mhe! {
     measurement { p; p + q; }
 }
 
-#[test]
-fn on_a_linear_model_the_mhe_is_the_kalman_filter() {
-    let (input_std, meas_std) = ([0.3, 0.2], [0.05, 0.1]);
+/// Standard deviations of the speed readings and of the measurements.
+const INPUT_STD: [f64; 2] = [0.3, 0.2];
+const MEAS_STD: [f64; 2] = [0.05, 0.1];
+
+/// The MHE weighted by the inverse variances, its QPs solved tightly.
+fn planar_mhe() -> Mhe<Planar> {
     let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
     let settings = MheSettings { qp: ocp_runtime::RiccatiSettings { tolerance: 1e-12, ..Default::default() }, ..MheSettings::default() };
-    let mut mhe = Mhe::<Planar>::new(settings, &inv_sq(meas_std), &inv_sq(input_std)).unwrap();
-    let mut ekf = Ekf::<Planar>::new(&input_std, &meas_std).unwrap();
+    Mhe::<Planar>::new(settings, &inv_sq(MEAS_STD), &inv_sq(INPUT_STD)).unwrap()
+}
+
+/// A truth that wanders away from every guess, read with noise.
+struct Truth {
+    x: [f64; 2],
+    rng: StdRng,
+}
+
+impl Truth {
+    fn new(seed: u64) -> Self {
+        Truth { x: [0.5, -0.1], rng: StdRng::seed_from_u64(seed) }
+    }
+
+    /// The measurement of the current state.
+    fn measure(&mut self) -> [f64; 2] {
+        let x = self.x;
+        [x[0] + MEAS_STD[0] * self.rng.gen_range(-1.5..1.5), x[0] + x[1] + MEAS_STD[1] * self.rng.gen_range(-1.5..1.5)]
+    }
+
+    /// Moves on by interval `n`'s speeds; returns them as read.
+    fn advance(&mut self, n: usize) -> [f64; 2] {
+        let u = [(0.3 * n as f64).sin(), 0.5 * (0.2 * n as f64).cos()];
+        let read = [u[0] + INPUT_STD[0] * self.rng.gen_range(-1.0..1.0), u[1] + INPUT_STD[1] * self.rng.gen_range(-1.0..1.0)];
+        self.x = [self.x[0] + 0.1 * u[0], self.x[1] + 0.1 * u[1] + 0.05 * u[0]];
+        read
+    }
+}
+
+#[test]
+fn on_a_linear_model_the_mhe_is_the_kalman_filter() {
+    let mut mhe = planar_mhe();
+    let mut ekf = Ekf::<Planar>::new(&INPUT_STD, &MEAS_STD).unwrap();
     let (x0, p0) = ([0.4, -0.3], [0.2, 0.05, 0.05, 0.1]);
     // The prior's weight is the covariance's inverse.
     let det = p0[0] * p0[3] - p0[1] * p0[2];
     let a0 = [p0[3] / det, -p0[1] / det, -p0[2] / det, p0[0] / det];
     mhe.initialize(&x0, &a0).unwrap();
     ekf.initialize(&x0, &p0).unwrap();
-    let mut rng = StdRng::seed_from_u64(7);
-    let mut x = [0.5, -0.1];
+    let mut truth = Truth::new(7);
     let mut u = [0.0; 2];
     let mut worst: [f64; 2] = [0.0; 2];
     for n in 0..40 {
-        // Noisy readings of a truth that wanders away from every guess.
-        let y = [x[0] + meas_std[0] * rng.gen_range(-1.5..1.5), x[0] + x[1] + meas_std[1] * rng.gen_range(-1.5..1.5)];
+        let y = truth.measure();
         let reading = (n > 0).then_some(&u[..]);
         mhe.update(Some(&y), reading).unwrap();
         if let Some(u) = reading {
@@ -51,10 +83,7 @@ fn on_a_linear_model_the_mhe_is_the_kalman_filter() {
         let d = (0..2).map(|i| (mhe.estimate()[i] - ekf.estimate()[i]).abs()).fold(0.0, f64::max);
         let filled = usize::from(n > mhe.window());
         worst[filled] = worst[filled].max(d);
-        // The next interval's speeds, read with noise.
-        let true_u = [(0.3 * n as f64).sin(), 0.5 * (0.2 * n as f64).cos()];
-        u = [true_u[0] + input_std[0] * rng.gen_range(-1.0..1.0), true_u[1] + input_std[1] * rng.gen_range(-1.0..1.0)];
-        x = [x[0] + 0.1 * true_u[0], x[1] + 0.1 * true_u[1] + 0.05 * true_u[0]];
+        u = truth.advance(n);
     }
     // Before the window fills, its padded stages stand still under a finite
     // weight (1e6 on a zero input): 2.2e-8 measured. After, 2.3e-11.
@@ -67,24 +96,21 @@ fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
     // The Kalman filter written out: the lost interval predicts with the
     // reading before it and four times the input covariance (a quarter of
     // the weight).
-    let (input_std, meas_std) = ([0.3, 0.2], [0.05, 0.1]);
-    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
-    let settings = MheSettings { qp: ocp_runtime::RiccatiSettings { tolerance: 1e-12, ..Default::default() }, ..MheSettings::default() };
-    let mut mhe = Mhe::<Planar>::new(settings, &inv_sq(meas_std), &inv_sq(input_std)).unwrap();
+    let mut mhe = planar_mhe();
     let g = Matrix2::new(0.1, 0.0, 0.05, 0.1);
     let h = Matrix2::new(1.0, 0.0, 1.0, 1.0);
-    let q = Matrix2::from_diagonal(&Vector2::new(input_std[0].powi(2), input_std[1].powi(2)));
-    let r = Matrix2::from_diagonal(&Vector2::new(meas_std[0].powi(2), meas_std[1].powi(2)));
+    let q = Matrix2::from_diagonal(&Vector2::new(INPUT_STD[0].powi(2), INPUT_STD[1].powi(2)));
+    let r = Matrix2::from_diagonal(&Vector2::new(MEAS_STD[0].powi(2), MEAS_STD[1].powi(2)));
     let (mut xk, mut pk) = (Vector2::new(0.4, -0.3), Matrix2::new(0.2, 0.05, 0.05, 0.1));
     let a0 = pk.try_inverse().unwrap();
     mhe.initialize(xk.as_slice(), a0.as_slice()).unwrap();
-    let mut rng = StdRng::seed_from_u64(11);
-    let (mut x, mut u, mut last_reading) = ([0.5, -0.1], [0.0; 2], [0.0; 2]);
+    let mut truth = Truth::new(11);
+    let (mut u, mut last_reading) = ([0.0; 2], [0.0; 2]);
     // Lost readings before the window fills, after it, and two in a row.
     let lost = [3, 14, 22, 23];
     let mut worst: f64 = 0.0;
     for n in 0..45 {
-        let y = [x[0] + meas_std[0] * rng.gen_range(-1.5..1.5), x[0] + x[1] + meas_std[1] * rng.gen_range(-1.5..1.5)];
+        let y = truth.measure();
         let reading = if n == 0 || lost.contains(&n) { None } else { Some(u) };
         mhe.update(Some(&y), reading.as_ref().map(|u| &u[..])).unwrap();
         if n > 0 {
@@ -104,9 +130,7 @@ fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
             let d = (0..2).map(|i| (mhe.estimate()[i] - xk[i]).abs()).fold(0.0, f64::max);
             worst = worst.max(d);
         }
-        let true_u = [(0.3 * n as f64).sin(), 0.5 * (0.2 * n as f64).cos()];
-        u = [true_u[0] + input_std[0] * rng.gen_range(-1.0..1.0), true_u[1] + input_std[1] * rng.gen_range(-1.0..1.0)];
-        x = [x[0] + 0.1 * true_u[0], x[1] + 0.1 * true_u[1] + 0.05 * true_u[0]];
+        u = truth.advance(n);
     }
     // 1.6e-8 measured (the padding, as above). Before the arrival cost kept
     // a held reading's weight, 4e-3 from the sample its interval left the
