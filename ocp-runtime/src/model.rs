@@ -245,9 +245,8 @@ pub fn wrap_angle(a: f64) -> f64 {
     if (-PI..=PI).contains(&a) {
         return a;
     }
-    // `f64::rem_euclid` as std writes it, which `core` lacks.
-    let r = (a + PI) % (2.0 * PI);
-    let w = if r < 0.0 { r + 2.0 * PI } else { r } - PI;
+    // num-traits' `rem_euclid`: std's `f64::rem_euclid` is not in `core`.
+    let w = num_traits::Euclid::rem_euclid(&(a + PI), &(2.0 * PI)) - PI;
     if w == -PI {
         PI
     } else {
