@@ -1,6 +1,10 @@
 //! S5, Chapter 3: point stabilization of the unicycle without terminal
 //! cost or constraints, quartic running cost (3.5) against the quadratic one.
 
+pub mod horizon_search;
+pub mod maneuvers;
+pub mod stabilizing_horizon;
+
 use crate::models::unicycle::s5_weights;
 use crate::models::{UnicycleQuadratic, UnicycleQuartic};
 use ocp_runtime::{Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
@@ -33,12 +37,26 @@ pub struct S5Config {
     pub kkt_tolerance: f64,
     /// Iteration bound of a converged step.
     pub max_iterations: usize,
+    /// Divide the weights by `l*(x(n))` before each step (and multiply the
+    /// value back), so that the KKT tolerance is relative to the size of
+    /// the problem: the minimizer is the same, but near the origin an
+    /// absolute tolerance accepts a guess that is far from it.
+    pub relative_tolerance: bool,
 }
 
 impl S5Config {
     /// Fig. 3.7 / 3.8: `x0 = (0, 0.1, 0)`, `N = 37`.
     pub fn figure_3_7(cost: Cost) -> Self {
-        S5Config { cost, horizon: 37, x0: [0.0, 0.1, 0.0], steps: 120, mode: StepMode::Converged, kkt_tolerance: 1e-8, max_iterations: 100 }
+        S5Config {
+            cost,
+            horizon: 37,
+            x0: [0.0, 0.1, 0.0],
+            steps: 120,
+            mode: StepMode::Converged,
+            kkt_tolerance: 1e-8,
+            max_iterations: 100,
+            relative_tolerance: false,
+        }
     }
 }
 
@@ -55,6 +73,8 @@ pub struct S5Result {
     pub kkt: Vec<f64>,
     /// Gauss-Newton iterations per step.
     pub iterations: Vec<usize>,
+    /// Whether each step met the KKT tolerance (always true for RTI).
+    pub converged: Vec<bool>,
 }
 
 impl S5Result {
@@ -95,7 +115,82 @@ pub fn run(c: &S5Config) -> Result<S5Result, SolverError> {
     }
 }
 
-fn run_with<M: OcpModel>(c: &S5Config, warm_from_quadratic: bool) -> Result<S5Result, SolverError> {
+/// `V_N(x0) / l*(x0)` for each of `horizons`, with `c`'s cost and start.
+///
+/// The problem is not convex, and from the first guess of [`run`] the
+/// solver can stop at a worse local minimum for one horizon than for its
+/// neighbours (at `y0 = 0.01`, `V_5 = 5 l*`, standing still, against
+/// `V_10 = 3.29 l*`). So each horizon is also solved from the best
+/// solution of the next longer one, truncated, and of the next shorter
+/// one, extended by standing still, and the lowest value is kept:
+/// `V_N <= V_{N+1}` then holds as it must. Each solve has the weights
+/// divided by `l*(x0)` and the KKT tolerance `c.kkt_tolerance`.
+pub fn scaled_open_loop_values(c: &S5Config, horizons: &[usize]) -> Result<Vec<(usize, f64)>, SolverError> {
+    match c.cost {
+        Cost::Quartic => scaled_values_with::<UnicycleQuartic>(c, horizons, true),
+        Cost::Quadratic => scaled_values_with::<UnicycleQuadratic>(c, horizons, false),
+    }
+}
+
+/// A solution: its value, states `x_0..=x_N` and controls `u_0..u_N`.
+type Solution = (f64, Vec<[f64; 3]>, Vec<[f64; 2]>);
+
+fn scaled_values_with<M: OcpModel>(c: &S5Config, horizons: &[usize], warm_from_quadratic: bool) -> Result<Vec<(usize, f64)>, SolverError> {
+    let mut sorted = horizons.to_vec();
+    sorted.sort_unstable();
+    sorted.dedup();
+    let mut best = sorted.iter().map(|&n| solve_scaled::<M>(c, n, None, warm_from_quadratic)).collect::<Result<Vec<_>, _>>()?;
+    for i in (0..sorted.len().saturating_sub(1)).rev() {
+        let longer = best[i + 1].clone();
+        keep_lower(&mut best[i], solve_scaled::<M>(c, sorted[i], Some(&longer), false)?);
+    }
+    for i in 1..sorted.len() {
+        let shorter = best[i - 1].clone();
+        keep_lower(&mut best[i], solve_scaled::<M>(c, sorted[i], Some(&shorter), false)?);
+    }
+    Ok(sorted.into_iter().zip(best).map(|(n, b)| (n, b.0)).collect())
+}
+
+fn keep_lower(best: &mut Solution, candidate: Solution) {
+    if candidate.0 < best.0 {
+        *best = candidate;
+    }
+}
+
+/// Solves horizon `n` from `guess` (cut to `n` stages, or continued by
+/// standing still: `u = 0` keeps the state), or from [`first_guess`].
+fn solve_scaled<M: OcpModel>(c: &S5Config, n: usize, guess: Option<&Solution>, warm_from_quadratic: bool) -> Result<Solution, SolverError> {
+    let cn = S5Config { horizon: n, ..c.clone() };
+    let mut s = match guess {
+        None => first_guess::<M>(&cn, warm_from_quadratic)?,
+        Some((_, xs, us)) => {
+            let mut s = configure::<M>(&cn)?;
+            let last = xs.last().copied().unwrap_or(c.x0);
+            for k in 0..=n {
+                s.set_state_guess(k, xs.get(k).unwrap_or(&last))?;
+            }
+            for k in 0..n {
+                s.set_control_guess(k, us.get(k).unwrap_or(&[0.0, 0.0]))?;
+            }
+            s
+        }
+    };
+    s.set_weights_diagonal(&s5_weights().map(|w| w / smallest_running_cost(c.cost, c.x0)))?;
+    s.solve(&c.x0)?;
+    let xs = (0..=n).map(|k| s.state(k).map(|x| [x[0], x[1], x[2]])).collect::<Result<_, _>>()?;
+    let us = (0..n).map(|k| s.control_at(k).map(|u| [u[0], u[1]])).collect::<Result<_, _>>()?;
+    Ok((s.objective()?, xs, us))
+}
+
+/// `l*(x0) = min_u l(x0, u)`, attained at `u = 0` by both costs:
+/// `q1 x^4 + q2 y^2 + q3 theta^4` or `q1 x^2 + q2 y^2 + q3 theta^2`.
+pub fn smallest_running_cost(cost: Cost, x0: [f64; 3]) -> f64 {
+    let w = s5_weights();
+    let p = if cost == Cost::Quartic { 4 } else { 2 };
+    w[0] * x0[0].powi(p) + w[1] * x0[1].powi(2) + w[2] * x0[2].powi(p)
+}
+
+fn first_guess<M: OcpModel>(c: &S5Config, warm_from_quadratic: bool) -> Result<RtiSolver<M>, SolverError> {
     let mut s = configure::<M>(c)?;
     // (0, y, 0) with zero controls is a stationary point of both problems
     // (no first-order effect of v or w on y): start every guess off it.
@@ -115,10 +210,20 @@ fn run_with<M: OcpModel>(c: &S5Config, warm_from_quadratic: bool) -> Result<S5Re
             s.set_state_guess(k, q.state(k)?)?;
         }
     }
+    Ok(s)
+}
+
+fn run_with<M: OcpModel>(c: &S5Config, warm_from_quadratic: bool) -> Result<S5Result, SolverError> {
+    let mut s = first_guess::<M>(c, warm_from_quadratic)?;
     let mut out = S5Result::default();
     let mut x = c.x0;
     out.states.push(x);
+    let weights = s5_weights();
     for _ in 0..c.steps {
+        let scale = if c.relative_tolerance { smallest_running_cost(c.cost, x).max(f64::MIN_POSITIVE) } else { 1.0 };
+        if c.relative_tolerance {
+            s.set_weights_diagonal(&weights.map(|w| w / scale))?;
+        }
         let (kkt, iters) = match c.mode {
             StepMode::Converged => {
                 let r = s.solve(&x)?;
@@ -130,9 +235,10 @@ fn run_with<M: OcpModel>(c: &S5Config, warm_from_quadratic: bool) -> Result<S5Re
                 (r.kkt, 1)
             }
         };
-        out.values.push(s.objective()?);
+        out.values.push(s.objective()? * scale);
         out.kkt.push(kkt);
         out.iterations.push(iters);
+        out.converged.push(c.mode == StepMode::Rti || kkt < c.kkt_tolerance);
         let u = [s.control()[0], s.control()[1]];
         let mut next = [0.0; 3];
         M::dynamics(&x, &u, &[], &mut next)?;
