@@ -7,7 +7,8 @@ use generated_examples::cli::count;
 use generated_examples::models::path_following::{path_point, DELTA};
 use generated_examples::report::plot::{line_plot, Scale, Series};
 use generated_examples::report::{progress, write_csv};
-use generated_examples::scenarios::s6::{figure_4_4_starts, run, S6Config, S6Result, AGAINST_THE_PATH};
+use generated_examples::scenarios::s6::growth_bound::{alpha_curve, stabilizing_horizon, MpfcSetting, Reading, THESIS_HORIZON};
+use generated_examples::scenarios::s6::{figure_4_4_starts, run, shortest_decreasing_horizon, S6Config, S6Result, AGAINST_THE_PATH};
 use generated_examples::scenarios::StepMode;
 use std::error::Error;
 use std::path::{Path, PathBuf};
@@ -21,6 +22,10 @@ struct Args {
     /// One real-time iteration per step instead of iterating to convergence.
     #[arg(long)]
     rti: bool,
+    /// Also search the shortest horizon whose closed loops from the six
+    /// starts all decrease to V_T <= 1e-6 (about a minute).
+    #[arg(long)]
+    horizon_search: bool,
     /// Give up a run after this many steps.
     #[arg(long, default_value_t = 400, value_parser = count(1, 1_000_000))]
     max_steps: usize,
@@ -47,8 +52,53 @@ fn component_series(names: &[&str], values: &[Vec<f64>]) -> Vec<Series> {
         .collect()
 }
 
+/// Fig. 4.3 and `T^`: the stabilizing horizon from Theorem 4.4's growth
+/// bound, under the printed `c(t)` and under the proof's maneuver.
+fn stabilizing_horizons(args: &Args) -> Result<(), Box<dyn Error>> {
+    let set = MpfcSetting::thesis(20.0, 2.0);
+    let (t_r, t_l, t_g) = set.maneuver_times();
+    println!("Fig. 4.3: T^ = min {{T = N delta : alpha_T,delta > 0}} from Theorem 4.4 (g^ = {:.4}, t_r = {t_r:.3}, t_l = {t_l:.3}, t_g = {t_g:.3} s)", set.largest_timing_speed());
+    println!("{:<22} {:>14} {:>20}", "", "(4.15) printed", "the proof's maneuver");
+    let mut rows = Vec::new();
+    let cases: Vec<(String, MpfcSetting)> = [0.1, 0.2, 20.0, 100.0]
+        .iter()
+        .map(|&q| (format!("q_hat = {q}, eps = 2"), MpfcSetting::thesis(q, 2.0)))
+        .chain([0.5, 1.0, 4.0].iter().map(|&e| (format!("q_hat = 20, eps = {e}"), MpfcSetting::thesis(20.0, e))))
+        .collect();
+    for (name, set) in &cases {
+        let [printed, maneuver] = [Reading::Printed, Reading::Maneuver].map(|r| stabilizing_horizon(set, r, 60.0).unwrap_or(f64::NAN));
+        println!("{name:<22} {printed:>12.1} s {maneuver:>18.1} s");
+        rows.push(vec![set.qhat, set.epsilon, printed, maneuver]);
+    }
+    println!("the thesis uses T^ = {THESIS_HORIZON} s for q_hat = 20, eps = 2");
+    write_csv(&args.out.join("fig4_3_horizons.csv"), &["q_hat", "eps", "T_hat_printed", "T_hat_maneuver"], rows)?;
+    let curve = |set: &MpfcSetting, label: String| Series { label, points: alpha_curve(set, Reading::Printed, 40.0) };
+    let by_qhat: Vec<Series> = [0.1, 0.2, 20.0].iter().map(|&q| curve(&MpfcSetting::thesis(q, 2.0), format!("q_hat = {q}"))).collect();
+    let by_eps: Vec<Series> = [0.5, 1.0, 2.0, 4.0].iter().map(|&e| curve(&MpfcSetting::thesis(20.0, e), format!("eps = {e}"))).collect();
+    line_plot(
+        &args.out.join("fig4_3_alpha_qhat.svg"),
+        "alpha_T,delta for eps = 2, (4.15) printed (Fig. 4.3 left)",
+        "T [s]",
+        "alpha",
+        &by_qhat,
+        Scale::Linear,
+    )?;
+    line_plot(
+        &args.out.join("fig4_3_alpha_eps.svg"),
+        "alpha_T,delta for q_hat = 20, (4.15) printed (Fig. 4.3 right)",
+        "T [s]",
+        "alpha",
+        &by_eps,
+        Scale::Linear,
+    )?;
+    println!();
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn Error>> {
     let args = Args::parse();
+    std::fs::create_dir_all(&args.out)?;
+    stabilizing_horizons(&args)?;
     let mode = if args.rti { StepMode::Rti } else { StepMode::Converged };
     println!("S6: path following, rho = 0.6 sin(0.25 lambda), delta = 0.1, T = 7.5 (N = 75), q_hat = 20, eps = 2, no terminal cost or constraint");
     println!(
@@ -113,8 +163,8 @@ fn main() -> Result<(), Box<dyn Error>> {
             line_plot(
                 &args.out.join(format!("fig4_5_states_start{i}.svg")),
                 &title,
-                "t (s)",
-                "z",
+                "t [s]",
+                "z (m, rad)",
                 &component_series(&["x", "y", "theta", "lambda"], &z),
                 Scale::Linear,
             )?;
@@ -122,8 +172,8 @@ fn main() -> Result<(), Box<dyn Error>> {
             line_plot(
                 &args.out.join(format!("fig4_5_controls_start{i}.svg")),
                 &title,
-                "t (s)",
-                "w",
+                "t [s]",
+                "w (m/s, rad/s)",
                 &component_series(&["v", "w", "g"], &w),
                 Scale::Linear,
             )?;
@@ -134,15 +184,29 @@ fn main() -> Result<(), Box<dyn Error>> {
     println!(
         "path err: the largest |x - p(lambda)| while lambda > -eps, where Z_eps asks for 0 (not imposed; see models/path_following.rs)"
     );
-    line_plot(&args.out.join("fig4_4_trajectories.svg"), "Closed-loop trajectories (Fig. 4.4 left)", "x", "y", &paths, Scale::Linear)?;
+    line_plot(
+        &args.out.join("fig4_4_trajectories.svg"),
+        "Closed-loop trajectories (Fig. 4.4 left)",
+        "x [m]",
+        "y [m]",
+        &paths,
+        Scale::Linear,
+    )?;
     line_plot(
         &args.out.join("fig4_4_value_function.svg"),
         "Value function along the closed loop (Fig. 4.4 right)",
-        "t (s)",
+        "t [s]",
         "V_T",
         &values,
         Scale::LogY,
     )?;
+    if args.horizon_search {
+        let found = shortest_decreasing_horizon(&figure_4_4_starts(), 2..=75)?;
+        match found {
+            Some(n) => println!("shortest horizon with all six closed loops decreasing to 1e-6: T = {:.1} s", n as f64 * DELTA),
+            None => println!("no horizon up to 7.5 s gives six decreasing closed loops"),
+        }
+    }
     println!("CSV and SVG figures in {}", args.out.display());
     Ok(())
 }

@@ -1,6 +1,8 @@
 //! S6, Chapter 4: model predictive path following (MPFC) without terminal
 //! constraints or costs, from the six starts of Fig. 4.4.
 
+pub mod growth_bound;
+
 use super::StepMode;
 use crate::models::path_following::{path_point, s6_weights, EPSILON, HORIZON};
 use crate::models::PathFollowing;
@@ -52,12 +54,22 @@ pub struct S6Config {
     pub kkt_tolerance: f64,
     /// Iteration bound of a converged step.
     pub max_iterations: usize,
+    /// Prediction horizon `N` (`T = N delta`).
+    pub horizon: usize,
 }
 
 impl S6Config {
     /// The thesis's settings from `x0`: converged steps, `V <= 1e-6`.
     pub fn new(x0: [f64; 3]) -> Self {
-        S6Config { x0, mode: StepMode::Converged, value_target: 1e-6, max_steps: 600, kkt_tolerance: 1e-8, max_iterations: 100 }
+        S6Config {
+            x0,
+            mode: StepMode::Converged,
+            value_target: 1e-6,
+            max_steps: 600,
+            kkt_tolerance: 1e-8,
+            max_iterations: 100,
+            horizon: HORIZON,
+        }
     }
 }
 
@@ -148,7 +160,7 @@ pub fn run_with<M: OcpModel>(c: &S6Config) -> Result<S6Result, SolverError> {
     let settings = SolverSettings::default()
         .hessian(Hessian::GaussNewton)
         .qp(RiccatiSettings::default().tolerance(1e-11).warm_start(false))
-        .horizon(HORIZON)
+        .horizon(c.horizon)
         .kkt_tolerance(c.kkt_tolerance)
         .max_iterations(c.max_iterations)
         .levenberg_marquardt(1e-9)
@@ -189,4 +201,24 @@ pub fn run_with<M: OcpModel>(c: &S6Config) -> Result<S6Result, SolverError> {
         s.shift();
     }
     Ok(out)
+}
+
+/// The shortest of `horizons` (in samples, ascending) at which the closed
+/// loop from every start reaches `V_T <= 1e-6` with `V_T` strictly
+/// decreasing: the numerical counterpart of `T^`. `None` if none does.
+pub fn shortest_decreasing_horizon(starts: &[[f64; 3]], horizons: impl IntoIterator<Item = usize>) -> Result<Option<usize>, SolverError> {
+    for n in horizons {
+        let mut all = true;
+        for x0 in starts {
+            let r = run(&S6Config { horizon: n, ..S6Config::new(*x0) })?;
+            if !(r.reached_target && r.value_strictly_decreasing()) {
+                all = false;
+                break;
+            }
+        }
+        if all {
+            return Ok(Some(n));
+        }
+    }
+    Ok(None)
 }
