@@ -26,6 +26,10 @@ struct Args {
     /// starts all decrease to V_T <= 1e-6 (about a minute).
     #[arg(long)]
     horizon_search: bool,
+    /// Impose only the spatial hull of Z_eps (4.4), not its on-path part
+    /// (which is imposed within a 1 mm band by default).
+    #[arg(long)]
+    hull_only: bool,
     /// Give up a run after this many steps.
     #[arg(long, default_value_t = 400, value_parser = count(1, 1_000_000))]
     max_steps: usize,
@@ -102,6 +106,10 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mode = if args.rti { StepMode::Rti } else { StepMode::Converged };
     println!("S6: path following, rho = 0.6 sin(0.25 lambda), delta = 0.1, T = 7.5 (N = 75), q_hat = 20, eps = 2, no terminal cost or constraint");
     println!(
+        "Z_eps: {}",
+        if args.hull_only { "its spatial hull only" } else { "in full, on the path within 1e-3 per component once lambda > -eps" }
+    );
+    println!(
         "steps by {}; each run stops at V_T <= 1e-6 or after {} steps",
         if args.rti { "one RTI" } else { "Gauss-Newton to KKT 1e-8 (100 iterations at most)" },
         args.max_steps
@@ -130,6 +138,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         let mut c = S6Config::new(*x0);
         c.mode = mode;
         c.max_steps = args.max_steps;
+        c.on_path = !args.hull_only;
         let r = run(&c)?;
         bar.inc(1);
         let figure = i < 6;
@@ -182,7 +191,8 @@ fn main() -> Result<(), Box<dyn Error>> {
     bar.finish_and_clear();
     println!("\n{reached}/6 Fig. 4.4 starts reach V_T <= 1e-6 with V_T strictly decreasing (the thesis: 6/6)");
     println!(
-        "path err: the largest |x - p(lambda)| while lambda > -eps, where Z_eps asks for 0 (not imposed; see models/path_following.rs)"
+        "path err: the largest |x - p(lambda)| while lambda > -eps, where Z_eps asks for 0 ({})",
+        if args.hull_only { "not imposed" } else { "imposed within 1e-3 per component; see models/path_following.rs" }
     );
     line_plot(
         &args.out.join("fig4_4_trajectories.svg"),
@@ -201,7 +211,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         Scale::LogY,
     )?;
     if args.horizon_search {
-        let found = shortest_decreasing_horizon(&figure_4_4_starts(), 2..=75)?;
+        let found = shortest_decreasing_horizon(&figure_4_4_starts(), !args.hull_only, 2..=75)?;
         match found {
             Some(n) => println!("shortest horizon with all six closed loops decreasing to 1e-6: T = {:.1} s", n as f64 * DELTA),
             None => println!("no horizon up to 7.5 s gives six decreasing closed loops"),

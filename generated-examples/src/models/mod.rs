@@ -12,6 +12,6 @@ pub mod unicycle;
 pub use aerial::{AerialMpcS1, AerialMpcS2};
 pub use grid_robot::GridRobot;
 pub use ground::{GroundMhe30, GroundMpcS3};
-pub use path_following::PathFollowing;
+pub use path_following::{PathFollowing, PathFollowingOnPath};
 pub use relative::{RelativeMhe20, RelativeMhe20Robust, RelativeMhe30, RelativeMhe30Robust};
 pub use unicycle::{UnicycleQuadratic, UnicycleQuartic};

@@ -5,7 +5,7 @@ pub mod growth_bound;
 
 use super::StepMode;
 use crate::models::path_following::{path_point, s6_weights, EPSILON, HORIZON};
-use crate::models::PathFollowing;
+use crate::models::{PathFollowing, PathFollowingOnPath};
 use ocp_runtime::{Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
 /// The path's end point `z^r` (4.8).
@@ -56,10 +56,14 @@ pub struct S6Config {
     pub max_iterations: usize,
     /// Prediction horizon `N` (`T = N delta`).
     pub horizon: usize,
+    /// Impose the on-path part of `Z_eps` ([`PathFollowingOnPath`]); with
+    /// `false`, only its spatial hull ([`PathFollowing`]).
+    pub on_path: bool,
 }
 
 impl S6Config {
-    /// The thesis's settings from `x0`: converged steps, `V <= 1e-6`.
+    /// The thesis's settings from `x0`: converged steps, `V <= 1e-6`,
+    /// `T = 7.5` s and all of `Z_eps` (its on-path part within 1 mm).
     pub fn new(x0: [f64; 3]) -> Self {
         S6Config {
             x0,
@@ -69,6 +73,7 @@ impl S6Config {
             kkt_tolerance: 1e-8,
             max_iterations: 100,
             horizon: HORIZON,
+            on_path: true,
         }
     }
 }
@@ -149,7 +154,11 @@ impl S6Result {
 /// the thesis's nominal case). `lambda` is the controller's virtual state:
 /// each step starts from its predicted value.
 pub fn run(c: &S6Config) -> Result<S6Result, SolverError> {
-    run_with::<PathFollowing>(c)
+    if c.on_path {
+        run_with::<PathFollowingOnPath>(c)
+    } else {
+        run_with::<PathFollowing>(c)
+    }
 }
 
 /// [`run`] for another declaration of the same problem (four states, three
@@ -206,11 +215,15 @@ pub fn run_with<M: OcpModel>(c: &S6Config) -> Result<S6Result, SolverError> {
 /// The shortest of `horizons` (in samples, ascending) at which the closed
 /// loop from every start reaches `V_T <= 1e-6` with `V_T` strictly
 /// decreasing: the numerical counterpart of `T^`. `None` if none does.
-pub fn shortest_decreasing_horizon(starts: &[[f64; 3]], horizons: impl IntoIterator<Item = usize>) -> Result<Option<usize>, SolverError> {
+pub fn shortest_decreasing_horizon(
+    starts: &[[f64; 3]],
+    on_path: bool,
+    horizons: impl IntoIterator<Item = usize>,
+) -> Result<Option<usize>, SolverError> {
     for n in horizons {
         let mut all = true;
         for x0 in starts {
-            let r = run(&S6Config { horizon: n, ..S6Config::new(*x0) })?;
+            let r = run(&S6Config { horizon: n, on_path, ..S6Config::new(*x0) })?;
             if !(r.reached_target && r.value_strictly_decreasing()) {
                 all = false;
                 break;
