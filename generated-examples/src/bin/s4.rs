@@ -5,8 +5,9 @@
 use clap::Parser;
 use generated_examples::cli::{count, positive_up_to};
 use generated_examples::report::plot::{bar_chart, line_plot, Scale, Series};
+use generated_examples::report::reproduction::{row, Fragment, Verdict};
 use generated_examples::report::{progress, write_csv};
-use generated_examples::scenarios::s4::{run_case, MheRegion};
+use generated_examples::scenarios::s4::{run_case, CaseResult, MheRegion};
 use std::error::Error;
 use std::path::PathBuf;
 
@@ -175,6 +176,66 @@ fn main() -> Result<(), Box<dyn Error>> {
     let yes = |b: bool| if b { "yes" } else { "no" };
     println!("\nThesis: MHE accurate from its first step; EKF needs ~30 (position) and ~45 (orientation) steps; MHE's position error lower in every case.");
     println!("Here: position RMSE lower than the EKF's in every case: MHE {}, 4 starts {}", yes(lower(0)), yes(lower(6)));
-    println!("CSV and SVG figures in {}", args.out.display());
+    report(&args, &results, lower(0), lower(6))?;
+    println!("CSV and SVG figures, and REPORT.md, in {}", args.out.display());
     Ok(())
+}
+
+/// The thesis's three claims of Section 6.5.1, per noise case.
+fn report(args: &Args, results: &[CaseResult], single_lower: bool, multi_lower: bool) -> Result<(), Box<dyn Error>> {
+    let per_case = |f: &dyn Fn(&CaseResult) -> String| results.iter().map(f).collect::<Vec<_>>().join(" / ");
+    let mut report = Fragment {
+        title: "Section 6.5.1 (S4): MHE against EKF".into(),
+        command: "cargo run --release -p generated-examples --bin s4".into(),
+        ..Fragment::default()
+    };
+    report.rows.push(row(
+        "MHE's position RMSE lower than the EKF's in every noise case (cases 1 / 2 / 3)",
+        "yes",
+        format!(
+            "MHE {} m, 4 starts {} m, EKF {} m",
+            per_case(&|r| format!("{:.3}", r.averages()[0])),
+            per_case(&|r| format!("{:.3}", r.averages()[6])),
+            per_case(&|r| format!("{:.3}", r.averages()[2]))
+        ),
+        if multi_lower { Verdict::Reproduced } else { Verdict::NotReproduced },
+        format!(
+            "lower in every case: single-start MHE {}, 4-start MHE {}",
+            if single_lower { "yes" } else { "no" },
+            if multi_lower { "yes" } else { "no" }
+        ),
+    ));
+    report.rows.push(row(
+        "MHE accurate from its first step: orientation RMSE over the first 5 s",
+        "accurate from the first step",
+        format!(
+            "MHE {}, 4 starts {}, EKF {} rad",
+            per_case(&|r| format!("{:.2}", r.early(50)[3])),
+            per_case(&|r| format!("{:.2}", r.early(50)[4])),
+            per_case(&|r| format!("{:.2}", r.early(50)[5]))
+        ),
+        Verdict::Differs,
+        "with random initial headings, unknown to both, one MHE start guessed near pi off takes 10-30 s like the EKF; started from four headings (MultiStart) the MHE is accurate within its first second",
+    ));
+    report.rows.push(row(
+        "Steps until the EKF's RMSE reaches the (4-start) MHE's: position, orientation",
+        "~30, ~45",
+        per_case(&|r| {
+            let steps = r.mhe_position.len();
+            let at = |k: usize| if k >= steps { "never".to_string() } else { k.to_string() };
+            let c = r.ekf_catch_up();
+            format!("{}, {}", at(c[2]), at(c[3]))
+        }),
+        Verdict::Differs,
+        "first step from which the EKF's 10-step mean RMSE stays within 10 % of the 4-start MHE's (never: not within the 60 s run); the EKF, started from the same wrong headings, takes far longer than the thesis's, whose initial headings are not given",
+    ));
+    for (caption, file) in [
+        ("Fig. 6.2 bottom: position RMSE per noise case", "fig6_2_averages_position.svg"),
+        ("Fig. 6.2 bottom: orientation RMSE per noise case", "fig6_2_averages_orientation.svg"),
+        ("Fig. 6.2 top: position RMSE, case 1", "fig6_2_position_case1.svg"),
+        ("Fig. 6.2 top: orientation RMSE, case 1", "fig6_2_orientation_case1.svg"),
+    ] {
+        report.figures.push((caption.into(), file.into()));
+    }
+    report.write(&args.out)
 }

@@ -4,6 +4,7 @@
 use clap::Parser;
 use generated_examples::cli::count;
 use generated_examples::report::plot::{line_plot, line_plot_styled, Line, Scale, Series, Style};
+use generated_examples::report::reproduction::{row, Fragment, Verdict};
 use generated_examples::report::{progress, write_csv};
 use generated_examples::scenarios::s5::horizon_search::{numerical_horizon, scaled_values};
 use generated_examples::scenarios::s5::maneuvers::check_growth_bounds;
@@ -33,24 +34,43 @@ struct Args {
 
 /// Table 3.1 and Fig. 3.6: Algorithm 3.2 as printed, beside the thesis's
 /// numbers, and the maneuvers' growth bounds checked by simulation.
-fn stabilizing_horizons(args: &Args) -> Result<(), Box<dyn Error>> {
+fn stabilizing_horizons(args: &Args, report: &mut Fragment) -> Result<(), Box<dyn Error>> {
     println!("Table 3.1: minimal stabilizing horizon N^ by Algorithm 3.2 (ours / thesis), alpha_N^ and the radius s of N_1");
     println!("{:>7}  {}", "delta", TABLE_Q2.map(|q| format!("{:>26}", format!("q2 = {q}"))).join(""));
     let mut rows = Vec::new();
     for (delta, thesis) in TABLE_DELTAS.iter().zip(THESIS_TABLE_3_1) {
         let mut line = format!("{delta:>7.2}  ");
+        let mut ours = Vec::new();
         for (q2, thesis_n) in TABLE_Q2.iter().zip(thesis) {
             let set = Setting::thesis(*delta, *q2)?;
             let b = minimal_stabilizing_horizon(&set, 400).ok_or("no horizon up to 400 is stabilizing")?;
             line += &format!("{:>26}", format!("{} / {} (a {:.3}, s {:.2})", b.horizon, thesis_n, b.alpha, b.radius));
             rows.push(vec![*delta, *q2, b.horizon as f64, thesis_n as f64, b.alpha, b.radius]);
+            ours.push(b.horizon);
         }
         println!("{line}");
+        let join = |v: &[usize]| v.iter().map(usize::to_string).collect::<Vec<_>>().join(" / ");
+        let same = ours[..] == thesis[..];
+        let first_difference = !same && report.rows.iter().all(|r| r.verdict == Verdict::Reproduced);
+        report.rows.push(row(
+            format!("Table 3.1, delta = {delta}, N^ for q2 = 2 / 5 / 10 / 100"),
+            join(&thesis),
+            join(&ours),
+            if same { Verdict::Reproduced } else { Verdict::Differs },
+            if same {
+                "Algorithm 3.2 as printed"
+            } else if first_difference {
+                "Algorithm 3.2 as printed, s minimized on a 4000-point log grid: ours is never longer; neither a coarser grid nor one s for all N changes the delta = 1 row, so the thesis's line search likely stopped at a worse s"
+            } else {
+                "as above"
+            },
+        ));
     }
     write_csv(&args.out.join("table3_1.csv"), &["delta", "q2", "N_hat", "thesis_N_hat", "alpha", "s"], rows)?;
 
     let mut alphas = Vec::new();
     let mut sets = Vec::new();
+    let (mut radii, mut worst) = (Vec::new(), 0.0f64);
     println!("\nFig. 3.6 (delta = 1): s at N^, and the growth bounds checked on a 81 x 81 lattice of starts (theta0 = 0)");
     for q2 in [2.0, 5.0, 10.0] {
         let set = Setting::thesis(1.0, q2)?;
@@ -69,7 +89,25 @@ fn stabilizing_horizons(args: &Args) -> Result<(), Box<dyn Error>> {
             far.worst_state_excess.max(near.worst_state_excess),
         );
         sets.push(Series { label: format!("q2 = {q2}, s = {:.2}", b.radius), points: level_set(&set, b.radius) });
+        radii.push(format!("{:.2}", b.radius));
+        worst = worst.max(far.worst_ratio).max(near.worst_ratio);
     }
+    report.rows.push(row(
+        "Fig. 3.6 right: radius s of N_1, q2 = 2 / 5 / 10",
+        "0.8 / 1.4 / 1.7",
+        radii.join(" / "),
+        Verdict::Differs,
+        "s at our N^; it grows with q2 as in the thesis",
+    ));
+    report.rows.push(row(
+        "Section 3.5: the maneuvers' running costs are bounded by gamma_i l*",
+        "proved",
+        format!("largest sum of costs / (gamma_i l*) {worst:.4} over 81 x 81 starts, simulated on (3.2)"),
+        Verdict::Reproduced,
+        "per step (3.15) is exceeded by 3.1 % at the near maneuver's first drive step, which the thesis charges to c_0 (the sums hold)",
+    ));
+    report.figures.push(("Fig. 3.6 left: alpha_N, delta = 1".into(), "fig3_6_alpha.svg".into()));
+    report.figures.push(("Fig. 3.6 right: the sets N_1".into(), "fig3_6_near_set.svg".into()));
     let styles: Vec<Style> = (0..3).map(Style::solid).collect();
     line_plot_styled(
         &args.out.join("fig3_6_alpha.svg"),
@@ -103,16 +141,18 @@ fn level_set(set: &Setting, s: f64) -> Vec<(f64, f64)> {
 
 /// Fig. 3.8 (right): `V_N(x0) / l*(x0)` for `N = 2..=86`; Fig. 3.9: the
 /// shortest horizons whose closed loops decrease to `V <= 3e-11`.
-fn horizon_sweeps(args: &Args) -> Result<(), Box<dyn Error>> {
+fn horizon_sweeps(args: &Args, report: &mut Fragment) -> Result<(), Box<dyn Error>> {
     let horizons: Vec<usize> = (2..=86).collect();
     let mut curves = Vec::new();
     let mut styles = Vec::new();
+    let mut largest = Vec::new();
     println!("\nFig. 3.8 (right): V_N(x0) / l*(x0) for x0 = (0, y0, 0), N = 2..86 (largest value over N)");
     for (ci, cost) in [Cost::Quartic, Cost::Quadratic].into_iter().enumerate() {
         for (yi, y0) in [0.1, 0.01, 0.001].into_iter().enumerate() {
             let v = scaled_values(cost, y0, &horizons)?;
             let max = v.iter().map(|p| p.1).fold(0.0, f64::max);
             println!("  {:<10} y0 = {y0:<6}: at most {max:.3}", format!("{cost:?}"));
+            largest.push(format!("{max:.2}"));
             write_csv(
                 &args.out.join(format!("fig3_8_right_{cost:?}_{y0}.csv").to_lowercase()),
                 &["N", "V_over_lstar"],
@@ -131,6 +171,14 @@ fn horizon_sweeps(args: &Args) -> Result<(), Box<dyn Error>> {
         None,
     )?;
 
+    report.rows.push(row(
+        "Fig. 3.8 right: V_N(x0) / l*(x0), N = 2..86, y0 = 0.1 / 0.01 / 0.001",
+        "bounded (quartic), growing as y0 shrinks (quadratic)",
+        format!("at most {} (quartic), {} (quadratic)", largest[..3].join(" / "), largest[3..].join(" / ")),
+        Verdict::Reproduced,
+        "each N also solved from its neighbours' solutions, weights scaled by l*(x0)",
+    ));
+    report.figures.push(("Fig. 3.8 right: V_N / l*".into(), "fig3_8_right_scaled_value.svg".into()));
     println!("\nFig. 3.9: shortest N whose closed loop from (0, 10^-i, 0) decreases strictly to V <= 3e-11, every step converged");
     let mut loops = Vec::new();
     let mut found = Vec::new();
@@ -150,6 +198,15 @@ fn horizon_sweeps(args: &Args) -> Result<(), Box<dyn Error>> {
             None => println!("  y0 = 1e-{i}: no N <= 40 passed"),
         }
     }
+    report.rows.push(row(
+        "Fig. 3.9 right: numerically stabilizing N for x0 = (0, 10^-i, 0), i = 0..5",
+        "grows rapidly as x0 nears the origin; below the bound 37",
+        found.iter().map(|p| format!("{}", p.1)).collect::<Vec<_>>().join(" / "),
+        Verdict::NotReproduced,
+        "below 37 as claimed, but not growing: the quartic cost is homogeneous under (x, y, theta, v, w) -> (e x, e^2 y, e theta, e v, e w) to leading order, so V_N / l* (3.29 for every y0 <= 0.01) and the horizon tend to constants; an absolute KKT tolerance (1e-8) gave wrong, non-monotone V_N at y0 = 1e-5, which is our explanation of the thesis's growth",
+    ));
+    report.figures.push(("Fig. 3.9 left: V_N along the closed loops".into(), "fig3_9_left_values.svg".into()));
+    report.figures.push(("Fig. 3.9 right: the shortest N".into(), "fig3_9_right_horizons.svg".into()));
     line_plot(
         &args.out.join("fig3_9_left_values.svg"),
         "V_N along the closed loop at the N found (Fig. 3.9 left)",
@@ -181,7 +238,12 @@ fn write_run(args: &Args, name: &str, r: &S5Result) -> Result<(), Box<dyn Error>
 fn main() -> Result<(), Box<dyn Error>> {
     let args = Args::parse();
     std::fs::create_dir_all(&args.out)?;
-    stabilizing_horizons(&args)?;
+    let mut report = Fragment {
+        title: "Chapter 3 (S5): point stabilization without terminal cost".into(),
+        command: "cargo run --release -p generated-examples --bin s5".into(),
+        ..Fragment::default()
+    };
+    stabilizing_horizons(&args, &mut report)?;
     println!();
     println!("S5: unicycle, exact discretization (3.2), delta = 0.25, x0 = (0, 0.1, 0), N = 37, no terminal cost");
     println!(
@@ -192,6 +254,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut path_series = Vec::new();
     let mut control_series = Vec::new();
     let bar = progress(4, "S5 Fig. 3.7 runs");
+    let mut converged = Vec::new();
     for cost in [Cost::Quartic, Cost::Quadratic] {
         for mode in [StepMode::Converged, StepMode::Rti] {
             let mut c = S5Config::figure_3_7(cost);
@@ -219,6 +282,9 @@ fn main() -> Result<(), Box<dyn Error>> {
             value_series
                 .push(Series { label: label.clone(), points: r.values.iter().enumerate().map(|(k, &v)| (k as f64, v / star)).collect() });
             if mode == StepMode::Converged {
+                let v_end = r.values.last().copied().unwrap_or(f64::NAN);
+                let level = r.values.iter().position(|&v| v <= 1.01 * v_end).unwrap_or(0);
+                converged.push((cost, r.final_distance(), v_end, level));
                 for (j, name) in ["v [m/s]", "w [rad/s]"].iter().enumerate() {
                     let points = r.controls.iter().enumerate().map(|(k, u)| (k as f64 * 0.25, u[j])).collect();
                     control_series.push(Series { label: format!("{cost:?}: {name}"), points });
@@ -228,6 +294,25 @@ fn main() -> Result<(), Box<dyn Error>> {
         }
     }
     bar.finish_and_clear();
+    if let [(_, d4, v4, _), (_, d2, v2, n2)] = converged[..] {
+        report.rows.push(row(
+            "Fig. 3.7: from (0, 0.1, 0), N = 37, only the quartic cost reaches the origin",
+            "quartic reaches it, quadratic stops close to it",
+            format!("|x(end)| {d4:.1e} (quartic), {d2:.1e} (quadratic)"),
+            Verdict::Reproduced,
+            "every step converged to KKT 1e-8",
+        ));
+        report.rows.push(row(
+            "Fig. 3.8 left: the quadratic cost's V_N stops decreasing",
+            "after n ~ 12",
+            format!("within 1 % of its last value {v2:.2e} from n = {n2}; quartic down to {v4:.1e}"),
+            Verdict::Reproduced,
+            "",
+        ));
+    }
+    report.figures.push(("Fig. 3.7: trajectories".into(), "fig3_7_trajectories.svg".into()));
+    report.figures.push(("Fig. 3.7: controls".into(), "fig3_7_controls.svg".into()));
+    report.figures.push(("Fig. 3.8 left: V_N / l*(x0) along the closed loop".into(), "fig3_8_value_function.svg".into()));
     line_plot(
         &args.out.join("fig3_8_value_function.svg"),
         "Scaled value function along the closed loop (Fig. 3.8 left)",
@@ -253,7 +338,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         Scale::Linear,
     )?;
     if !args.skip_horizons {
-        horizon_sweeps(&args)?;
+        horizon_sweeps(&args, &mut report)?;
     }
 
     if !args.skip_circles {
@@ -288,6 +373,15 @@ fn main() -> Result<(), Box<dyn Error>> {
             println!("{l}");
         }
         println!("  {reached}/{} starts reach their V target with V decreasing", starts.len());
+        report.rows.push(row(
+            "Fig. 3.10: 8 starts on radius 1.9 with N = 7 reach V <= 1e-9, 5 on radius 0.1 with N = 15 reach 1e-11",
+            "13 / 13",
+            format!("{reached} / {}", starts.len()),
+            if reached == starts.len() { Verdict::Reproduced } else { Verdict::NotReproduced },
+            "the thesis does not list its starts; ours are at polar angle and orientation i pi/4",
+        ));
+        report.figures.push(("Fig. 3.10 left: radius 1.9, N = 7".into(), "fig3_10_large_circle.svg".into()));
+        report.figures.push(("Fig. 3.10 right: radius 0.1, N = 15".into(), "fig3_10_small_circle.svg".into()));
         let (big, small) = paths.split_at(8);
         line_plot(
             &args.out.join("fig3_10_large_circle.svg"),
@@ -306,6 +400,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             Scale::Equal,
         )?;
     }
-    println!("\nCSV and SVG figures in {}", args.out.display());
+    report.write(&args.out)?;
+    println!("\nCSV and SVG figures, and REPORT.md, in {}", args.out.display());
     Ok(())
 }

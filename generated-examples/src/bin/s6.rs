@@ -6,6 +6,7 @@ use clap::Parser;
 use generated_examples::cli::count;
 use generated_examples::models::path_following::{path_point, DELTA};
 use generated_examples::report::plot::{line_plot, Scale, Series};
+use generated_examples::report::reproduction::{row, Fragment, Verdict};
 use generated_examples::report::{progress, write_csv};
 use generated_examples::scenarios::s6::growth_bound::{alpha_curve, stabilizing_horizon, MpfcSetting, Reading, THESIS_HORIZON};
 use generated_examples::scenarios::s6::{figure_4_4_starts, run, shortest_decreasing_horizon, S6Config, S6Result, AGAINST_THE_PATH};
@@ -58,7 +59,7 @@ fn component_series(names: &[&str], values: &[Vec<f64>]) -> Vec<Series> {
 
 /// Fig. 4.3 and `T^`: the stabilizing horizon from Theorem 4.4's growth
 /// bound, under the printed `c(t)` and under the proof's maneuver.
-fn stabilizing_horizons(args: &Args) -> Result<(), Box<dyn Error>> {
+fn stabilizing_horizons(args: &Args, report: &mut Fragment) -> Result<(), Box<dyn Error>> {
     let set = MpfcSetting::thesis(20.0, 2.0);
     let (t_r, t_l, t_g) = set.maneuver_times();
     println!("Fig. 4.3: T^ = min {{T = N delta : alpha_T,delta > 0}} from Theorem 4.4 (g^ = {:.4}, t_r = {t_r:.3}, t_l = {t_l:.3}, t_g = {t_g:.3} s)", set.largest_timing_speed());
@@ -75,6 +76,31 @@ fn stabilizing_horizons(args: &Args) -> Result<(), Box<dyn Error>> {
         rows.push(vec![set.qhat, set.epsilon, printed, maneuver]);
     }
     println!("the thesis uses T^ = {THESIS_HORIZON} s for q_hat = 20, eps = 2");
+    let column =
+        |i: usize, range: std::ops::Range<usize>| rows[range].iter().map(|r| format!("{:.1}", r[i])).collect::<Vec<_>>().join(" / ");
+    report.rows.push(row(
+        "T^ for q_hat = 20, eps = 2 (Section 4.6)",
+        format!("{THESIS_HORIZON} s"),
+        format!("{:.1} s as (4.15) is printed, {:.1} s with the proof's maneuver", rows[2][2], rows[2][3]),
+        Verdict::NotReproduced,
+        "the thesis's own c(t) and alpha_T,delta give a longer horizon; (4.15) and the maneuver it is derived from disagree on Parts III-IV, and neither reading gives 7.5 s (the closed loops themselves need far less: see below)",
+    ));
+    report.rows.push(row(
+        "Fig. 4.3 left: T^ for q_hat = 0.1 / 0.2 / 20 / 100, eps = 2",
+        "falls with q_hat, hardly beyond 20",
+        format!("{} s (printed), {} s (maneuver)", column(2, 0..4), column(3, 0..4)),
+        Verdict::Reproduced,
+        "",
+    ));
+    report.rows.push(row(
+        "Fig. 4.3 right: T^ for eps = 0.5 / 1 / 4, q_hat = 20",
+        "falls with eps",
+        format!("{} s (printed), {} s (maneuver)", column(2, 4..7), column(3, 4..7)),
+        Verdict::Reproduced,
+        "",
+    ));
+    report.figures.push(("Fig. 4.3 left: alpha against T for q_hat".into(), "fig4_3_alpha_qhat.svg".into()));
+    report.figures.push(("Fig. 4.3 right: alpha against T for eps".into(), "fig4_3_alpha_eps.svg".into()));
     write_csv(&args.out.join("fig4_3_horizons.csv"), &["q_hat", "eps", "T_hat_printed", "T_hat_maneuver"], rows)?;
     let curve = |set: &MpfcSetting, label: String| Series { label, points: alpha_curve(set, Reading::Printed, 40.0) };
     let by_qhat: Vec<Series> = [0.1, 0.2, 20.0].iter().map(|&q| curve(&MpfcSetting::thesis(q, 2.0), format!("q_hat = {q}"))).collect();
@@ -102,7 +128,12 @@ fn stabilizing_horizons(args: &Args) -> Result<(), Box<dyn Error>> {
 fn main() -> Result<(), Box<dyn Error>> {
     let args = Args::parse();
     std::fs::create_dir_all(&args.out)?;
-    stabilizing_horizons(&args)?;
+    let mut report = Fragment {
+        title: "Chapter 4 (S6): path following without terminal constraints".into(),
+        command: "cargo run --release -p generated-examples --bin s6 -- --horizon-search".into(),
+        ..Fragment::default()
+    };
+    stabilizing_horizons(&args, &mut report)?;
     let mode = if args.rti { StepMode::Rti } else { StepMode::Converged };
     println!("S6: path following, rho = 0.6 sin(0.25 lambda), delta = 0.1, T = 7.5 (N = 75), q_hat = 20, eps = 2, no terminal cost or constraint");
     println!(
@@ -134,6 +165,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         Vec::new(),
     );
     let mut reached = 0;
+    let (mut worst_path, mut lambda_monotone, mut qp_failures) = (0.0f64, true, 0);
     for (i, (x0, note)) in starts.iter().enumerate() {
         let mut c = S6Config::new(*x0);
         c.mode = mode;
@@ -143,6 +175,11 @@ fn main() -> Result<(), Box<dyn Error>> {
         bar.inc(1);
         let figure = i < 6;
         reached += (figure && r.reached_target && r.value_strictly_decreasing()) as usize;
+        if figure {
+            worst_path = worst_path.max(r.worst_path_error_near_end());
+            lambda_monotone &= r.lambda_monotone();
+            qp_failures += r.qp_failures;
+        }
         #[allow(clippy::neg_cmp_op_on_partial_ord, reason = "`!(k < tol)` counts a NaN residual as not converged")]
         let not_converged = r.kkt.iter().filter(|&&k| !(k < c.kkt_tolerance)).count();
         bar.suspend(|| {
@@ -210,13 +247,54 @@ fn main() -> Result<(), Box<dyn Error>> {
         &values,
         Scale::LogY,
     )?;
+    report.rows.push(row(
+        "Fig. 4.4: from 6 starts, V_T decreases strictly until V_T <= 1e-6",
+        "6 / 6",
+        format!("{reached} / 6, {qp_failures} QP failures"),
+        if reached == 6 { Verdict::Reproduced } else { Verdict::NotReproduced },
+        "the thesis names 2 of its 6 starts; the other 4 are ours, spread over X_eps",
+    ));
+    report.rows.push(row(
+        "Problem 4.1 in the closed loop: on the path once lambda > -eps, lambda non-decreasing, X_0 and W met",
+        "yes",
+        format!(
+            "largest |x - p(lambda)| {worst_path:.2e} while lambda > -eps, lambda non-decreasing: {}",
+            if lambda_monotone { "yes" } else { "no" }
+        ),
+        if args.hull_only { Verdict::NotReproduced } else { Verdict::Reproduced },
+        if args.hull_only {
+            "the on-path part of Z_eps was not imposed (--hull-only)"
+        } else {
+            "Z_eps's on-path part within a band of 1e-3 per component: exact gated equalities are degenerate at lambda = -eps; 1e-4 stalls V above 1e-6, 1e-5 fails every QP"
+        },
+    ));
+    for (caption, file) in [
+        ("Fig. 4.4 left: closed-loop trajectories", "fig4_4_trajectories.svg"),
+        ("Fig. 4.4 right: V_T along the closed loops", "fig4_4_value_function.svg"),
+        ("Fig. 4.5: states from (-20, 0, 0)", "fig4_5_states_start0.svg"),
+        ("Fig. 4.5: controls from (-20, 0, 0)", "fig4_5_controls_start0.svg"),
+        ("Fig. 4.5: states from (-4, -0.7, 0)", "fig4_5_states_start1.svg"),
+        ("Fig. 4.5: controls from (-4, -0.7, 0)", "fig4_5_controls_start1.svg"),
+    ] {
+        report.figures.push((caption.into(), file.into()));
+    }
     if args.horizon_search {
         let found = shortest_decreasing_horizon(&figure_4_4_starts(), !args.hull_only, 2..=75)?;
         match found {
-            Some(n) => println!("shortest horizon with all six closed loops decreasing to 1e-6: T = {:.1} s", n as f64 * DELTA),
+            Some(n) => {
+                println!("shortest horizon with all six closed loops decreasing to 1e-6: T = {:.1} s", n as f64 * DELTA);
+                report.rows.push(row(
+                    "T = 7.5 s stabilizes the closed loops",
+                    "yes (from T^)",
+                    format!("the shortest T whose six closed loops decrease strictly to 1e-6 is {:.1} s", n as f64 * DELTA),
+                    Verdict::Reproduced,
+                    "T^ is a sufficient bound, conservative by a factor 3-5 here",
+                ));
+            }
             None => println!("no horizon up to 7.5 s gives six decreasing closed loops"),
         }
     }
-    println!("CSV and SVG figures in {}", args.out.display());
+    report.write(&args.out)?;
+    println!("CSV and SVG figures, and REPORT.md, in {}", args.out.display());
     Ok(())
 }

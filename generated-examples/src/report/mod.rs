@@ -1,6 +1,7 @@
 //! Output of the scenario binaries: CSV files, SVG figures, tables.
 
 pub mod plot;
+pub mod reproduction;
 
 use std::error::Error;
 use std::path::Path;
