@@ -4,19 +4,29 @@
 # the parts. About three minutes after the release build, on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -p generated-examples --bin s4 --bin s5 --bin s6
+cargo build --release -p generated-examples --bin s4 --bin s5 --bin s6 --bin chapter6
 out=docs/reproduction
 rm -rf "$out"
 ./target/release/s4 --out "$out/s4"
 ./target/release/s5 --out "$out/s5"
 ./target/release/s6 --out "$out/s6" --horizon-search
-# The CSV files stay local: the report shows the figures.
+./target/release/chapter6 --scenario s1 --case 1 --out "$out/s1"
+./target/release/chapter6 --scenario s1 --case 1 --margin 0 --out "$out/s1-margin0"
+./target/release/chapter6 --scenario s1 --case 1 --margin 0 --true-state --out "$out/s1-margin0-true-state"
+./target/release/chapter6 --scenario s3 --out "$out/s3"
+# Only what the report shows is kept: its figures, no CSV.
 find "$out" -name '*.csv' -delete
+for dir in "$out"/*/; do
+  for svg in "$dir"*.svg; do
+    grep -qF "$(basename "$svg")" "$dir/REPORT.md" || rm "$svg"
+  done
+done
 {
   cat docs/reproduction_header.md
-  for part in s5 s6 s4; do
+  for part in s5 s6 s4 s1 s1-margin0 s1-margin0-true-state s3; do
     echo
-    cat "$out/$part/REPORT.md"
+    # Each part links its figures from docs/reproduction/; this file is in docs/.
+    sed 's#](\([^)]*\.svg\))#](reproduction/\1)#' "$out/$part/REPORT.md"
   done
 } > docs/REPRODUCTION.md
 echo "wrote docs/REPRODUCTION.md"

@@ -6,7 +6,7 @@
 use clap::{Parser, ValueEnum};
 use generated_examples::cli::{nonnegative, probability};
 use generated_examples::report::progress;
-use generated_examples::scenarios::chapter6::{print_tables, run, write_outputs, Faults, LoopConfig, Scenario};
+use generated_examples::scenarios::chapter6::{print_tables, report, run, write_outputs, Faults, LoopConfig, Scenario};
 use std::error::Error;
 use std::path::PathBuf;
 
@@ -16,6 +16,9 @@ enum ScenarioArg {
     S2,
     S3,
 }
+
+/// The MPC's default safety margin [m], beyond the thesis's distances.
+const DEFAULT_MARGIN: f64 = 0.1;
 
 #[derive(Parser)]
 #[command(about = "Chapter 6: MHE + centralized MPC for relative localization and tracking (thesis Alg. 6.1)")]
@@ -33,7 +36,7 @@ struct Args {
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     steps: Option<u64>,
     /// Safety margin added to the collision distances in the MPC [m].
-    #[arg(long, default_value_t = 0.1, value_parser = nonnegative)]
+    #[arg(long, default_value_t = DEFAULT_MARGIN, value_parser = nonnegative)]
     margin: f64,
     /// MPC iterations per sample (1: real-time iteration; the thesis
     /// iterated to a KKT value of 1e-4, at most 10).
@@ -217,6 +220,21 @@ fn main() -> Result<(), Box<dyn Error>> {
         PathBuf::from("results/chapter6").join(scenario + &case)
     });
     write_outputs(&out, &samples, &summary, scenario != Scenario::S3)?;
+    let command =
+        format!("cargo run --release -p generated-examples --bin chapter6 -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
+    let mut variant = name.clone();
+    if cfg.margin != DEFAULT_MARGIN {
+        variant += &format!(", margin {} m", cfg.margin);
+    }
+    if cfg.true_state_feedback {
+        variant += ", true-state feedback";
+    }
+    if cfg.raw_observer_odometry {
+        variant += ", raw observer odometry";
+    }
+    if let Some(fragment) = report::fragment(&variant, command.trim_end(), scenario, cfg.true_state_feedback, &summary, &out) {
+        fragment.write(&out)?;
+    }
     println!("\nCSV and SVG figures in {}", out.display());
     Ok(())
 }

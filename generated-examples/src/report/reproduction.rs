@@ -4,7 +4,8 @@
 //! Each scenario binary writes its part as `REPORT.md` in its output folder
 //! ([`Fragment::write`]); `docs/reproduce.sh` runs them all into
 //! `docs/reproduction/` and joins the parts into `docs/REPRODUCTION.md`.
-//! Figure links are relative to the folder's parent, where that file sits.
+//! A part's figure links are relative to its folder's parent (`s5/...`);
+//! the script prefixes them for `docs/`.
 
 use std::error::Error;
 use std::fmt::Write as _;
@@ -32,6 +33,15 @@ impl Verdict {
             Verdict::NotReproduced => "not reproduced (explained)",
         }
     }
+}
+
+/// The CPU's model name from `/proc/cpuinfo`, to name the machine a
+/// timing comes from; "unknown CPU" where that file is not there.
+pub fn cpu_name() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|n| n.trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into())
 }
 
 /// One line of the report.

@@ -7,13 +7,15 @@
 //! `plant` is the simulated world (references, plant, noisy readings),
 //! `config` a run's settings and scenario data, `estimators` and
 //! `controller` the two halves of a sample, `run` the loop, `summary` what
-//! it records and reports, `outputs` its tables and figures.
+//! it records and reports, `outputs` its tables and figures, `report` its
+//! rows of the side-by-side report.
 
 mod config;
 mod controller;
 mod estimators;
 mod outputs;
 mod plant;
+pub mod report;
 mod run;
 mod summary;
 
