@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # Regenerates docs/REPRODUCTION.md: runs each scenario binary into
 # docs/reproduction/<scenario>/ (figures, CSV, its REPORT.md part) and joins
-# the parts. About three minutes after the release build, on 2 cores.
+# the parts. About three and a half minutes after the release build, on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -p generated-examples --bin s4 --bin s5 --bin s6 --bin chapter6
+cargo build --release -p generated-examples --bin s4 --bin s5 --bin s6 --bin s7 --bin chapter6
 out=docs/reproduction
 rm -rf "$out"
 ./target/release/s4 --out "$out/s4"
 ./target/release/s5 --out "$out/s5"
 ./target/release/s6 --out "$out/s6" --horizon-search
+./target/release/s7 --out "$out/s7" --horizon-table
 ./target/release/chapter6 --scenario s1 --case 1 --out "$out/s1"
 ./target/release/chapter6 --scenario s1 --case 1 --margin 0 --out "$out/s1-margin0"
 ./target/release/chapter6 --scenario s1 --case 1 --margin 0 --true-state --out "$out/s1-margin0-true-state"
@@ -23,7 +24,7 @@ for dir in "$out"/*/; do
 done
 {
   cat docs/reproduction_header.md
-  for part in s5 s6 s4 s1 s1-margin0 s1-margin0-true-state s3; do
+  for part in s5 s6 s7 s4 s1 s1-margin0 s1-margin0-true-state s3; do
     echo
     # Each part links its figures from docs/reproduction/; this file is in docs/.
     sed 's#](\([^)]*\.svg\))#](reproduction/\1)#' "$out/$part/REPORT.md"

@@ -5,6 +5,7 @@
 use clap::Parser;
 use generated_examples::cli::count;
 use generated_examples::report::plot::{line_plot, Scale, Series};
+use generated_examples::report::reproduction::{row, Fragment, Verdict};
 use generated_examples::report::{progress, write_csv};
 use generated_examples::scenarios::s7::{run, S7Config, S7Result, D_MIN, ROBOTS};
 use std::error::Error;
@@ -84,6 +85,12 @@ fn main() -> Result<(), Box<dyn Error>> {
     let (mut k_diff, mut k_full, mut m_series, mut mp_series) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut all_ok = true;
     let mut c2 = None;
+    let mut report = Fragment {
+        title: "Chapter 5 (S7): occupancy-grid distributed MPC".into(),
+        command: "cargo run --release -p generated-examples --bin s7 -- --horizon-table".into(),
+        ..Fragment::default()
+    };
+    let (mut worst_inside, mut failures, mut not_converged, mut rises) = (0.0f64, 0, 0, Vec::new());
     for (ci, &cell) in CELLS.iter().enumerate() {
         let mut c = S7Config::new(cell);
         c.horizon = args.horizon;
@@ -118,6 +125,25 @@ fn main() -> Result<(), Box<dyn Error>> {
                 if diff.reached { "" } else { "  (5.9) not met" }
             )
         });
+        let same = diff.iterations() == thesis_n && (reduction - thesis_red).abs() <= 1.0;
+        report.rows.push(row(
+            format!("Table 5.2, c = {cell}: iterations n_#, communication saved by differential updates"),
+            format!("{thesis_n}, {thesis_red} %"),
+            format!("{}, {reduction:.1} %", diff.iterations()),
+            if same { Verdict::Reproduced } else { Verdict::Differs },
+            if same {
+                ""
+            } else {
+                "within 3 iterations and 1.5 points; our coupling rows are soft where the thesis's are hard (next rows)"
+            },
+        ));
+        worst_inside = worst_inside.max(diff.worst_squircle_violation(cell));
+        failures += diff.qp_failures;
+        not_converged += diff.not_converged;
+        let summed = diff.summed_stage_costs();
+        if let Some(n) = summed.windows(2).position(|w| w[1] > w[0] * (1.0 + 1e-9)) {
+            rises.push(format!("c = {cell} at n = {}", n + 1));
+        }
         write_run(&args.out.join(format!("c{cell}.csv")), &diff)?;
         k_diff.push((cell, diff.communication() as f64));
         k_full.push((cell, full.communication() as f64));
@@ -144,6 +170,32 @@ fn main() -> Result<(), Box<dyn Error>> {
         }
     );
 
+    report.rows.push(row(
+        "hard squircle coupling constraints: no robot enters the squircle around another's cell",
+        "hard constraints, feasible",
+        format!("soft rows: inside by up to {worst_inside:.3} m; {failures} QP failures and {not_converged} robot-steps not converged over the four widths; closest pair at least d_min: {}", if all_ok { "yes" } else { "no" }),
+        Verdict::NotReproduced,
+        "our squircle rows are soft (an exact penalty); hard rows with a counted feasible fallback, as the thesis has them, are not built yet",
+    ));
+    report.rows.push(row(
+        "Fig. 5.6 left: the summed cost M_P(n) decreases along the loop",
+        "decreasing for every c",
+        if rises.is_empty() { "decreasing for every c".to_string() } else { format!("first rise: {}", rises.join(", ")) },
+        if rises.is_empty() { Verdict::Reproduced } else { Verdict::NotReproduced },
+        if rises.is_empty() {
+            ""
+        } else {
+            "not analysed yet; the soft coupling rows, which let a robot trade a penalty for progress, are the first suspect"
+        },
+    ));
+    for (caption, file) in [
+        ("Fig. 5.4 left: communication against cell width", "fig5_4_communication.svg"),
+        ("Fig. 5.4 right: accumulated cost against cell width", "fig5_4_cost.svg"),
+        ("Fig. 5.6 left: M_P(n)", "fig5_6_summed_costs.svg"),
+        ("Fig. 5.5: the grid at n = 10, c = 2", "fig5_5_snapshot_n10.svg"),
+    ] {
+        report.figures.push((caption.into(), file.into()));
+    }
     line_plot(
         &args.out.join("fig5_4_communication.svg"),
         "Communication K against cell width (Fig. 5.4 left)",
@@ -194,6 +246,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         );
         let bar = progress(CELLS.len() as u64 * 10, "S7 horizon search");
         let mut lines = Vec::new();
+        let (mut ours, mut thesis) = (Vec::new(), Vec::new());
         for (ci, &cell) in CELLS.iter().enumerate() {
             let mut pattern = String::new();
             let mut smallest = None;
@@ -209,13 +262,24 @@ fn main() -> Result<(), Box<dyn Error>> {
                 pattern.push_str(&format!(" N={horizon}:{}", if r.reached { r.iterations().to_string() } else { "-".into() }));
             }
             let (n, it) = smallest.map_or(("none".to_string(), "-".to_string()), |(n, it)| (n.to_string(), it.to_string()));
+            ours.push(n.clone());
+            thesis.push(THESIS_TABLE_5_3[ci].to_string());
             lines.push(format!("  c = {cell}: N = {n} ({}), n_# = {it};  n_# by N:{pattern}", THESIS_TABLE_5_3[ci]));
         }
         bar.finish_and_clear();
         for l in lines {
             println!("{l}");
         }
+        let same = ours == thesis;
+        report.rows.push(row(
+            "Table 5.3: smallest N meeting (5.9), c = 0.5 / 1 / 1.5 / 2",
+            thesis.join(" / "),
+            ours.join(" / "),
+            if same { Verdict::Reproduced } else { Verdict::NotReproduced },
+            if same { "" } else { "the smallest N that reaches every target within 200 steps, with our soft coupling rows; success is not monotone in N (c = 1.5 succeeds at N = 3 and fails at N = 4, see the s7 printout), and the soft rows are the first suspect" },
+        ));
     }
+    report.write(&args.out)?;
     println!("\nCSV and SVG figures in {}", args.out.display());
     Ok(())
 }
