@@ -159,3 +159,14 @@ fn s2_estimates_and_tracking_recover_after_a_long_blackout() {
         assert!(track < 0.5, "robot {i}: still {track} m from its reference");
     }
 }
+
+#[test]
+fn collision_avoidance_acts_in_periods_as_fig_6_6_shades_them() {
+    // S1 case 1 over its first 30 s: the robots' references pass close
+    // near t = 10-20 s, where the plan's collision rows reach their bound.
+    let cfg = LoopConfig { steps: Some(150), ..LoopConfig::new(Scenario::S1) };
+    let (samples, _) = run(&cfg, |_, _| {}).unwrap();
+    let acting: Vec<f64> = samples.iter().filter(|s| s.collision_active).map(|s| s.t).collect();
+    assert!(!acting.is_empty() && acting.len() < samples.len() / 2, "{} of {} samples", acting.len(), samples.len());
+    assert!(acting.iter().all(|&t| t > 5.0), "acting at {acting:?}");
+}

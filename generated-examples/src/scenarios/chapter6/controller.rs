@@ -3,7 +3,7 @@
 //! the horizon, and one RTI step (or more iterations) per sample.
 
 use super::config::{Layout, LoopConfig, ScenarioData};
-use super::summary::Sample;
+use super::summary::{Sample, COLLISION_ACTIVE_BAND};
 use ocp_runtime::{wrap_angle, Globalization, Hessian, OcpModel, RtiSolver, SolverError, SolverSettings};
 use std::time::Instant;
 
@@ -160,6 +160,31 @@ impl<Mpc: OcpModel> Controller<Mpc> {
         s.qp_iterations = report.qp_iterations;
         s.max_slack = report.max_slack;
         Ok(())
+    }
+
+    /// Whether a collision row of the MPC's plan (stages `1..=N`) is within
+    /// [`COLLISION_ACTIVE_BAND`] of its distance: `2 rc + margin` between
+    /// robots, `rc + rp + margin` to the observer at the origin.
+    pub fn collision_active(&self, lay: &Layout, sc: &ScenarioData, margin: f64) -> Result<bool, SolverError> {
+        let m = lay.robots;
+        let dims = lay.state_comps().len() - 1;
+        let pos = |x: &[f64], i: usize, d: usize| x[d * m + i];
+        for k in 1..=self.mpc.horizon() {
+            let x = self.mpc.state(k)?;
+            for i in 0..m {
+                let to_observer = (0..dims).map(|d| pos(x, i, d).powi(2)).sum::<f64>().sqrt();
+                if to_observer <= sc.rc + sc.rp + margin + COLLISION_ACTIVE_BAND {
+                    return Ok(true);
+                }
+                for j in i + 1..m {
+                    let apart = (0..dims).map(|d| (pos(x, i, d) - pos(x, j, d)).powi(2)).sum::<f64>().sqrt();
+                    if apart <= 2.0 * sc.rc + margin + COLLISION_ACTIVE_BAND {
+                        return Ok(true);
+                    }
+                }
+            }
+        }
+        Ok(false)
     }
 
     /// The stacked controls to apply at time `t`: the MPC's, except that a

@@ -191,13 +191,13 @@ pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) 
         }));
         track_theta.push(series(format!("robot {}", i + 1), &|s| (s.t, wrap_angle(s.truth[i][3] - s.reference[i][3]))));
     }
-    let softened = softened_periods(samples);
+    let acting = collision_periods(samples);
     let robots: Vec<Style> = (0..m).map(Style::solid).collect();
     for (file, what, curves) in [
         ("tracking_error.svg", ("Position tracking error", "t [s]", "||p - p_ref|| [m]"), &track),
         ("tracking_error_orientation.svg", ("Orientation tracking error", "t [s]", "theta - theta_ref [rad]"), &track_theta),
     ] {
-        let shading = Some(Shading { label: "collision constraint softened", intervals: &softened });
+        let shading = Some(Shading { label: "collision avoidance acting", intervals: &acting });
         line_plot_styled(&out.join(file), what, curves, &robots, Scale::Linear, shading)?;
     }
     // Controls with their references and limits (Fig. 6.6 / 6.9).
@@ -229,11 +229,11 @@ pub fn write_outputs(out: &Path, samples: &[Sample], s: &Summary, aerial: bool) 
     Ok(())
 }
 
-/// The periods, from sample to next sample, in which the MPC softened a
-/// collision constraint (its slack positive).
-fn softened_periods(samples: &[Sample]) -> Vec<(f64, f64)> {
+/// The periods, from sample to next sample, in which collision avoidance
+/// was acting: a collision row of the plan at its bound, or softened.
+fn collision_periods(samples: &[Sample]) -> Vec<(f64, f64)> {
     let mut periods: Vec<(f64, f64)> = Vec::new();
-    for (k, s) in samples.iter().enumerate().filter(|(_, s)| s.max_slack > 1e-6) {
+    for (k, s) in samples.iter().enumerate().filter(|(_, s)| s.collision_active || s.max_slack > 1e-6) {
         let end = samples.get(k + 1).map_or(s.t, |next| next.t);
         match periods.last_mut() {
             Some(last) if last.1 >= s.t => last.1 = end,

@@ -80,6 +80,7 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         controller.set_parameters(obs, cfg.margin)?;
         controller.set_references(step, t, &sc, &lay, &mut s)?;
         controller.solve(cfg, &mut s)?;
+        s.collision_active = controller.collision_active(&lay, &sc, cfg.margin)?;
         // 3. The first controls applied (a robot unmeasured for longer than
         // the MHE's window driven blind); the plant moves; odometry reads them back.
         s.blind = (0..lay.robots).map(|i| estimators.stale(i, step)).collect();

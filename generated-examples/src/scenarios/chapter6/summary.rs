@@ -38,6 +38,9 @@ pub struct Sample {
     pub qp_iterations: u32,
     /// The largest slack of a soft constraint.
     pub max_slack: f64,
+    /// Whether collision avoidance was acting: a collision row of the
+    /// MPC's plan within [`COLLISION_ACTIVE_BAND`] of its bound.
+    pub collision_active: bool,
     /// Per robot: its estimators restarted from this sample's reading
     /// after a gap in its measurements longer than the MHE's window.
     pub restarted: Vec<bool>,
@@ -45,6 +48,10 @@ pub struct Sample {
     /// MPC's controls) because its last measurement was too old.
     pub blind: Vec<bool>,
 }
+
+/// How close (m) to its distance a collision row of the plan must come to
+/// count as acting: interior-point solutions stop short of a binding row.
+pub const COLLISION_ACTIVE_BAND: f64 = 5e-3;
 
 /// Mean and maximum of a series.
 #[derive(Clone, Copy, Debug, Default)]
