@@ -7,6 +7,8 @@ pub mod s5;
 pub mod s6;
 pub mod s7;
 
+use ocp_runtime::{Globalization, Hessian, RiccatiSettings, SolverSettings};
+
 /// How each closed-loop MPC step is solved.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StepMode {
@@ -14,4 +16,21 @@ pub enum StepMode {
     Converged,
     /// One real-time iteration per step.
     Rti,
+}
+
+impl StepMode {
+    /// The settings of the Chapter 3-5 closed loops: Gauss-Newton, every QP
+    /// solved tightly from a cold start (as the results in the closing
+    /// notes of issue 6 were), and the simulated-cost line search when the
+    /// step is iterated to `kkt_tolerance`.
+    pub fn settings(self, horizon: usize, kkt_tolerance: f64, max_iterations: usize) -> SolverSettings {
+        SolverSettings::default()
+            .hessian(Hessian::GaussNewton)
+            .qp(RiccatiSettings::default().tolerance(1e-11).warm_start(false))
+            .horizon(horizon)
+            .kkt_tolerance(kkt_tolerance)
+            .max_iterations(max_iterations)
+            .levenberg_marquardt(1e-9)
+            .globalization(if self == StepMode::Converged { Globalization::SimulatedCost } else { Globalization::FullStep })
+    }
 }

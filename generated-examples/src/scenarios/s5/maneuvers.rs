@@ -58,19 +58,6 @@ pub fn near_controls(set: &Setting, s: f64, p: [f64; 2]) -> Vec<[f64; 2]> {
     u
 }
 
-/// The running costs `l(x_u(k), u(k))` of `controls` from `(p, 0)`.
-pub fn costs_along(set: &Setting, p: [f64; 2], controls: &[[f64; 2]]) -> Vec<f64> {
-    let mut x = [p[0], p[1], 0.0];
-    controls
-        .iter()
-        .map(|&u| {
-            let l = running_cost(set, x, u);
-            x = exact_step(x, u, set.delta);
-            l
-        })
-        .collect()
-}
-
 /// What a check of the growth bounds found over a set of starts.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BoundCheck {
@@ -113,20 +100,20 @@ pub fn check_growth_bounds(set: &Setting, s: f64, grid: usize) -> (BoundCheck, B
     (far, near)
 }
 
+/// Simulates `controls` from `(p, 0)` once, recording the partial sums of
+/// the running costs against `gamma_i l*` and how far the maneuver leaves
+/// `U` and `X`.
 fn record(set: &Setting, p: [f64; 2], star: f64, controls: &[[f64; 2]], gamma: &[f64], check: &mut BoundCheck) {
     check.starts += 1;
-    let mut sum = 0.0;
-    for (i, l) in costs_along(set, p, controls).into_iter().enumerate() {
-        sum += l;
+    let (mut x, mut sum) = ([p[0], p[1], 0.0], 0.0);
+    for (i, &u) in controls.iter().enumerate() {
+        sum += running_cost(set, x, u);
         // gamma has one entry per coefficient and stays constant after.
         let bound = gamma.get(i + 1).or(gamma.last()).copied().unwrap_or(0.0) * star;
         check.worst_ratio = check.worst_ratio.max(if bound > 0.0 { sum / bound } else { f64::INFINITY });
-    }
-    let mut x = [p[0], p[1], 0.0];
-    for &u in controls {
+        check.worst_control_excess = check.worst_control_excess.max((u[0].abs() - set.v_max).max(u[1].abs() - set.w_max));
         x = exact_step(x, u, set.delta);
         check.worst_state_excess = check.worst_state_excess.max((x[0].abs() - set.x_max).max(x[1].abs() - set.y_max));
-        check.worst_control_excess = check.worst_control_excess.max((u[0].abs() - set.v_max).max(u[1].abs() - set.w_max));
     }
     check.worst_final_distance = check.worst_final_distance.max(x.iter().map(|e| e * e).sum::<f64>().sqrt());
 }

@@ -7,7 +7,7 @@ pub mod stabilizing_horizon;
 
 use crate::models::unicycle::s5_weights;
 use crate::models::{UnicycleQuadratic, UnicycleQuartic};
-use ocp_runtime::{Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{OcpModel, RtiSolver, SolverError};
 
 /// Which running cost.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -91,16 +91,7 @@ impl S5Result {
 }
 
 fn configure<M: OcpModel>(c: &S5Config) -> Result<RtiSolver<M>, SolverError> {
-    // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
-    // a cold start, as the results in the closing notes of issue 6 were.
-    let settings = SolverSettings::default()
-        .hessian(Hessian::GaussNewton)
-        .qp(RiccatiSettings::default().tolerance(1e-11).warm_start(false))
-        .horizon(c.horizon)
-        .kkt_tolerance(c.kkt_tolerance)
-        .max_iterations(c.max_iterations)
-        .levenberg_marquardt(1e-9)
-        .globalization(if c.mode == StepMode::Converged { Globalization::SimulatedCost } else { Globalization::FullStep });
+    let settings = c.mode.settings(c.horizon, c.kkt_tolerance, c.max_iterations);
     let mut s = RtiSolver::<M>::new(settings)?;
     s.set_weights_diagonal(&s5_weights())?;
     Ok(s)

@@ -6,7 +6,7 @@ pub mod growth_bound;
 use super::StepMode;
 use crate::models::path_following::{path_point, s6_weights, EPSILON, HORIZON};
 use crate::models::{PathFollowing, PathFollowingOnPath};
-use ocp_runtime::{Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{OcpModel, RtiSolver, SolverError};
 
 /// The path's end point `z^r` (4.8).
 pub fn path_end() -> [f64; 4] {
@@ -164,16 +164,7 @@ pub fn run(c: &S6Config) -> Result<S6Result, SolverError> {
 /// [`run`] for another declaration of the same problem (four states, three
 /// controls, the residual rows of (4.9)): to compare treatments of `Z_eps`.
 pub fn run_with<M: OcpModel>(c: &S6Config) -> Result<S6Result, SolverError> {
-    // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
-    // a cold start, as the results in the closing notes of issue 6 were.
-    let settings = SolverSettings::default()
-        .hessian(Hessian::GaussNewton)
-        .qp(RiccatiSettings::default().tolerance(1e-11).warm_start(false))
-        .horizon(c.horizon)
-        .kkt_tolerance(c.kkt_tolerance)
-        .max_iterations(c.max_iterations)
-        .levenberg_marquardt(1e-9)
-        .globalization(if c.mode == StepMode::Converged { Globalization::SimulatedCost } else { Globalization::FullStep });
+    let settings = c.mode.settings(c.horizon, c.kkt_tolerance, c.max_iterations);
     let mut s = RtiSolver::<M>::new(settings)?;
     s.set_weights_diagonal(&s6_weights())?;
     let mut z = [c.x0[0], c.x0[1], c.x0[2], initial_path_parameter(&c.x0)];

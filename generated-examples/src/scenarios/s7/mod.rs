@@ -11,11 +11,12 @@
 pub mod comm;
 pub mod grid;
 
+use super::StepMode;
 use crate::models::grid_robot::{stage_parameters, DELTA, OTHERS, S7_WEIGHTS};
 use crate::models::GridRobot;
 use comm::{Network, Receiver, Sender, Tuple};
 use grid::{inflated_side, min_cell_width, Grid};
-use ocp_runtime::{Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{OcpModel, RtiSolver, SolverError};
 
 /// Number of robots `P`.
 pub const ROBOTS: usize = OTHERS + 1;
@@ -191,16 +192,7 @@ fn occupancy(s: &RtiSolver<GridRobot>, grid: &Grid, n: u32) -> Vec<Tuple> {
 pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
     let grid = Grid::new(HALF_SIDE, c.cell).map_err(|_| SolverError::Settings("the cell width must divide 12"))?;
     let psi = inflated_side(c.cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON);
-    // Gauss-Newton to a tight KKT tolerance: every QP solved tightly, from
-    // a cold start, as the results in the closing notes of issue 6 were.
-    let settings = SolverSettings::default()
-        .hessian(Hessian::GaussNewton)
-        .qp(RiccatiSettings::default().tolerance(1e-11).warm_start(false))
-        .horizon(c.horizon)
-        .kkt_tolerance(1e-8)
-        .max_iterations(c.max_iterations)
-        .levenberg_marquardt(1e-9)
-        .globalization(Globalization::SimulatedCost);
+    let settings = StepMode::Converged.settings(c.horizon, 1e-8, c.max_iterations);
     let mut net = Network::new(ROBOTS);
     let mut robots = Vec::with_capacity(ROBOTS);
     // Line 1: u = 0 is admissible without terminal constraints; every robot
