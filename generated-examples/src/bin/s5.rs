@@ -203,7 +203,7 @@ fn horizon_sweeps(args: &Args, report: &mut Fragment) -> Result<(), Box<dyn Erro
         "grows rapidly as x0 nears the origin; below the bound 37",
         found.iter().map(|p| format!("{}", p.1)).collect::<Vec<_>>().join(" / "),
         Verdict::NotReproduced,
-        "below 37 as claimed, but not growing: the quartic cost is homogeneous under (x, y, theta, v, w) -> (e x, e^2 y, e theta, e v, e w) to leading order, so V_N / l* (3.29 for every y0 <= 0.01) and the horizon tend to constants; an absolute KKT tolerance (1e-8) gave wrong, non-monotone V_N at y0 = 1e-5, which is our explanation of the thesis's growth",
+        "below 37 as claimed, but not growing: the quartic cost is homogeneous under (x, y, theta, v, w) -> (e x, e^2 y, e theta, e v, e w) to leading order, so V_N / l* (Fig. 3.8 right, the row above) and the horizon tend to constants; an absolute KKT tolerance (1e-8) gave wrong, non-monotone V_N at y0 = 1e-5, which is our explanation of the thesis's growth",
     ));
     report.figures.push(("Fig. 3.9 left: V_N along the closed loops".into(), "fig3_9_left_values.svg".into()));
     report.figures.push(("Fig. 3.9 right: the shortest N".into(), "fig3_9_right_horizons.svg".into()));

@@ -132,9 +132,13 @@ fn main() -> Result<(), Box<dyn Error>> {
             format!("{}, {reduction:.1} %", diff.iterations()),
             if same { Verdict::Reproduced } else { Verdict::Differs },
             if same {
-                ""
+                String::new()
             } else {
-                "within 3 iterations and 1.5 points; our coupling rows are soft where the thesis's are hard (next rows)"
+                format!(
+                    "n_# off by {}, the saving by {:.1} points; our coupling rows are soft where the thesis's are hard (next rows)",
+                    diff.iterations().abs_diff(thesis_n),
+                    (reduction - thesis_red).abs()
+                )
             },
         ));
         worst_inside = worst_inside.max(diff.worst_squircle_violation(cell));

@@ -104,7 +104,11 @@ pub fn fragment(name: &str, command: &str, scenario: Scenario, true_state: bool,
         } else if true_state {
             "no margin, the MPC on the true states: what is left inside the limit is the mismatch between the MPC's Euler model (6.3) and the RK4 plant".into()
         } else {
-            "the thesis's constraint, no margin: it holds for the MPC's estimates, so the true robots come as far inside it as the estimates are wrong (RMSE 5-8 cm); with the true states fed back it holds to 2 mm (the run below). The thesis's claim needs its estimates to have been better or its robots never that close; it does not say which".into()
+            format!(
+                "the thesis's constraint, no margin: it holds for the MPC's estimates, so the true robots come as far inside it as the estimates are wrong (position RMSE {:.3}-{:.3} m); the run with the true states fed back, below, shows what is left. The thesis's claim needs its estimates to have been better or its robots never that close; it does not say which",
+                sum.est_rmse.iter().map(|e| e.0).fold(f64::INFINITY, f64::min),
+                est.0
+            )
         },
     ));
     let (mean, max, table, machine) = t.total_ms;
