@@ -110,8 +110,8 @@ pub fn run(c: &S5Config) -> Result<S5Result, SolverError> {
 ///
 /// The problem is not convex, and from the first guess of [`run`] the
 /// solver can stop at a worse local minimum for one horizon than for its
-/// neighbours (at `y0 = 0.01`, `V_5 = 5 l*`, standing still, against
-/// `V_10 = 3.29 l*`). So each horizon is also solved from the best
+/// neighbours (standing still, `V_N = N l*`, where a longer horizon's
+/// solution costs less). So each horizon is also solved from the best
 /// solution of the next longer one, truncated, and of the next shorter
 /// one, extended by standing still, and the lowest value is kept:
 /// `V_N <= V_{N+1}` then holds as it must. Each solve has the weights
