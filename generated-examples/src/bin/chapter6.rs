@@ -17,7 +17,7 @@ enum ScenarioArg {
     S3,
 }
 
-/// The MPC's default safety margin [m], beyond the thesis's distances.
+/// The MPC's default safety margin (m), beyond the thesis's distances.
 const DEFAULT_MARGIN: f64 = 0.1;
 
 #[derive(Parser)]

@@ -93,7 +93,7 @@ pub struct LoopConfig {
     /// update in two halves ([`ocp_runtime::Mhe::prepare_update`] with the odometry,
     /// [`ocp_runtime::Mhe::finish_update`] with the measurement, a tangent step), and the
     /// MPC's QP solved at the state its model predicts from the last
-    /// estimate and control ([`RtiSolver::prepare_advanced`]), its feedback
+    /// estimate and control ([`ocp_runtime::RtiSolver::prepare_advanced`]), its feedback
     /// a tangent step to the new estimate.
     pub advanced_step: bool,
     /// Faults to inject.

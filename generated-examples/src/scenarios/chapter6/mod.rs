@@ -23,4 +23,4 @@ pub use config::{stacked_weights, Faults, LoopConfig, Scenario};
 pub use outputs::{print_tables, write_outputs};
 pub use plant::{measure, plant_step, s1_observer, s1_references, Circle, Noise, Observer};
 pub use run::run;
-pub use summary::{Sample, Stat, Summary};
+pub use summary::{Sample, Stat, Summary, COLLISION_ACTIVE_BAND};
