@@ -28,47 +28,66 @@ pub fn stage_parameters(target: &[f64; 3], psi: f64, centres: &[[f64; 2]; OTHERS
     p
 }
 
-ocp! {
+/// Declares one robot's OCP; `$($soft)*` is empty for the hard coupling
+/// rows and a `soft(..)` qualifier for their relaxation, so that the two
+/// cannot drift apart.
+macro_rules! grid_robot {
+    ($(#[$doc:meta])* $name:ident, $($soft:tt)*) => {
+        ocp! {
+            $(#[$doc])*
+            pub struct $name;
+            horizon = 9;
+            const delta = 0.5, others = 3, eps = 1e-6;
+            state x, y, theta;
+            control v, w;
+            param xr, yr, thr, psi, cx[others], cy[others];
+            dynamics ode(euler, dt = delta) {
+                der(x) = v * cos(theta);
+                der(y) = v * sin(theta);
+                der(theta) = w;
+            }
+            stage_residual {
+                sq(x - xr);
+                y - yr;
+                sq(theta - thr);
+                sq(v);
+                sq(w);
+            }
+            bounds {
+                -6.0 <= x <= 6.0;
+                -6.0 <= y <= 6.0;
+                -1.0 <= v <= 1.0;
+                -1.0 <= w <= 1.0;
+            }
+            // The squircle of side psi around the cell centre c: with beta the
+            // direction from c, |(x, y) - c| >= psi sqrt(|cos beta| + |sin beta|) / 2^(3/4).
+            // |cos beta| = |dx| / r and |sin beta| = |dy| / r, which is the thesis's
+            // atan form without its singularity at dx = 0; |e| is sqrt(e^2 + eps).
+            path_constraints(with_terminal) {
+                for j in 0..others {
+                    let dx = x - cx[j];
+                    let dy = y - cy[j];
+                    let r = sqrt(sq(dx) + sq(dy) + eps);
+                    $($soft)* psi * sqrt((sabs(dx, eps) + sabs(dy, eps)) / r) / pow(2.0, 0.75) - r <= 0.0;
+                }
+            }
+        }
+    };
+}
+
+grid_robot! {
     /// OCP (5.5) of one robot: the Euler model (5.1), the quartic running
     /// cost (5.4) without terminal cost, `X = [-6, 6]^2 x R`,
-    /// `U = [-1, 1]^2`, and a squircle around each other robot's occupied
-    /// cell at stages `1..=N`.
-    pub struct GridRobot;
-    horizon = 9;
-    const delta = 0.5, others = 3, eps = 1e-6;
-    state x, y, theta;
-    control v, w;
-    param xr, yr, thr, psi, cx[others], cy[others];
-    dynamics ode(euler, dt = delta) {
-        der(x) = v * cos(theta);
-        der(y) = v * sin(theta);
-        der(theta) = w;
-    }
-    stage_residual {
-        sq(x - xr);
-        y - yr;
-        sq(theta - thr);
-        sq(v);
-        sq(w);
-    }
-    bounds {
-        -6.0 <= x <= 6.0;
-        -6.0 <= y <= 6.0;
-        -1.0 <= v <= 1.0;
-        -1.0 <= w <= 1.0;
-    }
-    // The squircle of side psi around the cell centre c: with beta the
-    // direction from c, |(x, y) - c| >= psi sqrt(|cos beta| + |sin beta|) / 2^(3/4).
-    // |cos beta| = |dx| / r and |sin beta| = |dy| / r, which is the thesis's
-    // atan form without its singularity at dx = 0; |e| is sqrt(e^2 + eps).
-    // Soft with an exact penalty: a robot's own state may lie inside another's
-    // inflated cell (quantization), and the QP must still give a control.
-    path_constraints(with_terminal) {
-        for j in 0..others {
-            let dx = x - cx[j];
-            let dy = y - cy[j];
-            let r = sqrt(sq(dx) + sq(dy) + eps);
-            soft(l1 = 1e4, l2 = 1e2) psi * sqrt((sabs(dx, eps) + sabs(dy, eps)) / r) / pow(2.0, 0.75) - r <= 0.0;
-        }
-    }
+    /// `U = [-1, 1]^2`, and a hard squircle row around each other robot's
+    /// occupied cell at stages `1..=N`, as the thesis has them.
+    GridRobot,
+}
+
+grid_robot! {
+    /// [`GridRobot`] with its squircle rows relaxed by an exact penalty: the
+    /// fallback where the hard problem has no solution the solver finds
+    /// (a robot's own position can lie inside another's inflated cell after
+    /// quantization). Where the hard problem is feasible near the guess, the
+    /// penalty is large enough to give its solution.
+    GridRobotRelaxed, soft(l1 = 1e4, l2 = 1e2)
 }

@@ -10,7 +10,7 @@ pub mod relative;
 pub mod unicycle;
 
 pub use aerial::{AerialMpcS1, AerialMpcS2};
-pub use grid_robot::GridRobot;
+pub use grid_robot::{GridRobot, GridRobotRelaxed};
 pub use ground::{GroundMhe30, GroundMpcS3};
 pub use path_following::{PathFollowing, PathFollowingOnPath};
 pub use relative::{RelativeMhe20, RelativeMhe20Robust, RelativeMhe30, RelativeMhe30Robust};

@@ -13,10 +13,10 @@ pub mod grid;
 
 use super::StepMode;
 use crate::models::grid_robot::{stage_parameters, DELTA, OTHERS, S7_WEIGHTS};
-use crate::models::GridRobot;
+use crate::models::{GridRobot, GridRobotRelaxed};
 use comm::{Network, Receiver, Sender, Tuple};
 use grid::{inflated_side, min_cell_width, Grid};
-use ocp_runtime::{OcpModel, RtiSolver, SolverError};
+use ocp_runtime::{Globalization, Hessian, OcpModel, Regularization, RtiSolver, SolverError, SolverSettings};
 
 /// Number of robots `P`.
 pub const ROBOTS: usize = OTHERS + 1;
@@ -40,6 +40,16 @@ pub const TARGETS: [[f64; 3]; ROBOTS] = {
 /// The numerical safety margin `epsilon` of `Psi`.
 pub const PSI_EPSILON: f64 = 1e-3;
 
+/// A robot that has not met (5.9) and moves less than this (m) in a step stands still.
+const STANDSTILL: f64 = 1e-6;
+/// Steps every robot far from its reference must stand still for the run
+/// to count as deadlocked.
+const DEADLOCK_STEPS: usize = 10;
+/// Far from the reference: ten times the tolerance of (5.9), so that a
+/// robot creeping in on the quartic cost's flat bottom is not taken for
+/// a deadlocked one.
+const FAR: f64 = 10.0;
+
 /// One closed-loop run.
 #[derive(Clone, Debug)]
 pub struct S7Config {
@@ -53,9 +63,7 @@ pub struct S7Config {
     pub tolerance: f64,
     /// Give up after this many steps.
     pub max_steps: usize,
-    /// Gauss-Newton iterations per robot and step, at most (KKT tolerance 1e-8).
-    /// The closed loop depends on it: the OCP is nonconvex, and with 20 or
-    /// 50 the robots 2 and 3 deadlock in the centre at `c = 2`.
+    /// SQP iterations per robot and step, at most (KKT tolerance 1e-8).
     pub max_iterations: usize,
 }
 
@@ -83,12 +91,24 @@ pub struct S7Result {
     pub initial_tuples: usize,
     /// Whether every robot met (5.9).
     pub reached: bool,
-    /// Largest slack of a coupling constraint in any robot's solution.
-    pub max_slack: f64,
-    /// Steps at which a robot's QP failed (it applied its shifted previous plan).
-    pub qp_failures: usize,
-    /// Steps at which a robot's Gauss-Newton iteration stopped before its tolerance.
+    /// The step from which every robot still far from its reference stood
+    /// still, where the run stopped (a deadlock of the fixed priority order).
+    pub deadlocked_at: Option<usize>,
+    /// Robot-steps whose hard problem the solver did not solve (a QP
+    /// found infeasible or failed, or the iteration stopped short of its
+    /// tolerance), so the robot applied the relaxed problem's plan.
+    pub relaxed_steps: usize,
+    /// Robot-steps whose hard QP was reported infeasible (among `relaxed_steps`).
+    pub infeasible_steps: usize,
+    /// Robot-steps whose applied plan (hard or relaxed) stopped before its tolerance.
     pub not_converged: usize,
+    /// The worst violation of a coupling row as posed (by the robot, against
+    /// the cells it had received) at the state the robot reached, over the
+    /// steps that applied the hard OCP's plan: how far inside the squircle,
+    /// in metres (0 if never).
+    pub worst_row_violation: f64,
+    /// The same over the steps that applied the relaxed OCP's plan.
+    pub worst_relaxed_violation: f64,
 }
 
 impl S7Result {
@@ -127,9 +147,11 @@ impl S7Result {
         d
     }
 
-    /// The worst closed-loop violation of a coupling constraint: how far a
-    /// robot was inside the squircle around the cell another robot actually
-    /// occupied at the same step (0 if never).
+    /// The worst violation in the closed loop of a squircle around the cell
+    /// another robot actually occupied at the same step (0 if never). The
+    /// scheme does not promise this for every pair: a robot that solves
+    /// before another knows only that one's prediction of the step before;
+    /// [`S7Result::worst_row_violation`] is what the hard rows promise.
     pub fn worst_squircle_violation(&self, cell: f64) -> f64 {
         let Ok(grid) = Grid::new(HALF_SIDE, cell) else { return f64::NAN };
         let psi = inflated_side(cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON);
@@ -137,11 +159,8 @@ impl S7Result {
         for x in &self.states {
             for i in 0..ROBOTS {
                 for q in (0..ROBOTS).filter(|&q| q != i) {
-                    let [cx, cy] = grid.centre(grid.quantize(x[q][0], x[q][1]));
-                    let (dx, dy) = (x[i][0] - cx, x[i][1] - cy);
-                    let r = dx.hypot(dy);
-                    let radius = if r > 0.0 { psi * ((dx.abs() + dy.abs()) / r).sqrt() / 2f64.powf(0.75) } else { psi / 2f64.powf(0.75) };
-                    worst = worst.max(radius - r);
+                    let centre = grid.centre(grid.quantize(x[q][0], x[q][1]));
+                    worst = worst.max(squircle_depth(&[x[i][0], x[i][1]], &centre, psi));
                 }
             }
         }
@@ -153,6 +172,27 @@ impl S7Result {
         let x = self.states.last().copied().unwrap_or(STARTS);
         std::array::from_fn(|i| distance3(&x[i], &TARGETS[i]))
     }
+}
+
+/// How far `p` lies inside the squircle of side `psi` around `centre`
+/// (negative outside): the coupling row of [`GridRobot`] without its smoothing.
+pub fn squircle_depth(p: &[f64; 2], centre: &[f64; 2], psi: f64) -> f64 {
+    let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
+    let r = dx.hypot(dy);
+    let shape = if r > 0.0 { ((dx.abs() + dy.abs()) / r).sqrt() } else { 1.0 };
+    psi * shape / 2f64.powf(0.75) - r
+}
+
+/// The settings of every robot's solvers: SQP on the exact Hessian, with
+/// negative curvature mirrored and IPOPT's filter line search. The quartic
+/// cost (5.4) has large residuals far from the target, where Gauss-Newton
+/// converges slowly or cycles, and the squircle rows are nonconvex.
+pub fn robot_settings(horizon: usize, max_iterations: usize) -> SolverSettings {
+    StepMode::Converged
+        .settings(horizon, 1e-8, max_iterations)
+        .hessian(Hessian::Exact)
+        .regularization(Regularization::Mirror { min_eigenvalue: 1e-6 })
+        .globalization(Globalization::FilterLineSearch)
 }
 
 fn distance3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -169,9 +209,13 @@ pub fn stage_cost(x: &[f64; 3], u: &[f64; 2], target: &[f64; 3]) -> f64 {
         + r2 * u[1].powi(2).powi(2)
 }
 
-/// One robot: its solver, its memory of what it sent and what it received.
+/// One robot: its solvers, its memory of what it sent and what it received.
 struct Robot {
+    /// OCP (5.5) with hard coupling rows.
     solver: RtiSolver<GridRobot>,
+    /// The same OCP relaxed, for the steps where the hard one fails; its
+    /// guess is kept equal to the applied plan.
+    relaxed: RtiSolver<GridRobotRelaxed>,
     sender: Sender,
     /// Indexed by the other robot's number (its own slot stays empty).
     received: [Receiver; ROBOTS],
@@ -188,11 +232,45 @@ fn occupancy(s: &RtiSolver<GridRobot>, grid: &Grid, n: u32) -> Vec<Tuple> {
         .collect()
 }
 
+/// Sets `to`'s guess to `from`'s plan.
+fn copy_plan<M: OcpModel, T: OcpModel>(from: &RtiSolver<M>, to: &mut RtiSolver<T>) -> Result<(), SolverError> {
+    for k in 0..=from.horizon() {
+        to.set_state_guess(k, from.state(k)?)?;
+    }
+    for k in 0..from.horizon() {
+        to.set_control_guess(k, from.control_at(k)?)?;
+    }
+    Ok(())
+}
+
+/// What one robot's step did.
+struct RobotStep {
+    relaxed: bool,
+    infeasible: bool,
+    converged: bool,
+}
+
+impl Robot {
+    /// Solves the hard OCP from `self.x`; where that fails, the relaxed one
+    /// from the same guess. The applied plan ends in both solvers.
+    fn solve(&mut self) -> Result<RobotStep, SolverError> {
+        let hard = self.solver.solve(&self.x)?;
+        if hard.converged && hard.last.step_taken {
+            copy_plan(&self.solver, &mut self.relaxed)?;
+            return Ok(RobotStep { relaxed: false, infeasible: false, converged: true });
+        }
+        let infeasible = hard.last.qp_status == ocp_runtime::QpStatus::Infeasible;
+        let soft = self.relaxed.solve(&self.x)?;
+        copy_plan(&self.relaxed, &mut self.solver)?;
+        Ok(RobotStep { relaxed: true, infeasible, converged: soft.converged && soft.last.step_taken })
+    }
+}
+
 /// Runs Algorithm 5.1 on the nominal plant (the Euler model (5.1)).
 pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
     let grid = Grid::new(HALF_SIDE, c.cell).map_err(|_| SolverError::Settings("the cell width must divide 12"))?;
     let psi = inflated_side(c.cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON);
-    let settings = StepMode::Converged.settings(c.horizon, 1e-8, c.max_iterations);
+    let settings = robot_settings(c.horizon, c.max_iterations);
     let mut net = Network::new(ROBOTS);
     let mut robots = Vec::with_capacity(ROBOTS);
     // Line 1: u = 0 is admissible without terminal constraints; every robot
@@ -201,15 +279,19 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
         let mut solver = RtiSolver::<GridRobot>::new(settings.clone())?;
         solver.set_weights_diagonal(&S7_WEIGHTS)?;
         solver.initialize_by_simulation(x0, &[0.0, 0.0])?;
+        let mut relaxed = RtiSolver::<GridRobotRelaxed>::new(settings.clone())?;
+        relaxed.set_weights_diagonal(&S7_WEIGHTS)?;
+        relaxed.initialize_by_simulation(x0, &[0.0, 0.0])?;
         let full = occupancy(&solver, &grid, 0);
         let mut sender = Sender::default();
         sender.remember(&full);
         net.broadcast(i, &full);
-        robots.push(Robot { solver, sender, received: Default::default(), x: *x0 });
+        robots.push(Robot { solver, relaxed, sender, received: Default::default(), x: *x0 });
     }
     let mut out = S7Result { initial_tuples: net.tuples_sent(), ..Default::default() };
     out.states.push(STARTS);
     let mut update = Vec::new();
+    let mut still = 0;
     for n in 0..c.max_steps as u32 {
         if out.states.last().map(|x| (0..ROBOTS).all(|i| distance3(&x[i], &TARGETS[i]) <= c.tolerance)) == Some(true) {
             out.reached = true;
@@ -218,6 +300,8 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
         let sent_before = net.tuples_sent();
         let mut controls = [[0.0; 2]; ROBOTS];
         let mut predictions: [Vec<[f64; 2]>; ROBOTS] = Default::default();
+        let mut first_centres = [[[0.0; 2]; OTHERS]; ROBOTS];
+        let mut relaxed = [false; ROBOTS];
         for i in 0..ROBOTS {
             let r = &mut robots[i];
             for (from, message) in net.take_inbox(i) {
@@ -232,12 +316,18 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
                     let cell = r.received[q].cell_at(n + k as u32).unwrap_or(grid.quantize(STARTS[q][0], STARTS[q][1]));
                     centres[slot] = grid.centre(cell);
                 }
-                r.solver.set_parameters(k, &stage_parameters(&TARGETS[i], psi, &centres))?;
+                let p = stage_parameters(&TARGETS[i], psi, &centres);
+                r.solver.set_parameters(k, &p)?;
+                r.relaxed.set_parameters(k, &p)?;
+                if k == 1 {
+                    first_centres[i] = centres;
+                }
             }
-            let report = r.solver.solve(&r.x)?;
-            out.qp_failures += !report.last.step_taken as usize;
-            out.not_converged += !report.converged as usize;
-            out.max_slack = out.max_slack.max(report.last.max_slack);
+            let step = r.solve()?;
+            relaxed[i] = step.relaxed;
+            out.relaxed_steps += step.relaxed as usize;
+            out.infeasible_steps += step.infeasible as usize;
+            out.not_converged += !step.converged as usize;
             let full = occupancy(&r.solver, &grid, n);
             if c.differential {
                 r.sender.differential(&full, &mut update);
@@ -254,13 +344,31 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
             costs[i] = stage_cost(&r.x, &controls[i], &TARGETS[i]);
             GridRobot::dynamics(&r.x, &controls[i], r.solver.parameters(0)?, &mut next[i])?;
             r.x = next[i];
+            let worst = if relaxed[i] { &mut out.worst_relaxed_violation } else { &mut out.worst_row_violation };
+            for centre in &first_centres[i] {
+                *worst = worst.max(squircle_depth(&[r.x[0], r.x[1]], centre, psi));
+            }
             r.solver.shift();
+            r.relaxed.shift();
         }
         out.tuples_per_step.push(net.tuples_sent() - sent_before);
         out.controls.push(controls);
         out.stage_costs.push(costs);
         out.predictions.push(predictions);
+        let prev = out.states.last().copied().unwrap_or(STARTS);
+        let stuck = (0..ROBOTS).filter(|&i| distance3(&prev[i], &TARGETS[i]) > FAR * c.tolerance);
+        let mut any_far = false;
+        let mut all_still = true;
+        for i in stuck {
+            any_far = true;
+            all_still &= (next[i][0] - prev[i][0]).hypot(next[i][1] - prev[i][1]) < STANDSTILL;
+        }
         out.states.push(next);
+        still = if any_far && all_still { still + 1 } else { 0 };
+        if still >= DEADLOCK_STEPS {
+            out.deadlocked_at = Some(n as usize + 1 - still);
+            break;
+        }
     }
     if !out.reached {
         out.reached = out.final_errors().iter().all(|&e| e <= c.tolerance);
