@@ -37,17 +37,17 @@ const THESIS_TABLE_5_2: [(usize, f64); 4] = [(40, 72.4), (40, 80.0), (47, 80.0),
 const THESIS_TABLE_5_3: [usize; 4] = [7, 7, 9, 9];
 
 /// What a run that did not meet (5.9) ended in, for the printout.
-fn outcome(r: &S7Result) -> String {
+fn outcome(r: &S7Result, tolerance: f64) -> String {
     match (r.reached, r.deadlocked_at) {
         (true, _) => String::new(),
-        (false, Some(n)) => format!("  deadlock: robots {} stand still from n = {n}", far_robots(r)),
+        (false, Some(n)) => format!("  deadlock: robots {} stand still from n = {n}", far_robots(r, tolerance)),
         (false, None) => "  (5.9) not met".into(),
     }
 }
 
-/// The robots (numbered from 1) not within 0.01 of their references at the end.
-fn far_robots(r: &S7Result) -> String {
-    let far: Vec<String> = r.final_errors().iter().enumerate().filter(|(_, &e)| e > 0.01).map(|(i, _)| (i + 1).to_string()).collect();
+/// The robots (numbered from 1) not within `tolerance` of their references at the end.
+fn far_robots(r: &S7Result, tolerance: f64) -> String {
+    let far: Vec<String> = r.final_errors().iter().enumerate().filter(|(_, &e)| e > tolerance).map(|(i, _)| (i + 1).to_string()).collect();
     far.join(", ")
 }
 
@@ -155,7 +155,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                 diff.relaxed_steps,
                 diff.infeasible_steps,
                 diff.not_converged,
-                outcome(&diff)
+                outcome(&diff, c.tolerance)
             )
         });
         let same = diff.reached && diff.iterations() == thesis_n && (reduction - thesis_red).abs() <= 1.0;
@@ -163,7 +163,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             _ if same => String::new(),
             Some(n) => format!(
                 "deadlock: robots {} stand still from n = {n} (the run stops there), each held by the hard rows around the others' cells with no descent within N = {}; robot-steps on the relaxed OCP: {}",
-                far_robots(&diff),
+                far_robots(&diff, c.tolerance),
                 args.horizon,
                 diff.relaxed_steps
             ),

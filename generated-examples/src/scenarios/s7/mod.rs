@@ -356,15 +356,10 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
         out.stage_costs.push(costs);
         out.predictions.push(predictions);
         let prev = out.states.last().copied().unwrap_or(STARTS);
-        let stuck = (0..ROBOTS).filter(|&i| distance3(&prev[i], &TARGETS[i]) > FAR * c.tolerance);
-        let mut any_far = false;
-        let mut all_still = true;
-        for i in stuck {
-            any_far = true;
-            all_still &= (next[i][0] - prev[i][0]).hypot(next[i][1] - prev[i][1]) < STANDSTILL;
-        }
+        let mut far = (0..ROBOTS).filter(|&i| distance3(&prev[i], &TARGETS[i]) > FAR * c.tolerance).peekable();
+        let stands = far.peek().is_some() && far.all(|i| (next[i][0] - prev[i][0]).hypot(next[i][1] - prev[i][1]) < STANDSTILL);
         out.states.push(next);
-        still = if any_far && all_still { still + 1 } else { 0 };
+        still = if stands { still + 1 } else { 0 };
         if still >= DEADLOCK_STEPS {
             out.deadlocked_at = Some(n as usize + 1 - still);
             break;
