@@ -421,3 +421,93 @@ impl RowLayout {
         RowLayout { c, stage_terms, slack_upper, slack_lower, slack_row, slack_ref, slack_ref_sign, rows_see_x0 }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    /// One row over a stage of `(nx, nu)` with the given columns of
+    /// `(x_k, u_k)`, sorted, and random values.
+    fn one_row(cols: &[usize], nx: usize, rng: &mut StdRng) -> RowMatrix {
+        let mid = cols.iter().filter(|&&c| c < nx).count();
+        RowMatrix {
+            flat_x: Flat::default(),
+            flat_u: Flat::default(),
+            soft: Vec::new(),
+            ptr: vec![0, cols.len()],
+            mid: vec![mid],
+            col: cols.to_vec(),
+            val: cols.iter().map(|_| rng.gen_range(-2.0..2.0)).collect(),
+            sign: vec![1.0],
+            source: vec![Source::Path { k: 0, i: 0 }],
+            varying_rows: vec![0],
+            gathered_once: true,
+            x_len: nx,
+            u_len: 0,
+        }
+    }
+
+    /// `add_outer` against the outer product written out, in both of its
+    /// branches: stages up to `DENSE_ROW` wide take the dense vectors,
+    /// wider ones the entry pairs. The blocks start from random values,
+    /// which must be added to, and every entry the row does not touch must
+    /// keep its value.
+    #[test]
+    fn add_outer_adds_the_rows_outer_product_in_both_branches() {
+        let mut rng = StdRng::seed_from_u64(7);
+        for (nx, nu) in [(3, 2), (DENSE_ROW, DENSE_ROW), (DENSE_ROW + 5, 3), (4, DENSE_ROW + 2), (20, 19)] {
+            for _ in 0..5 {
+                let mut cols: Vec<usize> = (0..nx + nu).filter(|_| rng.gen_bool(0.4)).collect();
+                if cols.is_empty() {
+                    cols.push(nx + nu - 1);
+                }
+                let row = one_row(&cols, nx, &mut rng);
+                let mut dense = vec![0.0; nx + nu];
+                for (&c, &v) in row.col.iter().zip(&row.val) {
+                    dense[c] = v;
+                }
+                let start = |len: usize, rng: &mut StdRng| -> Vec<f64> { (0..len).map(|_| rng.gen_range(-1.0..1.0)).collect() };
+                let (q0, s0, r0) = (start(nx * nx, &mut rng), start(nx * nu, &mut rng), start(nu * nu, &mut rng));
+                let (mut q, mut s, mut r) = (q0.clone(), s0.clone(), r0.clone());
+                let alpha = rng.gen_range(0.1..3.0);
+                row.add_outer(0, alpha, &mut StageBlocks { q: &mut q, s: &mut s, r: &mut r }, (nx, nu));
+                let expect = |i: usize, j: usize| alpha * dense[i] * dense[j];
+                for j in 0..nx {
+                    for i in 0..nx {
+                        let want = q0[j * nx + i] + expect(j, i);
+                        assert!((q[j * nx + i] - want).abs() <= 1e-14, "Q[{i},{j}] of ({nx}, {nu}): {} against {want}", q[j * nx + i]);
+                    }
+                }
+                for j in 0..nu {
+                    for i in 0..nx {
+                        let want = s0[j * nx + i] + expect(nx + j, i);
+                        assert!((s[j * nx + i] - want).abs() <= 1e-14, "S[{i},{j}] of ({nx}, {nu})");
+                    }
+                    for i in 0..nu {
+                        let want = r0[j * nu + i] + expect(nx + j, nx + i);
+                        assert!((r[j * nu + i] - want).abs() <= 1e-14, "R[{i},{j}] of ({nx}, {nu})");
+                    }
+                }
+            }
+        }
+    }
+
+    /// `row_product` against the dot product written out, on a middle
+    /// stage, so that a wrong stage offset reads other values.
+    #[test]
+    fn row_product_is_the_rows_dot_product_at_its_stage() {
+        let mut rng = StdRng::seed_from_u64(11);
+        let (nx, nu, k) = (5, 3, 2);
+        let xs: Vec<f64> = (0..nx * 4).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let us: Vec<f64> = (0..nu * 3).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        for cols in [vec![0, 4], vec![1, 5, 7], vec![6], vec![0, 1, 2, 3, 4, 5, 6, 7]] {
+            let row = one_row(&cols, nx, &mut rng);
+            let want: f64 =
+                row.col.iter().zip(&row.val).map(|(&c, &v)| v * if c < nx { xs[k * nx + c] } else { us[k * nu + c - nx] }).sum();
+            let got = row.row_product(0, k, &xs, &us, (nx, nu));
+            assert!((got - want).abs() <= 1e-14, "columns {cols:?}: {got} against {want}");
+        }
+    }
+}
