@@ -494,6 +494,16 @@ mod tests {
         }
     }
 
+    /// A one-entry row's diagonal term is `w v^2`, for a coefficient other
+    /// than the bounds' +-1 too.
+    #[test]
+    fn a_diagonal_term_adds_the_weight_times_the_squared_coefficient() {
+        let d = DiagonalTerm { weight: 1, entry: 2, offset: 3 };
+        let mut block = [1.0, 1.0, 1.0, 1.0];
+        d.add(&[0.0, 2.0], &[0.0, 0.0, -3.0], &mut block);
+        assert_eq!(block, [1.0, 1.0, 1.0, 19.0]);
+    }
+
     /// `row_product` against the dot product written out, on a middle
     /// stage, so that a wrong stage offset reads other values.
     #[test]

@@ -50,7 +50,12 @@ impl Shape {
 /// rows last.
 fn catalog(sh: &Shape) -> Rows {
     let (mut rows, mut slacks, mut stage_start) = (Vec::new(), Vec::new(), Vec::new());
-    let row = |kind, upper, slack| Row { kind, upper, slack, constant_coefficients: false };
+    // As `Rows::new` marks them: a bound's coefficient never changes, so
+    // only the first gather takes it.
+    let row = |kind, upper, slack| {
+        let constant_coefficients = matches!(kind, RowKind::Control { .. } | RowKind::State { .. });
+        Row { kind, upper, slack, constant_coefficients }
+    };
     for k in 0..=sh.n {
         stage_start.push(rows.len());
         if k < sh.n {
@@ -400,6 +405,10 @@ fn a_non_finite_coefficient_is_refused_in_the_preparation() {
     assert!(!ipm.prepare(&qp));
     qp.a[2][(1, 1)] = 1.0;
     check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+    // After a gather, only the varying rows are taken again: a NaN there
+    // must still be seen.
+    qp.g_x[2][(0, 2)] = f64::NAN;
+    assert!(!ipm.prepare(&qp));
 }
 
 #[test]
