@@ -15,6 +15,7 @@ rm -rf "$out"
 ./target/release/chapter6 --scenario s1 --case 2 --out "$out/s1-case2"
 ./target/release/chapter6 --scenario s1 --case 1 --margin 0 --out "$out/s1-margin0"
 ./target/release/chapter6 --scenario s1 --case 1 --margin 0 --true-state --out "$out/s1-margin0-true-state"
+./target/release/chapter6 --scenario s1 --case 1 --raw-observer-odometry --out "$out/s1-raw-odometry"
 ./target/release/chapter6 --scenario s3 --out "$out/s3"
 # Only what the report shows is kept: its figures, no CSV.
 find "$out" -name '*.csv' -delete
@@ -25,7 +26,7 @@ for dir in "$out"/*/; do
 done
 {
   cat docs/reproduction_header.md
-  for part in s5 s6 s7 s4 s1 s1-case2 s1-margin0 s1-margin0-true-state s3; do
+  for part in s5 s6 s7 s4 s1 s1-case2 s1-margin0 s1-margin0-true-state s1-raw-odometry s3; do
     echo
     # Each part links its figures from docs/reproduction/; this file is in docs/.
     sed 's#](\([^)]*\.svg\))#](reproduction/\1)#' "$out/$part/REPORT.md"

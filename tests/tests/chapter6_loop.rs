@@ -170,3 +170,26 @@ fn collision_avoidance_acts_in_periods_as_fig_6_6_shades_them() {
     assert!(!acting.is_empty() && acting.len() < samples.len() / 2, "{} of {} samples", acting.len(), samples.len());
     assert!(acting.iter().all(|&t| t > 5.0), "acting at {acting:?}");
 }
+
+/// The observer's yaw rate the MPC takes as a parameter: its raw reading
+/// carries the odometry's noise (sigma 0.0873 rad/s, `INPUT_STD`), the
+/// MHEs' windowed estimate much less. This is the error the report's
+/// tracking row quotes for each run.
+#[test]
+fn the_mpc_takes_a_steadier_observer_yaw_rate_from_the_mhes_than_from_its_reading() {
+    use generated_examples::models::relative::INPUT_STD;
+    let estimated = LoopConfig { steps: Some(60), ..LoopConfig::new(Scenario::S1) };
+    let raw = LoopConfig { raw_observer_odometry: true, ..estimated.clone() };
+    let (_, est) = run(&estimated, |_, _| {}).unwrap();
+    let (_, raw) = run(&raw, |_, _| {}).unwrap();
+    let sigma = INPUT_STD[5];
+    // 61 draws of the reading: its RMS within 25% of sigma.
+    assert!((raw.observer_yaw_rate_error / sigma - 1.0).abs() < 0.25, "raw reading off by {} rad/s RMS", raw.observer_yaw_rate_error);
+    assert!(
+        est.observer_yaw_rate_error < 0.5 * raw.observer_yaw_rate_error,
+        "estimated {} against raw {} rad/s RMS",
+        est.observer_yaw_rate_error,
+        raw.observer_yaw_rate_error
+    );
+    assert!(est.mean_range > 1.0 && est.mean_range < 10.0, "mean range {} m", est.mean_range);
+}

@@ -232,7 +232,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     if cfg.raw_observer_odometry {
         variant += ", raw observer odometry";
     }
-    if let Some(fragment) = report::fragment(&variant, command.trim_end(), scenario, cfg.true_state_feedback, &summary, &out) {
+    if let Some(fragment) = report::fragment(&variant, command.trim_end(), &cfg, &summary, &out) {
         fragment.write(&out)?;
     }
     println!("\nCSV and SVG figures in {}", out.display());

@@ -77,6 +77,7 @@ fn run_with<Mpc: OcpModel, Est: OcpModel>(
         } else {
             world.observer_reading
         };
+        s.observer_speed_error = std::array::from_fn(|c| obs[c] - sc.observer[c]);
         controller.set_parameters(obs, cfg.margin)?;
         controller.set_references(step, t, &sc, &lay, &mut s)?;
         controller.solve(cfg, &mut s)?;

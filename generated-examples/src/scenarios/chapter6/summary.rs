@@ -47,6 +47,9 @@ pub struct Sample {
     /// Per robot: it was driven blind (its reference's speeds, not the
     /// MPC's controls) because its last measurement was too old.
     pub blind: Vec<bool>,
+    /// The observer's speeds `(vx, vy, vz, wz)` the MPC took as parameters
+    /// less its true ones.
+    pub observer_speed_error: [f64; 4],
 }
 
 /// How close (m) to its distance a collision row of the plan must come to
@@ -142,6 +145,11 @@ pub struct Summary {
     pub total: Stat,
     /// MPC QP iterations.
     pub qp_iterations: Stat,
+    /// RMS of the observer's yaw rate as the MPC took it less the true one
+    /// \[rad/s\], over the whole run.
+    pub observer_yaw_rate_error: f64,
+    /// The robots' mean true distance from the observer \[m\].
+    pub mean_range: f64,
 }
 
 pub(super) fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: usize, window: usize) -> Summary {
@@ -217,6 +225,10 @@ pub(super) fn summarize(samples: &[Sample], lay: &Layout, sc: &ScenarioData, n: 
             sum.deadline_overruns += 1;
         }
     }
+    let k = samples.len().max(1) as f64;
+    sum.observer_yaw_rate_error = (samples.iter().map(|s| s.observer_speed_error[3].powi(2)).sum::<f64>() / k).sqrt();
+    let ranges = samples.iter().flat_map(|s| s.truth.iter().map(|p| p[0].hypot(p[1]).hypot(p[2])));
+    sum.mean_range = Stat::of(ranges).mean;
     sum.mpc_preparation = Stat::of(samples.iter().map(|s| s.mpc_preparation));
     sum.mpc_feedback = Stat::of(samples.iter().map(|s| s.mpc_feedback));
     sum.mpc_total = Stat::of(samples.iter().map(|s| s.mpc_preparation + s.mpc_feedback));
