@@ -1,10 +1,10 @@
 //! The exact Hessians `ocp!` emits, against central differences of the
 //! gradients of the Lagrangian formed from the emitted Jacobians, at random
-//! points and multipliers: on the Chapter 6 model, the gallery's, and a
+//! points and multipliers: on the Chapter 6 model, S7's, the gallery's, and a
 //! model with every function of the language and general costs.
 
 use generated_examples::models::gallery::{CartPole, Obstacle};
-use generated_examples::models::AerialMpcS1;
+use generated_examples::models::{AerialMpcS1, GridRobot, GridRobotRelaxed};
 use ocp_runtime::{ocp, OcpModel};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -146,6 +146,18 @@ fn the_chapter6_and_gallery_models_have_the_right_second_derivatives() {
         check_point::<CartPole>(&x, &[rng.gen_range(-20.0..20.0)], &[], &mut rng);
         let x: Vec<f64> = (0..3).map(|_| rng.gen_range(-3.0..3.0)).collect();
         check_point::<Obstacle>(&x, &[rng.gen_range(-1.0..1.0), rng.gen_range(-2.0..2.0)], &[], &mut rng);
+        // S7's robot: the squircle rows (also at the terminal stage), with
+        // the other robots' cell centres 0.5-2 m away in x and in y (closer,
+        // the smoothed |.| of width 1e-3 is beyond these differences' step).
+        let x: Vec<f64> = (0..3).map(|_| rng.gen_range(-3.0..3.0)).collect();
+        let u = [rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)];
+        let mut p = vec![-4.5, 4.5, 3.1, rng.gen_range(2.0..4.0)];
+        let away = |rng: &mut StdRng| rng.gen_range(0.5..2.0) * if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+        for j in 0..6 {
+            p.push(x[j / 3] + away(&mut rng));
+        }
+        check_point::<GridRobot>(&x, &u, &p, &mut rng);
+        check_point::<GridRobotRelaxed>(&x, &u, &p, &mut rng);
     }
     // Models without a general cost say so.
     const { assert!(!CartPole::HAS_STAGE_COST && !CartPole::HAS_TERMINAL_COST) };
