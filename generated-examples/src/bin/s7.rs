@@ -161,12 +161,18 @@ fn main() -> Result<(), Box<dyn Error>> {
         let same = diff.reached && diff.iterations() == thesis_n && (reduction - thesis_red).abs() <= 1.0;
         let why = match diff.deadlocked_at {
             _ if same => String::new(),
-            Some(n) => format!(
-                "deadlock: robots {} stand still from n = {n} (the run stops there), each held by the hard rows around the others' cells with no descent within N = {}; robot-steps on the relaxed OCP: {}",
-                far_robots(&diff, c.tolerance),
-                args.horizon,
-                diff.relaxed_steps
-            ),
+            Some(n) => {
+                let stalled: usize = diff.not_converged_at[n..].iter().sum();
+                let standing = diff.not_converged_at.len() - n;
+                format!(
+                    "deadlock: robots {} stand still from n = {n} (the run stops there), against the hard rows around the others' cells; from there {stalled} of the {} robot-steps ended short of KKT 1e-8 after {} SQP iterations: the SQP creeps on a saddle (an active row's multiplier bends the blocks of speed and heading indefinite, and the convexification shortens the steps; benches/NOTES.md), so no robot finds its way around within N = {}; robot-steps on the relaxed OCP: {}",
+                    far_robots(&diff, c.tolerance),
+                    standing * ROBOTS,
+                    args.max_iterations,
+                    args.horizon,
+                    diff.relaxed_steps
+                )
+            }
             None => format!(
                 "n_# off by {}, the saving by {:.1} points; the loop follows the local solutions our SQP finds ({} robot-steps on the relaxed OCP)",
                 diff.iterations().abs_diff(thesis_n),

@@ -102,6 +102,8 @@ pub struct S7Result {
     pub infeasible_steps: usize,
     /// Robot-steps whose applied plan (hard or relaxed) stopped before its tolerance.
     pub not_converged: usize,
+    /// The same per closed-loop step: robots whose applied plan stopped short.
+    pub not_converged_at: Vec<usize>,
     /// The worst violation of a coupling row as posed (by the robot, against
     /// the cells it had received) at the state the robot reached, over the
     /// steps that applied the hard OCP's plan: how far inside the squircle,
@@ -302,6 +304,7 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
         let mut predictions: [Vec<[f64; 2]>; ROBOTS] = Default::default();
         let mut first_centres = [[[0.0; 2]; OTHERS]; ROBOTS];
         let mut relaxed = [false; ROBOTS];
+        let mut short = 0;
         for i in 0..ROBOTS {
             let r = &mut robots[i];
             for (from, message) in net.take_inbox(i) {
@@ -327,7 +330,7 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
             relaxed[i] = step.relaxed;
             out.relaxed_steps += step.relaxed as usize;
             out.infeasible_steps += step.infeasible as usize;
-            out.not_converged += !step.converged as usize;
+            short += !step.converged as usize;
             let full = occupancy(&r.solver, &grid, n);
             if c.differential {
                 r.sender.differential(&full, &mut update);
@@ -351,6 +354,8 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
             r.solver.shift();
             r.relaxed.shift();
         }
+        out.not_converged += short;
+        out.not_converged_at.push(short);
         out.tuples_per_step.push(net.tuples_sent() - sent_before);
         out.controls.push(controls);
         out.stage_costs.push(costs);
