@@ -384,7 +384,9 @@ fn contradicting_hard_rows_are_reported_infeasible() {
     let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default());
     assert!(ipm.prepare(&qp));
     let status = ipm.solve(&qp, &dx0);
-    assert!(!status.is_usable(), "{status:?}");
+    // Named as such: the multipliers diverge (not a failed factorization
+    // or a run out of iterations).
+    assert_eq!(status, QpStatus::Infeasible);
     // The next, feasible QP is solved: nothing of the failure stays.
     let qp = random_qp(&sh, &rows, &mut rng, &dx0);
     check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
@@ -584,5 +586,31 @@ fn the_shift_maps_each_row_to_its_twin_one_stage_later() {
         // least (stage 0 has no state rows, stage N none of the controls).
         let interior: usize = (1..sh.n.saturating_sub(1)).map(|k| rows.stage_start[k + 1] - rows.stage_start[k]).sum();
         assert!(moved >= interior, "{sh:?}: {moved} rows moved, {interior} expected at least");
+    }
+}
+
+/// A tolerance below the residuals' rounding floor: the iterations stop
+/// once complementarity is far below it with the residuals still above
+/// (`IpmTuning::stall_ratio`), as `AlmostSolved`, well before the iteration
+/// limit, at the QP's solution.
+#[test]
+fn a_tolerance_below_rounding_ends_almost_solved_at_the_solution() {
+    let mut rng = StdRng::seed_from_u64(3);
+    for sh in shapes() {
+        let rows = catalog(&sh);
+        let dx0 = vec![0.0; NX];
+        let qp = random_qp(&sh, &rows, &mut rng, &dx0);
+        let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-17).warm_start(false));
+        assert!(ipm.prepare(&qp));
+        let status = ipm.solve(&qp, &dx0);
+        // Measured: 10-12 iterations; the limit is 60.
+        assert_eq!(status, QpStatus::AlmostSolved, "{sh:?}: after {} iterations", ipm.iterations);
+        assert!(ipm.iterations <= 16, "{sh:?}: {} iterations", ipm.iterations);
+        let d = dense(&sh, &rows, &qp, &dx0);
+        let active: Vec<usize> = (0..rows.len()).filter(|&r| ipm.lam[r] > ipm.t[r]).collect();
+        let (y_ref, violation) = dense_kkt(&d, &active);
+        assert!(violation < 1e-8, "the dense reference on the IPM's active set is not optimal: {violation:e}");
+        let diff = (ipm_y(&ipm) - &y_ref).amax();
+        assert!(diff < 1e-8, "{sh:?}: {diff:e} from the dense KKT solve");
     }
 }
