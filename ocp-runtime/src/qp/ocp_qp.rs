@@ -17,6 +17,7 @@ use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
 
 /// The values of one stagewise QP over `N` stages.
+#[derive(Clone)]
 pub struct OcpQp {
     /// `A_k = dF/dx` per stage.
     pub a: Vec<DMatrix<f64>>,

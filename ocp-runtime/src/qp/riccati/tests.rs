@@ -614,3 +614,66 @@ fn a_tolerance_below_rounding_ends_almost_solved_at_the_solution() {
         assert!(diff < 1e-8, "{sh:?}: {diff:e} from the dense KKT solve");
     }
 }
+
+/// The same QP moved to its solution `z*`: gradient `g + H z*`, defects
+/// and row bounds less what `z*` uses of them, so that its solution is
+/// the zero step with `z*`'s multipliers (the QP an SQP step sees once it
+/// has converged).
+fn moved_to(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64], y: &DVector<f64>) -> OcpQp {
+    let n = sh.n;
+    let uo = (n + 1) * NX;
+    let (x, u) = (|k: usize| y.rows(k * NX, NX).into_owned(), |k: usize| y.rows(uo + k * NU, NU).into_owned());
+    let mut moved = qp.clone();
+    for k in 0..=n {
+        let mut g = &qp.q_xx[k] * x(k) + qp.q_x.column(k);
+        if k < n {
+            g += &qp.s_xu[k] * u(k);
+            let gu = qp.s_xu[k].transpose() * x(k) + &qp.r_uu[k] * u(k) + qp.r_u.column(k);
+            moved.r_u.column_mut(k).copy_from(&gu);
+            let defect = &qp.a[k] * x(k) + &qp.b[k] * u(k) + qp.d.column(k) - x(k + 1);
+            moved.d.column_mut(k).copy_from(&defect);
+        }
+        moved.q_x.column_mut(k).copy_from(&g);
+    }
+    let cy = &dense(sh, rows, qp, dx0).c * y;
+    moved.rhs = &qp.rhs - cy;
+    moved
+}
+
+/// RTI's common case: the QP after a converged step has the zero step as
+/// its solution with the last active set. The speculative start (Newton
+/// steps from the last multipliers toward their complementarity) takes it
+/// in one iteration (measured: 1 on all four; cold 6-9).
+#[test]
+fn the_speculative_start_takes_a_converged_steps_qp_in_two_iterations() {
+    let mut rng = StdRng::seed_from_u64(21);
+    let sh = Shape { n: 5, soft: vec![false, false], ngn: 1, duplicate: false, free_x0: false };
+    let rows = catalog(&sh);
+    for trial in 0..4 {
+        let dx0: Vec<f64> = (0..NX).map(|_| rng.gen_range(-0.5..0.5)).collect();
+        let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+        qp.q_x *= 10.0;
+        qp.r_u *= 10.0;
+        let settings = RiccatiSettings::default().tolerance(1e-9);
+        let mut ipm = new_ipm(&sh, &rows, settings);
+        check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+        let active = (0..rows.len()).filter(|&r| ipm.lam[r] > ipm.t[r]).count();
+        let moved = moved_to(&sh, &rows, &qp, &dx0, &ipm_y(&ipm));
+        let zero = vec![0.0; NX];
+        // RTI's QP tolerance.
+        ipm.set_tolerance(1e-6);
+        assert!(ipm.prepare(&moved));
+        assert_eq!(ipm.solve(&moved, &zero), QpStatus::Solved);
+        let speculative = ipm.iterations;
+        let step = ipm_y(&ipm).amax();
+        assert!(step < 1e-7, "trial {trial}: a step of {step:e} where zero is the solution");
+        let mut cold = new_ipm(&sh, &rows, settings.tolerance(1e-6).warm_start(false));
+        assert!(cold.prepare(&moved));
+        assert_eq!(cold.solve(&moved, &zero), QpStatus::Solved);
+        assert!(
+            speculative <= 1 && cold.iterations >= 5,
+            "trial {trial} ({active} rows active): speculative {speculative}, cold {} iterations",
+            cold.iterations
+        );
+    }
+}
