@@ -42,7 +42,7 @@ fn two_grids_reach_the_references_on_hard_rows_without_collision() {
 #[test]
 fn on_the_finest_grid_every_step_converges_on_the_hard_rows() {
     let r = run(&S7Config::new(0.5)).unwrap();
-    assert_eq!(r.not_converged, 0);
+    assert_eq!(r.not_converged(), 0);
     assert!(r.worst_relaxed_violation <= ROW_TOLERANCE, "relaxed plans inside a squircle by {}", r.worst_relaxed_violation);
 }
 

@@ -154,7 +154,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                 diff.worst_row_violation,
                 diff.relaxed_steps,
                 diff.infeasible_steps,
-                diff.not_converged,
+                diff.not_converged(),
                 outcome(&diff, c.tolerance)
             )
         });
@@ -204,7 +204,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         worst_inside = worst_inside.max(diff.worst_squircle_violation(cell));
         relaxed += diff.relaxed_steps;
         infeasible += diff.infeasible_steps;
-        not_converged += diff.not_converged;
+        not_converged += diff.not_converged();
         let summed = diff.summed_stage_costs();
         if let Some(n) = summed.windows(2).position(|w| w[1] > w[0] * (1.0 + 1e-9)) {
             // The robot whose own cost rose most there.

@@ -100,9 +100,8 @@ pub struct S7Result {
     pub relaxed_steps: usize,
     /// Robot-steps whose hard QP was reported infeasible (among `relaxed_steps`).
     pub infeasible_steps: usize,
-    /// Robot-steps whose applied plan (hard or relaxed) stopped before its tolerance.
-    pub not_converged: usize,
-    /// The same per closed-loop step: robots whose applied plan stopped short.
+    /// Per closed-loop step: robots whose applied plan (hard or relaxed)
+    /// stopped before its tolerance.
     pub not_converged_at: Vec<usize>,
     /// The worst violation of a coupling row as posed (by the robot, against
     /// the cells it had received) at the state the robot reached, over the
@@ -117,6 +116,11 @@ impl S7Result {
     /// `n_#`: closed-loop iterations until (5.9) held.
     pub fn iterations(&self) -> usize {
         self.controls.len()
+    }
+
+    /// Robot-steps whose applied plan stopped before its tolerance.
+    pub fn not_converged(&self) -> usize {
+        self.not_converged_at.iter().sum()
     }
 
     /// `K` (5.10): tuples broadcast in the closed loop, `n = 0..n_#`. The
@@ -354,7 +358,6 @@ pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
             r.solver.shift();
             r.relaxed.shift();
         }
-        out.not_converged += short;
         out.not_converged_at.push(short);
         out.tuples_per_step.push(net.tuples_sent() - sent_before);
         out.controls.push(controls);
