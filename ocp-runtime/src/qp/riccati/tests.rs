@@ -620,23 +620,20 @@ fn a_tolerance_below_rounding_ends_almost_solved_at_the_solution() {
 /// the zero step with `z*`'s multipliers (the QP an SQP step sees once it
 /// has converged).
 fn moved_to(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64], y: &DVector<f64>) -> OcpQp {
-    let n = sh.n;
-    let uo = (n + 1) * NX;
-    let (x, u) = (|k: usize| y.rows(k * NX, NX).into_owned(), |k: usize| y.rows(uo + k * NU, NU).into_owned());
+    let (n, uo) = (sh.n, (sh.n + 1) * NX);
+    let d = dense(sh, rows, qp, dx0);
+    let gradient = &d.h * y + &d.g;
+    // The first `n NX` rows of `E y - e` are `A x + B u + d - x_next`.
+    let defects = &d.e_mat * y - &d.e;
     let mut moved = qp.clone();
     for k in 0..=n {
-        let mut g = &qp.q_xx[k] * x(k) + qp.q_x.column(k);
-        if k < n {
-            g += &qp.s_xu[k] * u(k);
-            let gu = qp.s_xu[k].transpose() * x(k) + &qp.r_uu[k] * u(k) + qp.r_u.column(k);
-            moved.r_u.column_mut(k).copy_from(&gu);
-            let defect = &qp.a[k] * x(k) + &qp.b[k] * u(k) + qp.d.column(k) - x(k + 1);
-            moved.d.column_mut(k).copy_from(&defect);
-        }
-        moved.q_x.column_mut(k).copy_from(&g);
+        moved.q_x.column_mut(k).copy_from(&gradient.rows(k * NX, NX));
     }
-    let cy = &dense(sh, rows, qp, dx0).c * y;
-    moved.rhs = &qp.rhs - cy;
+    for k in 0..n {
+        moved.r_u.column_mut(k).copy_from(&gradient.rows(uo + k * NU, NU));
+        moved.d.column_mut(k).copy_from(&defects.rows(k * NX, NX));
+    }
+    moved.rhs = &qp.rhs - &d.c * y;
     moved
 }
 
