@@ -4,6 +4,7 @@
 //! model with every function of the language and general costs.
 
 use generated_examples::models::gallery::{CartPole, Obstacle};
+use generated_examples::models::grid_robot::{stage_parameters, OTHERS};
 use generated_examples::models::{AerialMpcS1, GridRobot, GridRobotRelaxed};
 use ocp_runtime::{ocp, OcpModel};
 use rand::rngs::StdRng;
@@ -151,11 +152,15 @@ fn the_chapter6_and_gallery_models_have_the_right_second_derivatives() {
         // the smoothed |.| of width 1e-3 is beyond these differences' step).
         let x: Vec<f64> = (0..3).map(|_| rng.gen_range(-3.0..3.0)).collect();
         let u = [rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)];
-        let mut p = vec![-4.5, 4.5, 3.1, rng.gen_range(2.0..4.0)];
+        let psi = rng.gen_range(2.0..4.0);
         let away = |rng: &mut StdRng| rng.gen_range(0.5..2.0) * if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
-        for j in 0..6 {
-            p.push(x[j / 3] + away(&mut rng));
+        let mut centres = [[0.0; 2]; OTHERS];
+        for c in 0..2 {
+            for centre in centres.iter_mut() {
+                centre[c] = x[c] + away(&mut rng);
+            }
         }
+        let p = stage_parameters(&[-4.5, 4.5, 3.1], psi, &centres);
         check_point::<GridRobot>(&x, &u, &p, &mut rng);
         check_point::<GridRobotRelaxed>(&x, &u, &p, &mut rng);
     }
