@@ -50,3 +50,38 @@ fn on_the_finest_grid_every_step_converges_on_the_hard_rows() {
 fn a_cell_width_that_does_not_divide_the_region_is_an_error() {
     assert!(run(&S7Config::new(0.7)).is_err());
 }
+
+#[test]
+fn lost_and_late_messages_are_repaired_and_cost_no_collision() {
+    use generated_examples::scenarios::s7::faults::Faults;
+    let perfect = run(&S7Config::new(0.5)).unwrap();
+    assert_eq!((perfect.stale_predictions, perfect.gaps_noticed, perfect.messages_dropped), (0, 0, 0));
+    for seed in 1..=3 {
+        let mut c = S7Config::new(0.5);
+        c.faults = Faults { loss: 0.2, delay_probability: 0.3, delay: 1, seed };
+        let r = run(&c).unwrap();
+        assert!(r.reached, "seed {seed}: final errors {:?}", r.final_errors());
+        assert!(r.min_pair_distance() >= D_MIN, "seed {seed}: robots {} apart", r.min_pair_distance());
+        assert!(r.messages_dropped > 0 && r.messages_delayed > 0, "seed {seed}: no faults drawn");
+        // Every loss is noticed by the three receivers (unless a later
+        // message of the same sender was lost too or the run ended).
+        assert!(r.gaps_noticed <= 3 * r.messages_dropped && r.gaps_noticed >= r.messages_dropped, "seed {seed}: {r:?}");
+        assert!(r.stale_predictions > 0 && r.max_prediction_age >= 1);
+        // The full predictions sent on request cost tuples.
+        assert!(r.communication() > perfect.communication());
+    }
+}
+
+#[test]
+fn a_restarted_robot_stands_for_a_sample_then_rejoins() {
+    let mut c = S7Config::new(0.5);
+    c.restart = Some((2, 20));
+    let r = run(&c).unwrap();
+    assert!(r.reached, "final errors {:?}", r.final_errors());
+    assert!(r.min_pair_distance() >= D_MIN);
+    assert_eq!(r.controls[20][2], [0.0, 0.0], "the new incarnation applies u = 0 while it learns the others' plans");
+    assert_ne!(r.controls[19][2], [0.0, 0.0]);
+    // The others answer its request with full predictions: more tuples.
+    assert!(r.communication() > run(&S7Config::new(0.5)).unwrap().communication());
+    assert_eq!(r.stale_predictions, 0, "on a perfect network every prediction it used was fresh");
+}

@@ -1,5 +1,5 @@
-//! Differential communication (Section 5.5) over a message-passing layer:
-//! each robot sees only the messages in its own inbox.
+//! Differential communication (Section 5.5): what a robot remembers of
+//! what it sent and assembles from what it received.
 
 use super::grid::Cell;
 
@@ -78,49 +78,6 @@ impl Receiver {
     }
 }
 
-/// Broadcast between `P` robots: a message from one robot lands in every
-/// other robot's inbox, and the layer counts what was sent.
-#[derive(Clone, Debug)]
-pub struct Network {
-    inboxes: Vec<Vec<(usize, Vec<Tuple>)>>,
-    tuples_sent: usize,
-    messages_sent: usize,
-}
-
-impl Network {
-    /// A network of `robots` robots with empty inboxes.
-    pub fn new(robots: usize) -> Self {
-        Network { inboxes: vec![Vec::new(); robots], tuples_sent: 0, messages_sent: 0 }
-    }
-
-    /// Sends `message` from robot `from` to every other robot. A broadcast
-    /// counts its tuples once, as (5.10) does.
-    pub fn broadcast(&mut self, from: usize, message: &[Tuple]) {
-        self.tuples_sent += message.len();
-        self.messages_sent += 1;
-        for (to, inbox) in self.inboxes.iter_mut().enumerate() {
-            if to != from {
-                inbox.push((from, message.to_vec()));
-            }
-        }
-    }
-
-    /// Everything robot `to` has received since it last looked, oldest first.
-    pub fn take_inbox(&mut self, to: usize) -> Vec<(usize, Vec<Tuple>)> {
-        self.inboxes.get_mut(to).map(std::mem::take).unwrap_or_default()
-    }
-
-    /// `K` (5.10): tuples broadcast so far.
-    pub fn tuples_sent(&self) -> usize {
-        self.tuples_sent
-    }
-
-    /// Broadcasts so far.
-    pub fn messages_sent(&self) -> usize {
-        self.messages_sent
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -173,16 +130,5 @@ mod tests {
         assert_eq!(r.cell_at(4), Some((2, 2)));
         assert_eq!(r.cell_at(9), Some((2, 2)));
         assert_eq!(r.cell_at(0), Some((1, 1)));
-    }
-
-    #[test]
-    fn a_robot_sees_only_its_inbox() {
-        let mut net = Network::new(3);
-        net.broadcast(1, &prediction(0, &[(0, 0)]));
-        assert!(net.take_inbox(1).is_empty());
-        assert_eq!(net.take_inbox(0).len(), 1);
-        assert!(net.take_inbox(0).is_empty());
-        assert_eq!(net.take_inbox(2)[0].0, 1);
-        assert_eq!(net.tuples_sent(), 1);
     }
 }

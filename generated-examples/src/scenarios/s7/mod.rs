@@ -2,21 +2,35 @@
 //! (Algorithm 5.1 with the differential communication of Algorithms 5.2-5.3).
 //!
 //! Each robot has its own solver and its own view of the others: the cells
-//! it assembled from the messages in its inbox. The robots solve in the
+//! it assembled from the messages it received. The robots solve in the
 //! fixed priority order `1, 2, 3, 4`; robot `i` at time `n` therefore knows
 //! the predictions of robots `1..i` made at `n` and those of `i+1..P` made
 //! at `n - 1`, whose last time stamp is `n - 1 + N`: for stage `N` it
 //! assumes they stay in their last predicted cell.
+//!
+//! [`run`] runs the robots in one process over [`transport::InMemory`];
+//! the `s7-fleet` crate runs each in a process of its own over zenoh. The
+//! network's faults ([`faults::Faults`]) and a robot's restart are
+//! injected the same way in both.
 
+pub mod closed_loop;
 pub mod comm;
+pub mod faults;
 pub mod grid;
+pub mod link;
+pub mod message;
+pub mod robot;
+pub mod transport;
 
 use super::StepMode;
-use crate::models::grid_robot::{stage_parameters, DELTA, OTHERS, S7_WEIGHTS};
-use crate::models::{GridRobot, GridRobotRelaxed};
-use comm::{Network, Receiver, Sender, Tuple};
+use crate::models::grid_robot::{DELTA, OTHERS, S7_WEIGHTS};
+use closed_loop::ClosedLoop;
+use faults::Faults;
 use grid::{inflated_side, min_cell_width, Grid};
-use ocp_runtime::{Globalization, Hessian, OcpModel, Regularization, RtiSolver, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, Hessian, Regularization, SolverError, SolverSettings};
+use robot::{Robot, RobotStep};
+use std::fmt;
+use transport::{InMemory, Transport, TransportError};
 
 /// Number of robots `P`.
 pub const ROBOTS: usize = OTHERS + 1;
@@ -40,16 +54,6 @@ pub const TARGETS: [[f64; 3]; ROBOTS] = {
 /// The numerical safety margin `epsilon` of `Psi`.
 pub const PSI_EPSILON: f64 = 1e-3;
 
-/// A robot that has not met (5.9) and moves less than this (m) in a step stands still.
-const STANDSTILL: f64 = 1e-6;
-/// Steps every robot far from its reference must stand still for the run
-/// to count as deadlocked.
-const DEADLOCK_STEPS: usize = 10;
-/// Far from the reference: ten times the tolerance of (5.9), so that a
-/// robot creeping in on the quartic cost's flat bottom is not taken for
-/// a deadlocked one.
-const FAR: f64 = 10.0;
-
 /// One closed-loop run.
 #[derive(Clone, Debug)]
 pub struct S7Config {
@@ -65,12 +69,27 @@ pub struct S7Config {
     pub max_steps: usize,
     /// SQP iterations per robot and step, at most (KKT tolerance 1e-8).
     pub max_iterations: usize,
+    /// What the network does to the robots' messages.
+    pub faults: Faults,
+    /// `(robot, n)`: the robot (from 0) is lost after sample `n - 1` and a
+    /// new incarnation of it rejoins at sample `n` (Algorithm 5.1's line 1
+    /// from the state the plant is in).
+    pub restart: Option<(usize, u32)>,
 }
 
 impl S7Config {
     /// The thesis's run for cell width `c`: `N = 9`, differential updates.
     pub fn new(cell: f64) -> Self {
-        S7Config { cell, horizon: 9, differential: true, tolerance: 0.01, max_steps: 200, max_iterations: 100 }
+        S7Config {
+            cell,
+            horizon: 9,
+            differential: true,
+            tolerance: 0.01,
+            max_steps: 200,
+            max_iterations: 100,
+            faults: Faults::NONE,
+            restart: None,
+        }
     }
 }
 
@@ -103,6 +122,18 @@ pub struct S7Result {
     /// Per closed-loop step: robots whose applied plan (hard or relaxed)
     /// stopped before its tolerance.
     pub not_converged_at: Vec<usize>,
+    /// Robot-steps times other robots whose prediction a robot used was
+    /// older than the scheme relies on, missing, or assembled across a
+    /// lost message (0 on a perfect network).
+    pub stale_predictions: usize,
+    /// The oldest prediction a robot used, in samples beyond the scheme's.
+    pub max_prediction_age: u32,
+    /// Messages the network lost.
+    pub messages_dropped: usize,
+    /// Messages the network delivered late.
+    pub messages_delayed: usize,
+    /// Lost messages the receivers noticed (each receiver counts its own).
+    pub gaps_noticed: usize,
     /// The worst violation of a coupling row as posed (by the robot, against
     /// the cells it had received) at the state the robot reached, over the
     /// steps that applied the hard OCP's plan: how far inside the squircle,
@@ -201,7 +232,7 @@ pub fn robot_settings(horizon: usize, max_iterations: usize) -> SolverSettings {
         .globalization(Globalization::FilterLineSearch)
 }
 
-fn distance3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+pub(crate) fn distance3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
@@ -215,166 +246,80 @@ pub fn stage_cost(x: &[f64; 3], u: &[f64; 2], target: &[f64; 3]) -> f64 {
         + r2 * u[1].powi(2).powi(2)
 }
 
-/// One robot: its solvers, its memory of what it sent and what it received.
-struct Robot {
-    /// OCP (5.5) with hard coupling rows.
-    solver: RtiSolver<GridRobot>,
-    /// The same OCP relaxed, for the steps where the hard one fails; its
-    /// guess is kept equal to the applied plan.
-    relaxed: RtiSolver<GridRobotRelaxed>,
-    sender: Sender,
-    /// Indexed by the other robot's number (its own slot stays empty).
-    received: [Receiver; ROBOTS],
-    x: [f64; 3],
+/// Why a run stopped before its end.
+#[derive(Debug)]
+pub enum S7Error {
+    /// A solver refused its input or failed.
+    Solver(SolverError),
+    /// The messages could not be carried.
+    Transport(TransportError),
+    /// The configuration cannot be run.
+    Settings(String),
 }
 
-/// A robot's occupancy grid prediction (5.3) from its solver's trajectory.
-fn occupancy(s: &RtiSolver<GridRobot>, grid: &Grid, n: u32) -> Vec<Tuple> {
-    (0..=s.horizon())
-        .map(|k| {
-            let x = s.states().column(k);
-            Tuple { time: n + k as u32, cell: grid.quantize(x[0], x[1]) }
-        })
-        .collect()
-}
-
-/// Sets `to`'s guess to `from`'s plan.
-fn copy_plan<M: OcpModel, T: OcpModel>(from: &RtiSolver<M>, to: &mut RtiSolver<T>) -> Result<(), SolverError> {
-    for k in 0..=from.horizon() {
-        to.set_state_guess(k, from.state(k)?)?;
-    }
-    for k in 0..from.horizon() {
-        to.set_control_guess(k, from.control_at(k)?)?;
-    }
-    Ok(())
-}
-
-/// What one robot's step did.
-struct RobotStep {
-    relaxed: bool,
-    infeasible: bool,
-    converged: bool,
-}
-
-impl Robot {
-    /// Solves the hard OCP from `self.x`; where that fails, the relaxed one
-    /// from the same guess. The applied plan ends in both solvers.
-    fn solve(&mut self) -> Result<RobotStep, SolverError> {
-        let hard = self.solver.solve(&self.x)?;
-        if hard.converged && hard.last.step_taken {
-            copy_plan(&self.solver, &mut self.relaxed)?;
-            return Ok(RobotStep { relaxed: false, infeasible: false, converged: true });
+impl fmt::Display for S7Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            S7Error::Solver(e) => write!(f, "{e}"),
+            S7Error::Transport(e) => write!(f, "{e}"),
+            S7Error::Settings(e) => write!(f, "S7 settings: {e}"),
         }
-        let infeasible = hard.last.qp_status == ocp_runtime::QpStatus::Infeasible;
-        let soft = self.relaxed.solve(&self.x)?;
-        copy_plan(&self.relaxed, &mut self.solver)?;
-        Ok(RobotStep { relaxed: true, infeasible, converged: soft.converged && soft.last.step_taken })
     }
 }
 
-/// Runs Algorithm 5.1 on the nominal plant (the Euler model (5.1)).
-pub fn run(c: &S7Config) -> Result<S7Result, SolverError> {
-    let grid = Grid::new(HALF_SIDE, c.cell).map_err(|_| SolverError::Settings("the cell width must divide 12"))?;
-    let psi = inflated_side(c.cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON);
-    let settings = robot_settings(c.horizon, c.max_iterations);
-    let mut net = Network::new(ROBOTS);
+impl std::error::Error for S7Error {}
+
+impl From<SolverError> for S7Error {
+    fn from(e: SolverError) -> Self {
+        S7Error::Solver(e)
+    }
+}
+
+impl From<TransportError> for S7Error {
+    fn from(e: TransportError) -> Self {
+        S7Error::Transport(e)
+    }
+}
+
+/// Runs Algorithm 5.1 with every robot in this process.
+pub fn run(c: &S7Config) -> Result<S7Result, S7Error> {
+    let mut net = InMemory::new(ROBOTS);
     let mut robots = Vec::with_capacity(ROBOTS);
-    // Line 1: u = 0 is admissible without terminal constraints; every robot
-    // announces that it stays where it is.
+    let mut record = ClosedLoop::new(c);
     for (i, x0) in STARTS.iter().enumerate() {
-        let mut solver = RtiSolver::<GridRobot>::new(settings.clone())?;
-        solver.set_weights_diagonal(&S7_WEIGHTS)?;
-        solver.initialize_by_simulation(x0, &[0.0, 0.0])?;
-        let mut relaxed = RtiSolver::<GridRobotRelaxed>::new(settings.clone())?;
-        relaxed.set_weights_diagonal(&S7_WEIGHTS)?;
-        relaxed.initialize_by_simulation(x0, &[0.0, 0.0])?;
-        let full = occupancy(&solver, &grid, 0);
-        let mut sender = Sender::default();
-        sender.remember(&full);
-        net.broadcast(i, &full);
-        robots.push(Robot { solver, relaxed, sender, received: Default::default(), x: *x0 });
+        let mut robot = Robot::new(i, c, 0)?;
+        record.record_start(robot.start(0, x0, false, &mut net)?.tuples);
+        robots.push(robot);
     }
-    let mut out = S7Result { initial_tuples: net.tuples_sent(), ..Default::default() };
-    out.states.push(STARTS);
-    let mut update = Vec::new();
-    let mut still = 0;
-    for n in 0..c.max_steps as u32 {
-        if out.states.last().map(|x| (0..ROBOTS).all(|i| distance3(&x[i], &TARGETS[i]) <= c.tolerance)) == Some(true) {
-            out.reached = true;
-            break;
-        }
-        let sent_before = net.tuples_sent();
-        let mut controls = [[0.0; 2]; ROBOTS];
-        let mut predictions: [Vec<[f64; 2]>; ROBOTS] = Default::default();
-        let mut first_centres = [[[0.0; 2]; OTHERS]; ROBOTS];
-        let mut relaxed = [false; ROBOTS];
-        let mut short = 0;
-        for i in 0..ROBOTS {
-            let r = &mut robots[i];
-            for (from, message) in net.take_inbox(i) {
-                r.received[from].receive(&message);
-            }
-            for rec in r.received.iter_mut() {
-                rec.discard_before(n);
-            }
-            for k in 0..=c.horizon {
-                let mut centres = [[0.0; 2]; OTHERS];
-                for (slot, q) in (0..ROBOTS).filter(|&q| q != i).enumerate() {
-                    let cell = r.received[q].cell_at(n + k as u32).unwrap_or(grid.quantize(STARTS[q][0], STARTS[q][1]));
-                    centres[slot] = grid.centre(cell);
+    let mut lost = Vec::new();
+    while record.running() {
+        let n = record.sample();
+        let x = record.states();
+        let mut steps: [RobotStep; ROBOTS] = Default::default();
+        for (i, robot) in robots.iter_mut().enumerate() {
+            steps[i] = match c.restart {
+                Some((r, at)) if r == i && at == n => {
+                    // What was in flight to the lost robot is lost with it.
+                    net.receive(i, &mut Vec::new())?;
+                    lost.push(std::mem::replace(robot, Robot::new(i, c, 1)?));
+                    robot.start(n, &x[i], true, &mut net)?
                 }
-                let p = stage_parameters(&TARGETS[i], psi, &centres);
-                r.solver.set_parameters(k, &p)?;
-                r.relaxed.set_parameters(k, &p)?;
-                if k == 1 {
-                    first_centres[i] = centres;
-                }
-            }
-            let step = r.solve()?;
-            relaxed[i] = step.relaxed;
-            out.relaxed_steps += step.relaxed as usize;
-            out.infeasible_steps += step.infeasible as usize;
-            short += !step.converged as usize;
-            let full = occupancy(&r.solver, &grid, n);
-            if c.differential {
-                r.sender.differential(&full, &mut update);
-                net.broadcast(i, &update);
-            } else {
-                net.broadcast(i, &full);
-            }
-            controls[i] = [r.solver.control()[0], r.solver.control()[1]];
-            predictions[i] = (0..=c.horizon).map(|k| [r.solver.states()[(0, k)], r.solver.states()[(1, k)]]).collect();
+                _ => robot.step(n, &x[i], &mut net)?,
+            };
         }
-        let mut next = [[0.0; 3]; ROBOTS];
-        let mut costs = [0.0; ROBOTS];
-        for (i, r) in robots.iter_mut().enumerate() {
-            costs[i] = stage_cost(&r.x, &controls[i], &TARGETS[i]);
-            GridRobot::dynamics(&r.x, &controls[i], r.solver.parameters(0)?, &mut next[i])?;
-            r.x = next[i];
-            let worst = if relaxed[i] { &mut out.worst_relaxed_violation } else { &mut out.worst_row_violation };
-            for centre in &first_centres[i] {
-                *worst = worst.max(squircle_depth(&[r.x[0], r.x[1]], centre, psi));
-            }
-            r.solver.shift();
-            r.relaxed.shift();
-        }
-        out.not_converged_at.push(short);
-        out.tuples_per_step.push(net.tuples_sent() - sent_before);
-        out.controls.push(controls);
-        out.stage_costs.push(costs);
-        out.predictions.push(predictions);
-        let prev = out.states.last().copied().unwrap_or(STARTS);
-        let mut far = (0..ROBOTS).filter(|&i| distance3(&prev[i], &TARGETS[i]) > FAR * c.tolerance).peekable();
-        let stands = far.peek().is_some() && far.all(|i| (next[i][0] - prev[i][0]).hypot(next[i][1] - prev[i][1]) < STANDSTILL);
-        out.states.push(next);
-        still = if stands { still + 1 } else { 0 };
-        if still >= DEADLOCK_STEPS {
-            out.deadlocked_at = Some(n as usize + 1 - still);
-            break;
-        }
+        record.record(&steps)?;
     }
-    if !out.reached {
-        out.reached = out.final_errors().iter().all(|&e| e <= c.tolerance);
-    }
+    let mut out = record.finish();
+    tally_faults(&mut out, robots.iter().chain(&lost));
     Ok(out)
+}
+
+/// Adds the robots' counts of lost, late and missed messages to the record.
+pub fn tally_faults<'a>(out: &mut S7Result, robots: impl Iterator<Item = &'a Robot>) {
+    for r in robots {
+        let (dropped, delayed) = r.faults_suffered();
+        out.messages_dropped += dropped;
+        out.messages_delayed += delayed;
+        out.gaps_noticed += r.gaps();
+    }
 }
