@@ -143,6 +143,18 @@ fn latency(ns: &[u64]) -> (f64, f64, f64) {
     (at(0.5), at(0.99), at(1.0))
 }
 
+/// Bytes per message on the socket beyond the payload.
+fn framing(f: &FleetResult) -> f64 {
+    let (written, payload, messages) = f.socket;
+    (written as f64 - payload as f64) / messages.max(1) as f64
+}
+
+/// Prediction bytes per sample on the socket: payload and framing.
+fn wire_per_sample(f: &FleetResult) -> f64 {
+    let (messages, bytes) = f.wire_per_step.iter().fold((0, 0), |a, w| (a.0 + w.0, a.1 + w.1));
+    (bytes as f64 + framing(f) * messages as f64) / f.wire_per_step.len().max(1) as f64
+}
+
 fn total_bytes(f: &FleetResult) -> usize {
     f.wire_initial.1 + f.wire_per_step.iter().map(|w| w.1).sum::<usize>()
 }
@@ -160,7 +172,7 @@ fn once(a: &RunArgs) -> Result<(), Box<dyn Error>> {
     let r = &f.result;
     let (median, p99, max) = latency(&f.latencies);
     println!(
-        "summary steps={} reached={} min_distance={} stale={} max_age={} dropped={} delayed={} gaps={} missing={} processes={} tuples={} bytes={} latency_us={median:.0},{p99:.0},{max:.0} difference={:e} arrivals={:?}",
+        "summary steps={} reached={} min_distance={} stale={} max_age={} dropped={} delayed={} gaps={} missing={} processes={} tuples={} bytes={} framing={:.1} latency_us={median:.0},{p99:.0},{max:.0} difference={:e} arrivals={:?}",
         r.iterations(),
         r.reached,
         r.min_pair_distance(),
@@ -173,6 +185,7 @@ fn once(a: &RunArgs) -> Result<(), Box<dyn Error>> {
         f.processes_started,
         r.initial_tuples + r.communication(),
         total_bytes(&f),
+        framing(&f),
         difference(r, &local),
         arrivals(r, &c),
     );
@@ -194,7 +207,7 @@ fn tables(fault_cell: f64, seed: u64) -> Result<(), Box<dyn Error>> {
         let per_sample = |f: &FleetResult| f.wire_per_step.iter().map(|w| w.1).sum::<usize>() as f64 / f.wire_per_step.len().max(1) as f64;
         let (d, fl) = (&diff.result, &full.result);
         println!(
-            "{:>5} {:>5} {:>8} {:>8} {:>7.1} {:>11.1} {:>11.1} {:>9.3} {:>9.1e}{}",
+            "{:>5} {:>5} {:>8} {:>8} {:>7.1} {:>11.1} {:>11.1} {:>11.1} {:>11.1} {:>9.3} {:>9.1e}{}",
             cell,
             d.iterations(),
             d.communication(),
@@ -202,6 +215,8 @@ fn tables(fault_cell: f64, seed: u64) -> Result<(), Box<dyn Error>> {
             100.0 * (1.0 - d.communication() as f64 / fl.communication() as f64),
             per_sample(&diff),
             per_sample(&full),
+            wire_per_sample(&diff),
+            wire_per_sample(&full),
             d.min_pair_distance(),
             difference(d, &diff_local).max(difference(fl, &full_local)),
             if d.reached { String::new() } else { format!("  {}", arrivals(d, &c)) }

@@ -37,6 +37,9 @@ pub struct Reply {
     pub faults: (usize, usize, usize),
     /// Senders whose expected message had not arrived by the deadline.
     pub missing: usize,
+    /// Bytes the process's TCP sockets had sent before this reply (0 where
+    /// the system does not say).
+    pub written: u64,
     /// `(from, epoch, seq, ns from publish to receipt)` since the last reply.
     pub receipts: Vec<(u8, u32, u32, u64)>,
 }
@@ -126,7 +129,7 @@ impl Reply {
         let (epoch, seq) = self.last_published.map_or((-1, -1), |(e, q)| (e as i64, q as i64));
         let receipts: String = self.receipts.iter().map(|(f, e, q, ns)| format!(" {f} {e} {q} {ns}")).collect();
         format!(
-            "done {} {} {} {flags} {}{prediction}{centres} {} {} {} {epoch} {seq} {} {} {} {} {} {} {}{receipts}",
+            "done {} {} {} {flags} {}{prediction}{centres} {} {} {} {epoch} {seq} {} {} {} {} {} {} {} {}{receipts}",
             self.id,
             self.n,
             point(&s.control),
@@ -140,6 +143,7 @@ impl Reply {
             self.faults.1,
             self.faults.2,
             self.missing,
+            self.written,
             self.receipts.len(),
         )
     }
@@ -165,14 +169,14 @@ impl Reply {
         let last_published = (epoch >= 0).then_some((epoch as u32, seq as u32));
         let published = (f.next("messages")?, f.next("bytes")?);
         let faults = (f.next("dropped")?, f.next("delayed")?, f.next("gaps")?);
-        let missing = f.next("missing")?;
+        let (missing, written) = (f.next("missing")?, f.next("written")?);
         let count: usize = f.next("receipts")?;
         let receipts = (0..count)
             .map(|_| Ok((f.next("from")?, f.next("epoch")?, f.next("seq")?, f.next("ns")?)))
             .collect::<Result<_, ParseError>>()?;
         f.end()?;
         let step = RobotStep { control, relaxed, infeasible, converged, prediction, first_centres, tuples, stale, max_age };
-        Ok(Reply { id, n, step, last_published, published, faults, missing, receipts })
+        Ok(Reply { id, n, step, last_published, published, faults, missing, written, receipts })
     }
 }
 
@@ -211,6 +215,7 @@ mod tests {
             published: (41, 2000),
             faults: (3, 4, 5),
             missing: 0,
+            written: 123_456,
             receipts: vec![(0, 0, 9, 120_000)],
         };
         let back = Reply::decode(&r.encode()).unwrap();

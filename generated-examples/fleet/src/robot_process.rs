@@ -57,8 +57,31 @@ pub fn serve(id: usize, epoch: u32, endpoint: &str, c: &S7Config) -> Result<(), 
             published: net.published,
             faults: (dropped, delayed, robot.gaps()),
             missing,
+            written: tcp_bytes_sent(),
             receipts: net.take_receipts(),
         };
         replies.put(reply.encode()).wait().map_err(zenoh_error)?;
     }
+}
+
+/// Bytes this process's TCP sockets have sent (TCP payload: zenoh's
+/// frames), summed over its open descriptors; 0 where the system does not say.
+fn tcp_bytes_sent() -> u64 {
+    let Ok(fds) = std::fs::read_dir("/proc/self/fd") else { return 0 };
+    let mut sent = 0;
+    for fd in fds.flatten().filter_map(|e| e.file_name().to_str()?.parse::<libc::c_int>().ok()) {
+        // SAFETY: `info` is a plain C struct of the size passed in `len`;
+        // getsockopt writes at most `len` bytes into it and fails (returning
+        // -1, leaving it alone) on a descriptor that is not a TCP socket.
+        let (ok, info) = unsafe {
+            let mut info: libc::tcp_info = std::mem::zeroed();
+            let mut len = std::mem::size_of::<libc::tcp_info>() as libc::socklen_t;
+            let ok = libc::getsockopt(fd, libc::IPPROTO_TCP, libc::TCP_INFO, (&mut info as *mut libc::tcp_info).cast(), &mut len);
+            (ok == 0, info)
+        };
+        if ok {
+            sent += info.tcpi_bytes_sent;
+        }
+    }
+    sent
 }

@@ -34,6 +34,10 @@ pub struct FleetResult {
     /// Per message: nanoseconds from its publication to its receipt by the
     /// last robot that received it.
     pub latencies: Vec<u64>,
+    /// Over every robot process: bytes written to its socket, and the
+    /// payload bytes and messages (predictions, hellos and answers) among
+    /// them; the rest is zenoh's framing, handshakes and keep-alives.
+    pub socket: (u64, usize, usize),
     /// Robot processes started (one more per restart).
     pub processes_started: usize,
     /// Robot-samples that solved without a message the simulator had seen
@@ -112,13 +116,14 @@ impl Channel {
         Ok(())
     }
 
-    fn answer(&self, id: usize, n: u32) -> Result<Reply, Box<dyn Error>> {
+    /// Robot `id`'s answer for sample `n`, and its length on the wire.
+    fn answer(&self, id: usize, n: u32) -> Result<(Reply, usize), Box<dyn Error>> {
         let line = self.replies.recv_timeout(ANSWER_TIMEOUT).map_err(|_| format!("robot {id} did not answer at sample {n}"))?;
         let reply = Reply::decode(&line)?;
         if reply.id != id || reply.n != n {
             return Err(format!("expected robot {id} at sample {n}, got robot {} at {}", reply.id, reply.n).into());
         }
-        Ok(reply)
+        Ok((reply, line.len()))
     }
 }
 
@@ -127,6 +132,25 @@ impl Channel {
 struct Counters {
     published: (usize, usize),
     faults: (usize, usize, usize),
+    /// Bytes written at the last answer.
+    written: u64,
+    /// Payload bytes and messages of the hello and the answers before the last.
+    spoken: (usize, usize),
+    last_answer: usize,
+}
+
+impl Counters {
+    /// A new process's, after its hello.
+    fn after_hello(id: usize, epoch: u32) -> Self {
+        Counters { spoken: (format!("hello {id} {epoch}").len(), 1), ..Counters::default() }
+    }
+
+    /// Adds this process's socket counts to `socket`.
+    fn close(&self, socket: &mut (u64, usize, usize)) {
+        socket.0 += self.written;
+        socket.1 += self.published.1 + self.spoken.0;
+        socket.2 += self.published.0 + self.spoken.1;
+    }
 }
 
 /// Runs `c` with every robot in a process of its own (started from the
@@ -157,13 +181,18 @@ pub fn run_fleet(exe: PathBuf, c: &S7Config) -> Result<FleetResult, Box<dyn Erro
     let mut published: [Option<(Mark, usize)>; ROBOTS] = [None; ROBOTS];
     let mut joined = [0usize; ROBOTS];
     let mut turn = 0;
-    let mut counters = [Counters::default(); ROBOTS];
+    let mut counters: [Counters; ROBOTS] = std::array::from_fn(|id| Counters::after_hello(id, 0));
     let mut finished = Counters::default();
     let mut latencies = std::collections::HashMap::<(u8, u32, u32), u64>::new();
-    let mut take = |reply: &Reply, counters: &mut Counters, turn: usize, published: &mut Option<(Mark, usize)>| {
+    let mut take = |(reply, length): &(Reply, usize), counters: &mut Counters, turn: usize, published: &mut Option<(Mark, usize)>| {
         let sent = (reply.published.0 - counters.published.0, reply.published.1 - counters.published.1);
         counters.published = reply.published;
         counters.faults = reply.faults;
+        counters.written = reply.written;
+        if counters.last_answer > 0 {
+            counters.spoken = (counters.spoken.0 + counters.last_answer, counters.spoken.1 + 1);
+        }
+        counters.last_answer = *length;
         if let Some(mark) = reply.last_published {
             if published.is_none_or(|(m, _)| m != mark) {
                 *published = Some((mark, turn));
@@ -181,7 +210,7 @@ pub fn run_fleet(exe: PathBuf, c: &S7Config) -> Result<FleetResult, Box<dyn Erro
         turn += 1;
         let sent = take(&reply, &mut counters[id], turn, &mut published[id]);
         out.wire_initial = (out.wire_initial.0 + sent.0, out.wire_initial.1 + sent.1);
-        record.record_start(reply.step.tuples);
+        record.record_start(reply.0.step.tuples);
     }
     while record.running() {
         let n = record.sample();
@@ -193,7 +222,8 @@ pub fn run_fleet(exe: PathBuf, c: &S7Config) -> Result<FleetResult, Box<dyn Erro
             let command = if rejoin {
                 fleet.kill(id);
                 finished.faults = add(finished.faults, counters[id].faults);
-                counters[id] = Counters::default();
+                counters[id].close(&mut out.socket);
+                counters[id] = Counters::after_hello(id, 1);
                 fleet.spawn(id, 1)?;
                 link.expect_hellos(&[id])?;
                 joined[id] = turn;
@@ -208,10 +238,10 @@ pub fn run_fleet(exe: PathBuf, c: &S7Config) -> Result<FleetResult, Box<dyn Erro
             link.send(id, &command)?;
             let reply = link.answer(id, n)?;
             turn += 1;
-            out.missing += reply.missing;
+            out.missing += reply.0.missing;
             let sent = take(&reply, &mut counters[id], turn, &mut published[id]);
             wire = (wire.0 + sent.0, wire.1 + sent.1);
-            steps[id] = reply.step;
+            steps[id] = reply.0.step;
         }
         out.wire_per_step.push(wire);
         record.record(&steps)?;
@@ -227,6 +257,7 @@ pub fn run_fleet(exe: PathBuf, c: &S7Config) -> Result<FleetResult, Box<dyn Erro
             }
         }
         finished.faults = add(finished.faults, counters[id].faults);
+        counters[id].close(&mut out.socket);
     }
     fleet.children.iter_mut().for_each(|c| *c = None);
     out.processes_started = fleet.started;

@@ -54,6 +54,14 @@ fn four_processes_give_the_loop_of_one_process() {
     assert!(number(&s, "min_distance") >= 0.5);
     // Table 5.2 at c = 0.5: the same tuples as in one process.
     assert_eq!(number(&s, "steps"), 39.0);
+    assert_eq!(number(&s, "tuples"), 449.0);
+    // Every message on the wire: a 28-byte header and 8 bytes a tuple,
+    // one message per robot at the start and at each sample.
+    let messages = 4.0 * (1.0 + number(&s, "steps"));
+    assert_eq!(number(&s, "bytes"), 28.0 * messages + 8.0 * number(&s, "tuples"));
+    // zenoh frames each message in a few bytes, not in hundreds.
+    let framing = number(&s, "framing");
+    assert!(framing > 0.0 && framing < 64.0, "{framing} bytes of framing a message");
 }
 
 #[test]
