@@ -52,6 +52,16 @@ fn a_cell_width_that_does_not_divide_the_region_is_an_error() {
 }
 
 #[test]
+fn faults_outside_their_ranges_are_errors() {
+    let mut c = S7Config::new(0.5);
+    c.restart = Some((ROBOTS, 3));
+    assert!(run(&c).is_err(), "no such robot");
+    let mut c = S7Config::new(0.5);
+    c.faults.loss = 1.5;
+    assert!(run(&c).is_err(), "a loss above 1");
+}
+
+#[test]
 fn lost_and_late_messages_are_repaired_and_cost_no_collision() {
     use generated_examples::scenarios::s7::faults::Faults;
     let perfect = run(&S7Config::new(0.5)).unwrap();

@@ -78,6 +78,16 @@ pub struct S7Config {
 }
 
 impl S7Config {
+    /// Refuses fault fractions outside `[0, 1]` and a restart of a robot
+    /// that does not exist.
+    pub fn check(&self) -> Result<(), S7Error> {
+        self.faults.check().map_err(S7Error::Settings)?;
+        match self.restart {
+            Some((r, _)) if r >= ROBOTS => Err(S7Error::Settings(format!("no robot {r} to restart among {ROBOTS} (from 0)"))),
+            _ => Ok(()),
+        }
+    }
+
     /// The thesis's run for cell width `c`: `N = 9`, differential updates.
     pub fn new(cell: f64) -> Self {
         S7Config {

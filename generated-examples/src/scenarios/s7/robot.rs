@@ -69,7 +69,7 @@ impl Robot {
             return Err(S7Error::Settings(format!("no robot {id} among {ROBOTS}")));
         }
         let grid = Grid::new(HALF_SIDE, c.cell).map_err(S7Error::Settings)?;
-        c.faults.check().map_err(S7Error::Settings)?;
+        c.check()?;
         let settings = robot_settings(c.horizon, c.max_iterations);
         let mut solver = RtiSolver::<GridRobot>::new(settings.clone())?;
         solver.set_weights_diagonal(&S7_WEIGHTS)?;
