@@ -194,10 +194,11 @@ fn once(a: &RunArgs) -> Result<(), Box<dyn Error>> {
 
 fn tables(fault_cell: f64, seed: u64) -> Result<(), Box<dyn Error>> {
     println!("S7 over zenoh on loopback: a simulator process (plant, sample clock, zenoh router) and one process per robot");
-    println!("\nTable 5.2 over processes (payload bytes per sample; 'same' is the largest |difference| from the run in one process)");
+    println!("\nTable 5.2 over processes. Bytes of the predictions per sample: payload (B/smp), and on the robots' TCP sockets");
+    println!("with zenoh's framing (wire). 'same': the largest |difference| of states and controls from the run in one process.");
     println!(
-        "{:>5} {:>5} {:>8} {:>8} {:>7} {:>11} {:>11} {:>9} {:>9}",
-        "c", "n_#", "K diff", "K full", "less %", "B/smp diff", "B/smp full", "min dist", "same"
+        "{:>5} {:>5} {:>8} {:>8} {:>7} {:>11} {:>11} {:>11} {:>11} {:>9} {:>9}",
+        "c", "n_#", "K diff", "K full", "less %", "B/smp diff", "B/smp full", "wire diff", "wire full", "min dist", "same"
     );
     for cell in [0.5, 1.0, 1.5, 2.0] {
         let mut c = S7Config::new(cell);
