@@ -149,10 +149,17 @@ fn framing(f: &FleetResult) -> f64 {
     (written as f64 - payload as f64) / messages.max(1) as f64
 }
 
+/// Prediction messages and payload bytes per sample.
+fn per_sample(f: &FleetResult) -> (f64, f64) {
+    let (messages, bytes) = f.wire_per_step.iter().fold((0, 0), |a, w| (a.0 + w.0, a.1 + w.1));
+    let samples = f.wire_per_step.len().max(1) as f64;
+    (messages as f64 / samples, bytes as f64 / samples)
+}
+
 /// Prediction bytes per sample on the socket: payload and framing.
 fn wire_per_sample(f: &FleetResult) -> f64 {
-    let (messages, bytes) = f.wire_per_step.iter().fold((0, 0), |a, w| (a.0 + w.0, a.1 + w.1));
-    (bytes as f64 + framing(f) * messages as f64) / f.wire_per_step.len().max(1) as f64
+    let (messages, bytes) = per_sample(f);
+    bytes + framing(f) * messages
 }
 
 fn total_bytes(f: &FleetResult) -> usize {
@@ -205,7 +212,6 @@ fn tables(fault_cell: f64, seed: u64) -> Result<(), Box<dyn Error>> {
         let (diff, diff_local) = both(&c)?;
         c.differential = false;
         let (full, full_local) = both(&c)?;
-        let per_sample = |f: &FleetResult| f.wire_per_step.iter().map(|w| w.1).sum::<usize>() as f64 / f.wire_per_step.len().max(1) as f64;
         let (d, fl) = (&diff.result, &full.result);
         println!(
             "{:>5} {:>5} {:>8} {:>8} {:>7.1} {:>11.1} {:>11.1} {:>11.1} {:>11.1} {:>9.3} {:>9.1e}{}",
@@ -214,8 +220,8 @@ fn tables(fault_cell: f64, seed: u64) -> Result<(), Box<dyn Error>> {
             d.communication(),
             fl.communication(),
             100.0 * (1.0 - d.communication() as f64 / fl.communication() as f64),
-            per_sample(&diff),
-            per_sample(&full),
+            per_sample(&diff).1,
+            per_sample(&full).1,
             wire_per_sample(&diff),
             wire_per_sample(&full),
             d.min_pair_distance(),

@@ -182,7 +182,8 @@ pub fn run_fleet(exe: PathBuf, c: &S7Config) -> Result<FleetResult, Box<dyn Erro
     let mut joined = [0usize; ROBOTS];
     let mut turn = 0;
     let mut counters: [Counters; ROBOTS] = std::array::from_fn(|id| Counters::after_hello(id, 0));
-    let mut finished = Counters::default();
+    // Faults of the processes that have ended (killed for a restart or stopped).
+    let mut faults = (0, 0, 0);
     let mut latencies = std::collections::HashMap::<(u8, u32, u32), u64>::new();
     let mut take = |(reply, length): &(Reply, usize), counters: &mut Counters, turn: usize, published: &mut Option<(Mark, usize)>| {
         let sent = (reply.published.0 - counters.published.0, reply.published.1 - counters.published.1);
@@ -221,7 +222,7 @@ pub fn run_fleet(exe: PathBuf, c: &S7Config) -> Result<FleetResult, Box<dyn Erro
             let rejoin = c.restart.is_some_and(|(r, at)| r == id && at == n);
             let command = if rejoin {
                 fleet.kill(id);
-                finished.faults = add(finished.faults, counters[id].faults);
+                faults = add(faults, counters[id].faults);
                 counters[id].close(&mut out.socket);
                 counters[id] = Counters::after_hello(id, 1);
                 fleet.spawn(id, 1)?;
@@ -256,13 +257,13 @@ pub fn run_fleet(exe: PathBuf, c: &S7Config) -> Result<FleetResult, Box<dyn Erro
                 return Err(format!("robot {id} exited with {status}").into());
             }
         }
-        finished.faults = add(finished.faults, counters[id].faults);
+        faults = add(faults, counters[id].faults);
         counters[id].close(&mut out.socket);
     }
     fleet.children.iter_mut().for_each(|c| *c = None);
     out.processes_started = fleet.started;
     out.result = record.finish();
-    (out.result.messages_dropped, out.result.messages_delayed, out.result.gaps_noticed) = finished.faults;
+    (out.result.messages_dropped, out.result.messages_delayed, out.result.gaps_noticed) = faults;
     out.latencies = latencies.into_values().collect();
     out.latencies.sort_unstable();
     Ok(out)

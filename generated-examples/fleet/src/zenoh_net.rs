@@ -106,6 +106,14 @@ impl ZenohTransport {
         self.pending.push(m);
     }
 
+    /// Takes in everything that has arrived, without waiting.
+    fn drain(&mut self) -> Result<(), TransportError> {
+        while let Ok(a) = self.arrivals.try_recv() {
+            self.take(a.map_err(TransportError)?);
+        }
+        Ok(())
+    }
+
     /// Waits until, from every sender in `expected`, the message it names
     /// (or a later one) has arrived, or `timeout` has passed; returns the
     /// senders still missing. The simulator names the messages put on the
@@ -113,9 +121,7 @@ impl ZenohTransport {
     pub fn wait_for(&mut self, expected: &[(u8, Mark)], timeout: Duration) -> Result<Vec<u8>, TransportError> {
         let deadline = Instant::now() + timeout;
         loop {
-            while let Ok(a) = self.arrivals.try_recv() {
-                self.take(a.map_err(TransportError)?);
-            }
+            self.drain()?;
             let missing: Vec<u8> =
                 expected.iter().filter(|(from, mark)| self.latest.get(from).is_none_or(|got| got < mark)).map(|&(from, _)| from).collect();
             let left = deadline.saturating_duration_since(Instant::now());
@@ -153,9 +159,7 @@ impl Transport for ZenohTransport {
         if to != self.id {
             return Err(TransportError(format!("robot {}'s transport asked for robot {to}'s messages", self.id)));
         }
-        while let Ok(a) = self.arrivals.try_recv() {
-            self.take(a.map_err(TransportError)?);
-        }
+        self.drain()?;
         into.append(&mut self.pending);
         Ok(())
     }

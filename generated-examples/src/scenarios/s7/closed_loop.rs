@@ -2,10 +2,9 @@
 //! simulator owns. [`super::run`] drives it in one process, `s7-fleet`'s
 //! simulator process over a network.
 
-use super::grid::{inflated_side, min_cell_width};
 use super::robot::RobotStep;
-use super::{distance3, squircle_depth, stage_cost, S7Config, S7Error, S7Result, D_MIN, PSI_EPSILON, ROBOTS, STARTS, TARGETS, V_MAX};
-use crate::models::grid_robot::{stage_parameters, DELTA, OTHERS};
+use super::{distance3, psi, squircle_depth, stage_cost, S7Config, S7Error, S7Result, ROBOTS, STARTS, TARGETS};
+use crate::models::grid_robot::{stage_parameters, OTHERS};
 use crate::models::GridRobot;
 use ocp_runtime::{OcpModel, SolverError};
 
@@ -31,7 +30,7 @@ pub struct ClosedLoop {
 impl ClosedLoop {
     /// The run of `config` at Table 5.1's start.
     pub fn new(config: &S7Config) -> Self {
-        let psi = inflated_side(config.cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON);
+        let psi = psi(config.cell);
         let mut out = S7Result::default();
         out.states.push(STARTS);
         ClosedLoop { config: config.clone(), psi, out, still: 0, stopped: false }
@@ -75,6 +74,7 @@ impl ClosedLoop {
         let mut short = 0;
         for (i, s) in steps.iter().enumerate() {
             costs[i] = stage_cost(&prev[i], &s.control, &TARGETS[i]);
+            // The Euler model reads no parameter: the centres do not matter here.
             let p = stage_parameters(&TARGETS[i], self.psi, &[[0.0; 2]; OTHERS]);
             GridRobot::dynamics(&prev[i], &s.control, &p, &mut next[i]).map_err(SolverError::from)?;
             let worst = if s.relaxed { &mut self.out.worst_relaxed_violation } else { &mut self.out.worst_row_violation };

@@ -201,7 +201,7 @@ impl S7Result {
     /// [`S7Result::worst_row_violation`] is what the hard rows promise.
     pub fn worst_squircle_violation(&self, cell: f64) -> f64 {
         let Ok(grid) = Grid::new(HALF_SIDE, cell) else { return f64::NAN };
-        let psi = inflated_side(cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON);
+        let psi = psi(cell);
         let mut worst: f64 = 0.0;
         for x in &self.states {
             for i in 0..ROBOTS {
@@ -219,6 +219,12 @@ impl S7Result {
         let x = self.states.last().copied().unwrap_or(STARTS);
         std::array::from_fn(|i| distance3(&x[i], &TARGETS[i]))
     }
+}
+
+/// `Psi` (5.4.1) for cell width `cell`: the side of the squircle every
+/// robot keeps out of around another robot's cell.
+pub fn psi(cell: f64) -> f64 {
+    inflated_side(cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON)
 }
 
 /// How far `p` lies inside the squircle of side `psi` around `centre`
@@ -325,7 +331,7 @@ pub fn run(c: &S7Config) -> Result<S7Result, S7Error> {
 }
 
 /// Adds the robots' counts of lost, late and missed messages to the record.
-pub fn tally_faults<'a>(out: &mut S7Result, robots: impl Iterator<Item = &'a Robot>) {
+fn tally_faults<'a>(out: &mut S7Result, robots: impl Iterator<Item = &'a Robot>) {
     for r in robots {
         let (dropped, delayed) = r.faults_suffered();
         out.messages_dropped += dropped;

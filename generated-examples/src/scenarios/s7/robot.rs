@@ -6,12 +6,12 @@
 
 use super::comm::{Sender, Tuple};
 use super::faults::Outbox;
-use super::grid::{inflated_side, min_cell_width, Grid};
+use super::grid::Grid;
 use super::link::Link;
 use super::message::{Kind, Message};
 use super::transport::Transport;
-use super::{robot_settings, S7Config, S7Error, D_MIN, HALF_SIDE, PSI_EPSILON, ROBOTS, STARTS, TARGETS, V_MAX};
-use crate::models::grid_robot::{stage_parameters, DELTA, OTHERS, S7_WEIGHTS};
+use super::{psi, robot_settings, S7Config, S7Error, HALF_SIDE, ROBOTS, STARTS, TARGETS};
+use crate::models::grid_robot::{stage_parameters, OTHERS, S7_WEIGHTS};
 use crate::models::{GridRobot, GridRobotRelaxed};
 use ocp_runtime::{OcpModel, RtiSolver, SolverError};
 
@@ -80,7 +80,7 @@ impl Robot {
             solver,
             relaxed,
             grid,
-            psi: inflated_side(c.cell, D_MIN, min_cell_width(V_MAX, DELTA), PSI_EPSILON),
+            psi: psi(c.cell),
             differential: c.differential,
             sender: Sender::default(),
             outbox: Outbox::new(c.faults, id, epoch),

@@ -642,7 +642,7 @@ fn moved_to(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64], y: &DVector<f64>) 
 /// steps from the last multipliers toward their complementarity) takes it
 /// in one iteration (measured: 1 on all four; cold 6-9).
 #[test]
-fn the_speculative_start_takes_a_converged_steps_qp_in_two_iterations() {
+fn the_speculative_start_takes_a_converged_steps_qp_in_one_iteration() {
     let mut rng = StdRng::seed_from_u64(21);
     let sh = Shape { n: 5, soft: vec![false, false], ngn: 1, duplicate: false, free_x0: false };
     let rows = catalog(&sh);
