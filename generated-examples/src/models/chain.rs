@@ -4,11 +4,15 @@
 //! states are the positions of masses `1..n` and the velocities of the free
 //! ones (`nx = 6 n - 9`); the cost a least-squares pull of every state
 //! towards a reference and on the control. Three sizes are declared, the
-//! same declaration stamped by `chain!`.
+//! same declaration stamped by [`hanging_chain!`](crate::hanging_chain),
+//! which other crates use for larger chains (the benches' 7 and 9 masses).
 
 use ocp_runtime::{RtiSolver, SolverError};
 
-macro_rules! chain {
+/// Declares the chain of `n` masses as the model `name` (an `ocp!`
+/// declaration: the calling crate depends on `ocp-runtime`).
+#[macro_export]
+macro_rules! hanging_chain {
     ($(#[$doc:meta])* $name:ident, $n:literal) => {
         ocp_runtime::ocp! {
             $(#[$doc])*
@@ -61,17 +65,17 @@ macro_rules! chain {
     };
 }
 
-chain!(
+hanging_chain!(
     /// The chain of 3 masses (`nx = 9`, `nu = 3`).
     Chain3,
     3
 );
-chain!(
+hanging_chain!(
     /// The chain of 4 masses (`nx = 15`).
     Chain4,
     4
 );
-chain!(
+hanging_chain!(
     /// The chain of 5 masses (`nx = 21`).
     Chain5,
     5
