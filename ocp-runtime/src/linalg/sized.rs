@@ -256,3 +256,80 @@ pub fn gemv_t_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
         *yj += dot(col, x);
     }
 }
+
+/// `out = D S` (`into`) or `out += D S` for column-major dense slices: `D`
+/// is `rows x inner`, `S` is `inner x cols`, `out` is `rows x cols`.
+/// Register-blocked: each block of up to 8 rows by 4 columns of `out` is
+/// summed in registers over `inner`, so a column of `D` is loaded once per
+/// four columns of `out` where a product column by column loads it for
+/// each. Every entry is summed over `l` in ascending order, as
+/// [`SparseCols`](super::SparseCols)'s products by entries sum it, so the
+/// two agree exactly (up to the sign of a zero) when `S`'s zeros are skipped
+/// there (see [`cholesky_sized`] for the sizes).
+#[inline(always)]
+pub fn gemm_blocked_sized(d: &[f64], rows: usize, s: &[f64], (inner, cols): (usize, usize), out: &mut [f64], into: bool) {
+    assert!(d.len() >= rows * inner && s.len() >= inner * cols && out.len() >= rows * cols);
+    let mut j = 0;
+    while j + 4 <= cols {
+        gemm_column_panel::<4>(d, rows, s, inner, j, out, into);
+        j += 4;
+    }
+    while j < cols {
+        gemm_column_panel::<1>(d, rows, s, inner, j, out, into);
+        j += 1;
+    }
+}
+
+/// Columns `j0..j0 + NC` of [`gemm_blocked_sized`], in row blocks of 8, then
+/// 4, 2 and 1 for the rest (all fixed once `rows` is).
+#[inline(always)]
+fn gemm_column_panel<const NC: usize>(d: &[f64], rows: usize, s: &[f64], inner: usize, j0: usize, out: &mut [f64], into: bool) {
+    let mut i = 0;
+    while i + 8 <= rows {
+        gemm_block::<8, NC>(d, rows, s, inner, (i, j0), out, into);
+        i += 8;
+    }
+    if i + 4 <= rows {
+        gemm_block::<4, NC>(d, rows, s, inner, (i, j0), out, into);
+        i += 4;
+    }
+    if i + 2 <= rows {
+        gemm_block::<2, NC>(d, rows, s, inner, (i, j0), out, into);
+        i += 2;
+    }
+    if i < rows {
+        gemm_block::<1, NC>(d, rows, s, inner, (i, j0), out, into);
+    }
+}
+
+/// Rows `i0..i0 + MR`, columns `j0..j0 + NC` of [`gemm_blocked_sized`].
+#[inline(always)]
+fn gemm_block<const MR: usize, const NC: usize>(
+    d: &[f64],
+    rows: usize,
+    s: &[f64],
+    inner: usize,
+    (i0, j0): (usize, usize),
+    out: &mut [f64],
+    into: bool,
+) {
+    let mut acc = [[0.0; MR]; NC];
+    let s_cols: [&[f64]; NC] = core::array::from_fn(|c| &s[(j0 + c) * inner..(j0 + c + 1) * inner]);
+    if !into {
+        for (c, a) in acc.iter_mut().enumerate() {
+            a.copy_from_slice(&out[(j0 + c) * rows + i0..(j0 + c) * rows + i0 + MR]);
+        }
+    }
+    for (l, dl) in d[..rows * inner].chunks_exact(rows).enumerate() {
+        let dl = &dl[i0..i0 + MR];
+        for (a, sc) in acc.iter_mut().zip(&s_cols) {
+            let v = sc[l];
+            for (x, &y) in a.iter_mut().zip(dl) {
+                *x += y * v;
+            }
+        }
+    }
+    for (c, a) in acc.iter().enumerate() {
+        out[(j0 + c) * rows + i0..(j0 + c) * rows + i0 + MR].copy_from_slice(a);
+    }
+}

@@ -271,3 +271,42 @@ fn jacobi_eigenvalues_match_nalgebra_and_mapping_rebuilds_the_matrix() {
     let mut v = [0.0; 4];
     assert!(!symmetric_eigen_in_place(&mut bad, &mut v, 2));
 }
+
+#[test]
+fn dense_factors_take_the_blocked_product_and_agree_exactly() {
+    // Rows through every block height (8, 4, 2, 1) and columns through
+    // both panel widths; the factor nearly full (dense) and sparser.
+    for (rows, inner, cols) in [(17, 5, 6), (21, 21, 21), (33, 33, 3), (45, 7, 9), (19, 7, 2)] {
+        let d = test_matrix(rows, inner, 12);
+        let dense = test_matrix(inner, cols, 13);
+        let mut sparse = dense.clone();
+        sparse.iter_mut().enumerate().for_each(|(i, v)| *v *= (i % 8 == 0) as u8 as f64);
+        for (s, blocked) in [(&dense, true), (&sparse, false)] {
+            let mut sp = SparseCols::new(inner, cols);
+            sp.gather(s);
+            assert_eq!(sp.is_dense(), blocked, "{rows} x {inner} x {cols}");
+            let want = &d * s;
+            let mut out = DMatrix::from_element(rows, cols, 9.0);
+            sp.left_mul_into(d.as_slice(), rows, out.as_mut_slice());
+            assert!((&out - &want).amax() < 1e-12, "D S, {rows} x {inner} x {cols}");
+            let before = out.clone();
+            sp.left_mul_add(d.as_slice(), rows, out.as_mut_slice());
+            assert!((&out - (&before + &want)).amax() < 1e-12, "D S added, {rows} x {inner} x {cols}");
+            // The sum of the entries' products in the same order: equal to
+            // the last bit, zeros skipped or not.
+            let mut by_entries = DMatrix::from_element(rows, cols, 9.0);
+            for j in 0..cols {
+                for l in 0..inner {
+                    if s[(l, j)] != 0.0 {
+                        for i in 0..rows {
+                            by_entries[(i, j)] += d[(i, l)] * s[(l, j)];
+                        }
+                    }
+                }
+            }
+            let mut added = DMatrix::from_element(rows, cols, 9.0);
+            sp.left_mul_add(d.as_slice(), rows, added.as_mut_slice());
+            assert_eq!(added, by_entries, "{rows} x {inner} x {cols}");
+        }
+    }
+}

@@ -3,7 +3,7 @@
 //! Riccati recursion, the sparse matrix of the dynamics Jacobians, and the
 //! entry lists of the rows' coefficients. No other file has `unsafe`.
 
-use super::sized::REGISTER_COLUMN;
+use super::sized::{gemm_blocked_sized, REGISTER_COLUMN};
 use super::vector::{all_finite, axpy};
 use alloc::vec::Vec;
 #[cfg(test)]
@@ -56,7 +56,10 @@ pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]
 /// recursion multiplies by the dynamics Jacobians `A_k`, `B_k` through it:
 /// in S1 they are 80-90% structural zeros. Each product is one flat loop
 /// over the entries: with one to three entries per column, a loop per
-/// column would cost more in its set-up than in its arithmetic.
+/// column would cost more in its set-up than in its arithmetic. A matrix
+/// with at least a quarter of its entries nonzero (the hanging chain's RK4
+/// Jacobians) is also kept dense, and its products by long columns go
+/// through the register-blocked [`gemm_blocked_sized`].
 #[derive(Clone, Debug)]
 pub struct SparseCols {
     nrows: usize,
@@ -66,13 +69,16 @@ pub struct SparseCols {
     col: Vec<usize>,
     val: Vec<f64>,
     nnz: usize,
+    /// The whole matrix, column-major, when `dense`.
+    full: Vec<f64>,
+    dense: bool,
 }
 
 impl SparseCols {
     /// Buffers for an `nrows x ncols` matrix.
     pub fn new(nrows: usize, ncols: usize) -> Self {
         let cap = nrows * ncols;
-        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0 }
+        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0, full: vec![0.0; cap], dense: false }
     }
 
     /// Takes the nonzeros of `m` (same shape). Returns whether they are
@@ -97,6 +103,10 @@ impl SparseCols {
         // values are copied. The count vectorizes; the compaction below
         // carries its write position from entry to entry.
         let nonzeros = m.iter().fold(0usize, |c, &v| c + (v != 0.0) as usize);
+        self.dense = 4 * nonzeros >= m.len() && !m.is_empty();
+        if self.dense {
+            self.full.copy_from_slice(m);
+        }
         if nonzeros == self.nnz {
             let mut same = true;
             let places = self.row[..self.nnz].iter().zip(&self.col[..self.nnz]);
@@ -126,6 +136,12 @@ impl SparseCols {
         }
         self.nnz = n;
         all_finite(&self.val[..n])
+    }
+
+    /// Whether the last gather kept the matrix dense as well.
+    #[cfg(test)]
+    pub fn is_dense(&self) -> bool {
+        self.dense
     }
 
     #[inline]
@@ -166,6 +182,10 @@ impl SparseCols {
     #[inline(always)]
     fn left_mul_columns(&self, d: &[f64], rows: usize, out: &mut [f64], into: bool) {
         assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
+        if self.dense && rows > REGISTER_COLUMN {
+            gemm_blocked_sized(d, rows, &self.full, (self.nrows, self.ncols), out, into);
+            return;
+        }
         if rows > REGISTER_COLUMN {
             if into {
                 out[..rows * self.ncols].fill(0.0);
