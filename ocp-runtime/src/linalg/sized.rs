@@ -230,11 +230,10 @@ pub fn gemv_add(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
     assert_eq!(y.len(), rows);
     let m = rows;
     if m > REGISTER_COLUMN {
-        for (col, &xj) in a.chunks_exact(rows).zip(x) {
-            if xj != 0.0 {
-                axpy(xj, col, y);
-            }
-        }
+        // In registers by blocks of rows, in the same order of the columns
+        // (a zero `x_j` adds zeros, where the loop below skips its column).
+        let cols = (a.len() / rows).min(x.len());
+        gemm_blocked_sized(a, rows, &x[..cols], (cols, 1), y, false);
         return;
     }
     // `y` summed in registers, in the same order (see `syrk_sub_sized`).
@@ -331,5 +330,37 @@ fn gemm_block<const MR: usize, const NC: usize>(
     }
     for (c, a) in acc.iter().enumerate() {
         out[(j0 + c) * rows + i0..(j0 + c) * rows + i0 + MR].copy_from_slice(a);
+    }
+}
+
+/// `y += A' x` for a column-major `A` with `rows` rows and `y.len()`
+/// columns, each entry of `y` summed over the rows in ascending order (as
+/// [`SparseCols::tr_mul_vec_add`](super::SparseCols::tr_mul_vec_add) sums
+/// it by entries), four columns at a time: four independent sums in
+/// registers, where the sum by entries waits on a store and a load of
+/// `y_j` for each term.
+#[inline(always)]
+pub fn gemv_t_add_in_order(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    let cols = y.len();
+    assert!(a.len() >= rows * cols && x.len() >= rows);
+    let x = &x[..rows];
+    let mut j = 0;
+    while j + 4 <= cols {
+        let mut acc = [y[j], y[j + 1], y[j + 2], y[j + 3]];
+        let c: [&[f64]; 4] = core::array::from_fn(|c| &a[(j + c) * rows..(j + c + 1) * rows]);
+        for (i, &xi) in x.iter().enumerate() {
+            for (s, col) in acc.iter_mut().zip(&c) {
+                *s += col[i] * xi;
+            }
+        }
+        y[j..j + 4].copy_from_slice(&acc);
+        j += 4;
+    }
+    for (jj, yj) in y.iter_mut().enumerate().skip(j) {
+        let mut s = *yj;
+        for (&v, &xi) in a[jj * rows..(jj + 1) * rows].iter().zip(x) {
+            s += v * xi;
+        }
+        *yj = s;
     }
 }

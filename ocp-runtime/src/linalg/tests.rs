@@ -308,5 +308,30 @@ fn dense_factors_take_the_blocked_product_and_agree_exactly() {
             sp.left_mul_add(d.as_slice(), rows, added.as_mut_slice());
             assert_eq!(added, by_entries, "{rows} x {inner} x {cols}");
         }
+        // Products with vectors, S with `rows` rows (dense: through the
+        // blocked kernels above 16 rows), exactly as summed by entries.
+        let dense = test_matrix(rows, inner, 14);
+        let mut sparse = dense.clone();
+        sparse.iter_mut().enumerate().for_each(|(i, v)| *v *= (i % 8 == 0) as u8 as f64);
+        for (s, blocked) in [(&dense, true), (&sparse, false)] {
+            let mut sp = SparseCols::new(rows, inner);
+            sp.gather(s);
+            assert_eq!(sp.is_dense(), blocked, "{rows} x {inner}");
+            let x: Vec<f64> = (0..inner).map(|i| 0.3 * i as f64 - 1.1).collect();
+            let xt: Vec<f64> = (0..rows).map(|i| 0.7 - 0.2 * i as f64).collect();
+            let (mut y, mut yt) = (vec![0.5; rows + 2], vec![-0.25; inner + 1]);
+            sp.mul_vec_add(&x, &mut y);
+            sp.tr_mul_vec_add(&xt, &mut yt);
+            let (mut want, mut want_t) = (vec![0.5; rows + 2], vec![-0.25; inner + 1]);
+            for j in 0..inner {
+                for i in 0..rows {
+                    if s[(i, j)] != 0.0 {
+                        want[i] += s[(i, j)] * x[j];
+                        want_t[j] += s[(i, j)] * xt[i];
+                    }
+                }
+            }
+            assert_eq!((y, yt), (want, want_t), "{rows} x {inner}");
+        }
     }
 }

@@ -3,7 +3,7 @@
 //! Riccati recursion, the sparse matrix of the dynamics Jacobians, and the
 //! entry lists of the rows' coefficients. No other file has `unsafe`.
 
-use super::sized::{gemm_blocked_sized, REGISTER_COLUMN};
+use super::sized::{gemm_blocked_sized, gemv_t_add_in_order, REGISTER_COLUMN};
 use super::vector::{all_finite, axpy};
 use alloc::vec::Vec;
 #[cfg(test)]
@@ -226,6 +226,12 @@ impl SparseCols {
     #[inline]
     pub fn mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
         assert!(x.len() >= self.ncols && y.len() >= self.nrows);
+        // Dense with long columns: in registers, each entry summed in the
+        // same order as by entries (see `left_mul_columns`).
+        if self.dense && self.nrows > REGISTER_COLUMN {
+            gemm_blocked_sized(&self.full, self.nrows, &x[..self.ncols], (self.ncols, 1), &mut y[..self.nrows], false);
+            return;
+        }
         for (l, j, v) in self.entries() {
             // SAFETY: `gather` stores rows `l` below `nrows` and columns
             // `j` below `ncols`; the lengths are asserted above.
@@ -237,6 +243,10 @@ impl SparseCols {
     #[inline]
     pub fn tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
         assert!(x.len() >= self.nrows && y.len() >= self.ncols);
+        if self.dense && self.nrows > REGISTER_COLUMN {
+            gemv_t_add_in_order(&self.full, self.nrows, x, &mut y[..self.ncols]);
+            return;
+        }
         for (l, i, v) in self.entries() {
             // SAFETY: as in `mul_vec_add`.
             unsafe { *y.get_unchecked_mut(i) += v * x.get_unchecked(l) };
