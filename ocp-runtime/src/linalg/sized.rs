@@ -165,16 +165,20 @@ pub(super) const REGISTER_COLUMN: usize = 16;
 /// `P -= Y Y'` for column-major `P` (`n x n`) and `Y` (`n x k`). Each
 /// column of `P` is summed in registers over the `k` columns of `Y`, in the
 /// order of `k` column updates by [`axpy`] (the same rounding), instead of
-/// `n k` loads and stores of it (see [`cholesky_sized`]).
+/// `n k` loads and stores of it (see [`cholesky_sized`]). Columns longer
+/// than [`REGISTER_COLUMN`] go through [`gemm_blocked_sized`] with `-Y'`
+/// in `scratch` (at least `k n`): the same products in the same order.
 #[inline(always)]
-pub fn syrk_sub_sized(p: &mut [f64], y: &[f64], n: usize, k: usize) {
+pub fn syrk_sub_sized(p: &mut [f64], y: &[f64], n: usize, k: usize, scratch: &mut [f64]) {
     assert!(p.len() >= n * n && y.len() >= n * k);
     if n > REGISTER_COLUMN {
-        for yc in y[..n * k].chunks_exact(n) {
-            for (j, pj) in p[..n * n].chunks_exact_mut(n).enumerate() {
-                axpy(-yc[j], yc, pj);
+        let neg_yt = &mut scratch[..k * n];
+        for c in 0..k {
+            for j in 0..n {
+                neg_yt[c + j * k] = -y[j + c * n];
             }
         }
+        gemm_blocked_sized(y, n, neg_yt, (k, n), p, false);
         return;
     }
     for j in 0..n {

@@ -23,8 +23,16 @@ fn register_kernels_match_nalgebra_on_both_paths() {
         let y = test_matrix(n, k, 1);
         let p0 = test_matrix(n, n, 2);
         let mut p = p0.clone();
-        syrk_sub_sized(p.as_mut_slice(), y.as_slice(), n, k);
+        syrk_sub_sized(p.as_mut_slice(), y.as_slice(), n, k, &mut vec![0.0; n * k]);
         assert!((&p - (&p0 - &y * y.transpose())).amax() < 1e-12, "syrk {n} x {k}");
+        // The same rounding as k column updates by axpy, on both paths.
+        let mut by_axpy = p0.clone();
+        for c in 0..k {
+            for j in 0..n {
+                axpy(-y[(j, c)], y.column(c).as_slice(), by_axpy.column_mut(j).as_mut_slice());
+            }
+        }
+        assert_eq!(p, by_axpy, "syrk {n} x {k}");
 
         let l = test_matrix(k, k, 3).lower_triangle() + DMatrix::identity(k, k) * 4.0;
         let s0 = test_matrix(n, k, 4);

@@ -108,7 +108,8 @@ impl<D: StageDims> RiccatiIpm<D> {
                 let pk = &mut head[k];
                 self.a_sp[k].left_mul_add(self.apt.as_slice(), nx, pk.as_mut_slice());
                 let ps = pk.as_mut_slice();
-                syrk_sub_sized(ps, yt.as_slice(), nx, nu);
+                // `bpt` is free again: scratch for the long-column path.
+                syrk_sub_sized(ps, yt.as_slice(), nx, nu, self.bpt.as_mut_slice());
                 // A'PA is symmetric only up to rounding: average the pairs.
                 symmetrize(ps, nx);
             }
