@@ -284,7 +284,7 @@ fn jacobi_eigenvalues_match_nalgebra_and_mapping_rebuilds_the_matrix() {
 fn dense_factors_take_the_blocked_product_and_agree_exactly() {
     // Rows through every block height (8, 4, 2, 1) and columns through
     // both panel widths; the factor nearly full (dense) and sparser.
-    for (rows, inner, cols) in [(17, 5, 6), (21, 21, 21), (33, 33, 3), (45, 7, 9), (19, 7, 2)] {
+    for (rows, inner, cols) in [(18, 17, 6), (21, 21, 21), (33, 33, 3), (45, 17, 9), (19, 18, 2)] {
         let d = test_matrix(rows, inner, 12);
         let dense = test_matrix(inner, cols, 13);
         let mut sparse = dense.clone();
@@ -292,7 +292,8 @@ fn dense_factors_take_the_blocked_product_and_agree_exactly() {
         for (s, blocked) in [(&dense, true), (&sparse, false)] {
             let mut sp = SparseCols::new(inner, cols);
             sp.gather(s);
-            assert_eq!(sp.is_dense(), blocked, "{rows} x {inner} x {cols}");
+            // Only a factor with more than 16 rows is kept dense.
+            assert_eq!(sp.is_dense(), blocked && inner > 16, "{rows} x {inner} x {cols}");
             let want = &d * s;
             let mut out = DMatrix::from_element(rows, cols, 9.0);
             sp.left_mul_into(d.as_slice(), rows, out.as_mut_slice());

@@ -57,8 +57,8 @@ pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]
 /// in S1 they are 80-90% structural zeros. Each product is one flat loop
 /// over the entries: with one to three entries per column, a loop per
 /// column would cost more in its set-up than in its arithmetic. A matrix
-/// with at least a quarter of its entries nonzero (the hanging chain's RK4
-/// Jacobians) is also kept dense, and its products by long columns go
+/// with more than 16 rows and at least a quarter of its entries nonzero
+/// (the hanging chain's RK4 Jacobians) is also kept dense, and its products by long columns go
 /// through the register-blocked [`gemm_blocked_sized`].
 #[derive(Clone, Debug)]
 pub struct SparseCols {
@@ -78,7 +78,10 @@ impl SparseCols {
     /// Buffers for an `nrows x ncols` matrix.
     pub fn new(nrows: usize, ncols: usize) -> Self {
         let cap = nrows * ncols;
-        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0, full: vec![0.0; cap], dense: false }
+        // Only a matrix with long columns can take the dense products: the
+        // others need no copy (S1's blocks would hold 95 KB more).
+        let full = if nrows > REGISTER_COLUMN { vec![0.0; cap] } else { Vec::new() };
+        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0, full, dense: false }
     }
 
     /// Takes the nonzeros of `m` (same shape). Returns whether they are
@@ -103,7 +106,7 @@ impl SparseCols {
         // values are copied. The count vectorizes; the compaction below
         // carries its write position from entry to entry.
         let nonzeros = m.iter().fold(0usize, |c, &v| c + (v != 0.0) as usize);
-        self.dense = 4 * nonzeros >= m.len() && !m.is_empty();
+        self.dense = self.nrows > REGISTER_COLUMN && 4 * nonzeros >= m.len();
         if self.dense {
             self.full.copy_from_slice(m);
         }
@@ -228,7 +231,7 @@ impl SparseCols {
         assert!(x.len() >= self.ncols && y.len() >= self.nrows);
         // Dense with long columns: in registers, each entry summed in the
         // same order as by entries (see `left_mul_columns`).
-        if self.dense && self.nrows > REGISTER_COLUMN {
+        if self.dense {
             gemm_blocked_sized(&self.full, self.nrows, &x[..self.ncols], (self.ncols, 1), &mut y[..self.nrows], false);
             return;
         }
@@ -243,7 +246,7 @@ impl SparseCols {
     #[inline]
     pub fn tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
         assert!(x.len() >= self.nrows && y.len() >= self.ncols);
-        if self.dense && self.nrows > REGISTER_COLUMN {
+        if self.dense {
             gemv_t_add_in_order(&self.full, self.nrows, x, &mut y[..self.ncols]);
             return;
         }
