@@ -232,8 +232,7 @@ impl SparseCols {
         // Dense with long columns: in registers, each entry summed in the
         // same order as by entries (see `left_mul_columns`).
         if self.dense {
-            gemm_blocked_sized(&self.full, self.nrows, &x[..self.ncols], (self.ncols, 1), &mut y[..self.nrows], false);
-            return;
+            return self.dense_mul_vec_add(x, y);
         }
         for (l, j, v) in self.entries() {
             // SAFETY: `gather` stores rows `l` below `nrows` and columns
@@ -247,13 +246,25 @@ impl SparseCols {
     pub fn tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
         assert!(x.len() >= self.nrows && y.len() >= self.ncols);
         if self.dense {
-            gemv_t_add_in_order(&self.full, self.nrows, x, &mut y[..self.ncols]);
-            return;
+            return self.dense_tr_mul_vec_add(x, y);
         }
         for (l, i, v) in self.entries() {
             // SAFETY: as in `mul_vec_add`.
             unsafe { *y.get_unchecked_mut(i) += v * x.get_unchecked(l) };
         }
+    }
+
+    // Out of line, so that the products by entries stay small enough to
+    // inline where they are called (S1's feedback took 0.9% more
+    // instructions with these inlined beside them, unused).
+    #[inline(never)]
+    fn dense_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
+        gemm_blocked_sized(&self.full, self.nrows, &x[..self.ncols], (self.ncols, 1), &mut y[..self.nrows], false);
+    }
+
+    #[inline(never)]
+    fn dense_tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
+        gemv_t_add_in_order(&self.full, self.nrows, x, &mut y[..self.ncols]);
     }
 }
 
