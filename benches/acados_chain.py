@@ -1,8 +1,9 @@
 """The hanging chain of `benches/src/bin/chain_latency.rs`, solved by acados.
 
-The same RTI problem as ours: the chain of MASSES masses (states: positions
-of masses 1..n-1, then velocities of the free ones, as `hanging_chain!`
-lays them out), RK4 with 2 steps of 0.025 s per 0.05 s stage, least-squares
+The same RTI problem as ours: the chain of MASSES masses (the model of
+references/chain.py, which the IPOPT references use: positions of masses
+1..n-1, then velocities of the free ones, as `hanging_chain!` lays them
+out), RK4 with 2 steps of 0.025 s per 0.05 s stage, least-squares
 weights 25 / 1 / 0.01 (terminal ten times), controls in [-1, 1]. Gauss-Newton
 SQP_RTI with PARTIAL_CONDENSING_HPIPM; the same closed loop (true-state
 feedback, the same RK4 as the plant, the same shift of the guess). Prints
@@ -15,60 +16,31 @@ Run by `benches/compare_acados.sh`, which installs acados and sets the
 environment its code generation needs.
 """
 
+import os
 import sys
 
 import casadi as ca
 import numpy as np
 from acados_template import AcadosModel, AcadosOcp, AcadosOcpSolver
 
-REST, STIFF, MASS, G = 0.033, 1.0, 0.033, 9.81
-DT, SUBSTEPS = 0.05, 2
-START_END, TARGET_END = (0.5, 0.0, 0.0), (1.0, 0.0, 0.2)
+# The model as references/chain.py writes it for the IPOPT references.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "references"))
+from chain import DT, START_END, STEPS, TARGET_END, line, ode  # noqa: E402
+from ipopt_common import integrate  # noqa: E402
 
 
 def chain_line(n, end):
-    links = n - 1
-    x = np.zeros(6 * n - 9)
-    for c in range(3):
-        for j in range(links):
-            x[c * links + j] = end[c] * (j + 1) / links
-    return x
+    return np.array(line(n, end))
 
 
 def chain_ode(n):
-    np_, nv = n - 1, n - 2
-    x = ca.SX.sym("x", 3 * np_ + 3 * nv)
-    u = ca.SX.sym("u", 3)
-    p = [ca.vertcat(x[i], x[np_ + i], x[2 * np_ + i]) for i in range(np_)]
-    v = [ca.vertcat(x[3 * np_ + i], x[3 * np_ + nv + i], x[3 * np_ + 2 * nv + i]) for i in range(nv)]
-    gz = ca.vertcat(0, 0, G)
-
-    def spring(d):
-        return STIFF * (1 - REST / ca.sqrt(ca.sumsqr(d)))
-
-    dp, dv = [], []
-    for i in range(nv):
-        below = p[i] - (p[i - 1] if i > 0 else 0)
-        above = p[i + 1] - p[i]
-        dp.append(v[i])
-        dv.append((spring(above) * above - spring(below) * below) / MASS - gz)
-    dp.append(u)
-    comp = lambda vs, c: [e[c] for e in vs]  # noqa: E731
-    xdot = ca.vertcat(*(comp(dp, 0) + comp(dp, 1) + comp(dp, 2) + comp(dv, 0) + comp(dv, 1) + comp(dv, 2)))
-    return x, u, xdot
+    nx = 6 * n - 9
+    x, u = ca.SX.sym("x", nx), ca.SX.sym("u", 3)
+    return x, u, ode(n, x, u)
 
 
-def rk4(x, u, xdot):
-    f = ca.Function("f", [x, u], [xdot])
-    h = DT / SUBSTEPS
-    xs = x
-    for _ in range(SUBSTEPS):
-        k1 = f(xs, u)
-        k2 = f(xs + h / 2 * k1, u)
-        k3 = f(xs + h / 2 * k2, u)
-        k4 = f(xs + h * k3, u)
-        xs = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("plant", [x, u], [xs])
+def rk4(n, x, u):
+    return ca.Function("plant", [x, u], [integrate(lambda x, u: ode(n, x, u), x, u, DT, STEPS)])
 
 
 def solver(n, horizon):
@@ -104,12 +76,12 @@ def solver(n, horizon):
     o.tf = horizon * DT
     o.integrator_type = "ERK"
     o.sim_method_num_stages = 4
-    o.sim_method_num_steps = SUBSTEPS
+    o.sim_method_num_steps = STEPS
     o.nlp_solver_type = "SQP_RTI"
     o.hessian_approx = "GAUSS_NEWTON"
     o.qp_solver = "PARTIAL_CONDENSING_HPIPM"
     o.print_level = 0
-    return AcadosOcpSolver(ocp, json_file=f"{model.name}.json", verbose=False), rk4(x, u, xdot), nx
+    return AcadosOcpSolver(ocp, json_file=f"{model.name}.json", verbose=False), rk4(n, x, u), nx
 
 
 def closed_loop(s, plant, n, horizon, steps, nx):

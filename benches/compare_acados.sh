@@ -29,7 +29,8 @@ fi
 (cd "$here" && cargo build --release --quiet -p ocp-benches --bin chain_latency "${features[@]}")
 work=$(mktemp -d)
 steps=${STEPS:-100}
-field() { echo "$1" | awk -v k="$2" '$0 ~ "^"k" median" {print $3}'; }
+# The number after "<what> median" in a printout.
+field() { echo "$1" | awk -v k="$2" '$0 ~ "^"k" median" {sub(".* median ", ""); print $1}'; }
 for config in "${configs[@]}"; do
   set -- $config
   masses=$1 horizon=$2

@@ -69,7 +69,8 @@ def solve_chain(n):
     return out
 
 
-out = header("hanging chains of 3, 4, 5 masses (tests/tests/chain.rs)")
-for n in (3, 4, 5):
-    out[str(n)] = solve_chain(n)
-write(out, __file__)
+if __name__ == "__main__":  # benches/acados_chain.py imports the model
+    out = header("hanging chains of 3, 4, 5 masses (tests/tests/chain.rs)")
+    for n in (3, 4, 5):
+        out[str(n)] = solve_chain(n)
+    write(out, __file__)
