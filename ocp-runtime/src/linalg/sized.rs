@@ -173,11 +173,8 @@ pub fn syrk_sub_sized(p: &mut [f64], y: &[f64], n: usize, k: usize, scratch: &mu
     assert!(p.len() >= n * n && y.len() >= n * k);
     if n > REGISTER_COLUMN {
         let neg_yt = &mut scratch[..k * n];
-        for c in 0..k {
-            for j in 0..n {
-                neg_yt[c + j * k] = -y[j + c * n];
-            }
-        }
+        transpose_sized(y, (n, k), neg_yt);
+        neg_yt.iter_mut().for_each(|v| *v = -*v);
         gemm_blocked_sized(y, n, neg_yt, (k, n), p, false);
         return;
     }

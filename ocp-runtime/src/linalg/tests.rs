@@ -280,20 +280,33 @@ fn jacobi_eigenvalues_match_nalgebra_and_mapping_rebuilds_the_matrix() {
     assert!(!symmetric_eigen_in_place(&mut bad, &mut v, 2));
 }
 
+/// A test matrix nearly full (marked `true`) and with only every eighth
+/// entry kept (under a quarter nonzero: `false`).
+fn dense_and_sparse(rows: usize, cols: usize, seed: usize) -> [(DMatrix<f64>, bool); 2] {
+    let dense = test_matrix(rows, cols, seed);
+    let mut sparse = dense.clone();
+    sparse.iter_mut().enumerate().for_each(|(i, v)| *v *= (i % 8 == 0) as u8 as f64);
+    [(dense, true), (sparse, false)]
+}
+
+/// `m` gathered into a `SparseCols` of its shape.
+fn gathered(m: &DMatrix<f64>) -> SparseCols {
+    let mut sp = SparseCols::new(m.nrows(), m.ncols());
+    sp.gather(m);
+    sp
+}
+
 #[test]
 fn dense_factors_take_the_blocked_product_and_agree_exactly() {
     // Rows through every block height (8, 4, 2, 1) and columns through
     // both panel widths; the factor nearly full (dense) and sparser.
     for (rows, inner, cols) in [(18, 17, 6), (21, 21, 21), (33, 33, 3), (45, 17, 9), (19, 18, 2)] {
         let d = test_matrix(rows, inner, 12);
-        let dense = test_matrix(inner, cols, 13);
-        let mut sparse = dense.clone();
-        sparse.iter_mut().enumerate().for_each(|(i, v)| *v *= (i % 8 == 0) as u8 as f64);
-        for (s, blocked) in [(&dense, true), (&sparse, false)] {
-            let mut sp = SparseCols::new(inner, cols);
-            sp.gather(s);
+        for (s, blocked) in dense_and_sparse(inner, cols, 13) {
+            let sp = gathered(&s);
             // Only a factor with more than 16 rows is kept dense.
             assert_eq!(sp.is_dense(), blocked && inner > 16, "{rows} x {inner} x {cols}");
+            let s = &s;
             let want = &d * s;
             let mut out = DMatrix::from_element(rows, cols, 9.0);
             sp.left_mul_into(d.as_slice(), rows, out.as_mut_slice());
@@ -319,13 +332,10 @@ fn dense_factors_take_the_blocked_product_and_agree_exactly() {
         }
         // Products with vectors, S with `rows` rows (dense: through the
         // blocked kernels above 16 rows), exactly as summed by entries.
-        let dense = test_matrix(rows, inner, 14);
-        let mut sparse = dense.clone();
-        sparse.iter_mut().enumerate().for_each(|(i, v)| *v *= (i % 8 == 0) as u8 as f64);
-        for (s, blocked) in [(&dense, true), (&sparse, false)] {
-            let mut sp = SparseCols::new(rows, inner);
-            sp.gather(s);
+        for (s, blocked) in dense_and_sparse(rows, inner, 14) {
+            let sp = gathered(&s);
             assert_eq!(sp.is_dense(), blocked, "{rows} x {inner}");
+            let s = &s;
             let x: Vec<f64> = (0..inner).map(|i| 0.3 * i as f64 - 1.1).collect();
             let xt: Vec<f64> = (0..rows).map(|i| 0.7 - 0.2 * i as f64).collect();
             let (mut y, mut yt) = (vec![0.5; rows + 2], vec![-0.25; inner + 1]);

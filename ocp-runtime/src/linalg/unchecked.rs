@@ -58,8 +58,9 @@ pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]
 /// over the entries: with one to three entries per column, a loop per
 /// column would cost more in its set-up than in its arithmetic. A matrix
 /// with more than 16 rows and at least a quarter of its entries nonzero
-/// (the hanging chain's RK4 Jacobians) is also kept dense, and its products by long columns go
-/// through the register-blocked [`gemm_blocked_sized`].
+/// (the hanging chain's RK4 Jacobians) is also kept dense, and its
+/// products by long columns go through the register-blocked
+/// [`gemm_blocked_sized`].
 #[derive(Clone, Debug)]
 pub struct SparseCols {
     nrows: usize,
