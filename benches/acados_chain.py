@@ -84,7 +84,7 @@ def solver(n, horizon):
     return AcadosOcpSolver(ocp, json_file=f"{model.name}.json", verbose=False), rk4(n, x, u), nx
 
 
-def closed_loop(s, plant, n, horizon, steps, nx):
+def closed_loop(s, plant, n, horizon, steps):
     start = chain_line(n, START_END)
     for k in range(horizon + 1):
         s.set(k, "x", start)
@@ -123,7 +123,7 @@ def main():
     best = None
     for _ in range(repeats):
         s.reset()
-        run = closed_loop(s, plant, n, horizon, steps, nx)
+        run = closed_loop(s, plant, n, horizon, steps)
         best = run if best is None else tuple(np.minimum(b, r) for b, r in zip(best[:3], run[:3])) + (run[3],)
     prep, lin, fb, us = best
     whole = prep + fb

@@ -9,7 +9,7 @@
 use clap::Parser;
 use generated_examples::cli::count;
 use generated_examples::models::chain::{chain_line, chain_setup, Chain5, CHAIN_START_END};
-use generated_examples::scenarios::latency::percentiles;
+use generated_examples::scenarios::latency::{keep_fastest, percentiles};
 use ocp_runtime::{Hessian, OcpModel, RtiSolver, SolverError, SolverSettings};
 use std::io::Write;
 use std::time::Instant;
@@ -52,6 +52,7 @@ struct Args {
 }
 
 /// Each step's times [s] and the controls applied.
+#[derive(Default)]
 struct ChainRun {
     preparation: Vec<f64>,
     linearize: Vec<f64>,
@@ -67,14 +68,7 @@ fn run<M: OcpModel>(masses: usize, horizon: usize, steps: usize) -> Result<Chain
     chain_setup(&mut mpc, masses)?;
     let mut x = chain_line(masses, CHAIN_START_END);
     let mut next = vec![0.0; M::NX];
-    let mut r = ChainRun {
-        preparation: Vec::new(),
-        linearize: Vec::new(),
-        feedback: Vec::new(),
-        qp_iterations: Vec::new(),
-        controls: Vec::new(),
-        failures: 0,
-    };
+    let mut r = ChainRun::default();
     for _ in 0..steps {
         let t0 = Instant::now();
         mpc.prepare()?;
@@ -112,7 +106,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for _ in 1..a.repeats {
         let r = run_masses(a.masses, a.horizon, a.steps)?;
         for (b, v) in [(&mut best.preparation, &r.preparation), (&mut best.linearize, &r.linearize), (&mut best.feedback, &r.feedback)] {
-            b.iter_mut().zip(v).for_each(|(b, v)| *b = b.min(*v));
+            keep_fastest(b, v);
         }
     }
     let whole: Vec<f64> = best.preparation.iter().zip(&best.feedback).map(|(p, f)| p + f).collect();

@@ -4,7 +4,7 @@
 
 use clap::Parser;
 use generated_examples::cli::{count, positive_up_to};
-use generated_examples::scenarios::latency::{mean, percentiles, run, StepSplit};
+use generated_examples::scenarios::latency::{keep_fastest, mean, percentiles, run, StepSplit};
 use ocp_runtime::{ClarabelSettings, Globalization, Hessian, QpSettings, RiccatiSettings, SolverSettings};
 
 #[derive(Parser)]
@@ -83,7 +83,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (&mut r.qp, &again.qp),
             (&mut r.shift, &again.shift),
         ] {
-            mine.iter_mut().zip(other).for_each(|(m, o)| *m = m.min(*o));
+            keep_fastest(mine, other);
         }
     }
     println!(

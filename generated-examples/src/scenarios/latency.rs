@@ -44,6 +44,12 @@ pub fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
+/// Keeps each step's fastest time: `mine[i] = min(mine[i], other[i])`, for
+/// runs of a deterministic loop repeated to take the machine's noise out.
+pub fn keep_fastest(mine: &mut [f64], other: &[f64]) {
+    mine.iter_mut().zip(other).for_each(|(m, o)| *m = m.min(*o));
+}
+
 /// Median, 99th percentile and maximum of a series.
 pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
     let mut s = v.to_vec();
