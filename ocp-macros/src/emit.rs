@@ -7,6 +7,7 @@ use crate::lower::{Constraint, Function, Model};
 use crate::sym::{Cmp, Graph, Id, Node, Op1, Op2};
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
+use std::collections::{HashMap, HashSet};
 
 /// Which argument slice a variable index lives in: `x`, `u`, `p`, then
 /// the Lagrangian's multipliers `lam`.
@@ -58,7 +59,7 @@ fn operand(g: &Graph, lay: &Layout, id: Id) -> TokenStream {
             }
         }
         _ => {
-            let t = format_ident!("t{}", id);
+            let t = temp(id);
             quote!(#t)
         }
     }
@@ -112,16 +113,20 @@ fn node_expr(g: &Graph, lay: &Layout, id: Id) -> TokenStream {
     }
 }
 
-/// The statements that compute `outputs` and write them.
-fn body(g: &Graph, lay: &Layout, outputs: &[Output]) -> TokenStream {
-    let roots: Vec<Id> = outputs.iter().flat_map(|o| o.writes.iter().map(|w| w.1)).collect();
-    let lets: Vec<(proc_macro2::Ident, TokenStream)> =
-        g.topo_order(&roots).into_iter().filter(|&id| !g.is_leaf(id)).map(|id| (format_ident!("t{}", id), node_expr(g, lay, id))).collect();
-    // Every `let` opens a scope that nests until the block ends, and
-    // rustc's debug information recurses once per level: thousands of
-    // them in a row overflow its stack. In groups, each computed in a
-    // block and bound by one tuple pattern, the nesting is the number of
-    // groups plus a group's size, about twice the root of the count.
+/// Statements in one emitted function at most. LLVM's register allocator
+/// takes time superlinear in a function's length, so one long
+/// straight-line Jacobian would dominate a release build. Longer bodies
+/// are split into functions of this many statements that pass the values
+/// they share through a work array on the stack.
+pub(crate) const PART_LEN: usize = 1000;
+
+/// `let` statements in groups: every `let` opens a scope that nests until
+/// the block ends, and rustc's debug information recurses once per
+/// level, so thousands of them in a row overflow its stack. In groups,
+/// each computed in a block and bound by one tuple pattern, the nesting is
+/// the number of groups plus a group's size, about twice the root of the
+/// count.
+fn grouped_lets(lets: &[(proc_macro2::Ident, TokenStream)]) -> TokenStream {
     let group = ((lets.len() as f64).sqrt().ceil() as usize).max(32);
     let mut stmts = TokenStream::new();
     for chunk in lets.chunks(group) {
@@ -129,10 +134,94 @@ fn body(g: &Graph, lay: &Layout, outputs: &[Output]) -> TokenStream {
         let defs = chunk.iter().map(|(t, e)| quote!(let #t: f64 = #e;));
         stmts.extend(quote!(let (#(#names,)*) = { #(#defs)* (#(#names,)*) };));
     }
+    stmts
+}
+
+fn temp(id: Id) -> proc_macro2::Ident {
+    format_ident!("t{}", id)
+}
+
+/// The statements that compute `outputs` from `inputs` and write them.
+fn body(g: &Graph, lay: &Layout, inputs: &[Arg], outputs: &[Output]) -> TokenStream {
+    let roots: Vec<Id> = outputs.iter().flat_map(|o| o.writes.iter().map(|w| w.1)).collect();
+    let order: Vec<Id> = g.topo_order(&roots).into_iter().filter(|&id| !g.is_leaf(id)).collect();
+    let mut stmts = TokenStream::new();
+    if order.len() <= PART_LEN {
+        let lets: Vec<_> = order.iter().map(|&id| (temp(id), node_expr(g, lay, id))).collect();
+        stmts.extend(grouped_lets(&lets));
+        for out in outputs {
+            let name = format_ident!("{}", out.name);
+            for &(i, id) in &out.writes {
+                let v = operand(g, lay, id);
+                stmts.extend(quote!(#name[#i] = #v;));
+            }
+        }
+        return stmts;
+    }
+    // Each node's part, and a slot of the work array for every node read
+    // outside its own part (by a later part or by an output).
+    let part_of: HashMap<Id, usize> = order.iter().enumerate().map(|(i, &id)| (id, i / PART_LEN)).collect();
+    let mut slot: HashMap<Id, usize> = HashMap::new();
+    let mut imports: Vec<Vec<Id>> = Vec::new();
+    for (k, chunk) in order.chunks(PART_LEN).enumerate() {
+        let (mut read, mut seen) = (Vec::new(), HashSet::new());
+        for &id in chunk {
+            for c in g.children(id) {
+                if part_of.get(&c).is_some_and(|&pc| pc < k) && seen.insert(c) {
+                    read.push(c);
+                }
+            }
+        }
+        for &c in &read {
+            let next = slot.len();
+            slot.entry(c).or_insert(next);
+        }
+        imports.push(read);
+    }
+    for &r in &roots {
+        if !g.is_leaf(r) {
+            let next = slot.len();
+            slot.entry(r).or_insert(next);
+        }
+    }
+    let work = slot.len();
+    let params: Vec<TokenStream> = inputs
+        .iter()
+        .map(|a| {
+            let (n, len) = (format_ident!("{}", a.name), a.len);
+            quote!(#n: &[f64; #len])
+        })
+        .collect();
+    let args: Vec<_> = inputs.iter().map(|a| format_ident!("{}", a.name)).collect();
+    stmts.extend(quote!(let mut __w = [0.0f64; #work];));
+    for (k, chunk) in order.chunks(PART_LEN).enumerate() {
+        let mut lets: Vec<_> = imports[k]
+            .iter()
+            .map(|&c| {
+                let s = slot[&c];
+                (temp(c), quote!(__w[#s]))
+            })
+            .collect();
+        lets.extend(chunk.iter().map(|&id| (temp(id), node_expr(g, lay, id))));
+        let code = grouped_lets(&lets);
+        let exports = chunk.iter().filter_map(|id| slot.get(id).map(|&s| (temp(*id), s))).map(|(t, s)| quote!(__w[#s] = #t;));
+        let part = format_ident!("__part{}", k);
+        stmts.extend(quote! {
+            #[inline(never)]
+            fn #part(#(#params,)* __w: &mut [f64; #work]) {
+                #code
+                #(#exports)*
+            }
+            #part(#(#args,)* &mut __w);
+        });
+    }
     for out in outputs {
         let name = format_ident!("{}", out.name);
         for &(i, id) in &out.writes {
-            let v = operand(g, lay, id);
+            let v = match slot.get(&id) {
+                Some(&s) => quote!(__w[#s]),
+                None => operand(g, lay, id),
+            };
             stmts.extend(quote!(#name[#i] = #v;));
         }
     }
@@ -203,7 +292,7 @@ fn method(g: &Graph, lay: &Layout, fn_name: &str, inputs: &[Arg], outputs: &[Out
         params.push(quote!(#n: &mut [f64]));
         checks.push(quote!(let #n: &mut [f64; #len] = __ocp_rt::model::fixed_mut(#n, #s)?;));
     }
-    let code = body(g, lay, outputs);
+    let code = body(g, lay, inputs, outputs);
     let roots: Vec<Id> = outputs.iter().flat_map(|o| o.writes.iter().map(|w| w.1)).collect();
     let ops = g.dag_ops(&roots);
     let tree = g.tree_ops(&roots);

@@ -2,6 +2,8 @@
 //! central finite differences at many random points; the integrators and
 //! the exact unicycle map against independent hand-written versions.
 
+use generated_examples::models::chain::{chain_line, Chain4, CHAIN_TARGET_END};
+use generated_examples::models::gallery::{CartPole, Quadrotor, QUADROTOR_HOVER, QUADROTOR_X0};
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, UnicycleQuadratic, UnicycleQuartic};
 use ocp_runtime::{ModelError, OcpModel};
 use rand::rngs::StdRng;
@@ -147,6 +149,32 @@ fn aerial_functions_match_finite_differences() {
         check_point::<AerialMpcS1>(&x, &u, &p);
         check_point::<AerialMpcS2>(&x, &u, &p);
     }
+}
+
+/// Random states near `x0`: each entry moved by up to `spread`.
+fn near(rng: &mut StdRng, x0: &[f64], spread: f64) -> Vec<f64> {
+    x0.iter().map(|v| v + rng.gen_range(-spread..spread)).collect()
+}
+
+/// Models whose Jacobians are longer than one emitted function holds, so
+/// the macro splits them into parts joined by a work array.
+#[test]
+fn split_functions_match_finite_differences() {
+    let mut rng = StdRng::seed_from_u64(7);
+    for _ in 0..20 {
+        let x = near(&mut rng, &[0.0; 4], 2.0);
+        check_point::<CartPole>(&x, &[rng.gen_range(-20.0..20.0)], &[]);
+        let x = near(&mut rng, &QUADROTOR_X0, 0.5);
+        let t = near(&mut rng, &[QUADROTOR_HOVER; 4], 1.0);
+        check_point::<Quadrotor>(&x, &t, &[]);
+        // Four masses, each moved by up to 5 mm from the straight line
+        // (0.34 m between masses): no spring shrinks to length zero.
+        let x = near(&mut rng, &chain_line(4, CHAIN_TARGET_END), 0.005);
+        check_point::<Chain4>(&x, &near(&mut rng, &[0.0; 3], 0.5), &[]);
+    }
+    let split = |stats: &[ocp_runtime::CodegenStats], f: &str| stats.iter().any(|s| s.function == f && s.ops > 1000);
+    assert!(split(CartPole::CODEGEN_STATS, "dynamics_jac") && split(Quadrotor::CODEGEN_STATS, "dynamics_jac"));
+    assert!(split(Chain4::CODEGEN_STATS, "dynamics_jac"), "the chain's Jacobian is several parts");
 }
 
 #[test]

@@ -3,7 +3,8 @@
 //! points and multipliers: on the Chapter 6 model, S7's, the gallery's, and a
 //! model with every function of the language and general costs.
 
-use generated_examples::models::gallery::{CartPole, Obstacle};
+use generated_examples::models::chain::{chain_line, Chain4, CHAIN_TARGET_END};
+use generated_examples::models::gallery::{CartPole, Obstacle, Quadrotor, QUADROTOR_HOVER, QUADROTOR_X0};
 use generated_examples::models::grid_robot::{stage_parameters, OTHERS};
 use generated_examples::models::{AerialMpcS1, GridRobot, GridRobotRelaxed};
 use ocp_runtime::{ocp, OcpModel};
@@ -163,6 +164,16 @@ fn the_chapter6_and_gallery_models_have_the_right_second_derivatives() {
         let p = stage_parameters(&[-4.5, 4.5, 3.1], psi, &centres);
         check_point::<GridRobot>(&x, &u, &p, &mut rng);
         check_point::<GridRobotRelaxed>(&x, &u, &p, &mut rng);
+    }
+    // Hessians split into several emitted functions (more than 1000
+    // operations each): the quadrotor near hover, four masses near a line.
+    for _ in 0..5 {
+        let x: Vec<f64> = QUADROTOR_X0.iter().map(|v| v + rng.gen_range(-0.5..0.5)).collect();
+        let t: Vec<f64> = (0..4).map(|_| QUADROTOR_HOVER + rng.gen_range(-1.0..1.0)).collect();
+        check_point::<Quadrotor>(&x, &t, &[], &mut rng);
+        let x: Vec<f64> = chain_line(4, CHAIN_TARGET_END).iter().map(|v| v + rng.gen_range(-0.005..0.005)).collect();
+        let u: Vec<f64> = (0..3).map(|_| rng.gen_range(-0.5..0.5)).collect();
+        check_point::<Chain4>(&x, &u, &[], &mut rng);
     }
     // Models without a general cost say so.
     const { assert!(!CartPole::HAS_STAGE_COST && !CartPole::HAS_TERMINAL_COST) };
