@@ -116,8 +116,8 @@ fn node_expr(g: &Graph, lay: &Layout, id: Id) -> TokenStream {
 /// Statements in one emitted function at most. LLVM's register allocator
 /// takes time superlinear in a function's length, so one long
 /// straight-line Jacobian would dominate a release build. Longer bodies
-/// are split into functions of this many statements that pass the values
-/// they share through a work array on the stack.
+/// are split into functions of this many statements, each returning the
+/// values later ones read in an array on the stack.
 pub(crate) const PART_LEN: usize = 1000;
 
 /// `let` statements in groups: every `let` opens a scope that nests until
@@ -158,33 +158,28 @@ fn body(g: &Graph, lay: &Layout, inputs: &[Arg], outputs: &[Output]) -> TokenStr
         }
         return stmts;
     }
-    // Each node's part, and a slot of the work array for every node read
-    // outside its own part (by a later part or by an output).
+    // Each node's part. A node read by a later part is exported: returned
+    // in its part's array, at `export[node]`. A part writes the outputs it
+    // computes itself.
     let part_of: HashMap<Id, usize> = order.iter().enumerate().map(|(i, &id)| (id, i / PART_LEN)).collect();
-    let mut slot: HashMap<Id, usize> = HashMap::new();
+    let chunks: Vec<&[Id]> = order.chunks(PART_LEN).collect();
     let mut imports: Vec<Vec<Id>> = Vec::new();
-    for (k, chunk) in order.chunks(PART_LEN).enumerate() {
+    let mut exported: HashSet<Id> = HashSet::new();
+    for (k, chunk) in chunks.iter().enumerate() {
         let (mut read, mut seen) = (Vec::new(), HashSet::new());
-        for &id in chunk {
+        for &id in chunk.iter() {
             for c in g.children(id) {
                 if part_of.get(&c).is_some_and(|&pc| pc < k) && seen.insert(c) {
                     read.push(c);
                 }
             }
         }
-        for &c in &read {
-            let next = slot.len();
-            slot.entry(c).or_insert(next);
-        }
+        exported.extend(read.iter().copied());
         imports.push(read);
     }
-    for &r in &roots {
-        if !g.is_leaf(r) {
-            let next = slot.len();
-            slot.entry(r).or_insert(next);
-        }
-    }
-    let work = slot.len();
+    let exports: Vec<Vec<Id>> = chunks.iter().map(|c| c.iter().copied().filter(|id| exported.contains(id)).collect()).collect();
+    let export: HashMap<Id, usize> = exports.iter().flat_map(|e| e.iter().enumerate().map(|(i, &id)| (id, i))).collect();
+    let array = |k: usize| format_ident!("__e{}", k);
     let params: Vec<TokenStream> = inputs
         .iter()
         .map(|a| {
@@ -193,35 +188,67 @@ fn body(g: &Graph, lay: &Layout, inputs: &[Arg], outputs: &[Output]) -> TokenStr
         })
         .collect();
     let args: Vec<_> = inputs.iter().map(|a| format_ident!("{}", a.name)).collect();
-    stmts.extend(quote!(let mut __w = [0.0f64; #work];));
-    for (k, chunk) in order.chunks(PART_LEN).enumerate() {
+    for (k, chunk) in chunks.iter().enumerate() {
+        // The earlier parts this one reads from, each array by reference,
+        // and the outputs it writes.
+        let mut sources: Vec<usize> = imports[k].iter().map(|c| part_of[c]).collect();
+        sources.sort_unstable();
+        sources.dedup();
+        let mut in_params: Vec<TokenStream> = sources
+            .iter()
+            .map(|&j| {
+                let (e, len) = (array(j), exports[j].len());
+                quote!(#e: &[f64; #len])
+            })
+            .collect();
+        let mut in_args: Vec<TokenStream> = sources
+            .iter()
+            .map(|&j| {
+                let e = array(j);
+                quote!(&#e)
+            })
+            .collect();
+        let mut writes = TokenStream::new();
+        for out in outputs {
+            let mine: Vec<_> = out.writes.iter().filter(|w| part_of.get(&w.1) == Some(&k)).collect();
+            if mine.is_empty() {
+                continue;
+            }
+            let (name, len) = (format_ident!("{}", out.name), out.len);
+            in_params.push(quote!(#name: &mut [f64; #len]));
+            in_args.push(quote!(#name));
+            for &&(i, id) in &mine {
+                let t = temp(id);
+                writes.extend(quote!(#name[#i] = #t;));
+            }
+        }
         let mut lets: Vec<_> = imports[k]
             .iter()
             .map(|&c| {
-                let s = slot[&c];
-                (temp(c), quote!(__w[#s]))
+                let (e, i) = (array(part_of[&c]), export[&c]);
+                (temp(c), quote!(#e[#i]))
             })
             .collect();
         lets.extend(chunk.iter().map(|&id| (temp(id), node_expr(g, lay, id))));
         let code = grouped_lets(&lets);
-        let exports = chunk.iter().filter_map(|id| slot.get(id).map(|&s| (temp(*id), s))).map(|(t, s)| quote!(__w[#s] = #t;));
+        let (out, len) = (array(k), exports[k].len());
+        let values = exports[k].iter().map(|&id| temp(id));
         let part = format_ident!("__part{}", k);
         stmts.extend(quote! {
             #[inline(never)]
-            fn #part(#(#params,)* __w: &mut [f64; #work]) {
+            fn #part(#(#params,)* #(#in_params),*) -> [f64; #len] {
                 #code
-                #(#exports)*
+                #writes
+                [#(#values),*]
             }
-            #part(#(#args,)* &mut __w);
+            let #out = #part(#(#args,)* #(#in_args),*);
         });
     }
+    // The outputs that are an input or a constant.
     for out in outputs {
         let name = format_ident!("{}", out.name);
-        for &(i, id) in &out.writes {
-            let v = match slot.get(&id) {
-                Some(&s) => quote!(__w[#s]),
-                None => operand(g, lay, id),
-            };
+        for &(i, id) in out.writes.iter().filter(|w| g.is_leaf(w.1)) {
+            let v = operand(g, lay, id);
             stmts.extend(quote!(#name[#i] = #v;));
         }
     }
