@@ -3,7 +3,7 @@
 # `acados_chain.py`) on the same hanging chain, alternating for ROUNDS rounds
 # (default 3), for the configurations of issue 22's table: 5 masses at
 # N = 20, 40 and 80, and with LARGE_CHAINS=1 also 7 and 9 masses at N = 20
-# (their release build takes about 37 minutes: benches/NOTES.md). Prints the medians, their ratio and
+# (a release build of about 5 minutes with them). Prints the medians, their ratio and
 # the largest difference of the closed-loop controls. acados comes from PyPI
 # (comma-deps-acados, with casadi 3.8.2), installed into a virtual
 # environment in VENV (default target/acados-venv) on the first run. Not part

@@ -1,7 +1,8 @@
 //! The hanging chain of masses (the acados benchmark) with 3, 4 and 5
 //! masses (nx 9, 15, 21), from the naive guess (every state at the start,
 //! zero control), against IPOPT's solutions of the same problems
-//! (references/chain.py writes references/chain.json).
+//! (references/chain.py writes references/chain.json); and with 7 masses
+//! (nx 33), a declaration as large as users write, which must build.
 
 use generated_examples::models::chain::chain_line;
 use generated_examples::models::chain::{chain_setup, Chain3, Chain4, Chain5, CHAIN_START_END};
@@ -37,6 +38,45 @@ fn chains_of_three_four_and_five_masses_reach_ipopts_optimum_with_either_hessian
         check::<Chain4>(4, hessian);
         check::<Chain5>(5, hessian);
     }
+}
+
+generated_examples::hanging_chain!(
+    /// The chain of 7 masses (nx 33): its RK4 Jacobian and exact Hessian
+    /// are emitted in many parts, and this crate must still build in every
+    /// profile with rustc's default stack.
+    Chain7,
+    7
+);
+
+#[test]
+fn a_chain_of_seven_masses_converges_and_its_exact_hessian_confirms_the_optimum() {
+    assert!(Chain7::HAS_EXACT_HESSIAN && Chain7::NX == 33);
+    let settings = |hessian: Hessian| {
+        SolverSettings::default()
+            .qp(RiccatiSettings::default().tolerance(1e-12))
+            .hessian(hessian)
+            .max_iterations(100)
+            .termination(Termination::residuals(1e-8))
+    };
+    let start = chain_line(7, CHAIN_START_END);
+    let mut gauss_newton = RtiSolver::<Chain7>::new(settings(Hessian::GaussNewton)).unwrap();
+    chain_setup(&mut gauss_newton, 7).unwrap();
+    let report = gauss_newton.solve(&start).unwrap();
+    assert!(report.converged && report.iterations <= 20, "7 masses, Gauss-Newton: {report:?}");
+    // Started at that optimum, the exact Hessian's Newton step is a
+    // second-order test of it: it must stay there, converged at once.
+    let mut exact = RtiSolver::<Chain7>::new(settings(Hessian::Exact)).unwrap();
+    chain_setup(&mut exact, 7).unwrap();
+    for k in 0..=exact.horizon() {
+        exact.set_state_guess(k, gauss_newton.state(k).unwrap()).unwrap();
+    }
+    for k in 0..exact.horizon() {
+        exact.set_control_guess(k, gauss_newton.control_at(k).unwrap()).unwrap();
+    }
+    let report = exact.solve(&start).unwrap();
+    assert!(report.converged && report.iterations <= 2, "7 masses, exact Hessian from the optimum: {report:?}");
+    let (a, b) = (gauss_newton.objective().unwrap(), exact.objective().unwrap());
+    assert!((a - b).abs() < 1e-10 * a, "{a} against {b}");
 }
 
 #[test]
