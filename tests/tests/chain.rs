@@ -63,8 +63,9 @@ fn a_chain_of_seven_masses_converges_and_its_exact_hessian_confirms_the_optimum(
     chain_setup(&mut gauss_newton, 7).unwrap();
     let report = gauss_newton.solve(&start).unwrap();
     assert!(report.converged && report.iterations <= 20, "7 masses, Gauss-Newton: {report:?}");
-    // Started at that optimum, the exact Hessian's Newton step is a
-    // second-order test of it: it must stay there, converged at once.
+    // Started at that optimum, the exact Hessian's solve must stay there,
+    // converged at once. (Its first QP has no multiplier estimates yet, so
+    // this checks the point, not the second-order conditions.)
     let mut exact = RtiSolver::<Chain7>::new(settings(Hessian::Exact)).unwrap();
     chain_setup(&mut exact, 7).unwrap();
     for k in 0..=exact.horizon() {
