@@ -276,45 +276,24 @@ mod tests {
         );
     }
 
-    /// Four masses of the hanging chain with RK4: its Jacobian and Hessian
-    /// run to thousands of operations.
-    const CHAIN4: &str = r#"
-        pub struct Chain4;
-        horizon = 40;
-        const n = 4, rest = 0.033, stiff = 1.0, mass = 0.033, g = 9.81;
-        state px[n - 1], py[n - 1], pz[n - 1], vx[n - 2], vy[n - 2], vz[n - 2];
-        control ux, uy, uz;
-        dynamics ode(rk4, dt = 0.05, steps = 2) {
-            let d0 = sqrt(sq(px[0]) + sq(py[0]) + sq(pz[0]));
-            let c0 = stiff * (1.0 - rest / d0);
-            let d1 = sqrt(sq(px[1] - px[0]) + sq(py[1] - py[0]) + sq(pz[1] - pz[0]));
-            let c1 = stiff * (1.0 - rest / d1);
-            der(px[0]) = vx[0];
-            der(py[0]) = vy[0];
-            der(pz[0]) = vz[0];
-            der(vx[0]) = (c1 * (px[1] - px[0]) - c0 * px[0]) / mass;
-            der(vy[0]) = (c1 * (py[1] - py[0]) - c0 * py[0]) / mass;
-            der(vz[0]) = (c1 * (pz[1] - pz[0]) - c0 * pz[0]) / mass - g;
-            for i in 1..n - 2 {
-                let ca = stiff * (1.0 - rest / sqrt(sq(px[i] - px[i - 1]) + sq(py[i] - py[i - 1]) + sq(pz[i] - pz[i - 1])));
-                let cb = stiff * (1.0 - rest / sqrt(sq(px[i + 1] - px[i]) + sq(py[i + 1] - py[i]) + sq(pz[i + 1] - pz[i])));
-                der(px[i]) = vx[i];
-                der(py[i]) = vy[i];
-                der(pz[i]) = vz[i];
-                der(vx[i]) = (cb * (px[i + 1] - px[i]) - ca * (px[i] - px[i - 1])) / mass;
-                der(vy[i]) = (cb * (py[i + 1] - py[i]) - ca * (py[i] - py[i - 1])) / mass;
-                der(vz[i]) = (cb * (pz[i + 1] - pz[i]) - ca * (pz[i] - pz[i - 1])) / mass - g;
-            }
-            der(px[n - 2]) = ux;
-            der(py[n - 2]) = uy;
-            der(pz[n - 2]) = uz;
+    /// A ring of coupled nonlinear states under RK4 with several steps:
+    /// its Jacobian and Hessian run to thousands of operations.
+    const RING: &str = r#"
+        pub struct Ring;
+        horizon = 10;
+        const n = 8;
+        state x[n];
+        control u;
+        dynamics ode(rk4, dt = 0.1, steps = 4) {
+            for i in 0..n - 1 { der(x[i]) = sin(x[i + 1]) * x[i] + u; }
+            der(x[n - 1]) = cos(x[0]) - u * x[n - 1];
         }
-        stage_residual { for i in 0..n - 1 { px[i]; py[i]; pz[i]; } ux; uy; uz; }
+        stage_residual { for i in 0..n { x[i]; } u; }
     "#;
 
     #[test]
     fn long_functions_are_emitted_in_bounded_parts() {
-        let problem: ast::Problem = syn::parse_str(CHAIN4).unwrap();
+        let problem: ast::Problem = syn::parse_str(RING).unwrap();
         let model = lower::lower(&problem).unwrap();
         let code = emit::emit(&problem, &model).to_string();
         // Each part is a function of its own: its `let`s are its statements
@@ -327,7 +306,7 @@ mod tests {
         let ops = model.graph.dag_ops(&roots);
         assert!(ops > 3 * emit::PART_LEN, "the test needs a long Jacobian: {ops} operations");
         assert!(parts.len() > 3 && longest <= 2 * emit::PART_LEN, "{} parts, the longest {longest} lets", parts.len());
-        eprintln!("chain of 4: dynamics_jac {ops} operations; {} parts in all functions, the longest {longest} lets", parts.len());
+        eprintln!("ring: dynamics_jac {ops} operations; {} parts in all functions, the longest {longest} lets", parts.len());
     }
 }
 
