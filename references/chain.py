@@ -1,5 +1,5 @@
 """IPOPT reference (CasADi) for the hanging chains of tests/tests/chain.rs
-(generated_examples::models::chain): n = 3, 4, 5 masses joined by springs,
+(generated_examples::models::chain): n = 3, 4, 5 and 7 masses joined by springs,
 the first fixed at the origin, the last moved by its velocity. The same
 dynamics (RK4, two steps per interval of 0.05 s), cost, bounds, from the
 same naive guess (every state at the start, zero control). Writes
@@ -70,7 +70,7 @@ def solve_chain(n):
 
 
 if __name__ == "__main__":  # benches/acados_chain.py imports the model
-    out = header("hanging chains of 3, 4, 5 masses (tests/tests/chain.rs)")
-    for n in (3, 4, 5):
+    out = header("hanging chains of 3, 4, 5 and 7 masses (tests/tests/chain.rs)")
+    for n in (3, 4, 5, 7):
         out[str(n)] = solve_chain(n)
     write(out, __file__)

@@ -2,7 +2,8 @@
 //! masses (nx 9, 15, 21), from the naive guess (every state at the start,
 //! zero control), against IPOPT's solutions of the same problems
 //! (references/chain.py writes references/chain.json); and with 7 masses
-//! (nx 33), a declaration as large as users write, which must build.
+//! (nx 33), a declaration as large as users write, which must build, against
+//! IPOPT's objective.
 
 use generated_examples::models::chain::chain_line;
 use generated_examples::models::chain::{chain_setup, Chain3, Chain4, Chain5, CHAIN_START_END};
@@ -63,6 +64,13 @@ fn a_chain_of_seven_masses_converges_and_its_exact_hessian_confirms_the_optimum(
     chain_setup(&mut gauss_newton, 7).unwrap();
     let report = gauss_newton.solve(&start).unwrap();
     assert!(report.converged && report.iterations <= 20, "7 masses, Gauss-Newton: {report:?}");
+    // IPOPT takes 101 iterations here and ends at its acceptable level.
+    let reference = ocp_tests::reference("chain", Some("7"));
+    let objective = gauss_newton.objective().unwrap();
+    assert!((objective - reference.objective).abs() < 1e-9 * reference.objective, "{objective} against IPOPT's {}", reference.objective);
+    let worst = reference.largest_gap(&gauss_newton);
+    eprintln!("7 masses, Gauss-Newton: {report:?}, objective {objective} (IPOPT {}), trajectories {worst:e} apart", reference.objective);
+    assert!(worst < 1e-4, "7 masses: trajectories {worst:e} from IPOPT's");
     // Started at that optimum, the exact Hessian's solve must stay there,
     // converged at once. (Its first QP has no multiplier estimates yet, so
     // this checks the point, not the second-order conditions.)
