@@ -51,7 +51,7 @@ generated_examples::hanging_chain!(
 
 #[test]
 fn a_chain_of_seven_masses_converges_and_its_exact_hessian_confirms_the_optimum() {
-    assert!(Chain7::HAS_EXACT_HESSIAN && Chain7::NX == 33);
+    const { assert!(Chain7::HAS_EXACT_HESSIAN && Chain7::NX == 33) };
     let settings = |hessian: Hessian| {
         SolverSettings::default()
             .qp(RiccatiSettings::default().tolerance(1e-12))
