@@ -158,6 +158,13 @@ fn body(g: &Graph, lay: &Layout, inputs: &[Arg], outputs: &[Output]) -> TokenStr
         }
         return stmts;
     }
+    split_body(g, lay, inputs, outputs, &order)
+}
+
+/// [`body`] for more than [`PART_LEN`] statements: `order` (the nodes
+/// computed, children first) in parts of that many.
+fn split_body(g: &Graph, lay: &Layout, inputs: &[Arg], outputs: &[Output], order: &[Id]) -> TokenStream {
+    let mut stmts = TokenStream::new();
     // Each node's part. A node read by a later part is exported: returned
     // in its part's array, at `export[node]`. A part writes the outputs it
     // computes itself.
