@@ -1,6 +1,7 @@
 //! A lowered [`Model`] into Rust: a unit type implementing
 //! `ocp_runtime::OcpModel`, each function straight-line code over
-//! fixed-size arrays (so no index can panic), one `let` per shared node.
+//! fixed-size arrays (so no index can panic), one `let` per shared node,
+//! and a long function in parts of bounded length ([`PART_LEN`]).
 
 use crate::ast::Problem;
 use crate::lower::{Constraint, Function, Model};
