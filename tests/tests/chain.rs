@@ -84,8 +84,8 @@ fn a_chain_of_seven_masses_converges_and_its_exact_hessian_confirms_the_optimum(
     }
     let report = exact.solve(&start).unwrap();
     assert!(report.converged && report.iterations <= 2, "7 masses, exact Hessian from the optimum: {report:?}");
-    let (a, b) = (gauss_newton.objective().unwrap(), exact.objective().unwrap());
-    assert!((a - b).abs() < 1e-10 * a, "{a} against {b}");
+    let at_once = exact.objective().unwrap();
+    assert!((objective - at_once).abs() < 1e-10 * objective, "{objective} against {at_once}");
 }
 
 #[test]

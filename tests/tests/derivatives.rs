@@ -157,7 +157,7 @@ fn near(rng: &mut StdRng, x0: &[f64], spread: f64) -> Vec<f64> {
 }
 
 /// Models whose Jacobians are longer than one emitted function holds, so
-/// the macro splits them into parts joined by a work array.
+/// the macro splits them into parts that pass shared values on in arrays.
 #[test]
 fn split_functions_match_finite_differences() {
     let mut rng = StdRng::seed_from_u64(7);
