@@ -2,7 +2,9 @@
 (generated_examples::models::chain): n = 3, 4, 5 and 7 masses joined by springs,
 the first fixed at the origin, the last moved by its velocity. The same
 dynamics (RK4, two steps per interval of 0.05 s), cost, bounds, from the
-same naive guess (every state at the start, zero control). Writes
+same naive guess (every state at the start, zero control); and the 7-mass
+chain from a guess with a sideways control, which reaches the minimum
+where the naive guess reaches a saddle. Writes
 references/chain.json, one entry per number of masses.
 
     pip install casadi==3.8.2 && python3 references/chain.py
@@ -47,7 +49,7 @@ def step(n, x, u):
     return integrate(lambda x, u: ode(n, x, u), x, u, DT, STEPS)
 
 
-def solve_chain(n):
+def solve_chain(n, uy_guess=0.0):
     nx = 6 * n - 9
     npos, nvel = 3 * (n - 1), 3 * (n - 2)
     w = [25.0] * npos + [1.0] * nvel
@@ -64,8 +66,9 @@ def solve_chain(n):
     opti.subject_to(X[:, 0] == ca.DM(x0))
     opti.set_initial(X, ca.repmat(ca.DM(x0), 1, N + 1))
     opti.set_initial(U, 0)
+    opti.set_initial(U[1, :], uy_guess)
     out = solve(opti, X, U, cost)
-    print(n, out["status"], out["iterations"], out["objective"])
+    print(n, uy_guess, out["status"], out["iterations"], out["objective"])
     return out
 
 
@@ -73,4 +76,9 @@ if __name__ == "__main__":  # benches/acados_chain.py imports the model
     out = header("hanging chains of 3, 4, 5 and 7 masses (tests/tests/chain.rs)")
     for n in (3, 4, 5, 7):
         out[str(n)] = solve_chain(n)
+    # From the naive guess, which is symmetric in y, the 7-mass chain ends
+    # at a saddle: optimal among trajectories in the plane y = 0 only. A
+    # guess with a sideways control leads IPOPT off that plane, to the
+    # minimum (one of a mirrored pair).
+    out["7-off-plane"] = solve_chain(7, uy_guess=0.1)
     write(out, __file__)

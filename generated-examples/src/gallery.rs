@@ -7,6 +7,7 @@ use std::time::Instant;
 
 /// An IPOPT solution of a gallery problem: its objective, iterations and
 /// trajectories (`x[k]`, `u[k]`).
+#[derive(Clone, Debug)]
 pub struct Reference {
     /// The objective at IPOPT's solution.
     pub objective: f64,

@@ -84,7 +84,7 @@ pub use error::SolverError;
 pub use mhe::{Mhe, MheReport, MheSettings};
 pub use model::{wrap_angle, CodegenStats, ModelError, OcpModel, SoftPenalty};
 pub use qp::QpStatus;
-pub use rti::{KktResiduals, RtiSolver, SolveReport, StepReport};
+pub use rti::{KktResiduals, RtiSolver, SecondOrder, SolveReport, StepReport};
 pub use settings::{
     ClarabelSettings, Globalization, Hessian, IpmTuning, KktTolerances, QpForm, QpSettings, Regularization, RiccatiSettings,
     SolverSettings, Termination,

@@ -2,8 +2,8 @@
 //! masses (nx 9, 15, 21), from the naive guess (every state at the start,
 //! zero control), against IPOPT's solutions of the same problems
 //! (references/chain.py writes references/chain.json); and with 7 masses
-//! (nx 33), a declaration as large as users write, which must build, against
-//! IPOPT's objective.
+//! (nx 33), a declaration as large as users write, which must build, whose
+//! naive guess leads to a saddle point that the exact Hessian must leave.
 
 use generated_examples::models::chain::chain_line;
 use generated_examples::models::chain::{chain_setup, Chain3, Chain4, Chain5, CHAIN_START_END};
@@ -49,8 +49,20 @@ generated_examples::hanging_chain!(
     7
 );
 
+/// The largest difference between `s`'s trajectories and `reference`'s or
+/// its mirror image in the plane y = 0 (the 7-mass chain's minima are a
+/// mirrored pair), whichever is closer.
+fn gap_to_either_image<M: OcpModel>(s: &RtiSolver<M>, reference: &ocp_tests::Reference, masses: usize) -> f64 {
+    let (links, free) = (masses - 1, masses - 2);
+    let flip_x = |i: usize| (links..2 * links).contains(&i) || (3 * links + free..3 * links + 2 * free).contains(&i);
+    let mut mirrored = reference.clone();
+    mirrored.x.iter_mut().for_each(|x| x.iter_mut().enumerate().filter(|(i, _)| flip_x(*i)).for_each(|(_, v)| *v = -*v));
+    mirrored.u.iter_mut().for_each(|u| u[1] = -u[1]);
+    reference.largest_gap(s).min(mirrored.largest_gap(s))
+}
+
 #[test]
-fn a_chain_of_seven_masses_converges_and_its_exact_hessian_confirms_the_optimum() {
+fn a_chain_of_seven_masses_has_a_saddle_that_gauss_newton_stops_at_and_the_exact_hessian_leaves() {
     const { assert!(Chain7::HAS_EXACT_HESSIAN && Chain7::NX == 33) };
     let settings = |hessian: Hessian| {
         SolverSettings::default()
@@ -60,32 +72,50 @@ fn a_chain_of_seven_masses_converges_and_its_exact_hessian_confirms_the_optimum(
             .termination(Termination::residuals(1e-8))
     };
     let start = chain_line(7, CHAIN_START_END);
+    // From the naive guess, symmetric in y, Gauss-Newton and IPOPT stay in
+    // the plane y = 0 and stop at the same first-order point.
     let mut gauss_newton = RtiSolver::<Chain7>::new(settings(Hessian::GaussNewton)).unwrap();
     chain_setup(&mut gauss_newton, 7).unwrap();
     let report = gauss_newton.solve(&start).unwrap();
-    assert!(report.converged && report.iterations <= 20, "7 masses, Gauss-Newton: {report:?}");
+    assert!(report.converged && report.iterations <= 25, "7 masses, Gauss-Newton: {report:?}");
+    assert_eq!((report.second_order, report.saddle_escapes), (None, 0), "Gauss-Newton checks no curvature");
     // IPOPT takes 101 iterations here and ends at its acceptable level.
-    let reference = ocp_tests::reference("chain", Some("7"));
-    let objective = gauss_newton.objective().unwrap();
-    assert!((objective - reference.objective).abs() < 1e-9 * reference.objective, "{objective} against IPOPT's {}", reference.objective);
-    let worst = reference.largest_gap(&gauss_newton);
-    eprintln!("7 masses, Gauss-Newton: {report:?}, objective {objective} (IPOPT {}), trajectories {worst:e} apart", reference.objective);
+    let in_plane = ocp_tests::reference("chain", Some("7"));
+    let saddle = gauss_newton.objective().unwrap();
+    assert!((saddle - in_plane.objective).abs() < 1e-9 * in_plane.objective, "{saddle} against IPOPT's {}", in_plane.objective);
+    let worst = in_plane.largest_gap(&gauss_newton);
+    eprintln!("7 masses, Gauss-Newton: {report:?}, objective {saddle} (IPOPT {}), trajectories {worst:e} apart", in_plane.objective);
     assert!(worst < 1e-4, "7 masses: trajectories {worst:e} from IPOPT's");
-    // Started at that optimum, the exact Hessian's solve must stay there,
-    // converged at once. (Its first QP has no multiplier estimates yet, so
-    // this checks the point, not the second-order conditions.)
-    let mut exact = RtiSolver::<Chain7>::new(settings(Hessian::Exact)).unwrap();
-    chain_setup(&mut exact, 7).unwrap();
-    for k in 0..=exact.horizon() {
-        exact.set_state_guess(k, gauss_newton.state(k).unwrap()).unwrap();
+    // That point is a saddle: the exact Hessian started there finds it
+    // indefinite, steps off along its negative curvature and converges to
+    // the minimum IPOPT reaches from a guess off the plane.
+    let off_plane = ocp_tests::reference("chain", Some("7-off-plane"));
+    assert!(off_plane.objective < saddle - 0.1, "the reference must be the lower point");
+    let mut from_saddle = RtiSolver::<Chain7>::new(settings(Hessian::Exact)).unwrap();
+    chain_setup(&mut from_saddle, 7).unwrap();
+    for k in 0..=from_saddle.horizon() {
+        from_saddle.set_state_guess(k, gauss_newton.state(k).unwrap()).unwrap();
     }
-    for k in 0..exact.horizon() {
-        exact.set_control_guess(k, gauss_newton.control_at(k).unwrap()).unwrap();
+    for k in 0..from_saddle.horizon() {
+        from_saddle.set_control_guess(k, gauss_newton.control_at(k).unwrap()).unwrap();
     }
-    let report = exact.solve(&start).unwrap();
-    assert!(report.converged && report.iterations <= 2, "7 masses, exact Hessian from the optimum: {report:?}");
-    let at_once = exact.objective().unwrap();
-    assert!((objective - at_once).abs() < 1e-10 * objective, "{objective} against {at_once}");
+    let mut from_naive = RtiSolver::<Chain7>::new(settings(Hessian::Exact)).unwrap();
+    chain_setup(&mut from_naive, 7).unwrap();
+    for (name, s, most) in [("from the saddle", &mut from_saddle, 20), ("from the naive guess", &mut from_naive, 30)] {
+        let report = s.solve(&start).unwrap();
+        let objective = s.objective().unwrap();
+        let worst = gap_to_either_image(s, &off_plane, 7);
+        eprintln!("7 masses, exact Hessian {name}: {report:?}, objective {objective}, trajectories {worst:e} from IPOPT's");
+        assert!(report.converged && report.iterations <= most, "{name}: {report:?}");
+        assert_eq!(report.second_order, Some(ocp_runtime::SecondOrder::PositiveDefinite), "{name}: {report:?}");
+        assert!(report.saddle_escapes >= 1, "{name}: {report:?}");
+        assert!(
+            (objective - off_plane.objective).abs() < 1e-9 * off_plane.objective,
+            "{name}: {objective} against IPOPT's {}",
+            off_plane.objective
+        );
+        assert!(worst < 1e-4, "{name}: trajectories {worst:e} from IPOPT's");
+    }
 }
 
 #[test]

@@ -8,8 +8,9 @@
 //! leave it free, not along their normals (where an obstacle's multiplier
 //! bends the Lagrangian concave, and the active rows keep the step out).
 
-use crate::linalg::{cholesky_in_place, copy_matrix, gemm, gemm_tn};
+use crate::linalg::{cholesky_in_place, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, symmetric_eigen_in_place};
 use crate::qp::{OcpQp, RowKind, Rows};
+use alloc::vec::Vec;
 use nalgebra::DMatrix;
 
 /// A row counts as active where its multiplier estimate exceeds this (QP
@@ -31,11 +32,31 @@ pub(crate) struct ReducedHessian {
     q: DMatrix<f64>,
     s: DMatrix<f64>,
     r: DMatrix<f64>,
+    /// For [`ReducedHessian::negative_direction`]: the feedback gains
+    /// `(R~)^-1 M'` of the stages already passed, the block that failed
+    /// (before its factorization) and its eigenvectors.
+    gains: Vec<DMatrix<f64>>,
+    failed: DMatrix<f64>,
+    vectors: Vec<f64>,
+}
+
+/// Where the recursion ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Recursion {
+    /// Every reduced block positive definite.
+    Convex,
+    /// Stage `k`'s `R + B'PB` (in `failed`) is not.
+    Control(usize),
+    /// `P_0` (in `failed`) is not, for a free initial state.
+    Initial,
+    /// A value that is not finite.
+    NotFinite,
 }
 
 impl ReducedHessian {
-    /// The workspace for `nx` states and `nu` controls.
-    pub fn new(nx: usize, nu: usize) -> Self {
+    /// The workspace for `n` stages of `nx` states and `nu` controls.
+    pub fn new(nx: usize, nu: usize, n: usize) -> Self {
+        let wide = nx.max(nu);
         ReducedHessian {
             p: DMatrix::zeros(nx, nx),
             pa: DMatrix::zeros(nx, nx),
@@ -47,6 +68,9 @@ impl ReducedHessian {
             q: DMatrix::zeros(nx, nx),
             s: DMatrix::zeros(nx, nu),
             r: DMatrix::zeros(nu, nu),
+            gains: (0..n).map(|_| DMatrix::zeros(nu, nx)).collect(),
+            failed: DMatrix::zeros(wide, wide),
+            vectors: vec![0.0; wide * wide],
         }
     }
 
@@ -55,6 +79,70 @@ impl ReducedHessian {
     /// catalog and the multiplier estimates, the rows they say are active.
     /// Allocation-free.
     pub fn is_convex(&mut self, qp: &OcpQp, active: Option<(&Rows, &[f64])>, shift: f64, free_x0: bool) -> bool {
+        self.recurse(qp, active, shift, free_x0, false) == Recursion::Convex
+    }
+
+    /// Where [`ReducedHessian::is_convex`] is false: a direction `d` of
+    /// negative curvature into `(dx, du)` (`nx x (N+1)`, `nu x N`), and
+    /// `d' H d < 0` (QP units, the active rows held). At the first stage
+    /// `k` (from the end) whose reduced block fails, `u_k` is its
+    /// eigenvector of least eigenvalue, the states before it zero, and
+    /// the stages after it follow the recursion's feedback, so that the
+    /// curvature is that eigenvalue. `None` where the Hessian is convex or
+    /// a value is not finite. Allocation-free.
+    pub fn negative_direction(
+        &mut self,
+        (qp, active): (&OcpQp, Option<(&Rows, &[f64])>),
+        shift: f64,
+        free_x0: bool,
+        (dx, du): (&mut DMatrix<f64>, &mut DMatrix<f64>),
+    ) -> Option<f64> {
+        let (failed_at, size) = match self.recurse(qp, active, shift, free_x0, true) {
+            Recursion::Convex | Recursion::NotFinite => return None,
+            Recursion::Control(k) => (Some(k), self.rt.nrows()),
+            Recursion::Initial => (None, self.p.nrows()),
+        };
+        let a = &mut self.failed.as_mut_slice()[..size * size];
+        if !symmetric_eigen_in_place(a, &mut self.vectors, size) {
+            return None;
+        }
+        let least = (0..size).min_by(|&i, &j| a[i * (size + 1)].total_cmp(&a[j * (size + 1)]))?;
+        let curvature = a[least * (size + 1)];
+        if curvature.is_nan() || curvature >= 0.0 {
+            return None;
+        }
+        let v = &self.vectors[least * size..(least + 1) * size];
+        dx.fill(0.0);
+        du.fill(0.0);
+        let (nx, n) = (dx.nrows(), qp.a.len());
+        let next = match failed_at {
+            Some(k) => {
+                col_mut(du, k).copy_from_slice(v);
+                gemv_add(qp.b[k].as_slice(), nx, v, col_mut(dx, k + 1));
+                k + 1
+            }
+            None => {
+                col_mut(dx, 0).copy_from_slice(v);
+                0
+            }
+        };
+        for j in next..n {
+            let (before, after) = dx.as_mut_slice().split_at_mut((j + 1) * nx);
+            let (xj, xn) = (&before[j * nx..], &mut after[..nx]);
+            let uj = col_mut(du, j);
+            // u_j = -K_j x_j: the gain's transpose-free product, negated.
+            uj.fill(0.0);
+            gemv_add(self.gains[j].as_slice(), uj.len(), xj, uj);
+            uj.iter_mut().for_each(|v| *v = -*v);
+            gemv_add(qp.a[j].as_slice(), nx, xj, xn);
+            gemv_add(qp.b[j].as_slice(), nx, uj, xn);
+        }
+        Some(curvature)
+    }
+
+    /// The Riccati recursion of the Hessian with `shift I`, the gains
+    /// kept where `keep` says; the failing block left in `failed`.
+    fn recurse(&mut self, qp: &OcpQp, active: Option<(&Rows, &[f64])>, shift: f64, free_x0: bool, keep: bool) -> Recursion {
         let n = qp.a.len();
         let scale = 1.0 + qp.q_xx.iter().chain(&qp.r_uu).fold(0.0f64, |m, b| m.max(b.amax()));
         let penalty = ACTIVE_PENALTY * scale;
@@ -69,15 +157,25 @@ impl ReducedHessian {
             copy_matrix(&mut self.rt, &self.r);
             add_diagonal(&mut self.rt, shift);
             gemm_tn(1.0, b, &self.pb, 1.0, &mut self.rt);
+            if keep {
+                keep_block(&mut self.failed, &self.rt);
+            }
             if !cholesky_in_place(&mut self.rt) {
-                return false;
+                return if self.rt.iter().all(|v| v.is_finite()) { Recursion::Control(k) } else { Recursion::NotFinite };
             }
             // P_k = Q + A'PA - M (R~)^-1 M' with M = S + A'PB = M L^-T L^-1 M'.
             copy_matrix(&mut self.m, &self.s);
             gemm_tn(1.0, a, &self.pb, 1.0, &mut self.m);
             self.mt.tr_copy_from(&self.m);
             if !self.rt.solve_lower_triangular_mut(&mut self.mt) {
-                return false;
+                return Recursion::NotFinite;
+            }
+            if keep {
+                let gain = &mut self.gains[k];
+                copy_matrix(gain, &self.mt);
+                if !self.rt.tr_solve_lower_triangular_mut(gain) {
+                    return Recursion::NotFinite;
+                }
             }
             copy_matrix(&mut self.next, &self.q);
             add_diagonal(&mut self.next, shift);
@@ -85,10 +183,20 @@ impl ReducedHessian {
             gemm_tn(-1.0, &self.mt, &self.mt, 1.0, &mut self.next);
             core::mem::swap(&mut self.p, &mut self.next);
             if !self.p.iter().all(|v| v.is_finite()) {
-                return false;
+                return Recursion::NotFinite;
             }
         }
-        !free_x0 || cholesky_in_place(&mut self.p)
+        if !free_x0 {
+            return Recursion::Convex;
+        }
+        if keep {
+            keep_block(&mut self.failed, &self.p);
+        }
+        if cholesky_in_place(&mut self.p) {
+            Recursion::Convex
+        } else {
+            Recursion::Initial
+        }
     }
 }
 
@@ -130,8 +238,107 @@ impl ReducedHessian {
     }
 }
 
+/// `src` into the leading `len` entries of `dst`, in `src`'s layout.
+fn keep_block(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
+    let len = src.len();
+    dst.as_mut_slice()[..len].copy_from_slice(src.as_slice());
+}
+
 fn add_diagonal(m: &mut DMatrix<f64>, shift: f64) {
     for i in 0..m.nrows().min(m.ncols()) {
         m[(i, i)] += shift;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qp::rows::RowsByKind;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    const NX: usize = 3;
+    const NU: usize = 2;
+    const N: usize = 6;
+
+    /// A QP without rows whose stage blocks are `W W' - lower I`, random.
+    fn qp(seed: u64, lower: f64) -> (OcpQp, Rows) {
+        let rows = Rows { rows: Vec::new(), slacks: Vec::new(), stage_start: vec![0; N + 2], by_kind: RowsByKind::default() };
+        let mut qp = OcpQp::new((NX, NU, 0, 0), N, &rows);
+        let mut rng = StdRng::seed_from_u64(seed);
+        let mut rand = |r: usize, c: usize, scale: f64| DMatrix::from_fn(r, c, |_, _| scale * rng.gen_range(-1.0..1.0));
+        for k in 0..=N {
+            let l = rand(NX + NU, NX + NU, 1.0);
+            let w = &l * l.transpose() - DMatrix::identity(NX + NU, NX + NU) * lower;
+            qp.q_xx[k].copy_from(&w.view((0, 0), (NX, NX)));
+            if k < N {
+                qp.s_xu[k].copy_from(&w.view((0, NX), (NX, NU)));
+                qp.r_uu[k].copy_from(&w.view((NX, NX), (NU, NU)));
+                qp.a[k] = DMatrix::identity(NX, NX) + rand(NX, NX, 0.3);
+                qp.b[k] = rand(NX, NU, 0.5);
+            }
+        }
+        (qp, rows)
+    }
+
+    /// `d' H d` over the stage blocks.
+    fn curvature(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
+        let mut c = 0.0;
+        for k in 0..=N {
+            let x = dx.column(k);
+            c += (x.transpose() * &qp.q_xx[k] * x)[(0, 0)];
+            if k < N {
+                let u = du.column(k);
+                c += 2.0 * (x.transpose() * &qp.s_xu[k] * u)[(0, 0)] + (u.transpose() * &qp.r_uu[k] * u)[(0, 0)];
+            }
+        }
+        c
+    }
+
+    /// The largest defect of `(dx, du)` in the homogeneous dynamics.
+    fn defect(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
+        (0..N).map(|k| (&qp.a[k] * dx.column(k) + &qp.b[k] * du.column(k) - dx.column(k + 1)).amax()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn the_direction_of_an_indefinite_qp_keeps_the_dynamics_and_has_the_curvature_it_reports() {
+        let mut found = 0;
+        for seed in 0..40 {
+            for free_x0 in [false, true] {
+                let (qp, _) = qp(seed, 0.8);
+                let mut reduced = ReducedHessian::new(NX, NU, N);
+                let (mut dx, mut du) = (DMatrix::zeros(NX, N + 1), DMatrix::zeros(NU, N));
+                let convex = reduced.is_convex(&qp, None, 0.0, free_x0);
+                let direction = reduced.negative_direction((&qp, None), 0.0, free_x0, (&mut dx, &mut du));
+                assert_eq!(convex, direction.is_none(), "seed {seed}: {direction:?}");
+                let Some(c) = direction else { continue };
+                found += 1;
+                assert!(c < 0.0);
+                if !free_x0 {
+                    assert_eq!(dx.column(0).amax(), 0.0, "seed {seed}: a fixed initial state moves");
+                }
+                assert!(defect(&qp, &dx, &du) < 1e-12, "seed {seed}: {}", defect(&qp, &dx, &du));
+                let direct = curvature(&qp, &dx, &du);
+                assert!((direct - c).abs() < 1e-9 * (1.0 + c.abs()), "seed {seed}, free {free_x0}: {direct} against {c}");
+                // With a shift that makes it convex, none.
+                assert!(reduced.negative_direction((&qp, None), 1e3, free_x0, (&mut dx, &mut du)).is_none());
+            }
+        }
+        assert!(found > 40, "only {found} of 80 QPs were indefinite");
+    }
+
+    #[test]
+    fn a_free_initial_state_can_carry_the_negative_curvature() {
+        // Convex in the controls, concave in the initial state.
+        let (mut qp, _) = qp(7, 0.0);
+        qp.q_xx[0] -= DMatrix::identity(NX, NX) * 100.0;
+        let mut reduced = ReducedHessian::new(NX, NU, N);
+        assert!(reduced.is_convex(&qp, None, 1e-3, false));
+        let (mut dx, mut du) = (DMatrix::zeros(NX, N + 1), DMatrix::zeros(NU, N));
+        let c = reduced.negative_direction((&qp, None), 1e-3, true, (&mut dx, &mut du)).expect("P_0 is indefinite");
+        assert!(dx.column(0).amax() > 0.1);
+        assert!(defect(&qp, &dx, &du) < 1e-12);
+        let shifted_curvature = curvature(&qp, &dx, &du) + 1e-3 * (dx.norm_squared() + du.norm_squared());
+        assert!((shifted_curvature - c).abs() < 1e-9 * c.abs(), "{shifted_curvature} against {c}");
     }
 }

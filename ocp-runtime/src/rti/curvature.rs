@@ -5,6 +5,7 @@
 
 use super::convexity::ReducedHessian;
 use super::multipliers::Multipliers;
+use super::report::SecondOrder;
 use crate::linalg::{col, map_eigenvalues};
 use crate::model::{ModelError, OcpModel};
 use crate::qp::{OcpQp, Rows};
@@ -31,6 +32,9 @@ pub(crate) struct Curvature {
     /// [`Regularization::Convexify`]'s check and its last shift.
     reduced: ReducedHessian,
     last_shift: f64,
+    /// The last preparation's shift: 0 where its Hessian was convex as it
+    /// is, infinite where no shift tried made it so.
+    shift_now: f64,
 }
 
 /// [`Regularization::Convexify`]'s first shift, and the largest it tries.
@@ -39,7 +43,7 @@ const LARGEST_SHIFT: f64 = 1e12;
 
 impl Curvature {
     /// The buffers for `n` stages of `M`.
-    pub fn new<M: OcpModel>(hessian: Hessian, regularization: Regularization) -> Self {
+    pub fn new<M: OcpModel>(n: usize, hessian: Hessian, regularization: Regularization) -> Self {
         let (nx, nz) = (M::NX, M::NX + M::NU);
         Curvature {
             exact: hessian == Hessian::Exact,
@@ -51,8 +55,9 @@ impl Curvature {
             block: vec![0.0; nz * nz],
             vectors: vec![0.0; nz * nz],
             scaled: vec![0.0; nz * nz],
-            reduced: ReducedHessian::new(nx, M::NU),
+            reduced: ReducedHessian::new(nx, M::NU, n),
             last_shift: 0.0,
+            shift_now: 0.0,
         }
     }
 
@@ -168,6 +173,7 @@ impl Curvature {
         if self.regularization != Regularization::Convexify {
             return 0.0;
         }
+        self.shift_now = 0.0;
         if self.reduced.is_convex(qp, active, 0.0, free_x0) {
             self.last_shift /= 3.0;
             return 0.0;
@@ -176,10 +182,12 @@ impl Curvature {
         while !self.reduced.is_convex(qp, active, shift, free_x0) {
             shift *= 10.0;
             if shift > LARGEST_SHIFT {
+                self.shift_now = f64::INFINITY;
                 return 0.0;
             }
         }
         self.last_shift = shift;
+        self.shift_now = shift;
         let shifted = qp.q_xx.iter_mut().chain(qp.r_uu.iter_mut());
         for m in shifted {
             for i in 0..m.nrows() {
@@ -187,5 +195,32 @@ impl Curvature {
             }
         }
         shift
+    }
+
+    /// What the last preparation's convexification found of the exact
+    /// Hessian, or `None` where it did not check it (Gauss-Newton, or
+    /// another [`Regularization`]).
+    pub fn second_order(&self) -> Option<SecondOrder> {
+        if !self.exact || self.regularization != Regularization::Convexify {
+            return None;
+        }
+        Some(if self.shift_now == 0.0 { SecondOrder::PositiveDefinite } else { SecondOrder::Indefinite })
+    }
+
+    /// Where the last preparation had to shift `qp`'s exact Hessian (which
+    /// holds that shift): a direction of negative curvature of the Hessian
+    /// as it was, into `(dx, du)`, and its curvature (QP units). See
+    /// [`ReducedHessian::negative_direction`].
+    pub fn negative_direction(
+        &mut self,
+        (qp, active): (&OcpQp, Option<(&Rows, &[f64])>),
+        free_x0: bool,
+        step: (&mut DMatrix<f64>, &mut DMatrix<f64>),
+    ) -> Option<f64> {
+        if self.second_order() != Some(SecondOrder::Indefinite) {
+            return None;
+        }
+        let held = if self.shift_now.is_finite() { self.shift_now } else { 0.0 };
+        self.reduced.negative_direction((qp, active), -held, free_x0, step)
     }
 }

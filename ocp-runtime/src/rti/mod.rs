@@ -12,11 +12,12 @@ mod merit;
 mod multipliers;
 mod report;
 mod row_rhs;
+mod saddle;
 mod solve;
 
 pub(crate) use data::is_diagonal;
 pub(crate) use linearize::Linearization;
-pub use report::{KktResiduals, SolveReport, StepReport};
+pub use report::{KktResiduals, SecondOrder, SolveReport, StepReport};
 
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut};
@@ -161,7 +162,7 @@ impl<M: OcpModel> RtiSolver<M> {
             }
             r => r,
         };
-        let curvature = Curvature::new::<M>(settings.hessian, regularization);
+        let curvature = Curvature::new::<M>(n, settings.hessian, regularization);
         let multipliers = Multipliers::new((nx, M::NG, M::NGN), n, &rows);
         Ok(RtiSolver {
             n,

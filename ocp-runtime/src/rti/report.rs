@@ -76,4 +76,26 @@ pub struct SolveReport {
     pub last: StepReport,
     /// The first-order residuals at the point it ended at.
     pub residuals: KktResiduals,
+    /// What the exact Hessian says of that point, where it was checked.
+    pub second_order: Option<SecondOrder>,
+    /// Steps taken along a direction of negative curvature, away from a
+    /// point where the first-order conditions held (a saddle).
+    pub saddle_escapes: usize,
+}
+
+/// The second-order conditions at the end of a
+/// [`solve`](crate::RtiSolver::solve) with the exact Hessian and
+/// [`Regularization::Convexify`](crate::Regularization::Convexify): the
+/// Hessian of the Lagrangian with the multiplier estimates, on the
+/// dynamics and the rows those estimates hold active (as in the
+/// convexification's check).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SecondOrder {
+    /// Positive definite there: a strict local minimum, where the
+    /// first-order residuals are small too.
+    PositiveDefinite,
+    /// Not: a saddle point or a maximum where the first-order residuals
+    /// are small (the solve found no descent along its negative curvature),
+    /// or a point still far from one.
+    Indefinite,
 }

@@ -3,7 +3,7 @@
 //! full or backtracked (on the simulated cost here, on the merit function
 //! in `merit.rs`).
 
-use super::{merit, KktResiduals, RtiSolver, SolveReport, StepReport};
+use super::{merit, saddle, KktResiduals, RtiSolver, SolveReport, StepReport};
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
@@ -22,6 +22,14 @@ impl<M: OcpModel> RtiSolver<M> {
     /// It starts from the current guess and the QP's warm start
     /// ([`RtiSolver::reset_warm_start`] forgets it). An estimator's window
     /// (a free initial state) is solved by [`RtiSolver::solve_estimation`].
+    ///
+    /// With the exact Hessian and [`Regularization::Convexify`](crate::Regularization::Convexify)
+    /// a solve does not stop at a saddle point: where the Hessian is
+    /// indefinite near a first-order point (or stays indefinite for
+    /// several steps), it steps along a direction of negative curvature
+    /// that lowers the merit, and iterates on
+    /// ([`SolveReport::saddle_escapes`]); the report says whether the
+    /// Hessian is positive definite where it ends ([`SolveReport::second_order`]).
     pub fn solve(&mut self, x0: &[f64]) -> Result<SolveReport, SolverError> {
         if self.settings.free_initial_state {
             return Err(SolverError::Settings("an estimator's initial state is free: use solve_estimation"));
@@ -78,12 +86,20 @@ impl<M: OcpModel> RtiSolver<M> {
         let mut last: Option<StepReport> = None;
         self.merit_sigma = 0.0;
         let searched = self.settings.globalization != Globalization::FullStep;
+        let mut saddle = saddle::Searches::default();
         for it in 1..=self.settings.max_iterations {
             self.prepare()?;
-            if let (Some(r), Termination::Residuals(tol)) = (last, self.settings.termination) {
-                let residuals = self.kkt_residuals();
-                if residuals.within(&tol) {
-                    return Ok(SolveReport { iterations: it - 1, converged: true, last: r, residuals });
+            let mut escaped = false;
+            if let Some(r) = last {
+                let (converged, near, measure) = self.first_order(&r);
+                if saddle.search_now((near, measure), self.curvature.second_order()) {
+                    escaped = self.escape_saddle()?;
+                }
+                if escaped {
+                    saddle.escapes += 1;
+                    self.prepare()?;
+                } else if converged {
+                    return self.report((it - 1, saddle.escapes), true, r);
                 }
             }
             if searched {
@@ -99,29 +115,52 @@ impl<M: OcpModel> RtiSolver<M> {
             };
             last = Some(r);
             if !r.step_taken {
-                return self.report(it, false, r);
+                self.prepare()?;
+                return self.report((it, saddle.escapes), false, r);
             }
             match self.settings.globalization {
                 Globalization::FullStep => {}
                 Globalization::SimulatedCost => self.backtrack()?,
                 Globalization::MeritLineSearch => self.merit_backtrack()?,
-                Globalization::FilterLineSearch => self.filter_backtrack(it == 1)?,
-            }
-            if self.settings.termination == Termination::StepMeasure && r.kkt < self.settings.kkt_tolerance {
-                return self.report(it, true, r);
+                // A step off a saddle starts the filter afresh, as the first does.
+                Globalization::FilterLineSearch => self.filter_backtrack(it == 1 || escaped)?,
             }
         }
-        // Out of iterations: the residuals may still say converged.
-        let report = self.report(self.settings.max_iterations, false, last.expect("at least one iteration"))?;
-        let converged = matches!(self.settings.termination, Termination::Residuals(tol) if report.residuals.within(&tol));
-        Ok(SolveReport { converged, ..report })
+        // Out of iterations: the last step may still say converged.
+        let last = last.expect("at least one iteration");
+        self.prepare()?;
+        let (converged, ..) = self.first_order(&last);
+        self.report((self.settings.max_iterations, saddle.escapes), converged, last)
     }
 
-    /// The report of a solve that ends here, with the residuals at the
-    /// current guess (linearized anew for them).
-    fn report(&mut self, iterations: usize, converged: bool, last: StepReport) -> Result<SolveReport, SolverError> {
+    /// At a point just prepared after the step `r`: whether the
+    /// termination test holds, whether it holds within [`saddle::NEAR`]
+    /// times its tolerances, and the measure it tests (the stationarity,
+    /// or the step's KKT value): what a saddle search is decided on.
+    fn first_order(&mut self, r: &StepReport) -> (bool, bool, f64) {
+        match self.settings.termination {
+            Termination::Residuals(tol) => {
+                let residuals = self.kkt_residuals();
+                (residuals.within(&tol), residuals.within(&saddle::near(&tol)), residuals.stationarity)
+            }
+            Termination::StepMeasure => {
+                let tol = self.settings.kkt_tolerance;
+                (r.kkt < tol, r.kkt < saddle::NEAR * tol, r.kkt)
+            }
+        }
+    }
+
+    /// The report of a solve that ends at the point just prepared, with
+    /// the residuals there.
+    fn report(
+        &mut self,
+        (iterations, saddle_escapes): (usize, usize),
+        converged: bool,
+        last: StepReport,
+    ) -> Result<SolveReport, SolverError> {
         self.prepare()?;
-        Ok(SolveReport { iterations, converged, last, residuals: self.kkt_residuals() })
+        let second_order = self.curvature.second_order();
+        Ok(SolveReport { iterations, converged, last, residuals: self.kkt_residuals(), second_order, saddle_escapes })
     }
 
     /// The first-order residuals at the last linearization with the

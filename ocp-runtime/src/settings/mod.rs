@@ -129,7 +129,9 @@ pub enum Regularization {
     /// The check holds the rows the last QP found active; should the QP
     /// fail, it is convexified on the dynamics alone and solved again.
     /// clarabel on the sparse QP needs every block semidefinite: there it
-    /// is [`Regularization::Project`] with `min_eigenvalue` 1e-4.
+    /// is [`Regularization::Project`] with `min_eigenvalue` 1e-4. In
+    /// [`RtiSolver::solve`](crate::RtiSolver::solve) the check also finds
+    /// saddle points, which the solve leaves along negative curvature.
     Convexify,
 }
 

@@ -1,0 +1,181 @@
+//! A step away from a saddle point. Where `solve`'s first-order residuals
+//! hold but the exact Hessian had to be shifted to be convex, the point is
+//! no minimum: a symmetric start (a chain hanging in its plane, two robots
+//! head-on) can lead any Newton-type method, IPOPT's too, to a point that
+//! is optimal only among symmetric trajectories. A step along the
+//! Hessian's direction of negative curvature leaves it, and the SQP goes
+//! on from there.
+
+use super::RtiSolver;
+use super::SecondOrder;
+use crate::error::SolverError;
+use crate::linalg::{col, col_mut, copy_matrix, max_abs};
+use crate::model::OcpModel;
+use crate::settings::KktTolerances;
+
+/// The residuals within which a point counts as near a first-order one.
+pub(super) fn near(tol: &KktTolerances) -> KktTolerances {
+    KktTolerances {
+        stationarity: NEAR * tol.stationarity,
+        equality: NEAR * tol.equality,
+        inequality: NEAR * tol.inequality,
+        complementarity: NEAR * tol.complementarity,
+    }
+}
+
+/// The searches along negative curvature one solve may make.
+const MAX_ATTEMPTS: usize = 3;
+/// How much looser than the solve's tolerances the residuals of a point
+/// may be for a search from it.
+pub(super) const NEAR: f64 = 1e3;
+/// Preparations in a row that find the Hessian indefinite before a search
+/// from a point that is not near a first-order one.
+const STALLED_AFTER: usize = 5;
+/// And the share of the solve's largest first-order measure that such a
+/// point must have come down to: far from a solution the shifted steps
+/// are the globalization's business.
+const STALLED_PROGRESS: f64 = 1e-3;
+/// The shortest step tried along the direction, of largest entry 1.
+const LEAST_STEP: f64 = 1.0 / 1024.0;
+
+/// The saddle searches of one solve.
+#[derive(Default)]
+pub(super) struct Searches {
+    attempts: usize,
+    /// The searches that moved the iterate.
+    pub escapes: usize,
+    /// Consecutive preparations that found the Hessian indefinite.
+    indefinite_run: usize,
+    /// The largest first-order measure so far.
+    largest: f64,
+}
+
+impl Searches {
+    /// Whether to search along negative curvature from a point just
+    /// prepared, `near` a first-order point or not, with the first-order
+    /// `measure`: its Hessian is indefinite, and it is near, or the Hessian
+    /// has been indefinite for [`STALLED_AFTER`] preparations in a row
+    /// with the measure below [`STALLED_PROGRESS`] of its largest (the
+    /// shifted steps creep, as they do where a symmetric guess keeps the
+    /// iterates on a saddle's plane); at most [`MAX_ATTEMPTS`] times a solve.
+    pub(super) fn search_now(&mut self, (near, measure): (bool, f64), second_order: Option<SecondOrder>) -> bool {
+        self.largest = self.largest.max(measure);
+        if second_order != Some(SecondOrder::Indefinite) {
+            self.indefinite_run = 0;
+            return false;
+        }
+        self.indefinite_run += 1;
+        let stalled = self.indefinite_run >= STALLED_AFTER && measure <= STALLED_PROGRESS * self.largest;
+        if self.attempts >= MAX_ATTEMPTS || !(near || stalled) {
+            return false;
+        }
+        self.attempts += 1;
+        self.indefinite_run = 0;
+        true
+    }
+}
+
+impl<M: OcpModel> RtiSolver<M> {
+    /// At a first-order point whose last preparation found the exact
+    /// Hessian indefinite: a direction of negative curvature `d` (see
+    /// `ReducedHessian::negative_direction`), and the longest step
+    /// `alpha` in `1, 1/2, ..` (either sign) whose simulated trajectory
+    /// (the controls `u + alpha d_u` from the initial state) lowers the l1
+    /// merit by half the second-order prediction `alpha^2 d'Hd`. The
+    /// simulated trial keeps the dynamics, so that the constraints'
+    /// curvature does not hide the descent. Leaves the accepted point in
+    /// the guess and returns true; false (the guess unchanged) where there
+    /// is no direction or no step descends. Allocation-free.
+    pub(super) fn escape_saddle(&mut self) -> Result<bool, SolverError> {
+        let free = self.settings.free_initial_state;
+        let active = Some((&self.rows, self.multipliers.lambda()));
+        let step = (&mut self.dx, &mut self.du);
+        let Some(curvature) = self.curvature.negative_direction((&self.lin.qp, active), free, step) else {
+            return Ok(false);
+        };
+        let size = max_abs(self.dx.as_slice()).max(max_abs(self.du.as_slice()));
+        if !(size > 0.0 && size.is_finite()) {
+            return Ok(false);
+        }
+        self.dx /= size;
+        self.du /= size;
+        // Cost units: the cost changes by about alpha^2 d'Hd (twice the QP's half of it).
+        let curvature = curvature / (size * size);
+        copy_matrix(&mut self.x_old, &self.data.x);
+        copy_matrix(&mut self.u_old, &self.data.u);
+        let sigma = self.merit_sigma.max(4.0 * self.qp_solver.multiplier_bound());
+        let (x_old, u_old) = (core::mem::take(&mut self.x_old), core::mem::take(&mut self.u_old));
+        let searched = self.search_negative_curvature((&x_old, &u_old), sigma, curvature);
+        if !matches!(searched, Ok(true)) {
+            copy_matrix(&mut self.data.x, &x_old);
+            copy_matrix(&mut self.data.u, &u_old);
+        }
+        (self.x_old, self.u_old) = (x_old, u_old);
+        self.prepared = false;
+        searched
+    }
+
+    fn search_negative_curvature(
+        &mut self,
+        (x_old, u_old): (&nalgebra::DMatrix<f64>, &nalgebra::DMatrix<f64>),
+        sigma: f64,
+        curvature: f64,
+    ) -> Result<bool, SolverError> {
+        let (f0, h0) = self.merit_parts(x_old, u_old)?;
+        let merit0 = f0 + sigma * h0;
+        for sign in [1.0, -1.0] {
+            let mut alpha = 1.0;
+            while alpha >= LEAST_STEP {
+                self.move_along_step(sign * alpha, x_old, u_old);
+                if self.simulate_guess().is_ok() {
+                    let (f, h) = self.merit_at_guess()?;
+                    let merit = f + sigma * h;
+                    if merit.is_finite() && merit <= merit0 + 0.5 * alpha * alpha * curvature {
+                        return Ok(true);
+                    }
+                }
+                alpha *= 0.5;
+            }
+        }
+        Ok(false)
+    }
+
+    /// The guess's states from its initial one under its controls.
+    fn simulate_guess(&mut self) -> Result<(), SolverError> {
+        for k in 0..self.n {
+            M::dynamics(col(&self.data.x, k), col(&self.data.u, k), col(&self.data.p, k), self.sim.as_mut_slice())?;
+            col_mut(&mut self.data.x, k + 1).copy_from_slice(self.sim.as_slice());
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_search_needs_an_indefinite_hessian_near_a_first_order_point_or_a_stall() {
+        let (indefinite, definite) = (Some(SecondOrder::Indefinite), Some(SecondOrder::PositiveDefinite));
+        let mut s = Searches::default();
+        assert!(!s.search_now((true, 1.0), definite) && !s.search_now((true, 1.0), None));
+        assert!(s.search_now((true, 1.0), indefinite));
+        // Far from one: only the fifth indefinite preparation in a row, and
+        // only once the measure is down to a thousandth of its largest.
+        for _ in 1..STALLED_AFTER {
+            assert!(!s.search_now((false, 1e-4), indefinite));
+        }
+        assert!(!s.search_now((false, 2e-3), indefinite));
+        assert!(s.search_now((false, 1e-3), indefinite));
+        // A convex preparation restarts the count.
+        for _ in 1..STALLED_AFTER {
+            assert!(!s.search_now((false, 1e-4), indefinite));
+        }
+        assert!(!s.search_now((false, 1e-4), definite));
+        assert!(!s.search_now((false, 1e-4), indefinite));
+        // At most MAX_ATTEMPTS searches a solve.
+        assert!(s.search_now((true, 1e-4), indefinite));
+        assert!(!s.search_now((true, 1e-4), indefinite));
+        assert_eq!(s.attempts, MAX_ATTEMPTS);
+    }
+}
