@@ -228,7 +228,7 @@ pub fn psi(cell: f64) -> f64 {
 }
 
 /// How far `p` lies inside the squircle of side `psi` around `centre`
-/// (negative outside): the coupling row of [`GridRobot`] without its smoothing.
+/// (negative outside): the coupling row of [`GridRobot`](crate::models::grid_robot::GridRobot) without its smoothing.
 pub fn squircle_depth(p: &[f64; 2], centre: &[f64; 2], psi: f64) -> f64 {
     let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
     let r = dx.hypot(dy);
