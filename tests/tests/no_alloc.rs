@@ -7,9 +7,10 @@
 //! turns that off. The clarabel tests therefore allow exactly that one
 //! allocation per step and fail on anything our own code adds.
 
+use generated_examples::models::bump::{bump_setup, Bump, BUMP_X0};
 use generated_examples::models::grid_robot::stage_parameters;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GridRobot, PathFollowing, UnicycleQuartic};
-use ocp_runtime::{ClarabelSettings, Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverSettings};
+use ocp_runtime::{ClarabelSettings, Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverSettings, Termination};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -215,6 +216,26 @@ fn exact_hessian_rti_loops_allocate_nothing() {
         let label = format!("obstacle, exact, {:?}", qp.form);
         assert_only_clarabel_timers(&label, loop_allocations::<Obstacle>(exact().qp(qp), &[0.0, 0.0, 0.0], &[]), 5);
     }
+}
+
+#[test]
+fn solve_leaving_a_saddle_allocates_nothing() {
+    // The point mass past a bump, from its naive guess: the solve creeps on
+    // the bump's line, searches along negative curvature and steps off it.
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let settings = SolverSettings::default().hessian(Hessian::Exact).max_iterations(100).termination(Termination::residuals(1e-8));
+    let mut s = RtiSolver::<Bump>::new(settings).unwrap();
+    bump_setup(&mut s).unwrap();
+    s.solve(&BUMP_X0).unwrap();
+    bump_setup(&mut s).unwrap();
+    s.reset_warm_start();
+    let mut report = None;
+    let (n, bytes) = count(|| {
+        report = Some(s.solve(&BUMP_X0).unwrap());
+    });
+    let report = report.unwrap();
+    assert!(report.converged && report.saddle_escapes >= 1, "{report:?}");
+    assert_eq!((n, bytes), (0, 0));
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! The thesis's problems, declared with `ocp!`.
 
 pub mod aerial;
+pub mod bump;
 pub mod chain;
 pub mod gallery;
 pub mod grid_robot;

@@ -31,10 +31,10 @@ pub(super) const NEAR: f64 = 1e3;
 /// Preparations in a row that find the Hessian indefinite before a search
 /// from a point that is not near a first-order one.
 const STALLED_AFTER: usize = 5;
-/// And the share of the solve's largest first-order measure that such a
-/// point must have come down to: far from a solution the shifted steps
-/// are the globalization's business.
-const STALLED_PROGRESS: f64 = 1e-3;
+/// And the share of the first-order measure of the first of them that the
+/// measure must still be above: the shifted steps creep. Where they make
+/// progress, far from a solution, the globalization leads.
+const STALLED_PROGRESS: f64 = 0.5;
 /// The shortest step tried along the direction, of largest entry 1.
 const LEAST_STEP: f64 = 1.0 / 1024.0;
 
@@ -46,8 +46,8 @@ pub(super) struct Searches {
     pub escapes: usize,
     /// Consecutive preparations that found the Hessian indefinite.
     indefinite_run: usize,
-    /// The largest first-order measure so far.
-    largest: f64,
+    /// The first-order measures of the last [`STALLED_AFTER`] of them.
+    measures: [f64; STALLED_AFTER],
 }
 
 impl Searches {
@@ -55,17 +55,20 @@ impl Searches {
     /// prepared, `near` a first-order point or not, with the first-order
     /// `measure`: its Hessian is indefinite, and it is near, or the Hessian
     /// has been indefinite for [`STALLED_AFTER`] preparations in a row
-    /// with the measure below [`STALLED_PROGRESS`] of its largest (the
+    /// in which the measure fell by less than [`STALLED_PROGRESS`] (the
     /// shifted steps creep, as they do where a symmetric guess keeps the
     /// iterates on a saddle's plane); at most [`MAX_ATTEMPTS`] times a solve.
     pub(super) fn search_now(&mut self, (near, measure): (bool, f64), second_order: Option<SecondOrder>) -> bool {
-        self.largest = self.largest.max(measure);
         if second_order != Some(SecondOrder::Indefinite) {
             self.indefinite_run = 0;
             return false;
         }
+        // The oldest of the window, then the newest in its place.
+        let slot = self.indefinite_run % STALLED_AFTER;
+        let first = self.measures[slot];
+        self.measures[slot] = measure;
         self.indefinite_run += 1;
-        let stalled = self.indefinite_run >= STALLED_AFTER && measure <= STALLED_PROGRESS * self.largest;
+        let stalled = self.indefinite_run > STALLED_AFTER && measure > STALLED_PROGRESS * first;
         if self.attempts >= MAX_ATTEMPTS || !(near || stalled) {
             return false;
         }
@@ -160,19 +163,21 @@ mod tests {
         let mut s = Searches::default();
         assert!(!s.search_now((true, 1.0), definite) && !s.search_now((true, 1.0), None));
         assert!(s.search_now((true, 1.0), indefinite));
-        // Far from one: only the fifth indefinite preparation in a row, and
-        // only once the measure is down to a thousandth of its largest.
-        for _ in 1..STALLED_AFTER {
-            assert!(!s.search_now((false, 1e-4), indefinite));
+        // Far from one: only once the measure has fallen by less than half
+        // over STALLED_AFTER indefinite preparations.
+        for m in [8.0, 4.0, 2.0, 1.0, 0.5, 0.25] {
+            assert!(!s.search_now((false, m), indefinite), "progress at {m}");
         }
-        assert!(!s.search_now((false, 2e-3), indefinite));
-        assert!(s.search_now((false, 1e-3), indefinite));
+        for m in [0.2, 0.2, 0.2, 0.2] {
+            assert!(!s.search_now((false, m), indefinite));
+        }
+        assert!(s.search_now((false, 0.2), indefinite), "no progress over the window");
         // A convex preparation restarts the count.
-        for _ in 1..STALLED_AFTER {
-            assert!(!s.search_now((false, 1e-4), indefinite));
+        for _ in 0..STALLED_AFTER {
+            assert!(!s.search_now((false, 0.2), indefinite));
         }
-        assert!(!s.search_now((false, 1e-4), definite));
-        assert!(!s.search_now((false, 1e-4), indefinite));
+        assert!(!s.search_now((false, 0.2), definite));
+        assert!(!s.search_now((false, 0.2), indefinite));
         // At most MAX_ATTEMPTS searches a solve.
         assert!(s.search_now((true, 1e-4), indefinite));
         assert!(!s.search_now((true, 1e-4), indefinite));
