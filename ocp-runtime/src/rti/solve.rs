@@ -99,7 +99,7 @@ impl<M: OcpModel> RtiSolver<M> {
                     saddle.escapes += 1;
                     self.prepare()?;
                 } else if converged {
-                    return self.report((it - 1, saddle.escapes), true, r);
+                    return Ok(self.report((it - 1, saddle.escapes), true, r));
                 }
             }
             if searched {
@@ -116,7 +116,7 @@ impl<M: OcpModel> RtiSolver<M> {
             last = Some(r);
             if !r.step_taken {
                 self.prepare()?;
-                return self.report((it, saddle.escapes), false, r);
+                return Ok(self.report((it, saddle.escapes), false, r));
             }
             match self.settings.globalization {
                 Globalization::FullStep => {}
@@ -130,7 +130,7 @@ impl<M: OcpModel> RtiSolver<M> {
         let last = last.expect("at least one iteration");
         self.prepare()?;
         let (converged, ..) = self.first_order(&last);
-        self.report((self.settings.max_iterations, saddle.escapes), converged, last)
+        Ok(self.report((self.settings.max_iterations, saddle.escapes), converged, last))
     }
 
     /// At a point just prepared after the step `r`: whether the
@@ -152,15 +152,9 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// The report of a solve that ends at the point just prepared, with
     /// the residuals there.
-    fn report(
-        &mut self,
-        (iterations, saddle_escapes): (usize, usize),
-        converged: bool,
-        last: StepReport,
-    ) -> Result<SolveReport, SolverError> {
-        self.prepare()?;
+    fn report(&mut self, (iterations, saddle_escapes): (usize, usize), converged: bool, last: StepReport) -> SolveReport {
         let second_order = self.curvature.second_order();
-        Ok(SolveReport { iterations, converged, last, residuals: self.kkt_residuals(), second_order, saddle_escapes })
+        SolveReport { iterations, converged, last, residuals: self.kkt_residuals(), second_order, saddle_escapes }
     }
 
     /// The first-order residuals at the last linearization with the
