@@ -254,6 +254,7 @@ fn add_diagonal(m: &mut DMatrix<f64>, shift: f64) {
 mod tests {
     use super::*;
     use crate::qp::rows::RowsByKind;
+    use crate::qp::RowKind;
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
 
@@ -340,5 +341,88 @@ mod tests {
         assert!(defect(&qp, &dx, &du) < 1e-12);
         let shifted_curvature = curvature(&qp, &dx, &du) + 1e-3 * (dx.norm_squared() + du.norm_squared());
         assert!((shifted_curvature - c).abs() < 1e-9 * c.abs(), "{shifted_curvature} against {c}");
+    }
+
+    /// A QP whose blocks are the identity but for stage `N - 1`'s `R`,
+    /// with `A = I` and `B` the first `NU` columns of the identity.
+    fn plain_qp(r_last: DMatrix<f64>) -> (OcpQp, Rows) {
+        let (mut qp, rows) = qp(0, 0.0);
+        for k in 0..=N {
+            qp.q_xx[k] = DMatrix::identity(NX, NX);
+            if k < N {
+                qp.s_xu[k].fill(0.0);
+                qp.r_uu[k] = DMatrix::identity(NU, NU);
+                qp.a[k] = DMatrix::identity(NX, NX);
+                qp.b[k] = DMatrix::identity(NX, NU);
+            }
+        }
+        qp.r_uu[N - 1] = r_last;
+        (qp, rows)
+    }
+
+    #[test]
+    fn the_direction_takes_the_least_eigenvalue_and_none_where_the_block_is_only_singular() {
+        // R_{N-1} + B'B with eigenvalues -1 and -5, rotated.
+        let (c, s) = (0.6, 0.8);
+        let rot = DMatrix::from_row_slice(2, 2, &[c, -s, s, c]);
+        let r = &rot * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-2.0, -6.0])) * rot.transpose();
+        let (qp, _) = plain_qp(r);
+        let mut reduced = ReducedHessian::new(NX, NU, N);
+        let (mut dx, mut du) = (DMatrix::zeros(NX, N + 1), DMatrix::zeros(NU, N));
+        let curvature = reduced.negative_direction((&qp, None), 0.0, false, (&mut dx, &mut du)).unwrap();
+        assert!((curvature + 5.0).abs() < 1e-12, "{curvature}");
+        assert!((curvature - super::tests::curvature(&qp, &dx, &du)).abs() < 1e-12);
+        // R_{N-1} + B'B = diag(1, 0): not positive definite, yet no negative curvature.
+        let (qp, _) = plain_qp(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![0.0, -1.0])));
+        assert!(!reduced.is_convex(&qp, None, 0.0, false));
+        assert_eq!(reduced.negative_direction((&qp, None), 0.0, false, (&mut dx, &mut du)), None);
+    }
+
+    /// Rows on control 0 at every stage and on state 0 at stage `N`, with
+    /// `slack` on the state's.
+    fn held_rows(slack: Option<usize>) -> Rows {
+        let row = |kind, slack| crate::qp::rows::Row { kind, upper: true, slack, constant_coefficients: true };
+        let mut rows = Vec::new();
+        let mut stage_start = Vec::new();
+        for k in 0..=N {
+            stage_start.push(rows.len());
+            if k < N {
+                rows.push(row(RowKind::Control { k, i: 0 }, None));
+            } else {
+                rows.push(row(RowKind::State { k, i: 0 }, slack));
+            }
+        }
+        stage_start.push(rows.len());
+        Rows { rows, slacks: Vec::new(), stage_start, by_kind: RowsByKind::default() }
+    }
+
+    #[test]
+    fn active_rows_hold_their_directions_and_inactive_or_soft_ones_do_not() {
+        // Concave along control 0 at stage N - 1, and along state 0 at the end.
+        let (mut qp, _) = plain_qp(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-4.0, 1.0])));
+        let mut reduced = ReducedHessian::new(NX, NU, N);
+        let rows = held_rows(None);
+        let (mut active, mut inactive) = (vec![1.0; rows.len()], vec![1e-9; rows.len()]);
+        assert!(!reduced.is_convex(&qp, Some((&rows, &inactive)), 0.0, false));
+        assert!(reduced.is_convex(&qp, Some((&rows, &active)), 0.0, false), "held control rows");
+        // A multiplier at the threshold does not hold its row.
+        inactive.fill(ACTIVE_MULTIPLIER);
+        assert!(!reduced.is_convex(&qp, Some((&rows, &inactive)), 0.0, false));
+        // Now concave along state 0 at stage N, which control 0 of stage N - 1 moves.
+        qp.r_uu[N - 1] = DMatrix::identity(NU, NU);
+        qp.q_xx[N][(0, 0)] = -4.0;
+        let (k, i) = (rows.len() - 1, 0);
+        active.fill(0.0);
+        assert!(!reduced.is_convex(&qp, Some((&rows, &active)), 0.0, false));
+        active[k] = 1.0;
+        assert!(reduced.is_convex(&qp, Some((&rows, &active)), 0.0, false), "held state row {i}");
+        // A soft row is not held.
+        let soft = held_rows(Some(0));
+        assert!(!reduced.is_convex(&qp, Some((&soft, &active)), 0.0, false));
+        // The direction with the rows free moves state 0 at the end.
+        let (mut dx, mut du) = (DMatrix::zeros(NX, N + 1), DMatrix::zeros(NU, N));
+        active.fill(0.0);
+        let c = reduced.negative_direction((&qp, Some((&rows, &active))), 0.0, false, (&mut dx, &mut du)).unwrap();
+        assert!(c < 0.0 && dx[(0, N)].abs() > 0.1, "{c}, {dx}");
     }
 }

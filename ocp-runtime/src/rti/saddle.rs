@@ -172,6 +172,12 @@ mod tests {
             assert!(!s.search_now((false, m), indefinite));
         }
         assert!(s.search_now((false, 0.2), indefinite), "no progress over the window");
+        // Halved over the window exactly: progress still.
+        let mut halving = Searches::default();
+        for m in [0.4, 1.0, 1.0, 1.0, 1.0] {
+            assert!(!halving.search_now((false, m), indefinite));
+        }
+        assert!(!halving.search_now((false, 0.2), indefinite), "halved: not stalled");
         // A convex preparation restarts the count.
         for _ in 0..STALLED_AFTER {
             assert!(!s.search_now((false, 0.2), indefinite));
@@ -182,5 +188,15 @@ mod tests {
         assert!(s.search_now((true, 1e-4), indefinite));
         assert!(!s.search_now((true, 1e-4), indefinite));
         assert_eq!(s.attempts, MAX_ATTEMPTS);
+    }
+
+    #[test]
+    fn near_is_the_tolerances_loosened_by_near() {
+        let tol = KktTolerances { stationarity: 1e-8, equality: 2e-8, inequality: 3e-8, complementarity: 4e-8 };
+        let near = near(&tol);
+        let got = [near.stationarity, near.equality, near.inequality, near.complementarity];
+        for (g, t) in got.iter().zip([1e-8, 2e-8, 3e-8, 4e-8]) {
+            assert!((g / t - NEAR).abs() < 1e-9 * NEAR, "{g} from {t}");
+        }
     }
 }
