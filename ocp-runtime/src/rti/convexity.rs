@@ -378,6 +378,31 @@ mod tests {
         assert_eq!(reduced.negative_direction((&qp, None), 0.0, false, (&mut dx, &mut du)), None);
     }
 
+    #[test]
+    fn of_three_negative_eigenvalues_the_direction_takes_the_least_in_any_order() {
+        // Three controls, A = B = I, identity blocks but R_{N-1} + B'B diagonal.
+        let rows = Rows { rows: Vec::new(), slacks: Vec::new(), stage_start: vec![0; N + 2], by_kind: RowsByKind::default() };
+        let mut qp = OcpQp::new((3, 3, 0, 0), N, &rows);
+        for k in 0..=N {
+            qp.q_xx[k] = DMatrix::identity(3, 3);
+            if k < N {
+                qp.r_uu[k] = DMatrix::identity(3, 3);
+                qp.a[k] = DMatrix::identity(3, 3);
+                qp.b[k] = DMatrix::identity(3, 3);
+            }
+        }
+        let mut reduced = ReducedHessian::new(3, 3, N);
+        let (mut dx, mut du) = (DMatrix::zeros(3, N + 1), DMatrix::zeros(3, N));
+        for order in
+            [[-1.0, -6.0, -3.0], [-6.0, -1.0, -3.0], [-3.0, -1.0, -6.0], [-1.0, -3.0, -6.0], [-6.0, -3.0, -1.0], [-3.0, -6.0, -1.0]]
+        {
+            // R = diag(order) - I, so that R + B'Q_N B = diag(order).
+            qp.r_uu[N - 1] = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(3, order.iter().map(|v| v - 1.0)));
+            let c = reduced.negative_direction((&qp, None), 0.0, false, (&mut dx, &mut du)).unwrap();
+            assert_eq!(c, -6.0, "{order:?}");
+        }
+    }
+
     /// Rows on control 0 at every stage and on state 0 at stage `N`, with
     /// `slack` on the state's.
     fn held_rows(slack: Option<usize>) -> Rows {
