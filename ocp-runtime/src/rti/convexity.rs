@@ -130,8 +130,7 @@ impl ReducedHessian {
             let (before, after) = dx.as_mut_slice().split_at_mut((j + 1) * nx);
             let (xj, xn) = (&before[j * nx..], &mut after[..nx]);
             let uj = col_mut(du, j);
-            // u_j = -K_j x_j: the gain's transpose-free product, negated.
-            uj.fill(0.0);
+            // u_j = -K_j x_j (`du` starts zero): the gain's product, negated.
             gemv_add(self.gains[j].as_slice(), uj.len(), xj, uj);
             uj.iter_mut().for_each(|v| *v = -*v);
             gemv_add(qp.a[j].as_slice(), nx, xj, xn);

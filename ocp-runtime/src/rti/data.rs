@@ -318,11 +318,19 @@ impl<M: OcpModel> RtiSolver<M> {
         col_mut(&mut self.data.x, 0).copy_from_slice(x0);
         for k in 0..self.n {
             col_mut(&mut self.data.u, k).copy_from_slice(u);
-            M::dynamics(col(&self.data.x, k), u, col(&self.data.p, k), self.sim.as_mut_slice())?;
-            col_mut(&mut self.data.x, k + 1).copy_from_slice(self.sim.as_slice());
         }
+        self.simulate_guess()?;
         self.qp_solver.forget_warm_start();
         self.prepared = false;
+        Ok(())
+    }
+
+    /// The guess's states from its initial one under its controls.
+    pub(super) fn simulate_guess(&mut self) -> Result<(), SolverError> {
+        for k in 0..self.n {
+            M::dynamics(col(&self.data.x, k), col(&self.data.u, k), col(&self.data.p, k), self.sim.as_mut_slice())?;
+            col_mut(&mut self.data.x, k + 1).copy_from_slice(self.sim.as_slice());
+        }
         Ok(())
     }
 

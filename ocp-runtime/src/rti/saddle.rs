@@ -9,7 +9,7 @@
 use super::RtiSolver;
 use super::SecondOrder;
 use crate::error::SolverError;
-use crate::linalg::{col, col_mut, copy_matrix, max_abs};
+use crate::linalg::{copy_matrix, max_abs};
 use crate::model::OcpModel;
 use crate::settings::KktTolerances;
 
@@ -141,15 +141,6 @@ impl<M: OcpModel> RtiSolver<M> {
             }
         }
         Ok(false)
-    }
-
-    /// The guess's states from its initial one under its controls.
-    fn simulate_guess(&mut self) -> Result<(), SolverError> {
-        for k in 0..self.n {
-            M::dynamics(col(&self.data.x, k), col(&self.data.u, k), col(&self.data.p, k), self.sim.as_mut_slice())?;
-            col_mut(&mut self.data.x, k + 1).copy_from_slice(self.sim.as_slice());
-        }
-        Ok(())
     }
 }
 

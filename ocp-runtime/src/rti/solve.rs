@@ -15,6 +15,18 @@ const QP_TOLERANCE_SHARE: f64 = 1e-4;
 /// Below this the IPM's steps are rounding.
 const QP_TOLERANCE_FLOOR: f64 = 1e-14;
 
+/// What the termination test found at a point.
+struct FirstOrder {
+    /// The test holds.
+    converged: bool,
+    /// It holds within [`saddle::NEAR`] times its tolerances.
+    near: bool,
+    /// The measure it tests: the stationarity, or the step's KKT value.
+    measure: f64,
+    /// The residuals, where the test computed them.
+    residuals: Option<KktResiduals>,
+}
+
 impl<M: OcpModel> RtiSolver<M> {
     /// Iterates preparation and feedback from `x0` until the KKT value is
     /// below the tolerance or the iteration bound is reached, each step
@@ -91,15 +103,15 @@ impl<M: OcpModel> RtiSolver<M> {
             self.prepare()?;
             let mut escaped = false;
             if let Some(r) = last {
-                let (converged, near, measure) = self.first_order(&r);
-                if saddle.search_now((near, measure), self.curvature.second_order()) {
+                let point = self.first_order(&r);
+                if saddle.search_now((point.near, point.measure), self.curvature.second_order()) {
                     escaped = self.escape_saddle()?;
                 }
                 if escaped {
                     saddle.escapes += 1;
                     self.prepare()?;
-                } else if converged {
-                    return Ok(self.report((it - 1, saddle.escapes), true, r));
+                } else if point.converged {
+                    return Ok(self.report((it - 1, saddle.escapes), true, r, point.residuals));
                 }
             }
             if searched {
@@ -116,7 +128,7 @@ impl<M: OcpModel> RtiSolver<M> {
             last = Some(r);
             if !r.step_taken {
                 self.prepare()?;
-                return Ok(self.report((it, saddle.escapes), false, r));
+                return Ok(self.report((it, saddle.escapes), false, r, None));
             }
             match self.settings.globalization {
                 Globalization::FullStep => {}
@@ -129,32 +141,42 @@ impl<M: OcpModel> RtiSolver<M> {
         // Out of iterations: the last step may still say converged.
         let last = last.expect("at least one iteration");
         self.prepare()?;
-        let (converged, ..) = self.first_order(&last);
-        Ok(self.report((self.settings.max_iterations, saddle.escapes), converged, last))
+        let point = self.first_order(&last);
+        Ok(self.report((self.settings.max_iterations, saddle.escapes), point.converged, last, point.residuals))
     }
 
-    /// At a point just prepared after the step `r`: whether the
-    /// termination test holds, whether it holds within [`saddle::NEAR`]
-    /// times its tolerances, and the measure it tests (the stationarity,
-    /// or the step's KKT value): what a saddle search is decided on.
-    fn first_order(&mut self, r: &StepReport) -> (bool, bool, f64) {
+    /// The termination test at a point just prepared after the step `r`.
+    fn first_order(&mut self, r: &StepReport) -> FirstOrder {
         match self.settings.termination {
             Termination::Residuals(tol) => {
                 let residuals = self.kkt_residuals();
-                (residuals.within(&tol), residuals.within(&saddle::near(&tol)), residuals.stationarity)
+                FirstOrder {
+                    converged: residuals.within(&tol),
+                    near: residuals.within(&saddle::near(&tol)),
+                    measure: residuals.stationarity,
+                    residuals: Some(residuals),
+                }
             }
             Termination::StepMeasure => {
                 let tol = self.settings.kkt_tolerance;
-                (r.kkt < tol, r.kkt < saddle::NEAR * tol, r.kkt)
+                FirstOrder { converged: r.kkt < tol, near: r.kkt < saddle::NEAR * tol, measure: r.kkt, residuals: None }
             }
         }
     }
 
     /// The report of a solve that ends at the point just prepared, with
-    /// the residuals there.
-    fn report(&mut self, (iterations, saddle_escapes): (usize, usize), converged: bool, last: StepReport) -> SolveReport {
+    /// the residuals there (`residuals`, where the termination test has
+    /// computed them already).
+    fn report(
+        &mut self,
+        (iterations, saddle_escapes): (usize, usize),
+        converged: bool,
+        last: StepReport,
+        residuals: Option<KktResiduals>,
+    ) -> SolveReport {
         let second_order = self.curvature.second_order();
-        SolveReport { iterations, converged, last, residuals: self.kkt_residuals(), second_order, saddle_escapes }
+        let residuals = residuals.unwrap_or_else(|| self.kkt_residuals());
+        SolveReport { iterations, converged, last, residuals, second_order, saddle_escapes }
     }
 
     /// The first-order residuals at the last linearization with the
