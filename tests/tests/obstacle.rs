@@ -83,8 +83,10 @@ fn the_exact_hessian_reaches_ipopts_optimum_in_few_iterations() {
     // Gauss-Newton with the merit line search takes 34 iterations here (by
     // the step measure; by the residuals it floors at stationarity 3.4e-7,
     // the Riccati IPM's own floor). The exact Hessian, to the residuals
-    // 1e-8: Riccati 10 (full steps) and 16 (merit) iterations, clarabel on
-    // the sparse QP (projected blocks) 11 and 19. On the condensed QP the
+    // 1e-8: Riccati 10 (full steps) and 22 (merit) iterations, clarabel on
+    // the sparse QP (projected blocks) 11 and 19. (Riccati with the merit
+    // took 16 while a QP whose Newton system failed was convexified whole;
+    // the IPM now shifts that system instead and solves the QP as posed.) On the condensed QP the
     // reduced Hessian is indefinite along the obstacle's normal, clarabel
     // needs it semidefinite, so every QP is shifted and the convergence is
     // linear (stationarity 2.7e-6 after 300): not checked here.
@@ -96,7 +98,7 @@ fn the_exact_hessian_reaches_ipopts_optimum_in_few_iterations() {
                 .globalization(globalization)
                 .termination(Termination::residuals(1e-8));
             let iterations = check_against_ipopt(&format!("{qp}, exact, {globalization:?}"), solver_with(exact));
-            assert!(iterations <= 20, "{qp} {globalization:?}: {iterations} iterations");
+            assert!(iterations <= 25, "{qp} {globalization:?}: {iterations} iterations");
         }
     }
 }

@@ -11,13 +11,48 @@ use crate::linalg::{
 };
 use nalgebra::DMatrix;
 
+/// The first shift [`RiccatiIpm::factorize`] tries on a Newton system
+/// whose factorization fails, and the largest: past it the QP is taken to
+/// be unbounded where the iterates are.
+const FIRST_NEWTON_SHIFT: f64 = 1e-6;
+const LARGEST_NEWTON_SHIFT: f64 = 1e10;
+
 impl<D: StageDims> RiccatiIpm<D> {
+    /// The Riccati factorization of the Newton system for the current
+    /// `sigma`. Where a factor is not positive definite (an exact Hessian
+    /// convex only on the active rows, at iterates not yet on them), the
+    /// system's Hessian blocks are shifted by the smallest `delta I` tried,
+    /// starting from a third of the last shift that worked, as IPOPT
+    /// corrects the inertia of its Newton systems: the step is then damped,
+    /// but the residuals, and so the solution, stay the QP's. Returns false
+    /// where no shift up to [`LARGEST_NEWTON_SHIFT`] works, or where one
+    /// is needed and `may_shift` is false.
+    pub(super) fn factorize(&mut self, may_shift: bool) -> bool {
+        if self.factorize_shifted(0.0) {
+            self.newton_shift /= 3.0;
+            return true;
+        }
+        if !may_shift {
+            return false;
+        }
+        let mut shift = if self.newton_shift > 0.0 { self.newton_shift / 3.0 } else { FIRST_NEWTON_SHIFT };
+        while shift <= LARGEST_NEWTON_SHIFT {
+            if self.factorize_shifted(shift) {
+                self.newton_shift = shift;
+                return true;
+            }
+            shift *= 10.0;
+        }
+        false
+    }
+
     /// The modified Hessian blocks for the current `sigma` (from the gathered
-    /// stage blocks), with the slacks eliminated, then the Riccati
-    /// factorization. Returns false if a factor is not positive definite.
+    /// stage blocks), with the slacks eliminated and `shift` added to their
+    /// diagonals, then the Riccati factorization. Returns false if a factor
+    /// is not positive definite.
     // Not inlined: one symbol per phase in a profile.
     #[inline(never)]
-    pub(super) fn factorize(&mut self) -> bool {
+    fn factorize_shifted(&mut self, shift: f64) -> bool {
         let (nx, nu, n) = (D::NX, D::NU, self.n);
         for k in 0..=n {
             // The blocks straight into the recursion's buffers (no copy of
@@ -67,6 +102,12 @@ impl<D: StageDims> RiccatiIpm<D> {
             }
             for d in &terms.slack_r {
                 d.add(&self.slack_weight, val, hs.r);
+            }
+            if shift > 0.0 {
+                (0..nx).for_each(|i| hs.q[i * (nx + 1)] += shift);
+                if k < n {
+                    (0..nu).for_each(|i| hs.r[i * (nu + 1)] += shift);
+                }
             }
         }
 

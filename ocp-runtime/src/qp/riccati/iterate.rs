@@ -167,7 +167,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                     // `tangent_into` and `gradient_tangent_into` still need
                     // this solve's factorization (without it the split MHE
                     // dropped its measurement).
-                    self.factorize();
+                    self.factorize(true);
                 }
                 self.status = QpStatus::Solved;
                 return self.status;
@@ -200,7 +200,9 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.status = QpStatus::Infeasible;
                 return self.status;
             }
-            if !factorized && !self.refactorize() {
+            // Almost converged, a factor that fails is rounding's (the
+            // products at their floor): a shift would only prolong that.
+            if !factorized && !self.refactorize(!almost) {
                 self.status = if almost { QpStatus::AlmostSolved } else { QpStatus::Failed };
                 return self.status;
             }
@@ -232,16 +234,16 @@ impl<D: StageDims> RiccatiIpm<D> {
     }
 
     /// `sigma = lambda / t` and `1 / t` for the iterate, then the
-    /// factorization of its Newton system; false if a factor is not
-    /// positive definite.
-    fn refactorize(&mut self) -> bool {
+    /// factorization of its Newton system (shifted where `may_shift` and
+    /// needed, see [`RiccatiIpm::factorize`]); false if it failed.
+    fn refactorize(&mut self, may_shift: bool) -> bool {
         // One division per row per iteration: the other row loops
         // multiply by 1 / t.
         for (((sg, it), l), t) in self.sigma.iter_mut().zip(&mut self.inv_t).zip(&self.lam).zip(&self.t) {
             *it = 1.0 / t;
             *sg = l * *it;
         }
-        self.factorize()
+        self.factorize(may_shift)
     }
 
     /// A speculative start's iteration: one Newton step toward the

@@ -236,6 +236,10 @@ pub struct RiccatiIpm<D: StageDims> {
     /// The Riccati factors hold a complete factorization of this solve's
     /// Newton system (the last one the iterations made).
     factored: bool,
+    /// The last shift that made a Newton system factorizable (see
+    /// [`RiccatiIpm::factorize`]); decays by a third at every one that
+    /// needs none.
+    newton_shift: f64,
     /// How the current start point was taken.
     start: Start,
     /// The shifted multipliers a speculative start began from, for the
@@ -338,6 +342,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             presolved: false,
             prepared_stat_u0: DVector::zeros(nu),
             factored: false,
+            newton_shift: 0.0,
             start: Start::Cold,
             lam_saved: vec![0.0; m],
             speculation_failed: false,
@@ -365,7 +370,7 @@ impl<D: StageDims> RiccatiIpm<D> {
         }
         self.x.as_mut_slice().fill(0.0);
         self.start_point(b, self.first_start());
-        if self.rows_see_x0 || !self.factorize() {
+        if self.rows_see_x0 || !self.factorize(true) {
             self.prepared = Prepared::Gathered;
             return true;
         }

@@ -674,3 +674,51 @@ fn the_speculative_start_takes_a_converged_steps_qp_in_one_iteration() {
         );
     }
 }
+
+/// The smallest eigenvalue of `d`'s Hessian on the null space of the
+/// dynamics and the rows `active` (the curvature that decides whether a
+/// KKT point is a local minimum).
+fn least_reduced_eigenvalue(d: &Dense, active: &[usize]) -> f64 {
+    let ny = d.h.nrows();
+    let mut a = DMatrix::zeros(d.e_mat.nrows() + active.len(), ny);
+    a.view_mut((0, 0), (d.e_mat.nrows(), ny)).copy_from(&d.e_mat);
+    for (p, &r) in active.iter().enumerate() {
+        a.row_mut(d.e_mat.nrows() + p).copy_from(&d.c.row(r));
+    }
+    // The eigenvectors of A'A with eigenvalue zero span the null space.
+    let eig = (a.transpose() * &a).symmetric_eigen();
+    let basis: Vec<DVector<f64>> =
+        (0..ny).filter(|&i| eig.eigenvalues[i].abs() < 1e-9).map(|i| eig.eigenvectors.column(i).into_owned()).collect();
+    if basis.is_empty() {
+        return f64::INFINITY;
+    }
+    let z = DMatrix::from_columns(&basis);
+    (z.transpose() * &d.h * &z).symmetric_eigen().eigenvalues.min()
+}
+
+#[test]
+fn a_newton_system_not_factorizable_off_the_active_set_is_shifted() {
+    // An exact Hessian as SQP makes them: indefinite in u_0 at every
+    // stage, but convex once the upper bound the gradient drives u_0 to
+    // is active. At the cold start no bound is, the Newton system has no
+    // Cholesky factor, and the IPM must shift it to get on; the solution
+    // must still be the QP's, not the shifted one's.
+    let mut rng = StdRng::seed_from_u64(5);
+    for sh in shapes().into_iter().filter(|s| s.n > 1) {
+        let rows = catalog(&sh);
+        let dx0 = vec![0.0; NX];
+        let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+        for k in 0..sh.n {
+            qp.r_uu[k][(0, 0)] -= 12.0;
+            qp.r_u[(0, k)] = -20.0;
+        }
+        let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10).warm_start(false));
+        check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+        assert!(ipm.newton_shift > 0.0, "{sh:?}: solved without a shift, so the test does not test it");
+        let d = dense(&sh, &rows, &qp, &dx0);
+        let active: Vec<usize> = (0..rows.len()).filter(|&r| ipm.lam[r] > ipm.t[r]).collect();
+        let least = least_reduced_eigenvalue(&d, &active);
+        assert!(least.is_finite() && least > 0.0, "{sh:?}: a KKT point, but not a minimum (reduced curvature {least:e})");
+        assert!(d.h.clone().symmetric_eigen().eigenvalues.min() < 0.0, "{sh:?}: the Hessian is convex after all");
+    }
+}
