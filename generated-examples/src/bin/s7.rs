@@ -103,7 +103,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         "S7: P = 4 unicycles, Euler model (5.1), delta = 0.5, N = {}, quartic cost (5.4), d_min = {D_MIN}, fixed priority order 1-2-3-4",
         args.horizon
     );
-    println!("each robot: its own GridRobot solver (hard squircle rows on the others' cells, as stage parameters), SQP on the exact Hessian with a filter line search to KKT 1e-8 ({} iterations at most); where it fails, the same OCP with the rows relaxed by an exact penalty", args.max_iterations);
+    println!("each robot: its own GridRobot solver (hard squircle rows on the others' cells, as stage parameters), SQP on the exact Hessian (convexified where needed) with a filter line search to KKT 1e-8 ({} iterations at most); where it fails, the same OCP with the rows relaxed by an exact penalty", args.max_iterations);
     println!(
         "\n{:>5} {:>5} {:>8} {:>8} {:>8} {:>8} {:>10} {:>10} {:>9} {:>9} {:>8} {:>8} {:>8}",
         "c", "n_#", "(thesis)", "K diff", "K full", "less %", "(thesis %)", "M", "min dist", "row viol", "relaxed", "infeas", "not conv"
@@ -164,11 +164,15 @@ fn main() -> Result<(), Box<dyn Error>> {
             Some(n) => {
                 let stalled: usize = diff.not_converged_at[n..].iter().sum();
                 let standing = diff.not_converged_at.len() - n;
+                let solver = if stalled == 0 {
+                    "every one converged: each standing plan is a KKT point of its robot's OCP".to_string()
+                } else {
+                    format!("{stalled} of them ended short of KKT 1e-8 after {} SQP iterations", args.max_iterations)
+                };
                 format!(
-                    "deadlock: robots {} stand still from n = {n} (the run stops there), against the hard rows around the others' cells; from there {stalled} of the {} robot-steps ended short of KKT 1e-8 after {} SQP iterations: the SQP creeps on a saddle (an active row's multiplier bends the blocks of speed and heading indefinite, and the convexification shortens the steps; benches/NOTES.md), so no robot finds its way around within N = {}; robot-steps on the relaxed OCP: {}",
+                    "deadlock: robots {} stand still from n = {n} (the run stops there), against the hard rows around the others' cells; of the {} robot-steps from there, {solver}, so no robot finds its way around within N = {}; robot-steps on the relaxed OCP: {}",
                     far_robots(&diff, c.tolerance),
                     standing * ROBOTS,
-                    args.max_iterations,
                     args.horizon,
                     diff.relaxed_steps
                 )
@@ -257,7 +261,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             String::new()
         } else {
             format!(
-                "a robot deep inside a squircle around another's newer cell cannot leave it in one step (0.5 m), so its hard OCP has no solution and the relaxed one stands in; the plans short of the tolerance stall at stationarity 1e-3 to 1e-1 (against costs of 1e3 to 1e4), mostly in the c = 2 deadlock; the squircle around another robot's actual cell at the same step, which the scheme does not promise for a robot that solved before it, was entered by up to {worst_inside:.3} m"
+                "a robot deep inside a squircle around another's newer cell cannot leave it in one step (0.5 m), so its hard OCP has no solution and the relaxed one stands in; a plan short of the tolerance is always the relaxed OCP's (the hard OCP's plan is taken only converged); the squircle around another robot's actual cell at the same step, which the scheme does not promise for a robot that solved before it, was entered by up to {worst_inside:.3} m"
             )
         },
     ));

@@ -27,7 +27,7 @@ use crate::models::grid_robot::{DELTA, OTHERS, S7_WEIGHTS};
 use closed_loop::ClosedLoop;
 use faults::Faults;
 use grid::{inflated_side, min_cell_width, Grid};
-use ocp_runtime::{Globalization, Hessian, Regularization, SolverError, SolverSettings};
+use ocp_runtime::{Globalization, Hessian, Regularization, RiccatiSettings, SolverError, SolverSettings};
 use robot::{Robot, RobotStep};
 use std::fmt;
 use transport::{InMemory, Transport, TransportError};
@@ -236,15 +236,21 @@ pub fn squircle_depth(p: &[f64; 2], centre: &[f64; 2], psi: f64) -> f64 {
     psi * shape / 2f64.powf(0.75) - r
 }
 
-/// The settings of every robot's solvers: SQP on the exact Hessian, with
-/// negative curvature mirrored and IPOPT's filter line search. The quartic
-/// cost (5.4) has large residuals far from the target, where Gauss-Newton
-/// converges slowly or cycles, and the squircle rows are nonconvex.
+/// The settings of every robot's solvers: SQP on the exact Hessian,
+/// convexified only where it is not convex on the active rows, with
+/// IPOPT's filter line search, each QP warm-started from the last. The
+/// quartic cost (5.4) has large residuals far from the target, where
+/// Gauss-Newton converges slowly or cycles, and the squircle rows are
+/// nonconvex. A robot standing against a squircle couples its heading and
+/// speed strongly in the exact Hessian; mirroring that block's negative
+/// eigenvalue turns the heading's small curvature into a large one, and the
+/// steps shrink a thousandfold.
 pub fn robot_settings(horizon: usize, max_iterations: usize) -> SolverSettings {
     StepMode::Converged
         .settings(horizon, 1e-8, max_iterations)
         .hessian(Hessian::Exact)
-        .regularization(Regularization::Mirror { min_eigenvalue: 1e-6 })
+        .regularization(Regularization::Convexify)
+        .qp(RiccatiSettings::default().tolerance(1e-11))
         .globalization(Globalization::FilterLineSearch)
 }
 
