@@ -482,3 +482,50 @@ fn speculative_start_agrees_with_clarabel_on_its_own_loop() {
     );
     assert!(short == counted, "only {short} of {counted} steps took one or two Newton steps");
 }
+
+#[test]
+fn a_solve_ending_on_a_softened_row_converges_on_the_step_measure() {
+    // The penalty is cheap enough that the optimum cuts through the disc,
+    // so a soft row is violated where the solve ends. The step measure
+    // must count that row's slack from the violation it already has:
+    // counted from zero (the QP's slack is the whole violation) it stayed
+    // at 12.7 on every path, and no solve converged in 200 iterations.
+    let new = |qp: QpSettings| {
+        let settings = SolverSettings::default().kkt_tolerance(1e-8).max_iterations(200).qp(with_tolerance(qp, 1e-10));
+        let mut s = RtiSolver::<SoftObstacle>::new(settings).unwrap();
+        s.set_weights_diagonal(&[10.0, 10.0, 0.1, 1.0, 1.0]).unwrap();
+        s.set_terminal_weight_diagonal(&[50.0, 50.0, 0.5]).unwrap();
+        for k in 0..s.horizon() {
+            s.set_reference(k, &[2.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+        }
+        s.set_terminal_reference(&[2.0, 0.0, 0.0]).unwrap();
+        s.set_parameters_all(&[1.0, 0.0]).unwrap();
+        s
+    };
+    let x0 = [0.0, 0.05, 0.0];
+    let mut riccati = new(RiccatiSettings::default().into());
+    riccati.initialize_by_simulation(&x0, &[0.3, 0.0]).unwrap();
+    let r = riccati.solve(&x0).unwrap();
+    assert!(r.converged && r.iterations <= 30, "{r:?}");
+    assert!(r.last.max_slack > 1e-2, "no row softened at the solution ({:e}), so nothing is tested", r.last.max_slack);
+    assert!(
+        r.residuals.stationarity < 1e-8 && r.residuals.equality < 1e-8,
+        "converged by the measure, not by the residuals: {:?}",
+        r.residuals
+    );
+    let objective = riccati.objective().unwrap();
+    // Clarabel's paths, started at that solution, must say so at once.
+    for qp in &all_paths()[..2] {
+        let mut s = new(qp.clone());
+        for k in 0..=riccati.horizon() {
+            s.set_state_guess(k, riccati.state(k).unwrap()).unwrap();
+        }
+        for k in 0..riccati.horizon() {
+            s.set_control_guess(k, riccati.control_at(k).unwrap()).unwrap();
+        }
+        let r = s.solve(&x0).unwrap();
+        assert!(r.converged && r.iterations <= 3, "{qp:?}: {r:?}");
+        let gap = (s.objective().unwrap() - objective).abs();
+        assert!(gap < 1e-8 * objective, "{qp:?}: objective {gap:e} from the Riccati path's");
+    }
+}

@@ -10,6 +10,7 @@ pub(crate) mod matrix;
 pub(crate) mod ocp_qp;
 pub(crate) mod riccati;
 pub(crate) mod rows;
+pub(crate) mod step_measure;
 
 pub(crate) use ocp_qp::OcpQp;
 pub(crate) use rows::{RowKind, Rows};
@@ -59,7 +60,9 @@ pub(crate) trait OcpQpSolver {
     fn step_into(&self, qp: &OcpQp, dx0: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>);
 
     /// ACADO's KKT value `|g' z| + sum |lambda_i b_i|` of the last solution,
-    /// and its largest slack of a soft row.
+    /// with each soft row's slack counted from the violation the row has at
+    /// the linearization point (see `step_measure`), and its largest slack
+    /// of a soft row.
     fn kkt_and_slack(&self, qp: &OcpQp) -> (f64, f64);
 
     /// The last solution's multipliers of the catalog's rows, in its

@@ -47,7 +47,9 @@ pub enum Termination {
     /// ACADO's KKT value of the last QP, `|g' z| + sum |lambda_i b_i|`,
     /// below [`SolverSettings::kkt_tolerance`]: a measure of the step
     /// (the thesis's test). It floors where the QP's complementarity
-    /// does (about 1e-8 with the Riccati IPM on large bound rows).
+    /// does (about 1e-8 with the Riccati IPM on large bound rows). A soft
+    /// row violated at the solution counts as a step from its violation,
+    /// so a solve can end on a softened row.
     StepMeasure,
     /// The first-order residuals at the iterate, each below its tolerance
     /// (acados's test; their values are in every

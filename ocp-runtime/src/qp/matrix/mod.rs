@@ -2,12 +2,13 @@
 //! matrices, sparse (every stage's variables) or condensed (the states
 //! eliminated), and handed to a solver of [`dense::QpBackend`] (clarabel).
 
-use alloc::{boxed::Box, string::String};
+use alloc::{boxed::Box, string::String, vec::Vec};
 mod clarabel;
 mod condensed;
 mod dense;
 mod sparse;
 
+use super::step_measure::{soft_row_correction, SlackSides};
 use super::{OcpQp, OcpQpSolver, QpStatus, Rows};
 use crate::settings::{ClarabelSettings, QpForm};
 use condensed::Condensed;
@@ -37,6 +38,10 @@ pub(crate) struct MatrixSolver {
     backend: Box<dyn QpBackend>,
     rows: Rows,
     nx: usize,
+    /// Per slack, its rows, for the step measure.
+    slack_sides: Vec<SlackSides>,
+    /// The slacks' penalties `(l1, l2)`.
+    penalties: (Vec<f64>, Vec<f64>),
 }
 
 impl MatrixSolver {
@@ -53,7 +58,9 @@ impl MatrixSolver {
             QpForm::Sparse => Builder::Sparse(Sparse::new(nx, nu, n, &rows)),
         };
         let backend = Box::new(clarabel::ClarabelBackend::new(&builder.out().qp, settings)?);
-        Ok(MatrixSolver { builder, backend, rows, nx })
+        let slack_sides = rows.slack_sides();
+        let penalties = rows.slacks.iter().map(|s| (s.penalty.l1, s.penalty.l2.max(1e-8))).unzip();
+        Ok(MatrixSolver { builder, backend, rows, nx, slack_sides, penalties })
     }
 
     fn slack_offset(&self) -> usize {
@@ -102,14 +109,18 @@ impl OcpQpSolver for MatrixSolver {
         }
     }
 
-    fn kkt_and_slack(&self, _qp: &OcpQp) -> (f64, f64) {
+    fn kkt_and_slack(&self, ocp: &OcpQp) -> (f64, f64) {
         let qp = &self.builder.out().qp;
         let z = self.backend.primal();
-        let mut kkt: f64 = qp.q.iter().zip(z).map(|(q, z)| q * z).sum::<f64>().abs();
-        for (l, b) in self.backend.dual().iter().zip(qp.b.iter()) {
-            kkt += (l * b).abs();
-        }
-        (kkt, z[self.slack_offset()..].iter().fold(0.0f64, |m, &s| m.max(s)))
+        let g: f64 = qp.q.iter().zip(z).map(|(q, z)| q * z).sum::<f64>();
+        let mut rows: f64 = self.backend.dual().iter().zip(qp.b.iter()).map(|(l, b)| (l * b).abs()).sum();
+        let slacks = &z[self.slack_offset()..];
+        // On the catalog's right-hand sides at the linearization point:
+        // the sparse form's own, the condensed form's once its step is zero.
+        let (l1, l2) = (&self.penalties.0, &self.penalties.1);
+        let (to_g, to_rows) = soft_row_correction(&self.slack_sides, (l1, l2), (ocp.rhs.as_slice(), self.row_multipliers()), slacks);
+        rows += to_rows;
+        ((g + to_g).abs() + rows, slacks.iter().fold(0.0f64, |m, &s| m.max(s)))
     }
 
     fn row_multipliers(&self) -> &[f64] {

@@ -42,6 +42,7 @@ mod warm_start;
 
 use crate::linalg::{copy_matrix, dot, max_abs, sum_abs_products, SparseCols};
 use crate::model::OcpModel;
+use crate::qp::step_measure::{soft_row_correction, SlackSides};
 use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows, Tangents};
 use crate::settings::RiccatiSettings;
 use core::marker::PhantomData;
@@ -143,6 +144,8 @@ pub struct RiccatiIpm<D: StageDims> {
     slack_ref_sign: Vec<f64>,
     slack_l1: Vec<f64>,
     slack_l2: Vec<f64>,
+    /// Per slack, its rows, for the step measure.
+    slack_sides: Vec<SlackSides>,
     // Iterates: the step z = (x, u, s) with x_0 fixed, the row slacks t and multipliers lambda.
     /// The solution's state step, one column per stage.
     pub x: DMatrix<f64>,
@@ -289,6 +292,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             slack_ref_sign,
             slack_l1: rows.slacks.iter().map(|s| s.penalty.l1).collect(),
             slack_l2: rows.slacks.iter().map(|s| s.penalty.l2.max(1e-8)).collect(),
+            slack_sides: rows.slack_sides(),
             x: DMatrix::zeros(nx, n + 1),
             u: DMatrix::zeros(nu, n),
             s: vec![0.0; ns],
@@ -524,7 +528,9 @@ impl<D: StageDims> OcpQpSolver for RiccatiIpm<D> {
         for (j, l1) in self.slack_l1.iter().enumerate() {
             g += 0.5 * l1 * self.s[j];
         }
-        let kkt = g.abs() + sum_abs_products(&self.lam, qp.rhs.as_slice());
+        let rhs = qp.rhs.as_slice();
+        let (to_g, to_rows) = soft_row_correction(&self.slack_sides, (&self.slack_l1, &self.slack_l2), (rhs, &self.lam), &self.s);
+        let kkt = (g + to_g).abs() + sum_abs_products(&self.lam, rhs) + to_rows;
         (kkt, self.s.iter().fold(0.0f64, |m, &s| m.max(s)))
     }
 
