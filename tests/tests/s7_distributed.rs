@@ -10,10 +10,11 @@ use generated_examples::scenarios::s7::{run, S7Config, D_MIN, ROBOTS};
 const ROW_TOLERANCE: f64 = 1e-6;
 
 #[test]
-fn two_grids_reach_the_references_on_hard_rows_without_collision() {
-    // Table 5.2: 40 and 47 iterations, 72.4 % and 80 % less communication.
-    // c = 2 deadlocks (see the s7 printout and docs/REPRODUCTION.md).
-    for (cell, thesis_iterations, thesis_reduction) in [(0.5, 40, 72.4), (1.5, 47, 80.0)] {
+fn three_grids_reach_the_references_on_hard_rows_without_collision() {
+    // Table 5.2: 40, 47 and 51 iterations, 72.4 %, 80 % and 85 % less
+    // communication. At c = 2 robots 1-3 plan to stand from n = 34 until a
+    // detour guess gives one of them a cheaper plan that passes.
+    for (cell, thesis_iterations, thesis_reduction) in [(0.5, 40, 72.4), (1.5, 47, 80.0), (2.0, 51, 85.0)] {
         let diff = run(&S7Config::new(cell)).unwrap();
         assert!(diff.reached, "c = {cell}: final errors {:?}", diff.final_errors());
         assert!(diff.final_errors().iter().all(|&e| e <= 0.01));

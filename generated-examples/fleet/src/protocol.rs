@@ -123,7 +123,7 @@ impl Reply {
     /// The line on the wire.
     pub fn encode(&self) -> String {
         let s = &self.step;
-        let flags = [s.relaxed, s.infeasible, s.converged].map(|b| (b as u8).to_string()).join(" ");
+        let flags = [s.relaxed, s.infeasible, s.detoured, s.converged].map(|b| (b as u8).to_string()).join(" ");
         let prediction: String = s.prediction.iter().map(|p| format!(" {}", point(p))).collect();
         let centres: String = s.first_centres.iter().map(|c| format!(" {}", point(c))).collect();
         let (epoch, seq) = self.last_published.map_or((-1, -1), |(e, q)| (e as i64, q as i64));
@@ -157,7 +157,8 @@ impl Reply {
         let (id, n) = (f.next("id")?, f.next("n")?);
         let control = f.point("control")?;
         let flag = |f: &mut Fields, what| f.next::<u8>(what).map(|b| b != 0);
-        let (relaxed, infeasible, converged) = (flag(&mut f, "relaxed")?, flag(&mut f, "infeasible")?, flag(&mut f, "converged")?);
+        let (relaxed, infeasible) = (flag(&mut f, "relaxed")?, flag(&mut f, "infeasible")?);
+        let (detoured, converged) = (flag(&mut f, "detoured")?, flag(&mut f, "converged")?);
         let stages: usize = f.next("stages")?;
         let prediction = (0..stages).map(|_| f.point("prediction")).collect::<Result<_, _>>()?;
         let mut first_centres = [[0.0; 2]; OTHERS];
@@ -175,7 +176,7 @@ impl Reply {
             .map(|_| Ok((f.next("from")?, f.next("epoch")?, f.next("seq")?, f.next("ns")?)))
             .collect::<Result<_, ParseError>>()?;
         f.end()?;
-        let step = RobotStep { control, relaxed, infeasible, converged, prediction, first_centres, tuples, stale, max_age };
+        let step = RobotStep { control, relaxed, infeasible, detoured, converged, prediction, first_centres, tuples, stale, max_age };
         Ok(Reply { id, n, step, last_published, published, faults, missing, written, receipts })
     }
 }
@@ -200,6 +201,7 @@ mod tests {
             control: [1.0 / 3.0, -1e-300],
             relaxed: true,
             infeasible: false,
+            detoured: true,
             converged: true,
             prediction: vec![[1.0, 2.0], [3.5, f64::MIN_POSITIVE]],
             first_centres: [[f64::NAN; 2]; OTHERS],

@@ -103,10 +103,23 @@ fn main() -> Result<(), Box<dyn Error>> {
         "S7: P = 4 unicycles, Euler model (5.1), delta = 0.5, N = {}, quartic cost (5.4), d_min = {D_MIN}, fixed priority order 1-2-3-4",
         args.horizon
     );
-    println!("each robot: its own GridRobot solver (hard squircle rows on the others' cells, as stage parameters), SQP on the exact Hessian (convexified where needed) with a filter line search to KKT 1e-8 ({} iterations at most); where it fails, the same OCP with the rows relaxed by an exact penalty", args.max_iterations);
+    println!("each robot: its own GridRobot solver (hard squircle rows on the others' cells, as stage parameters), SQP on the exact Hessian (convexified where needed) with a filter line search to KKT 1e-8 ({} iterations at most); where it fails, the same OCP with the rows relaxed by an exact penalty; a converged plan that stands far from the target is compared with the OCP solved from 4 detour guesses, and the cheapest is applied", args.max_iterations);
     println!(
-        "\n{:>5} {:>5} {:>8} {:>8} {:>8} {:>8} {:>10} {:>10} {:>9} {:>9} {:>8} {:>8} {:>8}",
-        "c", "n_#", "(thesis)", "K diff", "K full", "less %", "(thesis %)", "M", "min dist", "row viol", "relaxed", "infeas", "not conv"
+        "\n{:>5} {:>5} {:>8} {:>8} {:>8} {:>8} {:>10} {:>10} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8}",
+        "c",
+        "n_#",
+        "(thesis)",
+        "K diff",
+        "K full",
+        "less %",
+        "(thesis %)",
+        "M",
+        "min dist",
+        "row viol",
+        "relaxed",
+        "infeas",
+        "not conv",
+        "detours"
     );
     let bar = progress(CELLS.len() as u64 * 2, "S7 runs");
     let (mut k_diff, mut k_full, mut m_series, mut mp_series) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -141,7 +154,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         all_ok &= diff.reached && collision_free;
         bar.suspend(|| {
             println!(
-                "{:>5} {:>5} {:>8} {:>8} {:>8} {:>8.1} {:>10.1} {:>10.4e} {:>9.3} {:>9.1e} {:>8} {:>8} {:>8}{}",
+                "{:>5} {:>5} {:>8} {:>8} {:>8} {:>8.1} {:>10.1} {:>10.4e} {:>9.3} {:>9.1e} {:>8} {:>8} {:>8} {:>8}{}",
                 cell,
                 diff.iterations(),
                 thesis_n,
@@ -155,6 +168,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                 diff.relaxed_steps,
                 diff.infeasible_steps,
                 diff.not_converged(),
+                diff.detour_steps,
                 outcome(&diff, c.tolerance)
             )
         });
@@ -238,7 +252,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     }
     bar.finish_and_clear();
     println!("\nK: tuples broadcast in the loop (5.10), without the initial broadcast (4 x (N+1)); min dist: closest pair of robots (d_min = {D_MIN})");
-    println!("row viol: how far (m) a robot came inside a squircle it was given, at the state it reached (0 = never); relaxed: robot-steps that applied the relaxed OCP's plan, of them infeas: the hard QP was infeasible; not conv: applied plans short of the tolerance");
+    println!("row viol: how far (m) a robot came inside a squircle it was given, at the state it reached (0 = never); relaxed: robot-steps that applied the relaxed OCP's plan, of them infeas: the hard QP was infeasible; not conv: applied plans short of the tolerance; detours: robot-steps that applied a plan solved from a detour guess");
     println!(
         "{}",
         if all_ok {
@@ -261,7 +275,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             String::new()
         } else {
             format!(
-                "a robot deep inside a squircle around another's newer cell cannot leave it in one step (0.5 m), so its hard OCP has no solution and the relaxed one stands in; a plan short of the tolerance is always the relaxed OCP's (the hard OCP's plan is taken only converged); the squircle around another robot's actual cell at the same step, which the scheme does not promise for a robot that solved before it, was entered by up to {worst_inside:.3} m"
+                "a robot deep inside a squircle around another's newer cell cannot leave it in one step (0.5 m), so its hard OCP has no solution and the relaxed one stands in; a plan short of the tolerance is always the relaxed OCP's (the hard OCP's plan is taken only converged): inside a squircle the exact penalty's multiplier (1e4) times the row's concave curvature makes the Lagrangian's Hessian strongly indefinite, and the SQP creeps (neither 1000 iterations, Gauss-Newton, Mirror nor five other starts converge most of those steps); the squircle around another robot's actual cell at the same step, which the scheme does not promise for a robot that solved before it, was entered by up to {worst_inside:.3} m"
             )
         },
     ));
@@ -336,6 +350,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         let bar = progress(CELLS.len() as u64 * 10, "S7 horizon search");
         let mut lines = Vec::new();
         let (mut ours, mut thesis) = (Vec::new(), Vec::new());
+        // Whether every horizon from the smallest that reaches up to 12 reaches too.
+        let mut monotone = true;
         for (ci, &cell) in CELLS.iter().enumerate() {
             let mut pattern = String::new();
             let mut smallest = None;
@@ -348,6 +364,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                 if r.reached && smallest.is_none() {
                     smallest = Some((horizon, r.iterations()));
                 }
+                monotone &= r.reached || smallest.is_none();
                 pattern.push_str(&format!(
                     " N={horizon}:{}",
                     if r.reached {
@@ -379,7 +396,12 @@ fn main() -> Result<(), Box<dyn Error>> {
                 String::new()
             } else {
                 format!(
-                    "the smallest N in 3..=12 whose run meets (5.9) within 200 steps, the thesis's method; success is not monotone in N, and the failures are deadlocks (d) or runs out of steps (-): {}",
+                    "the smallest N in 3..=12 whose run meets (5.9) within 200 steps, the thesis's method; {}; the failures are deadlocks (d) or runs out of steps (-): {}",
+                    if monotone {
+                        "every longer horizon reaches too: at horizons shorter than the thesis's our robots find passing plans (a robot whose plan stands also tries detour guesses), which the thesis's runs evidently did not"
+                    } else {
+                        "success is not monotone in N"
+                    },
                     patterns.join("; ")
                 )
             },

@@ -83,6 +83,7 @@ impl ClosedLoop {
             }
             self.out.relaxed_steps += s.relaxed as usize;
             self.out.infeasible_steps += s.infeasible as usize;
+            self.out.detour_steps += s.detoured as usize;
             self.out.stale_predictions += s.stale;
             self.out.max_prediction_age = self.out.max_prediction_age.max(s.max_age);
             short += !s.converged as usize;

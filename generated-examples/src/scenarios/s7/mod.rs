@@ -129,6 +129,9 @@ pub struct S7Result {
     pub relaxed_steps: usize,
     /// Robot-steps whose hard QP was reported infeasible (among `relaxed_steps`).
     pub infeasible_steps: usize,
+    /// Robot-steps that applied a plan solved from a detour guess, cheaper
+    /// than the standing plan of the warm start.
+    pub detour_steps: usize,
     /// Per closed-loop step: robots whose applied plan (hard or relaxed)
     /// stopped before its tolerance.
     pub not_converged_at: Vec<usize>,

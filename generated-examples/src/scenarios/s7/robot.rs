@@ -24,6 +24,9 @@ pub struct RobotStep {
     pub relaxed: bool,
     /// The hard OCP's QP was reported infeasible.
     pub infeasible: bool,
+    /// The hard OCP's plan stood far from the target, and one solved from
+    /// a detour guess was cheaper and applied.
+    pub detoured: bool,
     /// The applied plan met its tolerance.
     pub converged: bool,
     /// The planned positions, stages `0..=N`.
@@ -39,6 +42,14 @@ pub struct RobotStep {
     pub max_age: u32,
 }
 
+/// A plan that keeps the robot this close (m) to where it is stands.
+const STANDING: f64 = 0.05;
+/// The constant controls `(v, w)` a standing robot's detour guesses are
+/// simulated under: forward and back, turning either way.
+const DETOURS: [[f64; 2]; 4] = [[0.5, 0.5], [0.5, -0.5], [-0.5, 0.5], [-0.5, -0.5]];
+/// The fraction by which a detour's plan must be cheaper to be taken.
+const DETOUR_GAIN: f64 = 1e-6;
+
 /// One robot.
 pub struct Robot {
     id: usize,
@@ -47,6 +58,10 @@ pub struct Robot {
     /// The same OCP relaxed, for the samples where the hard one fails; its
     /// guess is kept equal to the applied plan.
     relaxed: RtiSolver<GridRobotRelaxed>,
+    /// The hard OCP again, solved from [`DETOURS`] when the plan stands
+    /// far from the target; it takes `solver`'s place when its plan is
+    /// cheaper.
+    detour: RtiSolver<GridRobot>,
     grid: Grid,
     psi: f64,
     differential: bool,
@@ -73,12 +88,15 @@ impl Robot {
         let settings = robot_settings(c.horizon, c.max_iterations);
         let mut solver = RtiSolver::<GridRobot>::new(settings.clone())?;
         solver.set_weights_diagonal(&S7_WEIGHTS)?;
+        let mut detour = RtiSolver::<GridRobot>::new(settings.clone())?;
+        detour.set_weights_diagonal(&S7_WEIGHTS)?;
         let mut relaxed = RtiSolver::<GridRobotRelaxed>::new(settings)?;
         relaxed.set_weights_diagonal(&S7_WEIGHTS)?;
         Ok(Robot {
             id,
             solver,
             relaxed,
+            detour,
             grid,
             psi: psi(c.cell),
             differential: c.differential,
@@ -141,6 +159,7 @@ impl Robot {
             }
             let p = stage_parameters(&TARGETS[self.id], self.psi, &centres);
             self.solver.set_parameters(k, &p)?;
+            self.detour.set_parameters(k, &p)?;
             self.relaxed.set_parameters(k, &p)?;
             if k == 1 {
                 out.first_centres = centres;
@@ -222,6 +241,9 @@ impl Robot {
     fn solve(&mut self, x: &[f64; 3], out: &mut RobotStep) -> Result<(), SolverError> {
         let hard = self.solver.solve(x)?;
         if hard.converged && hard.last.step_taken {
+            if self.plan_stands(x) {
+                out.detoured = self.try_detours(x)?;
+            }
             copy_plan(&self.solver, &mut self.relaxed)?;
             out.converged = true;
             return Ok(());
@@ -232,6 +254,38 @@ impl Robot {
         out.relaxed = true;
         out.converged = soft.converged && soft.last.step_taken;
         Ok(())
+    }
+
+    /// Whether the plan keeps the robot within [`STANDING`] of `x` at every
+    /// stage while it is farther than that from its target.
+    fn plan_stands(&self, x: &[f64; 3]) -> bool {
+        let target = &TARGETS[self.id];
+        let s = self.solver.states();
+        (x[0] - target[0]).hypot(x[1] - target[1]) > STANDING
+            && (0..=self.solver.horizon()).all(|k| (s[(0, k)] - x[0]).hypot(s[(1, k)] - x[1]) <= STANDING)
+    }
+
+    /// Solves the hard OCP from each of [`DETOURS`] and keeps the cheapest
+    /// converged plan, where it is cheaper than the one standing; returns
+    /// whether one was.
+    fn try_detours(&mut self, x: &[f64; 3]) -> Result<bool, SolverError> {
+        let mut best = self.solver.objective()?;
+        let mut found = false;
+        for u in DETOURS {
+            self.detour.initialize_by_simulation(x, &u)?;
+            self.detour.reset_warm_start();
+            let r = self.detour.solve(x)?;
+            if !(r.converged && r.last.step_taken) {
+                continue;
+            }
+            let cost = self.detour.objective()?;
+            if cost < best * (1.0 - DETOUR_GAIN) {
+                best = cost;
+                found = true;
+                core::mem::swap(&mut self.solver, &mut self.detour);
+            }
+        }
+        Ok(found)
     }
 
     /// The occupancy grid prediction (5.3) of the solver's trajectory.
