@@ -215,25 +215,40 @@ impl ReducedHessian {
         }
         let Some((rows, lambda)) = active else { return };
         for r in rows.stage_start[k]..rows.stage_start[k + 1] {
-            if lambda[r] <= ACTIVE_MULTIPLIER || rows.rows[r].slack.is_some() {
+            if lambda[r] <= ACTIVE_MULTIPLIER {
                 continue;
             }
+            let penalty = held_weight(rows, r, lambda[r], penalty);
             match rows.rows[r].kind {
                 RowKind::Control { i, .. } => self.r[(i, i)] += penalty,
                 RowKind::State { i, .. } => self.q[(i, i)] += penalty,
+                // The outer products as `gx' gx` of one-row views: a row's
+                // `transpose()` would allocate.
                 RowKind::Path { i, .. } => {
-                    let (gx, gu) = (qp.g_x[k].row(i), qp.g_u[k].row(i));
-                    self.q.ger(penalty, &gx.transpose(), &gx.transpose(), 1.0);
-                    self.s.ger(penalty, &gx.transpose(), &gu.transpose(), 1.0);
-                    self.r.ger(penalty, &gu.transpose(), &gu.transpose(), 1.0);
+                    let (gx, gu) = (qp.g_x[k].rows(i, 1), qp.g_u[k].rows(i, 1));
+                    gemm_tn(penalty, &gx, &gx, 1.0, &mut self.q);
+                    gemm_tn(penalty, &gx, &gu, 1.0, &mut self.s);
+                    gemm_tn(penalty, &gu, &gu, 1.0, &mut self.r);
                 }
                 RowKind::Terminal { i } => {
-                    let gx = qp.g_n_x.row(i);
-                    self.q.ger(penalty, &gx.transpose(), &gx.transpose(), 1.0);
+                    let gx = qp.g_n_x.rows(i, 1);
+                    gemm_tn(penalty, &gx, &gx, 1.0, &mut self.q);
                 }
                 RowKind::Slack { .. } => {}
             }
         }
+    }
+}
+
+/// The weight that holds active row `r` with multiplier `lambda`: `penalty`
+/// for a hard row. A soft row's multiplier is `l1 + 2 l2 s` where its slack
+/// `s` is positive: the slack then moves with the row, which bends only by
+/// the slack's curvature `2 l2`. Below `l1` the slack is at zero, where the
+/// row holds as a hard one does.
+fn held_weight(rows: &Rows, r: usize, lambda: f64, penalty: f64) -> f64 {
+    match rows.rows[r].slack.and_then(|j| rows.slacks.get(j)) {
+        Some(slack) if lambda > slack.penalty.l1 => 2.0 * slack.penalty.l2,
+        _ => penalty,
     }
 }
 
@@ -252,7 +267,8 @@ fn add_diagonal(m: &mut DMatrix<f64>, shift: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::qp::rows::RowsByKind;
+    use crate::model::SoftPenalty;
+    use crate::qp::rows::{RowsByKind, Slack};
     use crate::qp::RowKind;
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
@@ -421,7 +437,7 @@ mod tests {
     }
 
     #[test]
-    fn active_rows_hold_their_directions_and_inactive_or_soft_ones_do_not() {
+    fn active_rows_hold_their_directions_and_soft_ones_by_their_slack() {
         // Concave along control 0 at stage N - 1, and along state 0 at the end.
         let (mut qp, _) = plain_qp(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-4.0, 1.0])));
         let mut reduced = ReducedHessian::new(NX, NU, N);
@@ -440,9 +456,17 @@ mod tests {
         assert!(!reduced.is_convex(&qp, Some((&rows, &active)), 0.0, false));
         active[k] = 1.0;
         assert!(reduced.is_convex(&qp, Some((&rows, &active)), 0.0, false), "held state row {i}");
-        // A soft row is not held.
-        let soft = held_rows(Some(0));
-        assert!(!reduced.is_convex(&qp, Some((&soft, &active)), 0.0, false));
+        // A soft row with its slack positive (multiplier above l1) bends by
+        // the slack's curvature 2 l2 alone; at its kink (below l1) it holds.
+        let mut soft = held_rows(Some(0));
+        soft.slacks.push(Slack { penalty: SoftPenalty { l1: 10.0, l2: 1.0 } });
+        active[k] = 11.0;
+        assert!(!reduced.is_convex(&qp, Some((&soft, &active)), 0.0, false), "2 l2 = 2 < 4");
+        soft.slacks[0].penalty.l2 = 3.0;
+        assert!(reduced.is_convex(&qp, Some((&soft, &active)), 0.0, false), "2 l2 = 6 > 4");
+        soft.slacks[0].penalty.l2 = 1.0;
+        active[k] = 9.0;
+        assert!(reduced.is_convex(&qp, Some((&soft, &active)), 0.0, false), "a soft row at its kink");
         // The direction with the rows free moves state 0 at the end.
         let (mut dx, mut du) = (DMatrix::zeros(NX, N + 1), DMatrix::zeros(NU, N));
         active.fill(0.0);

@@ -128,7 +128,8 @@ pub enum Regularization {
     /// (first 1e-4) upwards by factors of ten, IPOPT's inertia correction
     /// on the stagewise QP. Blocks that are indefinite alone but convex
     /// together, as where a cost is bilinear, keep their exact curvature.
-    /// The check holds the rows the last QP found active; should the QP
+    /// The check holds the rows the last QP found active (a soft row whose
+    /// slack is positive bends by the slack's curvature instead); should the QP
     /// fail, it is convexified on the dynamics alone and solved again.
     /// clarabel on the sparse QP needs every block semidefinite: there it
     /// is [`Regularization::Project`] with `min_eigenvalue` 1e-4. In
