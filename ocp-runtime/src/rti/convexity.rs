@@ -8,7 +8,7 @@
 //! leave it free, not along their normals (where an obstacle's multiplier
 //! bends the Lagrangian concave, and the active rows keep the step out).
 
-use crate::linalg::{cholesky_in_place, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, symmetric_eigen_in_place};
+use crate::linalg::{cholesky_in_place, col, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, symmetric_eigen_in_place};
 use crate::qp::{OcpQp, RowKind, Rows};
 use alloc::vec::Vec;
 use nalgebra::DMatrix;
@@ -252,6 +252,28 @@ fn held_weight(rows: &Rows, r: usize, lambda: f64, penalty: f64) -> f64 {
     }
 }
 
+/// `d' H d` of the step `(dx, du)` over the stage blocks of `qp`'s
+/// Hessian (the slacks' curvature left out). Allocation-free.
+pub fn step_curvature(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
+    let form = |m: &DMatrix<f64>, a: &[f64], b: &[f64]| -> f64 {
+        let mut sum = 0.0;
+        for (j, &bj) in b.iter().enumerate() {
+            sum += bj * crate::linalg::dot(a, col(m, j));
+        }
+        sum
+    };
+    let mut c = 0.0;
+    for (k, q) in qp.q_xx.iter().enumerate() {
+        let x = col(dx, k);
+        c += form(q, x, x);
+        if k < qp.r_uu.len() {
+            let u = col(du, k);
+            c += 2.0 * form(&qp.s_xu[k], x, u) + form(&qp.r_uu[k], u, u);
+        }
+    }
+    c
+}
+
 /// `src` into the leading `len` entries of `dst`, in `src`'s layout.
 fn keep_block(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
     let len = src.len();
@@ -297,20 +319,6 @@ mod tests {
         (qp, rows)
     }
 
-    /// `d' H d` over the stage blocks.
-    fn curvature(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
-        let mut c = 0.0;
-        for k in 0..=N {
-            let x = dx.column(k);
-            c += (x.transpose() * &qp.q_xx[k] * x)[(0, 0)];
-            if k < N {
-                let u = du.column(k);
-                c += 2.0 * (x.transpose() * &qp.s_xu[k] * u)[(0, 0)] + (u.transpose() * &qp.r_uu[k] * u)[(0, 0)];
-            }
-        }
-        c
-    }
-
     /// The largest defect of `(dx, du)` in the homogeneous dynamics.
     fn defect(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
         (0..N).map(|k| (&qp.a[k] * dx.column(k) + &qp.b[k] * du.column(k) - dx.column(k + 1)).amax()).fold(0.0, f64::max)
@@ -334,7 +342,7 @@ mod tests {
                     assert_eq!(dx.column(0).amax(), 0.0, "seed {seed}: a fixed initial state moves");
                 }
                 assert!(defect(&qp, &dx, &du) < 1e-12, "seed {seed}: {}", defect(&qp, &dx, &du));
-                let direct = curvature(&qp, &dx, &du);
+                let direct = step_curvature(&qp, &dx, &du);
                 assert!((direct - c).abs() < 1e-9 * (1.0 + c.abs()), "seed {seed}, free {free_x0}: {direct} against {c}");
                 // With a shift that makes it convex, none.
                 assert!(reduced.negative_direction((&qp, None), 1e3, free_x0, (&mut dx, &mut du)).is_none());
@@ -354,7 +362,7 @@ mod tests {
         let c = reduced.negative_direction((&qp, None), 1e-3, true, (&mut dx, &mut du)).expect("P_0 is indefinite");
         assert!(dx.column(0).amax() > 0.1);
         assert!(defect(&qp, &dx, &du) < 1e-12);
-        let shifted_curvature = curvature(&qp, &dx, &du) + 1e-3 * (dx.norm_squared() + du.norm_squared());
+        let shifted_curvature = step_curvature(&qp, &dx, &du) + 1e-3 * (dx.norm_squared() + du.norm_squared());
         assert!((shifted_curvature - c).abs() < 1e-9 * c.abs(), "{shifted_curvature} against {c}");
     }
 
@@ -386,7 +394,7 @@ mod tests {
         let (mut dx, mut du) = (DMatrix::zeros(NX, N + 1), DMatrix::zeros(NU, N));
         let curvature = reduced.negative_direction((&qp, None), 0.0, false, (&mut dx, &mut du)).unwrap();
         assert!((curvature + 5.0).abs() < 1e-12, "{curvature}");
-        assert!((curvature - super::tests::curvature(&qp, &dx, &du)).abs() < 1e-12);
+        assert!((curvature - step_curvature(&qp, &dx, &du)).abs() < 1e-12);
         // R_{N-1} + B'B = diag(1, 0): not positive definite, yet no negative curvature.
         let (qp, _) = plain_qp(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![0.0, -1.0])));
         assert!(!reduced.is_convex(&qp, None, 0.0, false));

@@ -162,6 +162,12 @@ impl Curvature {
         }
     }
 
+    /// Whether [`Curvature::convexify`] shifts the whole QP (the setting is
+    /// [`Regularization::Convexify`]).
+    pub fn convexifies(&self) -> bool {
+        self.regularization == Regularization::Convexify
+    }
+
     /// [`Regularization::Convexify`] on the whole QP: its Hessian blocks
     /// shifted by the smallest `delta I` tried that makes it strictly convex
     /// on the dynamics and the rows `active` holds (the catalog and the

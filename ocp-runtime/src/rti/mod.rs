@@ -365,9 +365,11 @@ impl<M: OcpModel> RtiSolver<M> {
     fn solve_and_step(&mut self) -> StepReport {
         let tq = self.stopwatch.now();
         let (mut status, mut iterations) = self.solve_qp();
-        if !status.is_usable() && self.curvature.active::<M>() {
+        let convexifies = self.curvature.convexifies();
+        if self.curvature.active::<M>() && (!status.is_usable() || convexifies && self.step_bends_down()) {
             // Convex where the last active set holds, the QP may not be
-            // where its own leaves it: convex on the dynamics alone, again.
+            // where its own leaves it (it fails, or its step has negative
+            // curvature): convex on the dynamics alone, again.
             let shift = self.curvature.convexify(&mut self.lin.qp, None, self.settings.free_initial_state);
             if shift > 0.0 && self.qp_solver.prepare(&self.lin.qp) {
                 let (retried, more) = self.solve_qp();
@@ -382,6 +384,14 @@ impl<M: OcpModel> RtiSolver<M> {
         } else {
             StepReport::not_taken(status, iterations)
         }
+    }
+
+    /// Whether the QP's step has negative curvature under the QP's Hessian,
+    /// beyond rounding: it left the rows the convexity check held.
+    fn step_bends_down(&mut self) -> bool {
+        self.qp_solver.step_into(&self.lin.qp, self.dx0.as_slice(), &mut self.dx, &mut self.du);
+        let size = self.dx.norm_squared() + self.du.norm_squared();
+        convexity::step_curvature(&self.lin.qp, &self.dx, &self.du) < -1e-9 * size
     }
 
     /// Solves the QP with the initial step `dx0`: status and iterations
