@@ -275,7 +275,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             String::new()
         } else {
             format!(
-                "a robot deep inside a squircle around another's newer cell cannot leave it in one step (0.5 m), so its hard OCP has no solution and the relaxed one stands in; a plan short of the tolerance is always the relaxed OCP's (the hard OCP's plan is taken only converged): inside a squircle the exact penalty's multiplier (1e4) times the row's concave curvature makes the Lagrangian's Hessian strongly indefinite, and the SQP creeps (neither 1000 iterations, Gauss-Newton, Mirror nor five other starts converge most of those steps); the squircle around another robot's actual cell at the same step, which the scheme does not promise for a robot that solved before it, was entered by up to {worst_inside:.3} m"
+                "a robot deep inside a squircle around another's newer cell cannot leave it in one step (0.5 m), so its hard OCP has no solution and the relaxed one stands in; a plan short of the tolerance is always the relaxed OCP's (the hard OCP's plan is taken only converged), whose exact penalty (1e4) on a row with concave curvature leaves its SQP with strongly indefinite Hessians where a robot is inside a squircle; the squircle around another robot's actual cell at the same step, which the scheme does not promise for a robot that solved before it, was entered by up to {worst_inside:.3} m"
             )
         },
     ));
