@@ -38,6 +38,9 @@ pub(crate) struct ReducedHessian {
     gains: Vec<DMatrix<f64>>,
     failed: DMatrix<f64>,
     vectors: Vec<f64>,
+    /// The last check held a soft row at its kink as a hard one, where
+    /// the QP may still open the row's slack.
+    held_kinks: bool,
 }
 
 /// Where the recursion ended.
@@ -71,6 +74,7 @@ impl ReducedHessian {
             gains: (0..n).map(|_| DMatrix::zeros(nu, nx)).collect(),
             failed: DMatrix::zeros(wide, wide),
             vectors: vec![0.0; wide * wide],
+            held_kinks: false,
         }
     }
 
@@ -79,7 +83,14 @@ impl ReducedHessian {
     /// catalog and the multiplier estimates, the rows they say are active.
     /// Allocation-free.
     pub fn is_convex(&mut self, qp: &OcpQp, active: Option<(&Rows, &[f64])>, shift: f64, free_x0: bool) -> bool {
+        self.held_kinks = false;
         self.recurse(qp, active, shift, free_x0, false) == Recursion::Convex
+    }
+
+    /// Whether the last [`ReducedHessian::is_convex`] held a soft row at
+    /// its kink (multiplier below `l1`) as a hard row.
+    pub fn held_kinks(&self) -> bool {
+        self.held_kinks
     }
 
     /// Where [`ReducedHessian::is_convex`] is false: a direction `d` of
@@ -218,7 +229,18 @@ impl ReducedHessian {
             if lambda[r] <= ACTIVE_MULTIPLIER {
                 continue;
             }
-            let penalty = held_weight(rows, r, lambda[r], penalty);
+            // A soft row's multiplier is `l1 + 2 l2 s` where its slack `s` is
+            // positive: the slack then moves with the row, which bends only
+            // by the slack's curvature. Below `l1` the slack is at zero and
+            // the row holds as a hard one, though the QP may open it.
+            let penalty = match rows.rows[r].slack.and_then(|j| rows.slacks.get(j)) {
+                Some(slack) if lambda[r] > slack.penalty.l1 => 2.0 * slack.penalty.l2,
+                Some(_) => {
+                    self.held_kinks = true;
+                    penalty
+                }
+                None => penalty,
+            };
             match rows.rows[r].kind {
                 RowKind::Control { i, .. } => self.r[(i, i)] += penalty,
                 RowKind::State { i, .. } => self.q[(i, i)] += penalty,
@@ -237,18 +259,6 @@ impl ReducedHessian {
                 RowKind::Slack { .. } => {}
             }
         }
-    }
-}
-
-/// The weight that holds active row `r` with multiplier `lambda`: `penalty`
-/// for a hard row. A soft row's multiplier is `l1 + 2 l2 s` where its slack
-/// `s` is positive: the slack then moves with the row, which bends only by
-/// the slack's curvature `2 l2`. Below `l1` the slack is at zero, where the
-/// row holds as a hard one does.
-fn held_weight(rows: &Rows, r: usize, lambda: f64, penalty: f64) -> f64 {
-    match rows.rows[r].slack.and_then(|j| rows.slacks.get(j)) {
-        Some(slack) if lambda > slack.penalty.l1 => 2.0 * slack.penalty.l2,
-        _ => penalty,
     }
 }
 
@@ -472,9 +482,11 @@ mod tests {
         assert!(!reduced.is_convex(&qp, Some((&soft, &active)), 0.0, false), "2 l2 = 2 < 4");
         soft.slacks[0].penalty.l2 = 3.0;
         assert!(reduced.is_convex(&qp, Some((&soft, &active)), 0.0, false), "2 l2 = 6 > 4");
+        assert!(!reduced.held_kinks());
         soft.slacks[0].penalty.l2 = 1.0;
         active[k] = 9.0;
         assert!(reduced.is_convex(&qp, Some((&soft, &active)), 0.0, false), "a soft row at its kink");
+        assert!(reduced.held_kinks());
         // The direction with the rows free moves state 0 at the end.
         let (mut dx, mut du) = (DMatrix::zeros(NX, N + 1), DMatrix::zeros(NU, N));
         active.fill(0.0);

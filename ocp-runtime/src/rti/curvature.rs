@@ -168,6 +168,12 @@ impl Curvature {
         self.regularization == Regularization::Convexify
     }
 
+    /// Whether the last convexification held a soft row at its kink as a
+    /// hard row (see [`ReducedHessian::held_kinks`]).
+    pub fn held_kinks(&self) -> bool {
+        self.reduced.held_kinks()
+    }
+
     /// [`Regularization::Convexify`] on the whole QP: its Hessian blocks
     /// shifted by the smallest `delta I` tried that makes it strictly convex
     /// on the dynamics and the rows `active` holds (the catalog and the

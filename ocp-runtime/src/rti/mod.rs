@@ -365,11 +365,12 @@ impl<M: OcpModel> RtiSolver<M> {
     fn solve_and_step(&mut self) -> StepReport {
         let tq = self.stopwatch.now();
         let (mut status, mut iterations) = self.solve_qp();
-        let convexifies = self.curvature.convexifies();
-        if self.curvature.active::<M>() && (!status.is_usable() || convexifies && self.step_bends_down()) {
+        let kinks = self.curvature.convexifies() && self.curvature.held_kinks();
+        if self.curvature.active::<M>() && (!status.is_usable() || kinks && self.step_bends_down()) {
             // Convex where the last active set holds, the QP may not be
-            // where its own leaves it (it fails, or its step has negative
-            // curvature): convex on the dynamics alone, again.
+            // where its own leaves it (it fails, or it opened the slack of
+            // a soft row held at its kink along negative curvature):
+            // convex on the dynamics alone, again.
             let shift = self.curvature.convexify(&mut self.lin.qp, None, self.settings.free_initial_state);
             if shift > 0.0 && self.qp_solver.prepare(&self.lin.qp) {
                 let (retried, more) = self.solve_qp();
