@@ -275,7 +275,12 @@ fn main() -> Result<(), Box<dyn Error>> {
             String::new()
         } else {
             format!(
-                "a robot deep inside a squircle around another's newer cell cannot leave it in one step (0.5 m), so its hard OCP has no solution and the relaxed one stands in; a plan short of the tolerance is always the relaxed OCP's (the hard OCP's plan is taken only converged), whose exact penalty (1e4) on a row with concave curvature leaves its SQP with strongly indefinite Hessians where a robot is inside a squircle; the squircle around another robot's actual cell at the same step, which the scheme does not promise for a robot that solved before it, was entered by up to {worst_inside:.3} m"
+                "a robot deep inside a squircle around another's newer cell cannot leave it in one step (0.5 m), so its hard OCP has no solution and the relaxed one stands in{}; the squircle around another robot's actual cell at the same step, which the scheme does not promise for a robot that solved before it, was entered by up to {worst_inside:.3} m",
+                if not_converged > 0 {
+                    "; a plan short of the tolerance is always the relaxed OCP's (the hard OCP's plan is taken only converged), whose exact penalty (1e4) on a row with concave curvature leaves its SQP with strongly indefinite Hessians where a robot is inside a squircle"
+                } else {
+                    ""
+                }
             )
         },
     ));
