@@ -64,6 +64,14 @@ pub struct Slack {
     pub penalty: SoftPenalty,
 }
 
+impl Slack {
+    /// The quadratic weight the back ends use: `l2`, at least 1e-8, so
+    /// that the slack's block stays positive definite where `l2` is zero.
+    pub(crate) fn quadratic_weight(&self) -> f64 {
+        self.penalty.l2.max(1e-8)
+    }
+}
+
 /// The catalog of a problem's inequality rows and slacks.
 #[derive(Clone)]
 pub struct Rows {

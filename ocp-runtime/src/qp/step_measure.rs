@@ -44,7 +44,8 @@ impl Rows {
 /// of |lambda_r b_r|)`. A slack's part of `g'z` becomes
 /// `(l1 / 2 + l2 h)(s - h)` in place of `l1 s / 2` (QP units), with `h` the
 /// held slack, and its rows' `b_r` becomes `b_r + h`, their value at
-/// `z = 0` with the slack held. `l2` as the back end uses it.
+/// `z = 0` with the slack held. `l2` as the back end uses it
+/// (`Slack::quadratic_weight`).
 pub(crate) fn soft_row_correction(
     sides: &[SlackSides],
     (l1, l2): (&[f64], &[f64]),

@@ -151,7 +151,7 @@ impl QpWithX0 {
 pub fn slack_objective(out: &mut QpWithX0, rows: &Rows, slack_offset: usize) {
     for (j, s) in rows.slacks.iter().enumerate() {
         let c = slack_offset + j;
-        out.qp.p[(c, c)] = s.penalty.l2.max(1e-8);
+        out.qp.p[(c, c)] = s.quadratic_weight();
         out.q_c[c] = 0.5 * s.penalty.l1;
     }
 }

@@ -59,7 +59,7 @@ impl MatrixSolver {
         };
         let backend = Box::new(clarabel::ClarabelBackend::new(&builder.out().qp, settings)?);
         let slack_sides = rows.slack_sides();
-        let penalties = rows.slacks.iter().map(|s| (s.penalty.l1, s.penalty.l2.max(1e-8))).unzip();
+        let penalties = rows.slacks.iter().map(|s| (s.penalty.l1, s.quadratic_weight())).unzip();
         Ok(MatrixSolver { builder, backend, rows, nx, slack_sides, penalties })
     }
 

@@ -291,7 +291,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             slack_ref,
             slack_ref_sign,
             slack_l1: rows.slacks.iter().map(|s| s.penalty.l1).collect(),
-            slack_l2: rows.slacks.iter().map(|s| s.penalty.l2.max(1e-8)).collect(),
+            slack_l2: rows.slacks.iter().map(|s| s.quadratic_weight()).collect(),
             slack_sides: rows.slack_sides(),
             x: DMatrix::zeros(nx, n + 1),
             u: DMatrix::zeros(nu, n),
