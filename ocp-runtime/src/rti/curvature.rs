@@ -162,14 +162,9 @@ impl Curvature {
         }
     }
 
-    /// Whether [`Curvature::convexify`] shifts the whole QP (the setting is
-    /// [`Regularization::Convexify`]).
-    pub fn convexifies(&self) -> bool {
-        self.regularization == Regularization::Convexify
-    }
-
     /// Whether the last convexification held a soft row at its kink as a
-    /// hard row (see [`ReducedHessian::held_kinks`]).
+    /// hard row (see [`ReducedHessian::held_kinks`]); only
+    /// [`Regularization::Convexify`] checks, so never under another.
     pub fn held_kinks(&self) -> bool {
         self.reduced.held_kinks()
     }

@@ -365,7 +365,7 @@ impl<M: OcpModel> RtiSolver<M> {
     fn solve_and_step(&mut self) -> StepReport {
         let tq = self.stopwatch.now();
         let (mut status, mut iterations) = self.solve_qp();
-        let kinks = self.curvature.convexifies() && self.curvature.held_kinks();
+        let kinks = self.curvature.held_kinks();
         if self.curvature.active::<M>() && (!status.is_usable() || kinks && self.step_bends_down()) {
             // Convex where the last active set holds, the QP may not be
             // where its own leaves it (it fails, or it opened the slack of
