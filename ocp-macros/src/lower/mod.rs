@@ -12,6 +12,9 @@ mod rows;
 mod symbols;
 mod values;
 
+#[cfg(test)]
+mod tests;
+
 use crate::ast::*;
 use crate::errors::Errors;
 use crate::sym::{Graph, Id};
