@@ -12,6 +12,7 @@ use crate::error::SolverError;
 use crate::linalg::{copy_matrix, max_abs};
 use crate::model::OcpModel;
 use crate::settings::KktTolerances;
+use nalgebra::DMatrix;
 
 /// The residuals within which a point counts as near a first-order one.
 pub(super) fn near(tol: &KktTolerances) -> KktTolerances {
@@ -96,17 +97,12 @@ impl<M: OcpModel> RtiSolver<M> {
         let Some(curvature) = self.curvature.negative_direction((&self.lin.qp, active), free, step) else {
             return Ok(false);
         };
-        let size = max_abs(self.dx.as_slice()).max(max_abs(self.du.as_slice()));
-        if !(size > 0.0 && size.is_finite()) {
+        let Some(curvature) = unit_direction((&mut self.dx, &mut self.du), curvature) else {
             return Ok(false);
-        }
-        self.dx /= size;
-        self.du /= size;
-        // Cost units: the cost changes by about alpha^2 d'Hd (twice the QP's half of it).
-        let curvature = curvature / (size * size);
+        };
         copy_matrix(&mut self.x_old, &self.data.x);
         copy_matrix(&mut self.u_old, &self.data.u);
-        let sigma = self.merit_sigma.max(4.0 * self.qp_solver.multiplier_bound());
+        let sigma = escape_sigma(self.merit_sigma, self.qp_solver.multiplier_bound());
         let (x_old, u_old) = (core::mem::take(&mut self.x_old), core::mem::take(&mut self.u_old));
         let searched = self.search_negative_curvature((&x_old, &u_old), sigma, curvature);
         if !matches!(searched, Ok(true)) {
@@ -120,28 +116,56 @@ impl<M: OcpModel> RtiSolver<M> {
 
     fn search_negative_curvature(
         &mut self,
-        (x_old, u_old): (&nalgebra::DMatrix<f64>, &nalgebra::DMatrix<f64>),
+        (x_old, u_old): (&DMatrix<f64>, &DMatrix<f64>),
         sigma: f64,
         curvature: f64,
     ) -> Result<bool, SolverError> {
         let (f0, h0) = self.merit_parts(x_old, u_old)?;
         let merit0 = f0 + sigma * h0;
-        for sign in [1.0, -1.0] {
-            let mut alpha = 1.0;
-            while alpha >= LEAST_STEP {
-                self.move_along_step(sign * alpha, x_old, u_old);
-                if self.simulate_guess().is_ok() {
-                    let (f, h) = self.merit_at_guess()?;
-                    let merit = f + sigma * h;
-                    if merit.is_finite() && merit <= merit0 + 0.5 * alpha * alpha * curvature {
-                        return Ok(true);
-                    }
+        for step in trial_steps() {
+            self.move_along_step(step, x_old, u_old);
+            if self.simulate_guess().is_ok() {
+                let (f, h) = self.merit_at_guess()?;
+                if descends(f + sigma * h, merit0, step, curvature) {
+                    return Ok(true);
                 }
-                alpha *= 0.5;
             }
         }
         Ok(false)
     }
+}
+
+/// Scales the direction `(dx, du)` to largest entry 1 and returns its
+/// curvature `d'Hd` in those units; `None` for a zero or non-finite one.
+fn unit_direction((dx, du): (&mut DMatrix<f64>, &mut DMatrix<f64>), curvature: f64) -> Option<f64> {
+    let size = max_abs(dx.as_slice()).max(max_abs(du.as_slice()));
+    if !(size > 0.0 && size.is_finite()) {
+        return None;
+    }
+    *dx /= size;
+    *du /= size;
+    Some(curvature / (size * size))
+}
+
+/// The l1 merit's weight on the constraint violation for the search: the
+/// line search's, and at least four times the largest QP multiplier, so
+/// that a trial cannot buy its cost decrease with infeasibility.
+fn escape_sigma(line_search_sigma: f64, multiplier_bound: f64) -> f64 {
+    line_search_sigma.max(4.0 * multiplier_bound)
+}
+
+/// The steps along the direction a search tries, longest first: `1, 1/2,
+/// ..` down to [`LEAST_STEP`] forwards, then the same backwards.
+fn trial_steps() -> impl Iterator<Item = f64> {
+    let halvings = || core::iter::successors(Some(1.0_f64), |a| Some(0.5 * a)).take_while(|&a| a >= LEAST_STEP);
+    halvings().chain(halvings().map(|a| -a))
+}
+
+/// Whether a trial `step` lowered the merit from `merit0` by at least half
+/// the second-order prediction `step^2 d'Hd` (`curvature` negative; the
+/// cost changes by about `step^2 d'Hd`, twice the QP's half of it).
+fn descends(merit: f64, merit0: f64, step: f64, curvature: f64) -> bool {
+    merit.is_finite() && merit <= merit0 + 0.5 * step * step * curvature
 }
 
 #[cfg(test)]
@@ -179,6 +203,47 @@ mod tests {
         assert!(s.search_now((true, 1e-4), indefinite));
         assert!(!s.search_now((true, 1e-4), indefinite));
         assert_eq!(s.attempts, MAX_ATTEMPTS);
+    }
+
+    #[test]
+    fn a_direction_is_scaled_to_largest_entry_one_and_its_curvature_with_it() {
+        let mut dx = DMatrix::from_row_slice(2, 2, &[0.5, -4.0, 1.0, 2.0]);
+        let mut du = DMatrix::from_row_slice(1, 2, &[3.0, -1.0]);
+        assert_eq!(unit_direction((&mut dx, &mut du), -8.0), Some(-0.5));
+        assert_eq!(dx.as_slice(), [0.125, 0.25, -1.0, 0.5]);
+        assert_eq!(du.as_slice(), [0.75, -0.25]);
+        // The largest entry in the controls.
+        let (mut dx, mut du) = (DMatrix::from_element(2, 1, 1.0), DMatrix::from_element(1, 1, -2.0));
+        assert_eq!(unit_direction((&mut dx, &mut du), -2.0), Some(-0.5));
+        assert_eq!((dx.as_slice(), du.as_slice()), ([0.5, 0.5].as_slice(), [-1.0].as_slice()));
+        for bad in [0.0, f64::NAN, f64::INFINITY] {
+            let (mut dx, mut du) = (DMatrix::from_element(2, 1, bad), DMatrix::from_element(1, 1, 0.0));
+            assert_eq!(unit_direction((&mut dx, &mut du), -1.0), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn the_search_tries_halving_steps_forwards_then_backwards() {
+        let mut steps = trial_steps();
+        let mut want = vec![];
+        for sign in [1.0, -1.0] {
+            want.extend((0..=10).map(|k| sign / f64::from(1 << k)));
+        }
+        assert_eq!(LEAST_STEP, 1.0 / 1024.0);
+        assert!(steps.by_ref().eq(want.iter().copied()));
+        assert_eq!(steps.next(), None);
+    }
+
+    #[test]
+    fn a_trial_descends_by_half_the_second_order_prediction() {
+        // merit0 10, step 0.5, curvature -8: the prediction is -2, half of it -1.
+        assert!(descends(9.0, 10.0, 0.5, -8.0));
+        assert!(descends(8.5, 10.0, -0.5, -8.0));
+        assert!(!descends(9.0 + 1e-12, 10.0, 0.5, -8.0));
+        assert!(!descends(9.5, 10.0, -0.5, -8.0));
+        assert!(!descends(f64::NAN, 10.0, 0.5, -8.0) && !descends(f64::NEG_INFINITY, 10.0, 0.5, -8.0));
+        assert_eq!(escape_sigma(3.0, 0.5), 3.0);
+        assert_eq!(escape_sigma(1.0, 0.5), 2.0);
     }
 
     #[test]
