@@ -114,6 +114,8 @@ struct Lowerer {
     scopes: Vec<HashMap<String, Id>>,
     /// Loop iterations unrolled so far.
     unrolled: usize,
+    /// The nodes the graph may hold: [`MAX_NODES`], smaller in the tests.
+    max_nodes: usize,
 }
 
 /// What the blocks declare (pass 2).
@@ -149,22 +151,37 @@ const MAX_NODES: usize = 2_000_000;
 type Seen = HashMap<&'static str, Span>;
 
 pub fn lower(problem: &Problem) -> Result<Model, syn::Error> {
-    let mut l = Lowerer {
-        g: Graph::new(),
-        errors: Errors::default(),
-        consts: HashMap::new(),
-        const_arrays: HashMap::new(),
-        symbols: HashMap::new(),
-        declared: Declared::default(),
-        scopes: Vec::new(),
-        unrolled: 0,
-    };
+    lower_within(problem, MAX_NODES)
+}
+
+/// [`lower`] with a graph of at most `max_nodes` nodes.
+fn lower_within(problem: &Problem, max_nodes: usize) -> Result<Model, syn::Error> {
+    let mut l = Lowerer::new(max_nodes);
     let model = l.run(problem);
     l.errors.into_result()?;
     Ok(model.expect("a model without errors"))
 }
 
 impl Lowerer {
+    fn new(max_nodes: usize) -> Self {
+        Lowerer {
+            g: Graph::new(),
+            errors: Errors::default(),
+            consts: HashMap::new(),
+            const_arrays: HashMap::new(),
+            symbols: HashMap::new(),
+            declared: Declared::default(),
+            scopes: Vec::new(),
+            unrolled: 0,
+            max_nodes,
+        }
+    }
+
+    /// Whether the graph holds more nodes than it may.
+    fn over_budget(&self) -> bool {
+        self.g.len() > self.max_nodes
+    }
+
     fn run(&mut self, problem: &Problem) -> Option<Model> {
         let mut seen_items = Seen::new();
         let horizon = self.declare(problem, &mut seen_items);
@@ -181,8 +198,8 @@ impl Lowerer {
             self.mhe_residuals(problem, &seen_items, &mut b, nx, nu);
         }
         self.check_complete(problem, &seen_items, &b);
-        if self.g.len() > MAX_NODES {
-            self.errors.push(problem.name.span(), format!("the declaration's expressions build more than {MAX_NODES} nodes"));
+        if self.over_budget() {
+            self.errors.push(problem.name.span(), format!("the declaration's expressions build more than {} nodes", self.max_nodes));
         }
         if !self.errors.is_empty() {
             return None;
@@ -403,7 +420,7 @@ impl Lowerer {
     /// The Hessian in `vars` of the Lagrangian `sum_i lambda_i f_i` over
     /// the values `f` of `parts` in order, each `lambda_i` the variable
     /// `base + i` (emitted as the multiplier argument `lam`). `None`, and
-    /// the graph as it was, when it would outgrow [`MAX_NODES`]: the model
+    /// the graph as it was, when it would outgrow its budget: the model
     /// then has no exact Hessian, and Gauss-Newton still works.
     fn hessians(&mut self, parts: &[&[Id]], vars: &[usize], base: usize) -> Option<Vec<Vec<Id>>> {
         let before = self.g.len();
@@ -414,7 +431,7 @@ impl Lowerer {
             lagrangian = self.g.add(lagrangian, term);
         }
         let h = self.g.hessian(lagrangian, vars);
-        if self.g.len() > MAX_NODES {
+        if self.over_budget() {
             self.g.truncate(before);
             return None;
         }

@@ -409,6 +409,11 @@ fn loops_unroll_within_their_budget() {
         "unrolls more than 100000 loop iterations in all",
     );
     assert_eq!(errors.len(), 1, "reported once: {errors:?}");
+    // The iteration that reaches the budget is unrolled; the one past it
+    // is reported, also when it is a loop's first.
+    let m = ocp(&format!("{DYN} {OBJ} path_constraints {{ for i in 0..99999 {{ }} for j in 0..1 {{ x <= 1.0; }} }}"));
+    assert_eq!(m.path.len(), 1);
+    rejects(&format!("{DYN} {OBJ} path_constraints {{ for i in 0..99999 {{ }} for j in 0..2 {{ }} }}"), "unrolls more than 100000");
 }
 
 #[test]
@@ -446,4 +451,41 @@ fn family_lengths_are_checked() {
     rejects(&format!("param q[-2]; {DYN} {OBJ}"), "a family needs a positive length, found -2");
     rejects(&format!("param q[2.5]; {DYN} {OBJ}"), "a family's length must be an integer, found 2.5");
     rejects(&format!("param q[1e15]; {DYN} {OBJ}"), "a family's length must be an integer, found 1000000000000000");
+}
+
+#[test]
+fn the_node_budget_is_reached_then_passed() {
+    let mut l = Lowerer::new(3);
+    let mut nodes = vec![l.g.var(0)];
+    while l.g.len() < 3 {
+        let last = *nodes.last().unwrap();
+        nodes.push(l.g.unary(crate::sym::Op1::Sin, last));
+    }
+    assert!(!l.over_budget(), "{} nodes in a budget of 3", l.g.len());
+    l.g.unary(crate::sym::Op1::Cos, nodes[0]);
+    assert!(l.over_budget());
+}
+
+#[test]
+fn hessians_past_the_budget_are_dropped_and_the_model_stays() {
+    let src = format!(
+        "{HEAD} dynamics discrete {{ next(x) = x * sin(u); next(y) = y * y * u; }} stage_residual {{ x * y; }} terminal_residual {{ sin(x) * y; }}"
+    );
+    let problem: Problem = syn::parse_str(&src).unwrap();
+    let whole = lower_within(&problem, MAX_NODES).unwrap_or_else(|e| panic!("{e}"));
+    assert!(whole.stage_hessian.is_some() && whole.terminal_hessian.is_some());
+    // The terminal Hessian is built last: a budget of exactly the nodes
+    // with it keeps it, one fewer drops it and the nodes it built.
+    let total = whole.graph.len();
+    let exact = lower_within(&problem, total).unwrap_or_else(|e| panic!("{e}"));
+    assert!(exact.terminal_hessian.is_some());
+    let short = lower_within(&problem, total - 1).unwrap_or_else(|e| panic!("{e}"));
+    assert!(short.stage_hessian.is_some() && short.terminal_hessian.is_none());
+    assert!(short.graph.len() < total);
+    assert_close(&eval(&short, &short.dynamics.values), &eval(&whole, &whole.dynamics.values), 0.0);
+    let errors = match lower_within(&problem, 10) {
+        Ok(_) => panic!("accepted in 10 nodes"),
+        Err(e) => e.to_string(),
+    };
+    assert!(errors.contains("build more than 10 nodes"), "{errors}");
 }
