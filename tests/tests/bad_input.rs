@@ -120,6 +120,11 @@ fn settings_that_would_be_ignored_are_refused() {
     assert!(matches!(RtiSolver::<Bounded>::new(SolverSettings::default().horizon(usize::MAX)), Err(SolverError::Settings(_))));
     let loose = SolverSettings::default().qp(RiccatiSettings::default().tolerance(10.0));
     assert!(matches!(RtiSolver::<Bounded>::new(loose), Err(SolverError::Settings(_))));
+    // Accepted settings are the ones the solver keeps and reports.
+    let good = SolverSettings::default().horizon(7).max_iterations(13).qp(RiccatiSettings::default().tolerance(1e-9));
+    let s = RtiSolver::<Bounded>::new(good.clone()).unwrap();
+    assert_eq!(format!("{:?}", s.settings()), format!("{good:?}"));
+    assert_eq!(s.horizon(), 7);
 }
 
 /// At `p = 0` the linearization of `M` has a NaN in a matrix alone.
@@ -195,4 +200,12 @@ fn an_advanced_step_to_an_infeasible_state_is_not_reported_as_solved() {
     s.prepare_advanced(&[1.0, 0.5]).unwrap();
     let r = s.feedback(&[1.001, 0.5]).unwrap();
     assert!(r.step_taken && !r.resolved_at_state, "{r:?}");
+    // A prediction whose own QP is infeasible: the feedback has no step to
+    // move, says so and keeps the fallback, even at the predicted state.
+    s.shift();
+    let fallback = s.control().to_vec();
+    s.prepare_advanced(&[-3.0, 0.0]).unwrap();
+    let r = s.feedback(&[-3.0, 0.0]).unwrap();
+    assert!(!r.step_taken && !r.resolved_at_state && !r.qp_status.is_usable(), "{r:?}");
+    assert_eq!(s.control(), &fallback[..]);
 }
