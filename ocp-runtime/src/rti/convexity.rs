@@ -262,9 +262,21 @@ impl ReducedHessian {
     }
 }
 
+/// Whether the step `(dx, du)` of `qp` has negative curvature under its
+/// Hessian beyond rounding: `d'Hd < -1e-9 |d|^2`. Allocation-free.
+pub fn bends_down(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> bool {
+    below_rounding(step_curvature(qp, dx, du), dx, du)
+}
+
+/// `curvature < -1e-9 |d|^2`, `d` the step `(dx, du)`.
+fn below_rounding(curvature: f64, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> bool {
+    let size = dx.norm_squared() + du.norm_squared();
+    curvature < -1e-9 * size
+}
+
 /// `d' H d` of the step `(dx, du)` over the stage blocks of `qp`'s
 /// Hessian (the slacks' curvature left out). Allocation-free.
-pub fn step_curvature(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
+fn step_curvature(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
     let form = |m: &DMatrix<f64>, a: &[f64], b: &[f64]| -> f64 {
         let mut sum = 0.0;
         for (j, &bj) in b.iter().enumerate() {
@@ -308,6 +320,16 @@ mod tests {
     const NX: usize = 3;
     const NU: usize = 2;
     const N: usize = 6;
+
+    #[test]
+    fn a_step_bends_down_below_a_billionth_of_its_squared_length() {
+        // |d|^2 = 3^2 + 4^2 = 25: the threshold is -2.5e-8.
+        let (dx, du) = (DMatrix::from_element(1, 1, 3.0), DMatrix::from_element(1, 1, 4.0));
+        let tie = -1e-9 * 25.0;
+        assert!(below_rounding(-2.6e-8, &dx, &du));
+        assert!(!below_rounding(tie, &dx, &du));
+        assert!(!below_rounding(-2.4e-8, &dx, &du) && !below_rounding(0.0, &dx, &du));
+    }
 
     /// A QP without rows whose stage blocks are `W W' - lower I`, random.
     fn qp(seed: u64, lower: f64) -> (OcpQp, Rows) {

@@ -391,8 +391,7 @@ impl<M: OcpModel> RtiSolver<M> {
     /// beyond rounding: it left the rows the convexity check held.
     fn step_bends_down(&mut self) -> bool {
         self.qp_solver.step_into(&self.lin.qp, self.dx0.as_slice(), &mut self.dx, &mut self.du);
-        let size = self.dx.norm_squared() + self.du.norm_squared();
-        convexity::step_curvature(&self.lin.qp, &self.dx, &self.du) < -1e-9 * size
+        convexity::bends_down(&self.lin.qp, &self.dx, &self.du)
     }
 
     /// Solves the QP with the initial step `dx0`: status and iterations
