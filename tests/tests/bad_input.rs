@@ -125,6 +125,12 @@ fn settings_that_would_be_ignored_are_refused() {
     let s = RtiSolver::<Bounded>::new(good.clone()).unwrap();
     assert_eq!(format!("{:?}", s.settings()), format!("{good:?}"));
     assert_eq!(s.horizon(), 7);
+    // The shortest horizon runs and shifts.
+    let mut s = RtiSolver::<Bounded>::new(SolverSettings::default().horizon(1)).unwrap();
+    for _ in 0..3 {
+        assert!(s.feedback(&[0.5, 0.1]).unwrap().step_taken);
+        s.shift();
+    }
 }
 
 /// At `p = 0` the linearization of `M` has a NaN in a matrix alone.

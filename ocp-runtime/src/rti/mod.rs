@@ -471,10 +471,8 @@ impl<M: OcpModel> RtiSolver<M> {
         let (nx, nu, n) = (M::NX, M::NU, self.n);
         let xs = self.data.x.as_mut_slice();
         xs.copy_within(nx.., 0);
-        if n > 1 {
-            let us = self.data.u.as_mut_slice();
-            us.copy_within(nu.., 0);
-        }
+        // With one stage there is nothing to move: the range is empty.
+        self.data.u.as_mut_slice().copy_within(nu.., 0);
         let ok = M::dynamics(col(&self.data.x, n - 1), col(&self.data.u, n - 1), col(&self.data.p, n - 1), self.sim.as_mut_slice());
         if ok.is_ok() && self.sim.iter().all(|v| v.is_finite()) {
             col_mut(&mut self.data.x, n).copy_from_slice(self.sim.as_slice());
