@@ -215,3 +215,23 @@ fn an_advanced_step_to_an_infeasible_state_is_not_reported_as_solved() {
     assert!(!r.step_taken && !r.resolved_at_state && !r.qp_status.is_usable(), "{r:?}");
     assert_eq!(s.control(), &fallback[..]);
 }
+
+#[test]
+fn the_diagnostics_describe_the_problem_solved() {
+    let mut s = RtiSolver::<Bounded>::new(SolverSettings::default()).unwrap();
+    // N = 10 stages of (p, v; a): 11 states of 2 and 10 controls; the rows
+    // are the 11 dynamics and initial-state blocks, then one row per side
+    // of each bound: a at stages 0..9, p at stages 1..10 (x0 is fixed).
+    let (variables, rows) = s.qp_size();
+    assert_eq!(variables, 11 * 2 + 10);
+    assert_eq!(rows, 11 * 2 + 2 * 10 + 2 * 10, "{rows} rows");
+    for k in 0..10 {
+        s.set_reference(k, &[0.3, 0.0, 0.0]).unwrap();
+    }
+    s.feedback(&[1.0, 0.5]).unwrap();
+    s.prepare().unwrap();
+    // The cost of the last linearization is that of the trajectories it
+    // was taken at.
+    let objective = s.objective().unwrap();
+    assert!(objective > 0.0 && (s.cost() - objective).abs() <= 1e-12 * objective, "{} against {objective}", s.cost());
+}
