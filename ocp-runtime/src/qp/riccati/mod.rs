@@ -33,6 +33,8 @@
 
 use alloc::vec::Vec;
 mod factor;
+#[cfg(test)]
+mod interface_tests;
 mod iterate;
 mod row_matrix;
 mod tangent;
@@ -245,8 +247,10 @@ pub struct RiccatiIpm<D: StageDims> {
     newton_shift: f64,
     /// How the current start point was taken.
     start: Start,
-    /// The shifted multipliers a speculative start began from, for the
-    /// ordinary warm start if it does not converge.
+    /// The shifted multipliers a warm start began from, before its floor
+    /// and centrality: for the ordinary warm start if a speculative one
+    /// does not converge, and for a solve that takes the start again at
+    /// its own `x_0`.
     lam_saved: Vec<f64>,
     /// The last solve's speculative start did not converge.
     speculation_failed: bool,
@@ -438,6 +442,11 @@ impl<D: StageDims> RiccatiIpm<D> {
         self.x.column_mut(0).copy_from_slice(dx0);
         let start_is_set = factorized || (gathered && dx0.iter().all(|&v| v == 0.0));
         if !start_is_set {
+            if gathered && self.start != Start::Cold {
+                // `prepare` took this start at x_0 = 0 and lifted the
+                // multipliers it began from: begin from them again.
+                self.lam.copy_from_slice(&self.lam_saved);
+            }
             self.start_point(b, self.first_start());
         }
         let (norms, presolved) = match prepared {

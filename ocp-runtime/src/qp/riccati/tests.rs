@@ -15,10 +15,10 @@ use nalgebra::{DMatrix, DVector};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-const NX: usize = 3;
-const NU: usize = 2;
+pub(super) const NX: usize = 3;
+pub(super) const NU: usize = 2;
 
-struct Dims;
+pub(super) struct Dims;
 impl StageDims for Dims {
     const NX: usize = NX;
     const NU: usize = NU;
@@ -26,20 +26,20 @@ impl StageDims for Dims {
 
 /// The rows of a test QP.
 #[derive(Clone, Debug)]
-struct Shape {
-    n: usize,
+pub(super) struct Shape {
+    pub(super) n: usize,
     /// Path rows per stage; `soft[i]`: row `i` is soft, with both sides.
-    soft: Vec<bool>,
+    pub(super) soft: Vec<bool>,
     /// Terminal rows (upper sides).
-    ngn: usize,
+    pub(super) ngn: usize,
     /// The first hard path row appears twice at every stage.
-    duplicate: bool,
+    pub(super) duplicate: bool,
     /// The initial state is a variable, with an upper bound on its first entry.
-    free_x0: bool,
+    pub(super) free_x0: bool,
 }
 
 impl Shape {
-    fn ng(&self) -> usize {
+    pub(super) fn ng(&self) -> usize {
         self.soft.len()
     }
 }
@@ -48,7 +48,7 @@ impl Shape {
 /// bounds (both sides), an upper bound on state 0 (stages `1..=N`, and 0
 /// when free), the path rows; the terminal rows at stage `N`; the slack
 /// rows last.
-fn catalog(sh: &Shape) -> Rows {
+pub(super) fn catalog(sh: &Shape) -> Rows {
     let (mut rows, mut slacks, mut stage_start) = (Vec::new(), Vec::new(), Vec::new());
     // As `Rows::new` marks them: a bound's coefficient never changes, so
     // only the first gather takes it.
@@ -95,7 +95,7 @@ fn catalog(sh: &Shape) -> Rows {
 }
 
 /// Each row's entries in `(x_k, u_k)`: path rows are dense.
-fn nonzeros(rows: &Rows) -> Vec<Vec<usize>> {
+pub(super) fn nonzeros(rows: &Rows) -> Vec<Vec<usize>> {
     let row_nz = |r: &Row| match r.kind {
         RowKind::Control { i, .. } => vec![NX + i],
         RowKind::State { i, .. } => vec![i],
@@ -108,7 +108,7 @@ fn nonzeros(rows: &Rows) -> Vec<Vec<usize>> {
 
 /// The dense form of a stagewise QP in `y = (x_0..x_N, u_0..u_{N-1}, s)`:
 /// `min 1/2 y'Hy + g'y  s.t.  E y = e,  C y <= b`.
-struct Dense {
+pub(super) struct Dense {
     h: DMatrix<f64>,
     g: DVector<f64>,
     e_mat: DMatrix<f64>,
@@ -117,7 +117,7 @@ struct Dense {
     b: DVector<f64>,
 }
 
-fn dense(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64]) -> Dense {
+pub(super) fn dense(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64]) -> Dense {
     let n = sh.n;
     let (uo, so) = ((n + 1) * NX, (n + 1) * NX + n * NU);
     let ny = so + rows.slacks.len();
@@ -186,7 +186,7 @@ fn dense(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64]) -> Dense {
 
 /// A random convex QP over `rows`, feasible with a margin: its right-hand
 /// sides are those of a trajectory of the dynamics plus 0.05 to 0.5.
-fn random_qp(sh: &Shape, rows: &Rows, rng: &mut StdRng, dx0: &[f64]) -> OcpQp {
+pub(super) fn random_qp(sh: &Shape, rows: &Rows, rng: &mut StdRng, dx0: &[f64]) -> OcpQp {
     let n = sh.n;
     let mut qp = OcpQp::new((NX, NU, sh.ng(), sh.ngn), n, rows);
     let mut rand = |r: usize, c: usize, scale: f64| DMatrix::from_fn(r, c, |_, _| scale * rng.gen_range(-1.0..1.0));
@@ -262,20 +262,20 @@ fn dense_kkt(d: &Dense, active: &[usize]) -> (DVector<f64>, f64) {
 }
 
 /// The IPM's solution as `y`.
-fn ipm_y(ipm: &RiccatiIpm<Dims>) -> DVector<f64> {
+pub(super) fn ipm_y(ipm: &RiccatiIpm<Dims>) -> DVector<f64> {
     let mut y: Vec<f64> = ipm.x.as_slice().to_vec();
     y.extend_from_slice(ipm.u.as_slice());
     y.extend_from_slice(&ipm.s);
     DVector::from_vec(y)
 }
 
-fn new_ipm(sh: &Shape, rows: &Rows, settings: RiccatiSettings) -> RiccatiIpm<Dims> {
+pub(super) fn new_ipm(sh: &Shape, rows: &Rows, settings: RiccatiSettings) -> RiccatiIpm<Dims> {
     RiccatiIpm::<Dims>::new(sh.n, rows, nonzeros(rows), settings, sh.free_x0)
 }
 
 /// Solves `qp` with `ipm` from `dx0` and checks it against the dense
 /// reference on the active set it found; returns the largest difference.
-fn check_against_dense(sh: &Shape, rows: &Rows, ipm: &mut RiccatiIpm<Dims>, qp: &OcpQp, dx0: &[f64]) -> f64 {
+pub(super) fn check_against_dense(sh: &Shape, rows: &Rows, ipm: &mut RiccatiIpm<Dims>, qp: &OcpQp, dx0: &[f64]) -> f64 {
     assert!(ipm.prepare(qp));
     let status = ipm.solve(qp, dx0);
     assert_eq!(status, QpStatus::Solved, "{} iterations", ipm.iterations);
@@ -288,7 +288,7 @@ fn check_against_dense(sh: &Shape, rows: &Rows, ipm: &mut RiccatiIpm<Dims>, qp: 
     diff
 }
 
-fn shapes() -> Vec<Shape> {
+pub(super) fn shapes() -> Vec<Shape> {
     vec![
         Shape { n: 1, soft: vec![], ngn: 0, duplicate: false, free_x0: false },
         Shape { n: 4, soft: vec![false, true], ngn: 1, duplicate: false, free_x0: false },
@@ -619,7 +619,7 @@ fn a_tolerance_below_rounding_ends_almost_solved_at_the_solution() {
 /// and row bounds less what `z*` uses of them, so that its solution is
 /// the zero step with `z*`'s multipliers (the QP an SQP step sees once it
 /// has converged).
-fn moved_to(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64], y: &DVector<f64>) -> OcpQp {
+pub(super) fn moved_to(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64], y: &DVector<f64>) -> OcpQp {
     let (n, uo) = (sh.n, (sh.n + 1) * NX);
     let d = dense(sh, rows, qp, dx0);
     let gradient = &d.h * y + &d.g;

@@ -46,11 +46,11 @@ impl<D: StageDims> RiccatiIpm<D> {
             self.cz.fill(0.0);
         }
         self.start = start;
+        if start != Start::Cold {
+            self.lam_saved.copy_from_slice(&self.lam);
+        }
         let (floor, centrality) = match start {
-            Start::Speculative => {
-                self.lam_saved.copy_from_slice(&self.lam);
-                (self.settings.tuning.speculative_floor, self.settings.tuning.speculative_centrality)
-            }
+            Start::Speculative => (self.settings.tuning.speculative_floor, self.settings.tuning.speculative_centrality),
             Start::Warm => (self.settings.tuning.warm_start_floor, self.settings.tuning.warm_start_centrality),
             Start::Cold => (1.0, 0.0),
         };
