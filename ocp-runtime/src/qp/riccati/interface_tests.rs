@@ -277,3 +277,20 @@ fn the_solvers_report_agrees_with_clarabels() {
     assert_eq!(bound, own);
     assert!(own > 1.0 && bound <= bound_ref * (1.0 + 1e-6), "multiplier bound {bound} against {bound_ref}");
 }
+
+#[test]
+fn a_solve_refused_for_its_coefficients_leaves_no_tangent() {
+    // The factors are the last QP's: a tangent from them would move the
+    // solution of a QP the solver never solved.
+    let mut rng = StdRng::seed_from_u64(45);
+    let sh = shapes()[1].clone();
+    let rows = catalog(&sh);
+    let dx0 = vec![0.1, 0.0, -0.1];
+    let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+    let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10));
+    check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
+    assert!(ipm.tangent_ready());
+    qp.b[1][(0, 0)] = f64::NAN;
+    assert_eq!(ipm.solve(&qp, &dx0), QpStatus::Failed);
+    assert!(!ipm.tangent_ready(), "a tangent on the factors of the QP before");
+}
