@@ -50,6 +50,20 @@ ocp! {
     path_constraints { sqrt(p * p) + a <= 2.0; }
 }
 
+ocp! {
+    /// A drift `sqrt(c)` a stage parameter scales: not finite where `c < 0`.
+    pub struct Drift;
+    horizon = 4;
+    state p;
+    control a;
+    param c;
+    dynamics discrete {
+        next(p) = p + 0.1 * sqrt(c) + 0.1 * a;
+    }
+    stage_residual { p; a; }
+    terminal_residual { p; }
+}
+
 fn paths() -> [QpSettings; 3] {
     [RiccatiSettings::default().into(), ClarabelSettings::sparse().into(), ClarabelSettings::condensed().into()]
 }
@@ -234,4 +248,21 @@ fn the_diagnostics_describe_the_problem_solved() {
     // was taken at.
     let objective = s.objective().unwrap();
     assert!(objective > 0.0 && (s.cost() - objective).abs() <= 1e-12 * objective, "{} against {objective}", s.cost());
+}
+
+#[test]
+fn a_shift_whose_last_stage_is_not_finite_keeps_the_last_state() {
+    // The shift simulates the new last state from the last stage; where
+    // that is not finite (the user's parameter of stage N - 1), the guess
+    // keeps the old one instead of a NaN every later step would meet.
+    let mut s = RtiSolver::<Drift>::new(SolverSettings::default()).unwrap();
+    s.set_parameters_all(&[1.0]).unwrap();
+    assert!(s.feedback(&[1.0]).unwrap().step_taken);
+    let last = s.state(4).unwrap().to_vec();
+    s.set_parameters(3, &[-1.0]).unwrap();
+    s.shift();
+    assert_eq!(s.state(4).unwrap(), &last[..], "a non-finite simulation replaced x_N");
+    s.set_parameters(3, &[1.0]).unwrap();
+    s.prepare().unwrap();
+    assert!(s.feedback(&[0.9]).unwrap().step_taken);
 }
