@@ -253,16 +253,20 @@ fn the_diagnostics_describe_the_problem_solved() {
 #[test]
 fn a_shift_whose_last_stage_is_not_finite_keeps_the_last_state() {
     // The shift simulates the new last state from the last stage; where
-    // that is not finite (the user's parameter of stage N - 1), the guess
+    // that is not finite (from the user's stage parameters), the guess
     // keeps the old one instead of a NaN every later step would meet.
     let mut s = RtiSolver::<Drift>::new(SolverSettings::default()).unwrap();
     s.set_parameters_all(&[1.0]).unwrap();
     assert!(s.feedback(&[1.0]).unwrap().step_taken);
     let last = s.state(4).unwrap().to_vec();
-    s.set_parameters(3, &[-1.0]).unwrap();
+    // Both last stages: which one's parameters the simulation should take
+    // is an open question (benches/NOTES.md), not this test's.
+    for k in [3, 4] {
+        s.set_parameters(k, &[-1.0]).unwrap();
+    }
     s.shift();
     assert_eq!(s.state(4).unwrap(), &last[..], "a non-finite simulation replaced x_N");
-    s.set_parameters(3, &[1.0]).unwrap();
+    s.set_parameters_all(&[1.0]).unwrap();
     s.prepare().unwrap();
     assert!(s.feedback(&[0.9]).unwrap().step_taken);
 }
