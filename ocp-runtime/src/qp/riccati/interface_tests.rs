@@ -294,3 +294,52 @@ fn a_solve_refused_for_its_coefficients_leaves_no_tangent() {
     assert_eq!(ipm.solve(&qp, &dx0), QpStatus::Failed);
     assert!(!ipm.tangent_ready(), "a tangent on the factors of the QP before");
 }
+
+/// The iterations a fixed set of solves takes: cold at a tight and at
+/// RTI's tolerance, a tolerance below rounding, a degenerate row with and
+/// without the complementarity floor, and an RTI sequence of perturbed QPs
+/// from the shifted multipliers (speculative, warm and cold starts). The
+/// solutions are checked elsewhere; these counts are the method's speed,
+/// which a change of its tuning or its exits moves: such a change updates
+/// them in its commit, with its measurements.
+#[test]
+fn the_iteration_counts_of_a_fixed_set_of_solves_are_pinned() {
+    let mut counts = Vec::new();
+    for (seed, sh) in shapes().into_iter().enumerate() {
+        let mut rng = StdRng::seed_from_u64(100 + seed as u64);
+        let rows = catalog(&sh);
+        let dx0 = if sh.free_x0 { vec![0.0; NX] } else { vec![0.1, -0.1, 0.05] };
+        let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
+        qp.q_x *= 20.0;
+        for tol in [1e-10, 1e-6, 1e-17] {
+            let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(tol).warm_start(false));
+            assert!(ipm.prepare(&qp));
+            let status = ipm.solve(&qp, &dx0);
+            counts.push((status, ipm.iterations()));
+        }
+        let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-6));
+        for _ in 0..8 {
+            assert!(ipm.prepare(&qp));
+            let status = ipm.solve(&qp, &dx0);
+            counts.push((status, ipm.iterations()));
+            ipm.shift_warm_start();
+            perturb(&mut qp, &mut rng);
+        }
+    }
+    let solved = |n: &[u32]| n.iter().map(|&k| (QpStatus::Solved, k)).collect::<Vec<_>>();
+    let expected: Vec<Vec<(QpStatus, u32)>> = vec![
+        // one stage, bounds alone: cold at 1e-10, 1e-6, 1e-17; the sequence
+        vec![(QpStatus::Solved, 6), (QpStatus::Solved, 5), (QpStatus::AlmostSolved, 12)],
+        solved(&[5, 2, 2, 2, 2, 2, 2, 2]),
+        // soft rows: cold at 1e-10, 1e-6, 1e-17; the sequence
+        vec![(QpStatus::Solved, 8), (QpStatus::Solved, 6), (QpStatus::AlmostSolved, 13)],
+        solved(&[6, 13, 8, 20, 11, 15, 8, 13]),
+        // duplicate rows: cold at 1e-10, 1e-6, 1e-17; the sequence
+        vec![(QpStatus::Solved, 10), (QpStatus::Solved, 9), (QpStatus::AlmostSolved, 11)],
+        solved(&[9, 17, 12, 16, 12, 20, 10, 23]),
+        // free x_0: cold at 1e-10, 1e-6, 1e-17; the sequence
+        vec![(QpStatus::Solved, 8), (QpStatus::Solved, 7), (QpStatus::AlmostSolved, 10)],
+        solved(&[7, 21, 12, 8, 16, 11, 21, 10]),
+    ];
+    assert_eq!(counts, expected.concat());
+}
