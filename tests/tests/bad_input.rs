@@ -257,7 +257,10 @@ fn a_shift_whose_last_stage_is_not_finite_keeps_the_last_state() {
     // keeps the old one instead of a NaN every later step would meet.
     let mut s = RtiSolver::<Drift>::new(SolverSettings::default()).unwrap();
     s.set_parameters_all(&[1.0]).unwrap();
-    assert!(s.feedback(&[1.0]).unwrap().step_taken);
+    assert_eq!(s.last_report(), None, "a report before any feedback");
+    let r = s.feedback(&[1.0]).unwrap();
+    assert!(r.step_taken);
+    assert_eq!(s.last_report(), Some(r));
     let last = s.state(4).unwrap().to_vec();
     // Both last stages: which one's parameters the simulation should take
     // is an open question (benches/NOTES.md), not this test's.
