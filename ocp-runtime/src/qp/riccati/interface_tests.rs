@@ -11,7 +11,7 @@ use alloc::vec::Vec;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-/// A QP as the next RTI step makes it: the last one perturbed.
+/// The next QP of a sequence: the last one perturbed (not shifted in time).
 fn perturb(qp: &mut OcpQp, rng: &mut StdRng) {
     for v in qp.q_x.iter_mut().chain(qp.r_u.iter_mut()) {
         *v += rng.gen_range(-0.5..0.5);
@@ -163,7 +163,7 @@ fn every_start_that_fails_counts_its_iterations() {
     let limit = by_hand.settings.tuning.speculative_steps + 1;
     assert_ne!(by_hand.iterate(&far, &far.rhs, false, limit), QpStatus::Solved);
     let speculative = by_hand.iterations;
-    by_hand.lam.copy_from_slice(&by_hand.lam_saved.clone());
+    by_hand.lam.copy_from_slice(&by_hand.lam_saved);
     by_hand.restart(&far.rhs, &dx0, Start::Warm);
     assert_eq!(by_hand.iterate(&far, &far.rhs, false, 3), QpStatus::MaxIterations);
     let warm = by_hand.iterations;
