@@ -5,11 +5,19 @@
 
 use super::tests::{catalog, check_against_dense, new_ipm, random_qp, shapes, Shape, NU, NX};
 use super::{Prepared, Start};
+use crate::linalg::max_product;
 use crate::qp::{OcpQp, OcpQpSolver, QpStatus};
 use crate::settings::RiccatiSettings;
 use alloc::vec::Vec;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+
+/// Prepares and solves `qp` from `dx0`, requiring a usable solution.
+fn solve_usable(solver: &mut impl OcpQpSolver, qp: &OcpQp, dx0: &[f64]) {
+    assert!(solver.prepare(qp));
+    let status = solver.solve(qp, dx0);
+    assert!(status.is_usable(), "{status:?}");
+}
 
 /// The next QP of a sequence: the last one perturbed (not shifted in time).
 fn perturb(qp: &mut OcpQp, rng: &mut StdRng) {
@@ -112,8 +120,7 @@ fn a_forgotten_warm_start_solves_cold() {
     assert_eq!(ipm.start, Start::Cold);
     assert!(ipm.solve(&qp, &dx0).is_usable());
     let mut fresh = new_ipm(&sh, &rows, settings);
-    assert!(fresh.prepare(&qp));
-    assert!(fresh.solve(&qp, &dx0).is_usable());
+    solve_usable(&mut fresh, &qp, &dx0);
     assert_eq!(ipm.iterations(), fresh.iterations(), "a forgotten warm start is a cold one");
 }
 
@@ -199,15 +206,12 @@ fn floorless_holds_the_complementarity_to_the_tolerance_itself() {
     for &r in &inactive {
         qp.rhs[r] -= ipm.t[r];
     }
-    let largest_product = |ipm: &super::RiccatiIpm<super::tests::Dims>| ipm.t.iter().zip(&ipm.lam).fold(0.0f64, |m, (t, l)| m.max(t * l));
     let mut floored = new_ipm(&sh, &rows, settings);
-    assert!(floored.prepare(&qp));
-    assert!(floored.solve(&qp, &dx0).is_usable());
+    solve_usable(&mut floored, &qp, &dx0);
     let mut floorless = new_ipm(&sh, &rows, settings);
     floorless.set_floorless(true);
-    assert!(floorless.prepare(&qp));
-    assert!(floorless.solve(&qp, &dx0).is_usable());
-    let (with_floor, without) = (largest_product(&floored), largest_product(&floorless));
+    solve_usable(&mut floorless, &qp, &dx0);
+    let (with_floor, without) = (max_product(&floored.t, &floored.lam), max_product(&floorless.t, &floorless.lam));
     assert!(with_floor > 1e-11, "with the floor: largest product {with_floor:e}");
     assert!(without <= 1e-11, "floorless: largest product {without:e}");
     assert!(floorless.iterations() > floored.iterations());
@@ -234,6 +238,7 @@ fn the_solver_reports_its_tolerance_size_and_tangents() {
 #[cfg(feature = "std")]
 #[test]
 fn the_solvers_report_agrees_with_clarabels() {
+    use crate::linalg::max_abs;
     use crate::qp::matrix::MatrixSolver;
     use crate::settings::ClarabelSettings;
     let mut rng = StdRng::seed_from_u64(43);
@@ -257,8 +262,7 @@ fn the_solvers_report_agrees_with_clarabels() {
     check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
     let dims = (NX, NU, sh.ng(), sh.ngn);
     let mut reference = MatrixSolver::clarabel(dims, sh.n, rows.clone(), &ClarabelSettings::sparse()).unwrap();
-    assert!(reference.prepare(&qp));
-    assert!(reference.solve(&qp, &dx0).is_usable());
+    solve_usable(&mut reference, &qp, &dx0);
     assert_eq!(ipm.size(), reference.size());
     let (kkt, slack) = ipm.kkt_and_slack(&qp);
     let (kkt_ref, slack_ref) = reference.kkt_and_slack(&qp);
@@ -273,7 +277,7 @@ fn the_solvers_report_agrees_with_clarabels() {
     // The sparse form's bound also counts x_0's equality, which the IPM
     // eliminates: it bounds the IPM's from above.
     let (bound, bound_ref) = (ipm.multiplier_bound(), reference.multiplier_bound());
-    let own = crate::linalg::max_abs(&ipm.lam).max(crate::linalg::max_abs(ipm.nu_mult.as_slice()));
+    let own = max_abs(&ipm.lam).max(max_abs(ipm.nu_mult.as_slice()));
     assert_eq!(bound, own);
     assert!(own > 1.0 && bound <= bound_ref * (1.0 + 1e-6), "multiplier bound {bound} against {bound_ref}");
 }
