@@ -122,3 +122,78 @@ impl Multipliers {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The bookkeeping on a hand-made catalog: two stages, each with a path
+    //! constraint's upper and lower row, then a terminal upper row.
+
+    use super::*;
+    use crate::qp::rows::{Row, RowsByKind};
+
+    const N: usize = 2;
+
+    fn rows() -> Rows {
+        let row = |kind, upper| Row { kind, upper, slack: None, constant_coefficients: false };
+        let path = |k| [row(RowKind::Path { k, i: 0 }, true), row(RowKind::Path { k, i: 0 }, false)];
+        let mut catalog = Vec::new();
+        catalog.extend(path(0));
+        catalog.extend(path(1));
+        catalog.push(row(RowKind::Terminal { i: 0 }, true));
+        Rows { rows: catalog, slacks: Vec::new(), stage_start: Vec::from([0, 2, 4, 5]), by_kind: RowsByKind::default() }
+    }
+
+    /// Estimates for 2 states, 1 path and 1 terminal constraint.
+    fn with(lambda: [f64; 5]) -> (Multipliers, Rows) {
+        let rows = rows();
+        let mut m = Multipliers::new((2, 1, 1), N, &rows);
+        m.lambda.as_mut_slice().copy_from_slice(&lambda);
+        m.derive_constraints(&rows);
+        (m, rows)
+    }
+
+    #[test]
+    fn a_constraint_is_its_upper_row_less_its_lower_one() {
+        let (m, _) = with([3.0, 1.0, 0.0, 2.0, 5.0]);
+        assert_eq!((m.mu(0), m.mu(1), m.mu_n()), (&[2.0][..], &[-2.0][..], &[5.0][..]));
+        assert_eq!(m.lambda(), [3.0, 1.0, 0.0, 2.0, 5.0]);
+    }
+
+    #[test]
+    fn take_keeps_the_estimates_before_and_shorten_blends_towards_them() {
+        let (mut m, rows) = with([3.0, 1.0, 0.0, 2.0, 5.0]);
+        m.nu.copy_from_slice(&[1.0, 2.0, 3.0, 4.0]);
+        // A QP with only a state gradient: its dynamics' multipliers are the
+        // next stage's gradient, nu_{k-1} = q_{x,k}.
+        let mut qp = OcpQp::new((2, 1, 1, 1), N, &rows);
+        qp.q_x.copy_from_slice(&[0.0, 0.0, 10.0, 20.0, 30.0, 40.0]);
+        let (dx, du) = (DMatrix::zeros(2, N + 1), DMatrix::zeros(1, N));
+        m.take(&qp, &rows, (&dx, &du), &[7.0, 0.0, 1.0, 1.0, -1.0]);
+        assert_eq!(m.nu.as_slice(), [10.0, 20.0, 30.0, 40.0]);
+        assert_eq!((m.mu(0), m.mu(1), m.mu_n()), (&[7.0][..], &[0.0][..], &[-1.0][..]));
+        // A quarter of the way from the estimates before.
+        m.shorten(0.25, &rows);
+        assert_eq!(m.nu.as_slice(), [3.25, 6.5, 9.75, 13.0]);
+        assert_eq!(m.lambda(), [4.0, 0.75, 0.25, 1.75, 3.5]);
+        assert_eq!((m.mu(0), m.mu(1), m.mu_n()), (&[3.25][..], &[-1.5][..], &[3.5][..]));
+        // A full step keeps the QP's.
+        m.take(&qp, &rows, (&dx, &du), &[7.0, 0.0, 1.0, 1.0, -1.0]);
+        m.shorten(1.0, &rows);
+        assert_eq!(m.lambda(), [7.0, 0.0, 1.0, 1.0, -1.0]);
+    }
+
+    #[test]
+    fn shift_moves_every_estimate_one_stage_forward_and_forget_zeroes_them() {
+        let (mut m, rows) = with([3.0, 1.0, 0.0, 2.0, 5.0]);
+        m.nu.copy_from_slice(&[1.0, 2.0, 3.0, 4.0]);
+        m.shift(&rows);
+        // Stage 0's rows take stage 1's; the last stage's and the terminal
+        // row keep theirs, as the Riccati IPM's warm start does.
+        assert_eq!(m.lambda(), [0.0, 2.0, 0.0, 2.0, 5.0]);
+        assert_eq!(m.nu.as_slice(), [3.0, 4.0, 3.0, 4.0]);
+        assert_eq!((m.mu(0), m.mu(1)), (&[-2.0][..], &[-2.0][..]));
+        m.forget();
+        assert!(m.lambda().iter().chain(m.nu.as_slice()).chain(m.mu(0)).chain(m.mu(1)).chain(m.mu_n()).all(|&v| v == 0.0));
+        assert!(m.nu_prev.iter().chain(m.lambda_prev.iter()).all(|&v| v == 0.0));
+    }
+}

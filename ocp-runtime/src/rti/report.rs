@@ -99,3 +99,34 @@ pub enum SecondOrder {
     /// or a point still far from one.
     Indefinite,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::KktTolerances;
+
+    #[test]
+    fn within_means_every_residual_at_most_its_tolerance() {
+        let tol = KktTolerances { stationarity: 1.0, equality: 2.0, inequality: 3.0, complementarity: 4.0 };
+        let at = KktResiduals { stationarity: 1.0, equality: 2.0, inequality: 3.0, complementarity: 4.0 };
+        assert!(at.within(&tol));
+        let beyond = [
+            KktResiduals { stationarity: 1.5, ..at },
+            KktResiduals { equality: 2.5, ..at },
+            KktResiduals { inequality: 3.5, ..at },
+            KktResiduals { complementarity: 4.5, ..at },
+        ];
+        for r in beyond {
+            assert!(!r.within(&tol), "{r:?}");
+        }
+    }
+
+    #[test]
+    fn softened_means_a_slack_above_a_millionth() {
+        let report = |max_slack| StepReport { max_slack, ..StepReport::not_taken(QpStatus::Solved, 3) };
+        assert!(!report(0.0).softened() && !report(1e-6).softened());
+        assert!(report(2e-6).softened());
+        assert_eq!(report(0.0).qp_status, QpStatus::Failed, "a usable status whose step was not taken");
+        assert_eq!(report(0.0).qp_iterations, 3);
+    }
+}
