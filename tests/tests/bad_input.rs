@@ -115,6 +115,23 @@ fn an_infeasible_qp_reports_and_falls_back_then_recovers() {
 }
 
 #[test]
+fn a_solve_for_the_other_kind_of_initial_state_is_refused_and_changes_nothing() {
+    // `solve` fixes the initial state, `solve_estimation` frees it: each
+    // refuses a solver made for the other, before it touches anything.
+    let mut fixed = RtiSolver::<Bounded>::new(SolverSettings::default()).unwrap();
+    fixed.feedback(&[1.0, 0.0]).unwrap();
+    let before = (fixed.states().clone(), fixed.controls().clone());
+    assert!(matches!(fixed.solve_estimation(), Err(SolverError::Settings(_))));
+    assert_eq!((fixed.states(), fixed.controls()), (&before.0, &before.1));
+    assert!(fixed.solve(&[1.0, 0.0]).unwrap().converged);
+    let mut free = RtiSolver::<Bounded>::new(SolverSettings::default().free_initial_state(true)).unwrap();
+    let before = (free.states().clone(), free.controls().clone());
+    assert!(matches!(free.solve(&[1.0, 0.0]), Err(SolverError::Settings(_))));
+    assert_eq!((free.states(), free.controls()), (&before.0, &before.1));
+    assert!(free.solve_estimation().unwrap().converged);
+}
+
+#[test]
 fn settings_that_would_be_ignored_are_refused() {
     // Each back end's options live in its own settings: one it would ignore
     // cannot be written, and a value out of range is refused.

@@ -9,7 +9,7 @@ use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
 use crate::settings::{Globalization, Hessian, KktTolerances, Termination};
 
-/// [`RtiSolver::qp_tolerance_for`]: the QP's tolerance as a share of the
+/// [`qp_tolerance_for`]: the QP's tolerance as a share of the
 /// tightest residual tolerance.
 const QP_TOLERANCE_SHARE: f64 = 1e-4;
 /// Below this the IPM's steps are rounding.
@@ -66,7 +66,7 @@ impl<M: OcpModel> RtiSolver<M> {
         let configured = self.qp_solver.tolerance();
         let on_residuals = matches!(self.settings.termination, Termination::Residuals(_));
         if let Termination::Residuals(tol) = self.settings.termination {
-            self.qp_solver.set_tolerance(Self::qp_tolerance_for(&tol, configured));
+            self.qp_solver.set_tolerance(qp_tolerance_for(&tol, configured));
         }
         self.qp_solver.set_floorless(on_residuals);
         let rti_exact = self.curvature.exact;
@@ -82,16 +82,6 @@ impl<M: OcpModel> RtiSolver<M> {
         self.qp_solver.set_floorless(false);
         self.track_multipliers = false;
         report
-    }
-
-    /// The QP tolerance of a solve that stops on the residuals `tol`: a
-    /// share of the tightest, so that the QP's own error does not floor
-    /// the NLP's residuals (the Riccati IPM relaxes its stationarity test
-    /// a thousandfold at tight tolerances, and scales it by the gradient).
-    /// The configured one where that is tighter already.
-    fn qp_tolerance_for(tol: &KktTolerances, configured: f64) -> f64 {
-        let tightest = [tol.stationarity, tol.equality, tol.inequality, tol.complementarity].into_iter().fold(f64::INFINITY, f64::min);
-        configured.min((QP_TOLERANCE_SHARE * tightest).max(QP_TOLERANCE_FLOOR))
     }
 
     fn iterate(&mut self, x0: Option<&[f64]>) -> Result<SolveReport, SolverError> {
@@ -234,5 +224,28 @@ impl<M: OcpModel> RtiSolver<M> {
         self.prepared = false;
         self.multipliers.shorten(alpha, &self.rows);
         Ok(())
+    }
+}
+
+/// The QP tolerance of a solve that stops on the residuals `tol`: a share
+/// of the tightest, so that the QP's own error does not floor the NLP's
+/// residuals (the Riccati IPM relaxes its stationarity test a thousandfold
+/// at tight tolerances, and scales it by the gradient). The configured one
+/// where that is tighter already.
+fn qp_tolerance_for(tol: &KktTolerances, configured: f64) -> f64 {
+    let tightest = [tol.stationarity, tol.equality, tol.inequality, tol.complementarity].into_iter().fold(f64::INFINITY, f64::min);
+    configured.min((QP_TOLERANCE_SHARE * tightest).max(QP_TOLERANCE_FLOOR))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_qp_tolerance_is_a_share_of_the_tightest_residual_tolerance() {
+        let tol = |tightest| KktTolerances { stationarity: 1e-6, equality: 1e-6, inequality: tightest, complementarity: 1e-6 };
+        assert_eq!(qp_tolerance_for(&tol(1e-8), 1e-8), QP_TOLERANCE_SHARE * 1e-8);
+        assert_eq!(qp_tolerance_for(&tol(1e-8), 1e-13), 1e-13, "the configured one where tighter");
+        assert_eq!(qp_tolerance_for(&tol(1e-12), 1e-8), QP_TOLERANCE_FLOOR, "never below the floor");
     }
 }
