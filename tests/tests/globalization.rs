@@ -1,0 +1,79 @@
+//! `Globalization::SimulatedCost` on a model whose linearization promises
+//! far more than it gives: the full Gauss-Newton step raises the cost of
+//! the simulated trajectory, the backtracking halves it until the cost
+//! falls, and every iterate is a simulated trajectory.
+
+use ocp_runtime::{ocp, Globalization, Hessian, RtiSolver, SolverSettings};
+
+ocp! {
+    /// A position pushed by the sine of its control: at `a = 0` the
+    /// linearization says `p` moves by `a`, but it never moves more than 1.
+    pub struct Saturating;
+    horizon = 6;
+    state p;
+    control a;
+    dynamics discrete { next(p) = p + sin(a); }
+    stage_residual { p - 4.0; 0.1 * a; }
+    terminal_residual { p - 4.0; }
+}
+
+const N: usize = 6;
+
+fn settings(globalization: Globalization, iterations: usize) -> SolverSettings {
+    SolverSettings::default().solve_hessian(Hessian::GaussNewton).globalization(globalization).max_iterations(iterations)
+}
+
+/// The cost of the trajectory `u` simulates from `p = 0` (the residuals'
+/// squares; the solver's cost may scale them, never reorder them), and the
+/// states it passes through.
+fn simulated(u: &[f64]) -> (f64, Vec<f64>) {
+    let mut p = vec![0.0];
+    let mut cost = 0.0;
+    for &a in u {
+        let pk = *p.last().unwrap();
+        cost += (pk - 4.0f64).powi(2) + (0.1 * a).powi(2);
+        p.push(pk + a.sin());
+    }
+    cost += (p[N] - 4.0f64).powi(2);
+    (cost, p)
+}
+
+#[test]
+fn the_simulated_cost_backtracks_a_full_step_that_raises_it() {
+    let start = simulated(&[0.0; N]).0;
+    let mut full = RtiSolver::<Saturating>::new(settings(Globalization::FullStep, 1)).unwrap();
+    full.solve(&[0.0]).unwrap();
+    let u_full: Vec<f64> = full.controls().iter().copied().collect();
+    assert!(simulated(&u_full).0 > start, "the full step must raise the simulated cost for this test to mean anything: {u_full:?}");
+
+    let mut searched = RtiSolver::<Saturating>::new(settings(Globalization::SimulatedCost, 1)).unwrap();
+    searched.solve(&[0.0]).unwrap();
+    let u: Vec<f64> = searched.controls().iter().copied().collect();
+    // From u = 0 the step shortened to alpha is alpha times the full one,
+    // alpha a power of one half.
+    let alpha = u[0] / u_full[0];
+    assert!((1..=6).any(|e| (alpha - 0.5f64.powi(e)).abs() < 1e-12), "alpha {alpha}");
+    for (a, f) in u.iter().zip(&u_full) {
+        assert!((a - alpha * f).abs() < 1e-12, "{u:?} against {alpha} x {u_full:?}");
+    }
+    assert!(simulated(&u).0 <= start);
+}
+
+#[test]
+fn every_iterate_is_a_simulated_trajectory_of_falling_cost() {
+    let mut last = simulated(&[0.0; N]).0;
+    for iterations in 1..=8 {
+        let mut s = RtiSolver::<Saturating>::new(settings(Globalization::SimulatedCost, iterations)).unwrap();
+        s.solve(&[0.0]).unwrap();
+        let u: Vec<f64> = s.controls().iter().copied().collect();
+        let (cost, p) = simulated(&u);
+        for (k, pk) in p.iter().enumerate() {
+            assert!((s.states()[(0, k)] - pk).abs() < 1e-12, "after {iterations}: stage {k} is not the simulation");
+        }
+        assert!(cost <= last + 1e-12, "after {iterations}: {cost} > {last}");
+        last = cost;
+    }
+    // And it gets somewhere: from 112 (16 a stage) to 47.3 in eight
+    // steps; the best, pushing by the sine's largest 1 a stage, is about 30.
+    assert!(last < 0.5 * simulated(&[0.0; N]).0, "{last}");
+}
