@@ -198,3 +198,46 @@ impl OcpQp {
         [stationarity, equality, inequality, complementarity]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qp::rows::RowsByKind;
+
+    fn empty_rows() -> Rows {
+        Rows { rows: Vec::new(), slacks: Vec::new(), stage_start: Vec::from([0, 0, 0, 0]), by_kind: RowsByKind::default() }
+    }
+
+    #[test]
+    fn one_non_finite_entry_anywhere_is_found() {
+        let qp = OcpQp::new((2, 1, 1, 1), 2, &empty_rows());
+        assert!(qp.matrices_are_finite() && qp.vectors_are_finite());
+        let matrices: [fn(&mut OcpQp) -> &mut [f64]; 8] = [
+            |qp| qp.a[1].as_mut_slice(),
+            |qp| qp.b[1].as_mut_slice(),
+            |qp| qp.q_xx[2].as_mut_slice(),
+            |qp| qp.s_xu[1].as_mut_slice(),
+            |qp| qp.r_uu[1].as_mut_slice(),
+            |qp| qp.g_x[1].as_mut_slice(),
+            |qp| qp.g_u[1].as_mut_slice(),
+            |qp| qp.g_n_x.as_mut_slice(),
+        ];
+        for (i, entry) in matrices.iter().enumerate() {
+            let mut bad = qp.clone();
+            *entry(&mut bad).last_mut().unwrap() = f64::NAN;
+            assert!(!bad.matrices_are_finite() && bad.vectors_are_finite(), "matrix {i}");
+        }
+        let vectors: [fn(&mut OcpQp) -> &mut [f64]; 5] = [
+            |qp| qp.d.as_mut_slice(),
+            |qp| qp.q_x.as_mut_slice(),
+            |qp| qp.r_u.as_mut_slice(),
+            |qp| qp.g.as_mut_slice(),
+            |qp| qp.g_n.as_mut_slice(),
+        ];
+        for (i, entry) in vectors.iter().enumerate() {
+            let mut bad = qp.clone();
+            *entry(&mut bad).last_mut().unwrap() = f64::INFINITY;
+            assert!(bad.matrices_are_finite() && !bad.vectors_are_finite(), "vector {i}");
+        }
+    }
+}
