@@ -202,7 +202,169 @@ impl OcpQp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::qp::rows::RowsByKind;
+    use crate::model::SoftPenalty;
+    use crate::qp::rows::{Row, RowsByKind, Slack};
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    const N: usize = 3;
+    const SIZES: (usize, usize, usize, usize) = (2, 1, 1, 1);
+
+    /// Every kind of row: a control bound, a state bound's two sides, a path
+    /// constraint's two sides (the lower one soft) at stages 0 to 2, a
+    /// terminal constraint, and the slack's own row.
+    fn catalog() -> Rows {
+        let row = |kind, upper, slack| Row { kind, upper, slack, constant_coefficients: false };
+        let (mut rows, mut stage_start) = (Vec::new(), Vec::new());
+        for k in 0..=N {
+            stage_start.push(rows.len());
+            if k < N {
+                rows.push(row(RowKind::Control { k, i: 0 }, true, None));
+            }
+            if k > 0 {
+                rows.push(row(RowKind::State { k, i: 1 }, true, None));
+                rows.push(row(RowKind::State { k, i: 0 }, false, None));
+            }
+            if k < N {
+                rows.push(row(RowKind::Path { k, i: 0 }, true, None));
+                rows.push(row(RowKind::Path { k, i: 0 }, false, (k == 1).then_some(0)));
+            } else {
+                rows.push(row(RowKind::Terminal { i: 0 }, false, None));
+            }
+        }
+        stage_start.push(rows.len());
+        rows.push(row(RowKind::Slack { j: 0 }, true, None));
+        stage_start.push(rows.len());
+        Rows { rows, slacks: Vec::from([Slack { penalty: SoftPenalty { l1: 1.0, l2: 1.0 } }]), stage_start, by_kind: RowsByKind::default() }
+    }
+
+    fn random_qp(rows: &Rows, rng: &mut StdRng) -> OcpQp {
+        let mut qp = OcpQp::new(SIZES, N, rows);
+        let mut fill = |m: &mut [f64]| m.iter_mut().for_each(|v| *v = rng.gen_range(-1.0..1.0));
+        for k in 0..N {
+            for m in [&mut qp.a[k], &mut qp.b[k], &mut qp.s_xu[k], &mut qp.r_uu[k], &mut qp.g_x[k], &mut qp.g_u[k]] {
+                fill(m.as_mut_slice());
+            }
+        }
+        for q in &mut qp.q_xx {
+            fill(q.as_mut_slice());
+        }
+        for m in [&mut qp.d, &mut qp.q_x, &mut qp.r_u, &mut qp.g, &mut qp.g_n_x] {
+            fill(m.as_mut_slice());
+        }
+        fill(qp.g_n.as_mut_slice());
+        fill(qp.rhs.as_mut_slice());
+        qp
+    }
+
+    /// The QP written out over `z = (x_0, u_0, .., x_N)`: the offsets of
+    /// `x_k` and `u_k`, the Hessian, the gradient, the dynamics' Jacobian
+    /// `E` (`A_k x_k + B_k u_k - x_{k+1}`) and the rows' `C`.
+    struct Dense {
+        x: Vec<usize>,
+        u: Vec<usize>,
+        h: DMatrix<f64>,
+        g: DVector<f64>,
+        e: DMatrix<f64>,
+        c: DMatrix<f64>,
+    }
+
+    fn dense(qp: &OcpQp, rows: &Rows) -> Dense {
+        let (nx, nu, _, _) = SIZES;
+        let nz = (N + 1) * nx + N * nu;
+        let x: Vec<usize> = (0..=N).map(|k| k * (nx + nu)).collect();
+        let u: Vec<usize> = (0..N).map(|k| k * (nx + nu) + nx).collect();
+        let (mut h, mut g) = (DMatrix::zeros(nz, nz), DVector::zeros(nz));
+        let (mut e, mut c) = (DMatrix::zeros(N * nx, nz), DMatrix::zeros(rows.len(), nz));
+        for k in 0..=N {
+            h.view_mut((x[k], x[k]), (nx, nx)).copy_from(&qp.q_xx[k]);
+            g.rows_mut(x[k], nx).copy_from(&qp.q_x.column(k));
+            if k < N {
+                h.view_mut((x[k], u[k]), (nx, nu)).copy_from(&qp.s_xu[k]);
+                h.view_mut((u[k], x[k]), (nu, nx)).copy_from(&qp.s_xu[k].transpose());
+                h.view_mut((u[k], u[k]), (nu, nu)).copy_from(&qp.r_uu[k]);
+                g.rows_mut(u[k], nu).copy_from(&qp.r_u.column(k));
+                e.view_mut((k * nx, x[k]), (nx, nx)).copy_from(&qp.a[k]);
+                e.view_mut((k * nx, u[k]), (nx, nu)).copy_from(&qp.b[k]);
+                e.view_mut((k * nx, x[k + 1]), (nx, nx)).copy_from(&(-DMatrix::<f64>::identity(nx, nx)));
+            }
+        }
+        for (r, row) in rows.rows.iter().enumerate() {
+            let sign = if row.upper { 1.0 } else { -1.0 };
+            let mut put = |col: usize, v: f64| c[(r, col)] += sign * v;
+            match row.kind {
+                RowKind::Control { k, i } => put(u[k] + i, 1.0),
+                RowKind::State { k, i } => put(x[k] + i, 1.0),
+                RowKind::Path { k, i } => {
+                    (0..nx).for_each(|j| put(x[k] + j, qp.g_x[k][(i, j)]));
+                    (0..nu).for_each(|j| put(u[k] + j, qp.g_u[k][(i, j)]));
+                }
+                RowKind::Terminal { i } => (0..nx).for_each(|j| put(x[N] + j, qp.g_n_x[(i, j)])),
+                RowKind::Slack { .. } => {}
+            }
+        }
+        Dense { x, u, h, g, e, c }
+    }
+
+    #[test]
+    fn the_dynamics_multipliers_make_the_states_stationary() {
+        let (nx, nu, _, _) = SIZES;
+        let rows = catalog();
+        let mut rng = StdRng::seed_from_u64(3);
+        for _ in 0..5 {
+            let qp = random_qp(&rows, &mut rng);
+            let dx = DMatrix::from_fn(nx, N + 1, |_, _| rng.gen_range(-1.0..1.0));
+            let du = DMatrix::from_fn(nu, N, |_, _| rng.gen_range(-1.0..1.0));
+            let lambda: Vec<f64> = (0..rows.len()).map(|_| rng.gen_range(0.0..2.0)).collect();
+            let mut nu_ = DMatrix::zeros(nx, N);
+            qp.dynamics_multipliers(&rows, (&dx, &du), &lambda, &mut nu_);
+            let d = dense(&qp, &rows);
+            let mut z = DVector::zeros(d.g.len());
+            for k in 0..=N {
+                z.rows_mut(d.x[k], nx).copy_from(&dx.column(k));
+                if k < N {
+                    z.rows_mut(d.u[k], nu).copy_from(&du.column(k));
+                }
+            }
+            let nu_flat = DVector::from_column_slice(nu_.as_slice());
+            let grad = &d.h * &z + &d.g + d.e.transpose() * nu_flat + d.c.transpose() * DVector::from_column_slice(&lambda);
+            for k in 1..=N {
+                let worst = grad.rows(d.x[k], nx).amax();
+                assert!(worst < 1e-12, "stage {k}: {worst}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_kkt_residuals_are_those_of_the_qp_written_out() {
+        let (nx, _, _, _) = SIZES;
+        let rows = catalog();
+        let mut rng = StdRng::seed_from_u64(4);
+        for free_x0 in [false, true] {
+            let qp = random_qp(&rows, &mut rng);
+            let nu_ = DMatrix::from_fn(nx, N, |_, _| rng.gen_range(-1.0..1.0));
+            let lambda: Vec<f64> = (0..rows.len()).map(|_| rng.gen_range(0.0..2.0)).collect();
+            let mut scratch = [0.0; 3];
+            let got = qp.kkt_residuals(&rows, (&nu_, &lambda), free_x0, &mut scratch);
+            let d = dense(&qp, &rows);
+            let grad =
+                &d.g + d.e.transpose() * DVector::from_column_slice(nu_.as_slice()) + d.c.transpose() * DVector::from_column_slice(&lambda);
+            let from = if free_x0 { 0 } else { nx };
+            let stationarity = grad.rows(from, grad.len() - from).amax();
+            let hard = || rows.rows.iter().enumerate().filter(|(_, row)| row.slack.is_none()).map(|(r, _)| r);
+            let inequality = hard().map(|r| -qp.rhs[r]).fold(0.0, f64::max);
+            let complementarity = hard().map(|r| (lambda[r] * qp.rhs[r]).abs()).fold(0.0, f64::max);
+            let want = [stationarity, qp.d.amax(), inequality, complementarity];
+            for (g, w) in got.iter().zip(want) {
+                assert!((g - w).abs() < 1e-12, "free x0 {free_x0}: {got:?} against {want:?}");
+            }
+            // The soft row's violation is its slack's: not an inequality residual.
+            let soft = rows.rows.iter().position(|r| r.slack.is_some()).unwrap();
+            let mut violated = qp.clone();
+            violated.rhs[soft] = -100.0;
+            assert_eq!(violated.kkt_residuals(&rows, (&nu_, &lambda), free_x0, &mut scratch)[2], got[2]);
+        }
+    }
 
     fn empty_rows() -> Rows {
         Rows { rows: Vec::new(), slacks: Vec::new(), stage_start: Vec::from([0, 0, 0, 0]), by_kind: RowsByKind::default() }
