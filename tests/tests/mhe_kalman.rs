@@ -1,7 +1,8 @@
 //! On a linear model with Gaussian noise the MHE with its arrival-cost
 //! update is the Kalman filter: its newest estimate must equal the EKF's
 //! (itself checked against the Kalman filter written out, `ekf.rs`) at
-//! every sample, before the window fills and after, on noisy readings.
+//! every sample, before the window fills and after, on noisy readings, and
+//! so must its covariance.
 
 use ocp_runtime::{mhe, Ekf, Mhe, MheSettings};
 use rand::rngs::StdRng;
@@ -71,7 +72,7 @@ fn on_a_linear_model_the_mhe_is_the_kalman_filter() {
     ekf.initialize(&x0, &p0).unwrap();
     let mut truth = Truth::new(7);
     let mut u = [0.0; 2];
-    let mut worst: [f64; 2] = [0.0; 2];
+    let (mut worst, mut worst_covariance): ([f64; 2], [f64; 2]) = ([0.0; 2], [0.0; 2]);
     for n in 0..40 {
         let y = truth.measure();
         let reading = (n > 0).then_some(&u[..]);
@@ -83,11 +84,16 @@ fn on_a_linear_model_the_mhe_is_the_kalman_filter() {
         let d = (0..2).map(|i| (mhe.estimate()[i] - ekf.estimate()[i]).abs()).fold(0.0, f64::max);
         let filled = usize::from(n > mhe.window());
         worst[filled] = worst[filled].max(d);
+        let dp = (mhe.covariance() - ekf.covariance()).amax() / ekf.covariance().amax();
+        worst_covariance[filled] = worst_covariance[filled].max(dp);
         u = truth.advance(n);
     }
     // Before the window fills, its padded stages stand still under a finite
     // weight (1e6 on a zero input): 2.2e-8 measured. After, 2.3e-11.
     assert!(worst[0] < 1e-6 && worst[1] < 1e-9, "MHE against Kalman filter: {worst:?} (before the window fills, after)");
+    // The covariance of the newest state too, relative to its largest
+    // entry: 1.3e-7 before the window fills, 1.3e-10 after.
+    assert!(worst_covariance[0] < 1e-6 && worst_covariance[1] < 1e-9, "covariances: {worst_covariance:?}");
 }
 
 #[test]
