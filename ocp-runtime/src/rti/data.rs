@@ -396,3 +396,19 @@ impl<M: OcpModel> RtiSolver<M> {
         &self.data.u
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn diagonal_means_every_entry_off_the_diagonal_is_zero() {
+        assert!(is_diagonal(&DMatrix::zeros(0, 0)));
+        assert!(is_diagonal(&DMatrix::from_diagonal(&DVector::from_column_slice(&[2.0, 0.0, -1.0]))));
+        for (i, j) in [(1, 0), (0, 2), (2, 1)] {
+            let mut w = DMatrix::identity(3, 3);
+            w[(i, j)] = 1e-300;
+            assert!(!is_diagonal(&w), "({i}, {j})");
+        }
+    }
+}
