@@ -1,5 +1,6 @@
 //! Every function of the language through emitted code: values against
-//! the same formulas in Rust, derivatives against central differences.
+//! the same formulas in Rust, first and second derivatives against central
+//! differences.
 //! It needs no generated-examples model, so that a mutant of the emitter
 //! is tested in seconds.
 
@@ -8,7 +9,7 @@ mod support;
 use ocp_runtime::OcpModel;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use support::check_point;
+use support::{check_hessians, check_point};
 
 ocp_runtime::ocp! {
     /// Every function of the language in emitted code: one residual row
@@ -69,4 +70,43 @@ fn every_function_of_the_language_is_emitted_right() {
         // The derivatives, against finite differences of the values.
         check_point::<AllFunctions>(&[x, y, w], &[u], &[]);
     }
+}
+
+ocp_runtime::ocp! {
+    /// Every function of the language in the dynamics, the residuals, the
+    /// general costs and the constraints (arguments kept in their domains).
+    pub struct Curved;
+    horizon = 3;
+    state x, y, w;
+    control u;
+    param a;
+    dynamics ode(rk4, dt = 0.1, steps = 2) {
+        der(x) = tanh(u) * cos(y) + a * x;
+        der(y) = sinh(x) * cosh(u) - atan2(y, w);
+        der(w) = w * exp(0.1 * u) - sqrt(w + x * x);
+    }
+    stage_residual { sin(x) * cos(y); tan(x + u); asin(x); acos(y * u); atan(x * y); ln(w); sabs(u, 1e-3); pow(w, y); }
+    terminal_residual { ln(w) * exp(y); powi(x - y, 3); }
+    stage_cost { -u * y * w; sq(x * u) / w; if x > y { x * u } else { sq(y) + u }; }
+    terminal_cost { -x * y * w; powi(w, -2); }
+    path_constraints { sq(x) + y * u <= 1.0; abs(x - 0.7) * w >= -5.0; }
+    terminal_constraints { atan2(x, w) <= 1.0; x * y * w <= 3.0; }
+}
+
+#[test]
+fn every_function_of_the_language_has_the_right_second_derivatives() {
+    let mut rng = StdRng::seed_from_u64(5);
+    for _ in 0..100 {
+        let x = [rng.gen_range(-0.45..0.45), rng.gen_range(-0.45..0.45), rng.gen_range(0.6..2.0)];
+        let u = [rng.gen_range(-0.45..0.45)];
+        let p = [rng.gen_range(-1.0..1.0)];
+        check_hessians::<Curved>(&x, &u, &p, &mut rng);
+    }
+    const { assert!(Curved::HAS_STAGE_COST && Curved::HAS_TERMINAL_COST) };
+    // The costs are the sums of their rows.
+    let (x, u) = ([0.3, -0.2, 1.5], [0.4]);
+    let mut v = [0.0];
+    Curved::stage_cost(&x, &u, &[0.0], &mut v).unwrap();
+    let want = -0.4 * -0.2 * 1.5 + (0.3f64 * 0.4).powi(2) / 1.5 + 0.3 * 0.4;
+    assert!((v[0] - want).abs() < 1e-14, "{} against {want}", v[0]);
 }

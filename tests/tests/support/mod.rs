@@ -2,7 +2,11 @@
 //! test files that check emitted code (each declares `mod support;`: a
 //! module, not a crate, so that a file needs no more than `ocp-runtime`).
 
+#![allow(dead_code, reason = "each test file uses a part: Jacobians, Hessians or both")]
+
 use ocp_runtime::OcpModel;
+use rand::rngs::StdRng;
+use rand::Rng;
 
 /// A function of (x, u) into an output vector.
 type Eval<'a> = dyn Fn(&[f64], &[f64], &mut [f64]) + 'a;
@@ -121,5 +125,91 @@ pub fn check_point<M: OcpModel>(x: &[f64], u: &[f64], p: &[f64]) {
     }
     for (i, _) in M::TERMINAL_CONSTRAINT_JAC_CONSTANT.iter().enumerate().filter(|(_, &c)| c) {
         assert_eq!(row(&gxn, ngn, i), row(&gxn2, ngn, i), "{name}: terminal row {i} is flagged constant");
+    }
+}
+
+/// The gradient in `(x, u)` (or `x` alone, `terminal`) of the Lagrangian
+/// `sum_i lam_i f_i` from the emitted Jacobians, in the Hessians' order.
+pub fn lagrangian_gradient<M: OcpModel>(terminal: bool, x: &[f64], u: &[f64], p: &[f64], lam: &[f64]) -> Vec<f64> {
+    let (nx, nu) = (M::NX, M::NU);
+    let nz = if terminal { nx } else { nx + nu };
+    let mut grad = vec![0.0; nz];
+    // Adds lam' J for a row-major-in-lam, column-major Jacobian pair.
+    let mut add = |lam: &[f64], jx: &[f64], ju: &[f64]| {
+        let rows = lam.len();
+        for (j, g) in grad.iter_mut().enumerate() {
+            let (jac, col) = if j < nx { (jx, j) } else { (ju, j - nx) };
+            *g += (0..rows).map(|i| lam[i] * jac[i + col * rows]).sum::<f64>();
+        }
+    };
+    if terminal {
+        let (nyn, ngn) = (M::NYN, M::NGN);
+        let (mut r, mut jx) = (vec![0.0; nyn], vec![0.0; nyn * nx]);
+        M::terminal_residual_jac(x, p, &mut r, &mut jx).unwrap();
+        add(&lam[..nyn], &jx, &[]);
+        let (mut v, mut gx) = ([0.0], vec![0.0; nx]);
+        M::terminal_cost_grad(x, p, &mut v, &mut gx).unwrap();
+        add(&lam[nyn..nyn + 1], &gx, &[]);
+        let (mut g, mut gjx) = (vec![0.0; ngn], vec![0.0; ngn * nx]);
+        M::terminal_constraints_jac(x, p, &mut g, &mut gjx).unwrap();
+        add(&lam[nyn + 1..], &gjx, &[]);
+    } else {
+        let (ny, ng) = (M::NY, M::NG);
+        let (mut r, mut jx, mut ju) = (vec![0.0; ny], vec![0.0; ny * nx], vec![0.0; ny * nu]);
+        M::stage_residual_jac(x, u, p, &mut r, &mut jx, &mut ju).unwrap();
+        add(&lam[..ny], &jx, &ju);
+        let (mut v, mut gx, mut gu) = ([0.0], vec![0.0; nx], vec![0.0; nu]);
+        M::stage_cost_grad(x, u, p, &mut v, &mut gx, &mut gu).unwrap();
+        add(&lam[ny..ny + 1], &gx, &gu);
+        let (mut f, mut a, mut b) = (vec![0.0; nx], vec![0.0; nx * nx], vec![0.0; nx * nu]);
+        M::dynamics_jac(x, u, p, &mut f, &mut a, &mut b).unwrap();
+        add(&lam[ny + 1..ny + 1 + nx], &a, &b);
+        let (mut g, mut gjx, mut gju) = (vec![0.0; ng], vec![0.0; ng * nx], vec![0.0; ng * nu]);
+        M::path_constraints_jac(x, u, p, &mut g, &mut gjx, &mut gju).unwrap();
+        add(&lam[ny + 1 + nx..], &gjx, &gju);
+    }
+    grad
+}
+
+/// Checks both emitted Hessians of `M` at one point: symmetric, written
+/// exactly at their declared nonzeros, and equal to central differences of
+/// the Lagrangian's gradient.
+pub fn check_hessians<M: OcpModel>(x: &[f64], u: &[f64], p: &[f64], rng: &mut StdRng) {
+    assert!(M::HAS_EXACT_HESSIAN, "{}", M::NAME);
+    for terminal in [false, true] {
+        let nz = if terminal { M::NX } else { M::NX + M::NU };
+        let nlam = if terminal { M::TERMINAL_MULTIPLIERS } else { M::STAGE_MULTIPLIERS };
+        let lam: Vec<f64> = (0..nlam).map(|_| rng.gen_range(-2.0..2.0)).collect();
+        let mut hess = vec![f64::NAN; nz * nz];
+        let pattern = if terminal {
+            M::terminal_hessian(x, p, &lam, &mut hess).unwrap();
+            M::TERMINAL_HESSIAN_NZ
+        } else {
+            M::stage_hessian(x, u, p, &lam, &mut hess).unwrap();
+            M::STAGE_HESSIAN_NZ
+        };
+        let label = format!("{} {}", M::NAME, if terminal { "terminal" } else { "stage" });
+        for j in 0..nz {
+            let h = 1e-5;
+            let (mut zp, mut zm) = ([x, u].concat(), [x, u].concat());
+            zp[j] += h;
+            zm[j] -= h;
+            let (xp, up) = zp.split_at(M::NX);
+            let (xm, um) = zm.split_at(M::NX);
+            let gp = lagrangian_gradient::<M>(terminal, xp, up, p, &lam);
+            let gm = lagrangian_gradient::<M>(terminal, xm, um, p, &lam);
+            for i in 0..nz {
+                let fd = (gp[i] - gm[i]) / (2.0 * h);
+                let e = i + j * nz;
+                let got = if pattern.contains(&e) {
+                    assert_eq!(hess[e].to_bits(), hess[j + i * nz].to_bits(), "{label}: ({i}, {j}) not symmetric");
+                    hess[e]
+                } else {
+                    assert!(hess[e].is_nan(), "{label}: ({i}, {j}) outside the pattern was written");
+                    0.0
+                };
+                assert!((got - fd).abs() <= 1e-5 * (1.0 + fd.abs()), "{label}: H({i}, {j}) = {got}, differences say {fd}");
+            }
+        }
     }
 }
