@@ -77,3 +77,41 @@ fn every_iterate_is_a_simulated_trajectory_of_falling_cost() {
     // steps; the best, pushing by the sine's largest 1 a stage, is about 30.
     assert!(last < 0.5 * simulated(&[0.0; N]).0, "{last}");
 }
+
+ocp! {
+    /// `Saturating` with a hard bound on the push: at `a = 0` the row's
+    /// linearization is flat, so the QP does not see it, and a full step
+    /// that pushes hard violates it.
+    pub struct Limited;
+    horizon = 6;
+    state p;
+    control a;
+    dynamics discrete { next(p) = p + sin(a); }
+    stage_residual { p - 4.0; 0.1 * a; }
+    terminal_residual { p - 4.0; }
+    path_constraints { sq(a) <= 1.0; }
+}
+
+/// `solve` on `Limited` to convergence (at most 60 steps): the report and
+/// the controls.
+fn limited(globalization: Globalization) -> (ocp_runtime::SolveReport, Vec<f64>) {
+    let mut s = RtiSolver::<Limited>::new(settings(globalization, 60)).unwrap();
+    let report = s.solve(&[0.0]).unwrap();
+    (report, s.controls().iter().copied().collect())
+}
+
+#[test]
+fn the_merit_line_search_reaches_the_constrained_solution() {
+    // The first full step pushes at 3.96 (its row violated by 14.7) and is
+    // taken: the penalty starts at the multipliers' size, small there.
+    // Then the merit's infeasibility part pulls the pushes back to 1.
+    let (filter, reference) = limited(Globalization::FilterLineSearch);
+    let (merit, u) = limited(Globalization::MeritLineSearch);
+    assert!(filter.converged && merit.converged, "{filter:?} {merit:?}");
+    assert!(u.iter().all(|a| a * a <= 1.0 + 1e-8), "{u:?}");
+    let apart = u.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(apart < 1e-6, "{u:?} against the filter's {reference:?}");
+    // Pinned (filter 21, full steps 33): another count means the search
+    // changed; update it where that was meant.
+    assert_eq!(merit.iterations, 15);
+}

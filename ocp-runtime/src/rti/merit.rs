@@ -149,3 +149,16 @@ impl<M: OcpModel> RtiSolver<M> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::violation;
+
+    #[test]
+    fn violation_is_the_distance_outside_the_interval() {
+        assert_eq!(violation(0.5, 0.0, 1.0), 0.0);
+        assert_eq!(violation(1.25, 0.0, 1.0), 0.25);
+        assert_eq!(violation(-0.5, 0.0, 1.0), 0.5);
+        assert_eq!(violation(3.0, f64::NEG_INFINITY, f64::INFINITY), 0.0);
+    }
+}
