@@ -143,3 +143,61 @@ fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
     // window, 2.5e-2 at most.
     assert!(worst < 1e-6, "MHE against the Kalman filter with held readings: {worst:e}");
 }
+
+#[test]
+fn an_abandoned_split_update_counts_its_measurement_as_lost() {
+    // One MHE leaves a split update unfinished; its twin loses the sample.
+    let (mut abandoned, mut lost) = (planar_mhe(), planar_mhe());
+    let mut truth = Truth::new(5);
+    let mut u = [0.0; 2];
+    for n in 0..14 {
+        let y = truth.measure();
+        let reading = (n > 0).then_some(&u[..]);
+        if n == 6 {
+            abandoned.prepare_update(reading).unwrap();
+            lost.update(None, reading).unwrap();
+        } else {
+            let a = abandoned.update(Some(&y), reading).unwrap();
+            let b = lost.update(Some(&y), reading).unwrap();
+            assert_eq!(a.samples, b.samples, "sample {n}");
+            // Apart in the last bits only: the abandoned half left a warm
+            // start of its own (1e-16 measured).
+            let apart = (0..2).map(|i| (abandoned.estimate()[i] - lost.estimate()[i]).abs()).fold(0.0, f64::max);
+            assert!(apart < 1e-9, "sample {n}: {apart:e}");
+        }
+        u = truth.advance(n);
+    }
+    // Filled, the window holds N_E + 1 measurements.
+    let last = lost.update(Some(&truth.measure()), Some(&u)).unwrap();
+    assert_eq!(last.samples, lost.window() + 1);
+}
+
+mhe! {
+    /// `Planar` with the shortest window: one interval.
+    pub struct PlanarShort;
+    window = 1;
+    state p, q;
+    input a, b;
+    dynamics discrete(dt = 0.1) {
+        next(p) = p + 0.1 * a;
+        next(q) = q + 0.1 * b + 0.05 * a;
+    }
+    measurement { p; p + q; }
+}
+
+#[test]
+fn a_window_of_one_interval_holds_a_lost_reading() {
+    // No reading before the lost one is in the window: nothing to hold.
+    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
+    let mut mhe = Mhe::<PlanarShort>::new(MheSettings::default(), &inv_sq(MEAS_STD), &inv_sq(INPUT_STD)).unwrap();
+    let mut truth = Truth::new(9);
+    let mut u = [0.0; 2];
+    for n in 0..6 {
+        let y = truth.measure();
+        let reading = (n > 0 && n != 3).then_some(&u[..]);
+        let report = mhe.update(Some(&y), reading).unwrap();
+        assert!(report.step.step_taken && mhe.estimate().iter().all(|v| v.is_finite()), "sample {n}: {report:?}");
+        assert_eq!(report.samples, (n + 1).min(2));
+        u = truth.advance(n);
+    }
+}
