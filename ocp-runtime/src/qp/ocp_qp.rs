@@ -208,7 +208,7 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     const N: usize = 3;
-    const SIZES: (usize, usize, usize, usize) = (2, 1, 1, 1);
+    const SIZES: (usize, usize, usize, usize) = (3, 2, 1, 1);
 
     /// Every kind of row: a control bound, a state bound's two sides, a path
     /// constraint's two sides (the lower one soft) at stages 0 to 2, a
@@ -344,7 +344,7 @@ mod tests {
             let qp = random_qp(&rows, &mut rng);
             let nu_ = DMatrix::from_fn(nx, N, |_, _| rng.gen_range(-1.0..1.0));
             let lambda: Vec<f64> = (0..rows.len()).map(|_| rng.gen_range(0.0..2.0)).collect();
-            let mut scratch = [0.0; 3];
+            let mut scratch = [0.0; 5];
             let got = qp.kkt_residuals(&rows, (&nu_, &lambda), free_x0, &mut scratch);
             let d = dense(&qp, &rows);
             let grad =
