@@ -106,3 +106,32 @@ fn the_levenberg_marquardt_term_shortens_the_step() {
     let (plain, damped, heavy) = (step(0.0), step(1.0), step(1e4));
     assert!(damped < plain && heavy < 1e-3 && heavy > 0.0, "{plain} {damped} {heavy}");
 }
+
+ocp! {
+    /// The control's only curvature is a general stage cost (no terminal
+    /// one): the Gauss-Newton QP must take the cost's Hessian from it.
+    pub struct StageCostOnly;
+    horizon = 4;
+    state p;
+    control a;
+    dynamics discrete { next(p) = p + 0.1 * a; }
+    stage_residual { p - 1.0; }
+    terminal_residual { p - 1.0; }
+    stage_cost { 0.01 * sq(a) + 0.001 * sq(sq(a)); }
+}
+
+#[test]
+fn a_general_stage_cost_alone_shapes_the_gauss_newton_step() {
+    use ocp_runtime::{Globalization, Hessian, KktTolerances, Termination};
+    let settings = SolverSettings::default()
+        .solve_hessian(Hessian::GaussNewton)
+        .globalization(Globalization::FullStep)
+        .termination(Termination::Residuals(KktTolerances::all(1e-10)));
+    let mut s = RtiSolver::<StageCostOnly>::new(settings).unwrap();
+    let report = s.solve(&[0.0]).unwrap();
+    let r = report.residuals;
+    assert!(report.converged && r.stationarity < 1e-8, "{report:?}");
+    // Pushing towards p = 1, less at each stage.
+    let u: Vec<f64> = s.controls().iter().copied().collect();
+    assert!(u.windows(2).all(|w| w[0] > w[1] && w[1] > 0.0), "{u:?}");
+}
