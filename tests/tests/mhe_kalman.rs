@@ -201,3 +201,59 @@ fn a_window_of_one_interval_holds_a_lost_reading() {
         u = truth.advance(n);
     }
 }
+
+#[test]
+fn a_split_update_is_the_whole_update_on_a_linear_model() {
+    // The solution is affine in the measurement, so the tangent step from
+    // the predicted one is exact.
+    let (mut whole, mut split) = (planar_mhe(), planar_mhe());
+    let mut truth = Truth::new(13);
+    let mut u = [0.0; 2];
+    let mut worst: f64 = 0.0;
+    for n in 0..20 {
+        let y = truth.measure();
+        let reading = (n > 0).then_some(&u[..]);
+        whole.update(Some(&y), reading).unwrap();
+        split.prepare_update(reading).unwrap();
+        let report = split.finish_update(Some(&y)).unwrap();
+        assert!(report.tangent_step, "sample {n}: {report:?}");
+        worst = worst.max((0..2).map(|i| (whole.estimate()[i] - split.estimate()[i]).abs()).fold(0.0, f64::max));
+        u = truth.advance(n);
+    }
+    assert!(worst < 1e-9, "{worst:e}");
+}
+
+mhe! {
+    /// `Planar` whose first sensor reads off by a parameter.
+    pub struct PlanarOffset;
+    window = 8;
+    state p, q;
+    input a, b;
+    param offset;
+    dynamics discrete(dt = 0.1) {
+        next(p) = p + 0.1 * a;
+        next(q) = q + 0.1 * b + 0.05 * a;
+    }
+    measurement { p + offset; p + q; }
+}
+
+#[test]
+fn the_parameters_reach_every_stage_of_the_window() {
+    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
+    let settings = MheSettings { qp: ocp_runtime::RiccatiSettings { tolerance: 1e-12, ..Default::default() }, ..MheSettings::default() };
+    let mut offset = Mhe::<PlanarOffset>::new(settings, &inv_sq(MEAS_STD), &inv_sq(INPUT_STD)).unwrap();
+    let mut plain = planar_mhe();
+    assert!(offset.set_parameters(&[0.5, 0.0]).is_err());
+    offset.set_parameters(&[0.5]).unwrap();
+    let mut truth = Truth::new(17);
+    let mut u = [0.0; 2];
+    for n in 0..12 {
+        let y = truth.measure();
+        let reading = (n > 0).then_some(&u[..]);
+        plain.update(Some(&y), reading).unwrap();
+        offset.update(Some(&[y[0] + 0.5, y[1]]), reading).unwrap();
+        let apart = (0..2).map(|i| (plain.estimate()[i] - offset.estimate()[i]).abs()).fold(0.0, f64::max);
+        assert!(apart < 1e-9, "sample {n}: {apart:e}");
+        u = truth.advance(n);
+    }
+}
