@@ -231,3 +231,82 @@ impl Curvature {
         self.reduced.negative_direction((qp, active), -held, free_x0, step)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The blockwise regularizations against nalgebra's eigendecomposition.
+
+    use super::*;
+    use nalgebra::SymmetricEigen;
+
+    fn curvature(regularization: Regularization, (nx, nu): (usize, usize)) -> Curvature {
+        let nz = nx + nu;
+        Curvature {
+            exact: true,
+            regularization,
+            lam: Vec::new(),
+            lam_n: Vec::new(),
+            hess: Vec::new(),
+            hess_n: Vec::new(),
+            block: vec![0.0; nz * nz],
+            vectors: vec![0.0; nz * nz],
+            scaled: vec![0.0; nz * nz],
+            reduced: ReducedHessian::new(nx, nu, 1),
+            last_shift: 0.0,
+            shift_now: 0.0,
+        }
+    }
+
+    /// A stage block whole, then as `Q`, `S`, `R`.
+    type Parts = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+
+    /// An indefinite stage block `[Q S; S' R]` (eigenvalues of both signs,
+    /// one near zero) split into its parts.
+    fn indefinite() -> Parts {
+        let whole = DMatrix::from_row_slice(3, 3, &[2.0, 0.5, -1.5, 0.5, -1.0, 0.25, -1.5, 0.25, 0.01]);
+        let (q, s, r) =
+            (whole.view((0, 0), (2, 2)).into_owned(), whole.view((0, 2), (2, 1)).into_owned(), whole.view((2, 2), (1, 1)).into_owned());
+        (whole, q, s, r)
+    }
+
+    fn joined(q: &DMatrix<f64>, s: &DMatrix<f64>, r: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut m = DMatrix::zeros(3, 3);
+        m.view_mut((0, 0), (2, 2)).copy_from(q);
+        m.view_mut((0, 2), (2, 1)).copy_from(s);
+        m.view_mut((2, 0), (1, 2)).copy_from(&s.transpose());
+        m.view_mut((2, 2), (1, 1)).copy_from(r);
+        m
+    }
+
+    #[test]
+    fn project_and_mirror_map_the_blocks_eigenvalues() {
+        type EigenvalueMap = fn(f64) -> f64;
+        let maps: [(Regularization, EigenvalueMap); 2] = [
+            (Regularization::Project { min_eigenvalue: 0.1 }, |l| l.max(0.1)),
+            (Regularization::Mirror { min_eigenvalue: 0.1 }, |l| l.abs().max(0.1)),
+        ];
+        for (regularization, map) in maps {
+            let (whole, mut q, mut s, mut r) = indefinite();
+            curvature(regularization, (2, 1)).regularize(&mut q, &mut s, &mut r);
+            let eig = SymmetricEigen::new(whole);
+            let mapped = DMatrix::from_diagonal(&eig.eigenvalues.map(map));
+            let want = &eig.eigenvectors * mapped * eig.eigenvectors.transpose();
+            let got = joined(&q, &s, &r);
+            assert!((&got - &want).amax() < 1e-12, "{regularization:?}: {got} against {want}");
+        }
+    }
+
+    #[test]
+    fn no_regularization_or_a_failed_eigenproblem_leaves_the_blocks() {
+        for (regularization, poison) in [(Regularization::None, false), (Regularization::Project { min_eigenvalue: 0.1 }, true)] {
+            let (_, mut q, mut s, mut r) = indefinite();
+            if poison {
+                q[(1, 1)] = f64::NAN;
+            }
+            let before = (q.clone(), s.clone(), r.clone());
+            curvature(regularization, (2, 1)).regularize(&mut q, &mut s, &mut r);
+            let same = |a: &DMatrix<f64>, b: &DMatrix<f64>| a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same(&q, &before.0) && same(&s, &before.1) && same(&r, &before.2), "{regularization:?}");
+        }
+    }
+}
