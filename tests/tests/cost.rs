@@ -135,3 +135,32 @@ fn a_general_stage_cost_alone_shapes_the_gauss_newton_step() {
     let u: Vec<f64> = s.controls().iter().copied().collect();
     assert!(u.windows(2).all(|w| w[0] > w[1] && w[1] > 0.0), "{u:?}");
 }
+
+ocp! {
+    /// Linear dynamics, quadratic costs, the terminal one general: the QP
+    /// is the problem, so one step with the cost's Hessian solves it.
+    pub struct TerminalCostOnly;
+    horizon = 4;
+    state p, v;
+    control a;
+    dynamics discrete {
+        next(p) = p + 0.1 * v;
+        next(v) = v + 0.1 * a;
+    }
+    stage_residual { a; }
+    terminal_residual { v; }
+    terminal_cost { 10.0 * sq(p - 1.0); }
+}
+
+#[test]
+fn a_quadratic_terminal_cost_is_solved_in_one_step() {
+    use ocp_runtime::{Globalization, Hessian, KktTolerances, Termination};
+    let settings = SolverSettings::default()
+        .solve_hessian(Hessian::GaussNewton)
+        .globalization(Globalization::FullStep)
+        .termination(Termination::Residuals(KktTolerances::all(1e-9)));
+    let mut s = RtiSolver::<TerminalCostOnly>::new(settings).unwrap();
+    let report = s.solve(&[0.0, 0.0]).unwrap();
+    // One step, then the test at the point it reached.
+    assert!(report.converged && report.iterations == 1, "{report:?}");
+}
