@@ -37,6 +37,9 @@ fn bounds_may_meet_but_not_cross_and_are_finite_where_declared() {
     assert_eq!(bound(s.set_state_bounds(&[-0.5, -INF], &[2.0, 5.0])), Some((1, false)), "finite where declared infinite");
     assert_eq!(bound(s.set_state_bounds(&[-0.5, -INF], &[f64::NAN, INF])), Some((0, false)));
     assert_eq!(bound(s.set_state_bounds(&[f64::NAN, -INF], &[2.0, INF])), Some((0, false)));
+    // NaN where the declaration leaves the state unbounded, too.
+    assert_eq!(bound(s.set_state_bounds(&[-0.5, f64::NAN], &[2.0, INF])), Some((1, false)));
+    assert_eq!(bound(s.set_state_bounds(&[-0.5, -INF], &[2.0, f64::NAN])), Some((1, false)));
     assert_eq!(bound(s.set_control_bounds(&[0.3], &[0.2])), Some((0, true)));
     // New bounds act on the next step: the plan from p = 1 wants to brake
     // at -1; it may only brake at -0.2 now.
