@@ -164,3 +164,25 @@ fn a_quadratic_terminal_cost_is_solved_in_one_step() {
     // One step, then the test at the point it reached.
     assert!(report.converged && report.iterations == 1, "{report:?}");
 }
+
+#[test]
+fn diagonal_weights_take_a_shortcut_to_the_same_step() {
+    // A weight with a 1e-300 off the diagonal is not diagonal: its blocks
+    // take the dense products, the diagonal one the structural pairs (the
+    // residual v a couples a state and the control).
+    let diagonal = [2.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.5];
+    let mut nearly = diagonal;
+    (nearly[1], nearly[3]) = (1e-300, 1e-300);
+    let plans: Vec<Vec<f64>> = [diagonal, nearly]
+        .iter()
+        .map(|w| {
+            let mut s = with_guess(SolverSettings::default());
+            s.set_weights(w).unwrap();
+            s.set_terminal_weight(&[4.0, 0.0, 0.0, 1.5]).unwrap();
+            s.feedback(&guess().0[0]).unwrap();
+            s.controls().iter().chain(s.states().iter()).copied().collect()
+        })
+        .collect();
+    let apart = plans[0].iter().zip(&plans[1]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(apart < 1e-12, "{apart:e}");
+}

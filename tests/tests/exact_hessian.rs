@@ -27,11 +27,17 @@ ocp! {
 
 /// `steps` full steps from rest: the controls and the report.
 fn solve(hessian: Hessian, steps: usize) -> (Vec<f64>, SolveReport) {
+    let (u, _, report) = solve_with_states(hessian, steps);
+    (u, report)
+}
+
+/// [`solve`], with the states.
+fn solve_with_states(hessian: Hessian, steps: usize) -> (Vec<f64>, Vec<f64>, SolveReport) {
     let settings =
         SolverSettings::default().solve_hessian(hessian).globalization(Globalization::FullStep).max_iterations(steps).kkt_tolerance(1e-15);
     let mut s = RtiSolver::<Bent>::new(settings).unwrap();
     let report = s.solve(&[0.0, 0.0]).unwrap();
-    (s.controls().iter().copied().collect(), report)
+    (s.controls().iter().copied().collect(), s.states().iter().copied().collect(), report)
 }
 
 /// The largest control error after 1 to 14 steps.
@@ -41,7 +47,14 @@ fn errors(hessian: Hessian, star: &[f64]) -> Vec<f64> {
 
 #[test]
 fn newton_steps_on_the_exact_hessian_converge_quadratically() {
-    let (star, report) = solve(Hessian::Exact, 40);
+    let (star, x, report) = solve_with_states(Hessian::Exact, 40);
+    // The constraints, evaluated here: within their bounds, the terminal
+    // one active, the path one active at stage 0.
+    let (p, v) = (|k: usize| x[2 * k], |k: usize| x[2 * k + 1]);
+    let terminal = p(8).sin() * v(8);
+    assert!((terminal - 0.05).abs() < 1e-8, "terminal constraint {terminal}");
+    let path: Vec<f64> = (0..8).map(|k| star[k] * star[k] + 0.2 * p(k).sin()).collect();
+    assert!(path.iter().all(|&g| g <= 0.8 + 1e-8) && (path[0] - 0.8).abs() < 1e-8, "{path:?}");
     // The limit is a first-order point (the residuals need no Hessian) with
     // a positive definite reduced Hessian; complementarity stops at the
     // interior-point method's floor.
