@@ -3,7 +3,7 @@
 //! against their references, general costs, the arrival cost, written out
 //! here; and the Levenberg-Marquardt term damps the step as it says.
 
-use ocp_runtime::{ocp, RtiSolver, SolverSettings};
+use ocp_runtime::{ocp, Globalization, Hessian, KktTolerances, RtiSolver, SolverSettings, Termination};
 
 ocp! {
     /// Least squares, general stage and terminal costs.
@@ -120,13 +120,17 @@ ocp! {
     stage_cost { 0.01 * sq(a) + 0.001 * sq(sq(a)); }
 }
 
-#[test]
-fn a_general_stage_cost_alone_shapes_the_gauss_newton_step() {
-    use ocp_runtime::{Globalization, Hessian, KktTolerances, Termination};
-    let settings = SolverSettings::default()
+/// Gauss-Newton full steps until every KKT residual is within `tol`.
+fn gauss_newton_to_residuals(tol: f64) -> SolverSettings {
+    SolverSettings::default()
         .solve_hessian(Hessian::GaussNewton)
         .globalization(Globalization::FullStep)
-        .termination(Termination::Residuals(KktTolerances::all(1e-10)));
+        .termination(Termination::Residuals(KktTolerances::all(tol)))
+}
+
+#[test]
+fn a_general_stage_cost_alone_shapes_the_gauss_newton_step() {
+    let settings = gauss_newton_to_residuals(1e-10);
     let mut s = RtiSolver::<StageCostOnly>::new(settings).unwrap();
     let report = s.solve(&[0.0]).unwrap();
     let r = report.residuals;
@@ -154,11 +158,7 @@ ocp! {
 
 #[test]
 fn a_quadratic_terminal_cost_is_solved_in_one_step() {
-    use ocp_runtime::{Globalization, Hessian, KktTolerances, Termination};
-    let settings = SolverSettings::default()
-        .solve_hessian(Hessian::GaussNewton)
-        .globalization(Globalization::FullStep)
-        .termination(Termination::Residuals(KktTolerances::all(1e-9)));
+    let settings = gauss_newton_to_residuals(1e-9);
     let mut s = RtiSolver::<TerminalCostOnly>::new(settings).unwrap();
     let report = s.solve(&[0.0, 0.0]).unwrap();
     // One step, then the test at the point it reached.

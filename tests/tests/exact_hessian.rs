@@ -25,14 +25,8 @@ ocp! {
     terminal_constraints { sin(p) * v <= 0.05; }
 }
 
-/// `steps` full steps from rest: the controls and the report.
-fn solve(hessian: Hessian, steps: usize) -> (Vec<f64>, SolveReport) {
-    let (u, _, report) = solve_with_states(hessian, steps);
-    (u, report)
-}
-
-/// [`solve`], with the states.
-fn solve_with_states(hessian: Hessian, steps: usize) -> (Vec<f64>, Vec<f64>, SolveReport) {
+/// `steps` full steps from rest: the controls, the states and the report.
+fn solve(hessian: Hessian, steps: usize) -> (Vec<f64>, Vec<f64>, SolveReport) {
     let settings =
         SolverSettings::default().solve_hessian(hessian).globalization(Globalization::FullStep).max_iterations(steps).kkt_tolerance(1e-15);
     let mut s = RtiSolver::<Bent>::new(settings).unwrap();
@@ -47,7 +41,7 @@ fn errors(hessian: Hessian, star: &[f64]) -> Vec<f64> {
 
 #[test]
 fn newton_steps_on_the_exact_hessian_converge_quadratically() {
-    let (star, x, report) = solve_with_states(Hessian::Exact, 40);
+    let (star, x, report) = solve(Hessian::Exact, 40);
     // The constraints, evaluated here: within their bounds, the terminal
     // one active, the path one active at stage 0.
     let (p, v) = (|k: usize| x[2 * k], |k: usize| x[2 * k + 1]);

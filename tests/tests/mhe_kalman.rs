@@ -4,7 +4,7 @@
 //! every sample, before the window fills and after, on noisy readings, and
 //! so must its covariance.
 
-use ocp_runtime::{mhe, Ekf, Mhe, MheSettings};
+use ocp_runtime::{mhe, Ekf, Mhe, MheSettings, OcpModel};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -27,11 +27,20 @@ mhe! {
 const INPUT_STD: [f64; 2] = [0.3, 0.2];
 const MEAS_STD: [f64; 2] = [0.05, 0.1];
 
+/// Settings whose QPs are solved tightly.
+fn tight() -> MheSettings {
+    MheSettings { qp: ocp_runtime::RiccatiSettings { tolerance: 1e-12, ..Default::default() }, ..MheSettings::default() }
+}
+
+/// An MHE of one of this file's models, weighted by the inverse variances.
+fn weighted_mhe<M: OcpModel>(settings: MheSettings) -> Mhe<M> {
+    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
+    Mhe::<M>::new(settings, &inv_sq(MEAS_STD), &inv_sq(INPUT_STD)).unwrap()
+}
+
 /// The MHE weighted by the inverse variances, its QPs solved tightly.
 fn planar_mhe() -> Mhe<Planar> {
-    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
-    let settings = MheSettings { qp: ocp_runtime::RiccatiSettings { tolerance: 1e-12, ..Default::default() }, ..MheSettings::default() };
-    Mhe::<Planar>::new(settings, &inv_sq(MEAS_STD), &inv_sq(INPUT_STD)).unwrap()
+    weighted_mhe(tight())
 }
 
 /// A truth that wanders away from every guess, read with noise.
@@ -188,8 +197,7 @@ mhe! {
 #[test]
 fn a_window_of_one_interval_holds_a_lost_reading() {
     // No reading before the lost one is in the window: nothing to hold.
-    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
-    let mut mhe = Mhe::<PlanarShort>::new(MheSettings::default(), &inv_sq(MEAS_STD), &inv_sq(INPUT_STD)).unwrap();
+    let mut mhe = weighted_mhe::<PlanarShort>(MheSettings::default());
     let mut truth = Truth::new(9);
     let mut u = [0.0; 2];
     for n in 0..6 {
@@ -239,9 +247,7 @@ mhe! {
 
 #[test]
 fn the_parameters_reach_every_stage_of_the_window() {
-    let inv_sq = |s: [f64; 2]| s.map(|s| 1.0 / (s * s));
-    let settings = MheSettings { qp: ocp_runtime::RiccatiSettings { tolerance: 1e-12, ..Default::default() }, ..MheSettings::default() };
-    let mut offset = Mhe::<PlanarOffset>::new(settings, &inv_sq(MEAS_STD), &inv_sq(INPUT_STD)).unwrap();
+    let mut offset = weighted_mhe::<PlanarOffset>(tight());
     let mut plain = planar_mhe();
     assert!(offset.set_parameters(&[0.5, 0.0]).is_err());
     offset.set_parameters(&[0.5]).unwrap();
