@@ -115,3 +115,15 @@ fn the_merit_line_search_reaches_the_constrained_solution() {
     // changed; update it where that was meant.
     assert_eq!(merit.iterations, 15);
 }
+
+#[test]
+fn the_simulated_cost_sees_the_path_constraints() {
+    // The full step's push violates the row; a search that saw only the
+    // cost would take it and wander (it did: after 60 steps the largest
+    // push was 1.026, the row violated by 0.053).
+    let (report, u) = limited(Globalization::SimulatedCost);
+    let (_, reference) = limited(Globalization::FilterLineSearch);
+    assert!(report.converged, "{report:?}");
+    let apart = u.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(apart < 1e-6, "{u:?} against the filter's {reference:?}");
+}

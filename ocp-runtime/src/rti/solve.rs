@@ -3,17 +3,22 @@
 //! full or backtracked (on the simulated cost here, on the merit function
 //! in `merit.rs`).
 
-use super::{merit, saddle, KktResiduals, RtiSolver, SolveReport, StepReport};
+use super::{saddle, KktResiduals, RtiSolver, SolveReport, StepReport};
 use crate::error::{check_finite, check_len, SolverError};
 use crate::linalg::{col, col_mut, copy_matrix};
 use crate::model::OcpModel;
 use crate::settings::{Globalization, Hessian, KktTolerances, Termination};
+use nalgebra::DMatrix;
 
 /// [`qp_tolerance_for`]: the QP's tolerance as a share of the
 /// tightest residual tolerance.
 const QP_TOLERANCE_SHARE: f64 = 1e-4;
 /// Below this the IPM's steps are rounding.
 const QP_TOLERANCE_FLOOR: f64 = 1e-14;
+/// The weight of the hard rows' violations in the simulated merit, in
+/// cost units: large against the costs of the scenarios, so that a step
+/// that violates a row is shortened.
+const SIMULATED_PENALTY: f64 = 1e3;
 
 /// What the termination test found at a point.
 struct FirstOrder {
@@ -179,27 +184,35 @@ impl<M: OcpModel> RtiSolver<M> {
         KktResiduals { stationarity: 2.0 * stationarity, equality, inequality, complementarity: 2.0 * complementarity }
     }
 
-    /// The cost of the trajectory simulated from `x_old`'s first state under
-    /// the controls `u` (`use_new`) or `u_old`, plus a penalty on
-    /// state-bound violations. The trajectory is simulated into `dx` (as
-    /// scratch), and with `use_new` then written into `x`.
+    /// The merit of the trajectory simulated from `x_old`'s first state
+    /// under the controls `u` (`use_new`) or `u_old`: its cost with the
+    /// soft rows' penalties, plus [`SIMULATED_PENALTY`] times the hard
+    /// bounds' and constraints' violations ([`RtiSolver::merit_parts`]; a
+    /// simulation has no defects). The trajectory is simulated into `dx`
+    /// (as scratch), and with `use_new` then written into `x`.
     fn simulated_merit(&mut self, use_new: bool) -> Result<f64, SolverError> {
-        let (x, u) = if use_new { (&mut self.dx, &self.data.u) } else { (&mut self.dx, &self.u_old) };
+        let mut x = core::mem::take(&mut self.dx);
+        let u = core::mem::take(if use_new { &mut self.data.u } else { &mut self.u_old });
+        let parts = self.simulate(&mut x, &u).and_then(|()| self.merit_parts(&x, &u));
+        if use_new {
+            self.data.u = u;
+            copy_matrix(&mut self.data.x, &x);
+        } else {
+            self.u_old = u;
+        }
+        self.dx = x;
+        let (cost, infeasibility) = parts?;
+        Ok(cost + SIMULATED_PENALTY * infeasibility)
+    }
+
+    /// Simulates `x` from `x_old`'s first state under the controls `u`.
+    fn simulate(&mut self, x: &mut DMatrix<f64>, u: &DMatrix<f64>) -> Result<(), SolverError> {
         x.column_mut(0).copy_from(&self.x_old.column(0));
-        let mut violation = 0.0;
         for k in 0..self.n {
             M::dynamics(col(x, k), col(u, k), col(&self.data.p, k), self.sim.as_mut_slice())?;
             col_mut(x, k + 1).copy_from_slice(self.sim.as_slice());
-            for i in 0..M::NX {
-                let v = self.sim[i];
-                violation += merit::violation(v, self.data.x_lower[i], self.data.x_upper[i]);
-            }
         }
-        let cost = self.lin.cost_at::<M>(x, u, &self.data)?;
-        if use_new {
-            copy_matrix(&mut self.data.x, &self.dx);
-        }
-        Ok(cost + 1e3 * violation)
+        Ok(())
     }
 
     /// Backtracking on the simulated cost after a full step from

@@ -19,9 +19,12 @@ pub enum Globalization {
     FullStep,
     /// Backtracking on the controls: each step's controls are scaled by
     /// `alpha = 1, 1/2, ...` until the cost of the trajectory simulated
-    /// from `x0` (plus a penalty on state-bound violations) decreases.
-    /// Gauss-Newton on nonzero-residual problems (the quartic cost of S5)
-    /// needs it; it does not see path constraints.
+    /// from `x0` (with the soft rows' penalties, plus a fixed large
+    /// penalty on the hard bounds' and constraints' violations) does not
+    /// rise. Gauss-Newton on nonzero-residual problems (the quartic cost
+    /// of S5) needs it. Single shooting: a model whose simulation diverges
+    /// under the first guess is better served by the multiple-shooting
+    /// searches below.
     SimulatedCost,
     /// Backtracking on the multiple-shooting trajectories with an exact
     /// l1 merit function: the cost with the soft constraints' penalties,
