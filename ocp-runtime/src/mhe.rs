@@ -385,7 +385,9 @@ impl<M: OcpModel> Mhe<M> {
                         *dqj += lin.jac_x_n[(i, j)] * wr;
                     }
                 }
-                let possible = predicted && pending.step.step_taken && cost.is_finite();
+                // The solver refuses a tangent where the first half's step
+                // was not taken.
+                let possible = predicted && cost.is_finite();
                 if !(possible && self.solver.apply_gradient_tangent(n, self.f.as_slice())) {
                     // No tangent step: the window is solved again with the
                     // measurement (keeping the prepared solution would drop
