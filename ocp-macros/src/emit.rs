@@ -433,22 +433,8 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
         ),
     ];
     let hessians = if exact {
-        let stage = method(
-            g,
-            &lay,
-            "stage_hessian",
-            &[x(), u(), p(), lam(stage_multipliers)],
-            &[Output { len: (nx + nu).pow(2), ..stage_h }],
-            &mut stats,
-        );
-        let terminal = method(
-            g,
-            &lay,
-            "terminal_hessian",
-            &[x(), p(), lam(terminal_multipliers)],
-            &[Output { len: nx * nx, ..terminal_h }],
-            &mut stats,
-        );
+        let stage = method(g, &lay, "stage_hessian", &[x(), u(), p(), lam(stage_multipliers)], &[stage_h], &mut stats);
+        let terminal = method(g, &lay, "terminal_hessian", &[x(), p(), lam(terminal_multipliers)], &[terminal_h], &mut stats);
         quote!(#stage #terminal)
     } else {
         quote! {
