@@ -386,9 +386,9 @@ pub fn emit(problem: &Problem, m: &Model) -> TokenStream {
     let tc_jx = jac("jac_x", &m.terminal_fn.jac_x, nx);
     let nz = [&dyn_jx, &dyn_ju, &st_jx, &st_ju, &te_jx, &pc_jx, &pc_ju, &tc_jx].map(nz_indices);
     let (stage_multipliers, terminal_multipliers) = (ny + 1 + nx + ng, nyn + 1 + ngn);
-    let exact = m.stage_hessian.is_some() && m.terminal_hessian.is_some();
-    let stage_h = symmetric("hess", m.stage_hessian.as_deref().unwrap_or(&[]));
-    let terminal_h = symmetric("hess", m.terminal_hessian.as_deref().unwrap_or(&[]));
+    let exact = m.hessians.is_some();
+    let stage_h = symmetric("hess", m.hessians.as_ref().map_or(&[], |h| &h.stage[..]));
+    let terminal_h = symmetric("hess", m.hessians.as_ref().map_or(&[], |h| &h.terminal[..]));
     let (stage_h_nz, terminal_h_nz) = (nz_indices(&stage_h), nz_indices(&terminal_h));
     let lam = |len: usize| Arg { name: "lam", len };
     let [dyn_jx_nz, dyn_ju_nz, st_jx_nz, st_ju_nz, te_jx_nz, pc_jx_nz, pc_ju_nz, tc_jx_nz] = nz;

@@ -40,6 +40,13 @@ pub struct Function {
     pub jac_u: Vec<Vec<Id>>,
 }
 
+/// The Hessians of the stage and terminal Lagrangians in `(x, u)` and `x`
+/// (lower triangles, see [`Lowerer::hessians`]).
+pub struct Hessians {
+    pub stage: Vec<Vec<Id>>,
+    pub terminal: Vec<Vec<Id>>,
+}
+
 /// Everything the emitter needs.
 pub struct Model {
     pub graph: Graph,
@@ -58,11 +65,9 @@ pub struct Model {
     pub terminal_cost: Function,
     pub has_stage_cost: bool,
     pub has_terminal_cost: bool,
-    /// The Hessians of the stage and terminal Lagrangians in `(x, u)` and
-    /// `x` (lower triangles, see [`Lowerer::hessians`]); `None` where the
-    /// graph would outgrow its budget.
-    pub stage_hessian: Option<Vec<Vec<Id>>>,
-    pub terminal_hessian: Option<Vec<Vec<Id>>>,
+    /// The Lagrangians' Hessians; `None` where the graph would outgrow
+    /// its budget with either.
+    pub hessians: Option<Hessians>,
     pub path: Vec<Constraint>,
     pub path_fn: Function,
     pub terminal: Vec<Constraint>,
@@ -374,6 +379,7 @@ impl Lowerer {
         let stage_hessian = self.hessians(&stage_parts, &xu, base);
         let terminal_parts = [&term_fn.values[..], &[terminal_sum], &terminal_fn.values];
         let terminal_hessian = stage_hessian.as_ref().and_then(|_| self.hessians(&terminal_parts, &xs, base));
+        let hessians = stage_hessian.zip(terminal_hessian).map(|(stage, terminal)| Hessians { stage, terminal });
         let unbounded = (f64::NEG_INFINITY, f64::INFINITY);
         Model {
             graph: std::mem::take(&mut self.g),
@@ -390,8 +396,7 @@ impl Lowerer {
             terminal_cost,
             has_stage_cost,
             has_terminal_cost,
-            stage_hessian,
-            terminal_hessian,
+            hessians,
             path: b.path,
             path_fn,
             terminal: b.terminal,

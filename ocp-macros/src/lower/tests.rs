@@ -138,11 +138,12 @@ fn hessians_are_those_of_the_lagrangians() {
     stage_parts.extend(&m.stage_cost.values);
     stage_parts.extend(&m.dynamics.values);
     stage_parts.extend(&m.path_fn.values);
-    check_hessian(&m, m.stage_hessian.as_ref().expect("a stage Hessian"), &stage_parts, 3);
+    let hessians = m.hessians.as_ref().expect("the Hessians");
+    check_hessian(&m, &hessians.stage, &stage_parts, 3);
     let mut terminal_parts = m.terminal_residual.values.clone();
     terminal_parts.extend(&m.terminal_cost.values);
     terminal_parts.extend(&m.terminal_fn.values);
-    check_hessian(&m, m.terminal_hessian.as_ref().expect("a terminal Hessian"), &terminal_parts, 2);
+    check_hessian(&m, &hessians.terminal, &terminal_parts, 2);
 }
 
 /// One RK4 or Euler sample of `der(x) = -x y + u, der(y) = p sin(x)`.
@@ -473,14 +474,14 @@ fn hessians_past_the_budget_are_dropped_and_the_model_stays() {
     );
     let problem: Problem = syn::parse_str(&src).unwrap();
     let whole = lower_within(&problem, MAX_NODES).unwrap_or_else(|e| panic!("{e}"));
-    assert!(whole.stage_hessian.is_some() && whole.terminal_hessian.is_some());
+    assert!(whole.hessians.is_some());
     // The terminal Hessian is built last: a budget of exactly the nodes
     // with it keeps it, one fewer drops it and the nodes it built.
     let total = whole.graph.len();
     let exact = lower_within(&problem, total).unwrap_or_else(|e| panic!("{e}"));
-    assert!(exact.terminal_hessian.is_some());
+    assert!(exact.hessians.is_some());
     let short = lower_within(&problem, total - 1).unwrap_or_else(|e| panic!("{e}"));
-    assert!(short.stage_hessian.is_some() && short.terminal_hessian.is_none());
+    assert!(short.hessians.is_none(), "without the terminal Hessian the stage one is of no use");
     assert!(short.graph.len() < total);
     assert_close(&eval(&short, &short.dynamics.values), &eval(&whole, &whole.dynamics.values), 0.0);
     let errors = match lower_within(&problem, 10) {
