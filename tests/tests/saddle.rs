@@ -10,12 +10,18 @@ use ocp_runtime::{Hessian, Regularization, RiccatiSettings, RtiSolver, SecondOrd
 
 /// Solves from the naive guess with the exact Hessian, regularized so.
 fn solve(regularization: Regularization) -> (RtiSolver<Bump>, SolveReport, f64) {
+    solve_until(regularization, Termination::residuals(1e-8))
+}
+
+/// [`solve`] with the termination test `termination`.
+fn solve_until(regularization: Regularization, termination: Termination) -> (RtiSolver<Bump>, SolveReport, f64) {
     let settings = SolverSettings::default()
         .regularization(regularization)
         .qp(RiccatiSettings::default().tolerance(1e-12))
         .hessian(Hessian::Exact)
         .max_iterations(100)
-        .termination(Termination::residuals(1e-8));
+        .kkt_tolerance(1e-10)
+        .termination(termination);
     let mut s = RtiSolver::<Bump>::new(settings).unwrap();
     bump_setup(&mut s).unwrap();
     let report = s.solve(&BUMP_X0).unwrap();
@@ -59,4 +65,15 @@ fn the_exact_hessian_leaves_the_saddle_on_the_bumps_line_and_goes_round_it() {
     mirrored.u.iter_mut().for_each(|u| u[1] = -u[1]);
     let gap = off.largest_gap(&round).min(mirrored.largest_gap(&round));
     assert!(gap < 1e-5, "trajectories {gap:e} from IPOPT's");
+}
+
+#[test]
+fn the_step_measure_termination_leaves_the_saddle_too() {
+    // ACADO's test, a small step, holds at a saddle as at a minimum: the
+    // search off it starts where the step measure is near its tolerance.
+    let (round, report, objective) = solve_until(Regularization::Convexify, Termination::StepMeasure);
+    assert!(report.converged && report.saddle_escapes >= 1, "{report:?}");
+    assert!(widest(&round) > 0.1, "the path must go round the bump: {}", widest(&round));
+    let off = ocp_tests::reference("bump", Some("round"));
+    assert!((objective - off.objective).abs() < 1e-8 * off.objective, "{objective} against IPOPT's {}", off.objective);
 }
