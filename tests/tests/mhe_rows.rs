@@ -1,7 +1,12 @@
-//! The MHE's Huber rows on a linear model. Beyond its threshold a row's
-//! penalty is linear, so its gradient is the threshold's: the converged
-//! estimate cannot tell an outlier of 5 m from one of 50 m, where least
-//! squares follows the outlier. Whole and split updates both.
+//! The MHE's measurement and input rows on a linear model.
+//!
+//! Huber rows: beyond its threshold a row's penalty is linear, so its
+//! gradient is the threshold's: the converged estimate cannot tell an
+//! outlier of 5 m from one of 50 m, where least squares follows the
+//! outlier. Whole and split updates both.
+//!
+//! Refusals: a reading whose weighted cost would overflow, and bounds the
+//! declaration does not have, are refused and change nothing.
 
 use ocp_runtime::{mhe, Mhe, MheSettings, RiccatiSettings};
 
@@ -156,4 +161,68 @@ fn a_split_update_whose_first_half_failed_solves_the_window_again() {
     mhe.prepare_update(Some(&[0.1])).unwrap();
     let report = mhe.finish_update(Some(&reading(1))).unwrap();
     assert!(!report.tangent_step && !report.step.step_taken, "{report:?}");
+}
+
+/// The estimates of `run` on clean readings, refusing `bad` (a measurement
+/// or an input reading) before sample 2: the refusal must change nothing.
+fn refused_before_sample_two(refuse: impl Fn(&mut Mhe<Cart>) -> Result<ocp_runtime::MheReport, ocp_runtime::SolverError>) {
+    let (clean, _) = run(&mut converged_mhe(), 0.0, 5);
+    let mut mhe = converged_mhe();
+    run(&mut mhe, 0.0, 2);
+    assert!(refuse(&mut mhe).is_err());
+    let mut estimates = Vec::new();
+    for k in 2..5 {
+        mhe.update(Some(&reading(k)), Some(&[0.1])).unwrap();
+        estimates.push([mhe.estimate()[0], mhe.estimate()[1]]);
+    }
+    assert!(largest_gap(&estimates, &clean[2..]) < 1e-12, "{estimates:?} against {:?}", &clean[2..]);
+}
+
+#[test]
+fn a_reading_whose_weighted_cost_overflows_is_refused_and_changes_nothing() {
+    // The Huber row's cost reaches w k |r|, r = h - y up to twice y:
+    // 2 x 100 x 0.2 x 6e306 overflows where half of it would not.
+    refused_before_sample_two(|m| m.update(Some(&[6e306, 1.0]), Some(&[0.1])));
+    // The speed's square: 25 x (1e154)^2 overflows, (1e154)^2 does not.
+    refused_before_sample_two(|m| m.update(Some(&[0.2, 1e154]), Some(&[0.1])));
+    // The input reading's square: 4 x (1e154)^2.
+    refused_before_sample_two(|m| m.update(Some(&reading(2)), Some(&[1e154])));
+    refused_before_sample_two(|m| m.update(Some(&[0.2, f64::NAN]), Some(&[0.1])));
+    refused_before_sample_two(|m| m.update(Some(&[0.2]), Some(&[0.1])));
+    refused_before_sample_two(|m| m.update(Some(&reading(2)), Some(&[0.1, 0.0])));
+    // The second half of a split update refuses as the whole does, and
+    // its update stays pending: the good reading then finishes it.
+    let mut mhe = converged_mhe();
+    run(&mut mhe, 0.0, 2);
+    mhe.prepare_update(Some(&[0.1])).unwrap();
+    assert!(mhe.finish_update(Some(&[6e306, 1.0])).is_err());
+    assert!(mhe.prepare_update(Some(&[1e154])).is_err());
+    assert!(mhe.finish_update(Some(&reading(2))).unwrap().tangent_step);
+    // Readings just inside every limit are taken.
+    let mut mhe = converged_mhe();
+    run(&mut mhe, 0.0, 2);
+    mhe.update(Some(&[3e306, 2e153]), Some(&[2e153])).unwrap();
+}
+
+#[test]
+fn state_bounds_hold_where_declared_and_a_refused_set_changes_nothing() {
+    let settings = || {
+        let qp = RiccatiSettings { tolerance: 1e-10, ..Default::default() };
+        MheSettings { iterations: 20, kkt_tolerance: 1e-12, qp, ..MheSettings::default() }
+    };
+    let mut bounded = Mhe::<BoundedCart>::new(settings(), &[100.0, 25.0], &[4.0]).unwrap();
+    // The readings say 1 m/s; a bound of 0.5 holds the estimate there.
+    bounded.set_state_bounds(&[f64::NEG_INFINITY, -0.5], &[f64::INFINITY, 0.5]).unwrap();
+    // Not declared bounded, so not boundable; the wrong length; crossed.
+    assert!(bounded.set_state_bounds(&[-1.0, -0.5], &[1.0, 0.5]).is_err());
+    assert!(bounded.set_state_bounds(&[-0.5], &[0.5]).is_err());
+    assert!(bounded.set_state_bounds(&[f64::NEG_INFINITY, 0.5], &[f64::INFINITY, -0.5]).is_err());
+    let mut free = Mhe::<BoundedCart>::new(settings(), &[100.0, 25.0], &[4.0]).unwrap();
+    for k in 0..5 {
+        let u = (k > 0).then_some([0.1]);
+        bounded.update(Some(&reading(k)), u.as_ref().map(|u| &u[..])).unwrap();
+        free.update(Some(&reading(k)), u.as_ref().map(|u| &u[..])).unwrap();
+    }
+    assert!(bounded.estimate()[1] <= 0.5 + 1e-6, "{:?}", bounded.estimate());
+    assert!(free.estimate()[1] > 0.9, "{:?}", free.estimate());
 }
