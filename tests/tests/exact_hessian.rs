@@ -70,3 +70,36 @@ fn newton_steps_on_the_exact_hessian_converge_quadratically() {
     let gauss_newton = errors(Hessian::GaussNewton, &star);
     assert!(gauss_newton.iter().all(|&e| e > 1e-3), "{gauss_newton:.3?}");
 }
+
+/// One RTI step from `x0` on a solver whose guess is `(x, u)` (columns by
+/// stage), with `rti` as the RTI loop's Hessian.
+fn rti_step_from(rti: Hessian, x: &[f64], u: &[f64], x0: &[f64]) -> Vec<f64> {
+    let mut s = RtiSolver::<Bent>::new(SolverSettings::default().hessian(rti)).unwrap();
+    for k in 0..=s.horizon() {
+        s.set_state_guess(k, &x[2 * k..2 * k + 2]).unwrap();
+    }
+    for k in 0..s.horizon() {
+        s.set_control_guess(k, &u[k..k + 1]).unwrap();
+    }
+    s.prepare().unwrap();
+    s.feedback(x0).unwrap();
+    s.controls().iter().copied().collect()
+}
+
+#[test]
+fn after_a_solve_on_the_exact_hessian_the_rti_steps_are_gauss_newtons_again() {
+    let settings = SolverSettings::default().hessian(Hessian::GaussNewton).solve_hessian(Hessian::Exact).max_iterations(40);
+    let mut s = RtiSolver::<Bent>::new(settings).unwrap();
+    assert!(s.solve(&[0.0, 0.0]).unwrap().converged);
+    let (x, u): (Vec<f64>, Vec<f64>) = (s.states().iter().copied().collect(), s.controls().iter().copied().collect());
+    // A disturbed state: the step from the solution depends on the Hessian.
+    let x0 = [0.3, -0.2];
+    s.prepare().unwrap();
+    s.feedback(&x0).unwrap();
+    let after: Vec<f64> = s.controls().iter().copied().collect();
+    let gap = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let gauss_newton = rti_step_from(Hessian::GaussNewton, &x, &u, &x0);
+    let exact = rti_step_from(Hessian::Exact, &x, &u, &x0);
+    assert!(gap(&gauss_newton, &exact) > 1e-3, "the Hessians must give different steps: {gauss_newton:?} {exact:?}");
+    assert!(gap(&after, &gauss_newton) < 1e-6, "{after:?} against Gauss-Newton's {gauss_newton:?}");
+}
