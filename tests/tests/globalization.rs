@@ -111,9 +111,32 @@ fn the_merit_line_search_reaches_the_constrained_solution() {
     assert!(u.iter().all(|a| a * a <= 1.0 + 1e-8), "{u:?}");
     let apart = u.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(apart < 1e-6, "{u:?} against the filter's {reference:?}");
-    // Pinned (filter 21, full steps 33): another count means the search
-    // changed; update it where that was meant.
+    // Pinned (full steps 33): another count means the search changed;
+    // update it where that was meant.
     assert_eq!(merit.iterations, 15);
+    assert_eq!(filter.iterations, 21);
+}
+
+#[test]
+fn each_solve_starts_its_filter_afresh() {
+    // A second solve from another state, on a solver whose filter holds the
+    // first solve's pairs, is the solve of a fresh solver from the same
+    // guess: the old pairs, of a lower cost, would refuse its steps.
+    let settings = || settings(Globalization::FilterLineSearch, 60);
+    let mut again = RtiSolver::<Limited>::new(settings()).unwrap();
+    assert!(again.solve(&[0.0]).unwrap().converged);
+    let mut fresh = RtiSolver::<Limited>::new(settings()).unwrap();
+    for k in 0..=N {
+        fresh.set_state_guess(k, again.state(k).unwrap()).unwrap();
+    }
+    for k in 0..N {
+        fresh.set_control_guess(k, again.control_at(k).unwrap()).unwrap();
+    }
+    let (second, reference) = (again.solve(&[-3.0]).unwrap(), fresh.solve(&[-3.0]).unwrap());
+    assert!(second.converged && reference.converged, "{second:?} {reference:?}");
+    assert_eq!(second.iterations, reference.iterations);
+    let gap = again.controls().iter().zip(fresh.controls().iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(gap < 1e-9, "{gap:e}");
 }
 
 #[test]
