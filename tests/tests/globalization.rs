@@ -150,3 +150,28 @@ fn the_simulated_cost_sees_the_path_constraints() {
     let apart = u.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(apart < 1e-6, "{u:?} against the filter's {reference:?}");
 }
+
+ocp! {
+    /// A state that squares itself: simulated from 10 it overflows within
+    /// the horizon, under any control.
+    pub struct Blowup;
+    horizon = 12;
+    state p;
+    control a;
+    dynamics discrete { next(p) = sq(p) + a; }
+    stage_residual { p; a; }
+    terminal_residual { p; }
+}
+
+#[test]
+fn a_simulation_that_overflows_ends_the_solve_and_loses_nothing() {
+    let mut s = RtiSolver::<Blowup>::new(settings(Globalization::SimulatedCost, 20)).unwrap();
+    // Not finite at any step length: the search gives up, keeps the
+    // iterate from before the step and says so.
+    let report = s.solve(&[10.0]).unwrap();
+    assert!(!report.converged && !report.last.step_taken, "{report:?}");
+    assert!(s.states().iter().chain(s.controls().iter()).all(|v| v.is_finite()));
+    // The solver still works: from a state the simulation survives.
+    let report = s.solve(&[0.1]).unwrap();
+    assert!(report.converged, "{report:?}");
+}

@@ -19,6 +19,9 @@ const QP_TOLERANCE_FLOOR: f64 = 1e-14;
 /// cost units: large against the costs of the scenarios, so that a step
 /// that violates a row is shortened.
 const SIMULATED_PENALTY: f64 = 1e3;
+/// The simulated-cost search takes the first step shorter than this
+/// whatever its merit, if that is finite.
+const LEAST_SIMULATED_STEP: f64 = 1.0 / 64.0;
 
 /// What the termination test found at a point.
 struct FirstOrder {
@@ -127,7 +130,12 @@ impl<M: OcpModel> RtiSolver<M> {
             }
             match self.settings.globalization {
                 Globalization::FullStep => {}
-                Globalization::SimulatedCost => self.backtrack()?,
+                Globalization::SimulatedCost => {
+                    if !self.backtrack()? {
+                        self.prepare()?;
+                        return Ok(self.report((it, saddle.escapes), false, StepReport { step_taken: false, ..r }, None));
+                    }
+                }
                 Globalization::MeritLineSearch => self.merit_backtrack()?,
                 // A step off a saddle starts the filter afresh, as the first does.
                 Globalization::FilterLineSearch => self.filter_backtrack(it == 1 || escaped)?,
@@ -196,7 +204,9 @@ impl<M: OcpModel> RtiSolver<M> {
         let parts = self.simulate(&mut x, &u).and_then(|()| self.merit_parts(&x, &u));
         if use_new {
             self.data.u = u;
-            copy_matrix(&mut self.data.x, &x);
+            if parts.is_ok() {
+                copy_matrix(&mut self.data.x, &x);
+            }
         } else {
             self.u_old = u;
         }
@@ -217,26 +227,55 @@ impl<M: OcpModel> RtiSolver<M> {
 
     /// Backtracking on the simulated cost after a full step from
     /// `(x_old, u_old)` to `(x, u)`; leaves the accepted, simulated
-    /// trajectory in `x`, `u`.
-    fn backtrack(&mut self) -> Result<(), SolverError> {
+    /// trajectory in `x`, `u`. False where no step length gives a finite
+    /// merit (the simulation overflows): the iterate from before the step
+    /// is then kept, as it is where the model fails to evaluate (`Err`).
+    fn backtrack(&mut self) -> Result<bool, SolverError> {
         // `dx` serves as scratch for the old trajectory's simulation.
-        let before = self.simulated_merit(false)?;
+        let before = match self.simulated_merit(false) {
+            Ok(before) => before,
+            Err(e) => {
+                self.keep_old_iterate();
+                return Err(e);
+            }
+        };
         copy_matrix(&mut self.du, &self.data.u);
         self.du -= &self.u_old;
         let mut alpha = 1.0;
-        loop {
-            let merit = self.simulated_merit(true)?;
-            if merit.is_finite() && (merit <= before || alpha < 1.0 / 64.0) {
-                break;
+        let taken = loop {
+            let merit = match self.simulated_merit(true) {
+                Ok(merit) => merit,
+                Err(e) => {
+                    self.keep_old_iterate();
+                    return Err(e);
+                }
+            };
+            if merit.is_finite() && (merit <= before || alpha < LEAST_SIMULATED_STEP) {
+                break true;
+            }
+            if alpha < LEAST_SIMULATED_STEP {
+                break false;
             }
             alpha *= 0.5;
             for ((u, &old), &d) in self.data.u.iter_mut().zip(self.u_old.iter()).zip(self.du.iter()) {
                 *u = old + alpha * d;
             }
+        };
+        if taken {
+            self.prepared = false;
+            self.multipliers.shorten(alpha, &self.rows);
+        } else {
+            self.keep_old_iterate();
         }
+        Ok(taken)
+    }
+
+    /// Back to the iterate from before the step, multipliers included.
+    fn keep_old_iterate(&mut self) {
+        copy_matrix(&mut self.data.x, &self.x_old);
+        copy_matrix(&mut self.data.u, &self.u_old);
         self.prepared = false;
-        self.multipliers.shorten(alpha, &self.rows);
-        Ok(())
+        self.multipliers.shorten(0.0, &self.rows);
     }
 }
 
