@@ -105,12 +105,14 @@ fn on_a_linear_model_the_mhe_is_the_kalman_filter() {
     assert!(worst_covariance[0] < 1e-6 && worst_covariance[1] < 1e-9, "covariances: {worst_covariance:?}");
 }
 
-#[test]
-fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
+/// The largest gap over 45 samples between the MHE and the Kalman filter
+/// written out, the input readings of the intervals ending at `lost` lost:
+/// such an interval predicts with the reading before it and four times the
+/// input covariance (a quarter of the weight), or, with no reading before
+/// it, with a million times it (the MHE leaves that input free in the
+/// window and gives it a millionth of the weight in the arrival cost).
+fn gap_to_kalman_with_lost_readings(lost: &[usize]) -> f64 {
     use nalgebra::{Matrix2, Vector2};
-    // The Kalman filter written out: the lost interval predicts with the
-    // reading before it and four times the input covariance (a quarter of
-    // the weight).
     let mut mhe = planar_mhe();
     let g = Matrix2::new(0.1, 0.0, 0.05, 0.1);
     let h = Matrix2::new(1.0, 0.0, 1.0, 1.0);
@@ -120,20 +122,19 @@ fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
     let a0 = pk.try_inverse().unwrap();
     mhe.initialize(xk.as_slice(), a0.as_slice()).unwrap();
     let mut truth = Truth::new(11);
-    let (mut u, mut last_reading) = ([0.0; 2], [0.0; 2]);
-    // Lost readings before the window fills, after it, and two in a row.
-    let lost = [3, 14, 22, 23];
+    let (mut u, mut last_reading) = ([0.0; 2], None);
     let mut worst: f64 = 0.0;
     for n in 0..45 {
         let y = truth.measure();
         let reading = if n == 0 || lost.contains(&n) { None } else { Some(u) };
         mhe.update(Some(&y), reading.as_ref().map(|u| &u[..])).unwrap();
         if n > 0 {
-            let (used, scale) = match reading {
-                Some(u) => (u, 1.0),
-                None => (last_reading, 4.0),
+            let (used, scale) = match (reading, last_reading) {
+                (Some(u), _) => (u, 1.0),
+                (None, Some(held)) => (held, 4.0),
+                (None, None) => ([0.0; 2], 1e6),
             };
-            last_reading = used;
+            last_reading = reading.or(last_reading);
             xk += g * Vector2::from(used);
             pk += g * q * g.transpose() * scale;
         }
@@ -147,10 +148,24 @@ fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
         }
         u = truth.advance(n);
     }
+    worst
+}
+
+#[test]
+fn a_lost_input_reading_is_the_last_one_held_at_a_quarter_of_the_weight() {
+    // Lost readings before the window fills, after it, and two in a row.
     // 1.6e-8 measured (the padding, as above). Before the arrival cost kept
     // a held reading's weight, 4e-3 from the sample its interval left the
     // window, 2.5e-2 at most.
+    let worst = gap_to_kalman_with_lost_readings(&[3, 14, 22, 23]);
     assert!(worst < 1e-6, "MHE against the Kalman filter with held readings: {worst:e}");
+}
+
+#[test]
+fn a_lost_first_reading_with_none_to_hold_leaves_the_input_free() {
+    // The first interval's reading lost, then one held from the second.
+    let worst = gap_to_kalman_with_lost_readings(&[1, 3]);
+    assert!(worst < 1e-5, "MHE against the Kalman filter with a free input: {worst:e}");
 }
 
 #[test]
