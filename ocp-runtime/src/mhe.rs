@@ -540,15 +540,13 @@ impl<M: OcpModel> Mhe<M> {
             if !self.y_ok[k] {
                 continue;
             }
-            let (x, w, p) = self.solver.stage_data(k);
-            if k < n {
-                M::stage_residual(x, w, p, self.r.as_mut_slice())?;
-            } else {
-                M::terminal_residual(x, p, &mut self.r.as_mut_slice()[..nm])?;
-            }
+            // `mhe!` makes the terminal residual the measurement function
+            // (the stage one appends the inputs): it serves every stage.
+            let (x, _, p) = self.solver.stage_data(k);
+            M::terminal_residual(x, p, &mut self.r.as_mut_slice()[..nm])?;
             for i in 0..nm {
                 let mut r = self.r[i] - self.y[(i, k)];
-                if M::STAGE_RESIDUAL_ANGLES[i] {
+                if M::TERMINAL_RESIDUAL_ANGLES[i] {
                     r = wrap_angle(r);
                 }
                 let k_i = self.huber[i];
