@@ -226,3 +226,23 @@ fn state_bounds_hold_where_declared_and_a_refused_set_changes_nothing() {
     assert!(bounded.estimate()[1] <= 0.5 + 1e-6, "{:?}", bounded.estimate());
     assert!(free.estimate()[1] > 0.9, "{:?}", free.estimate());
 }
+
+#[test]
+fn the_input_estimates_follow_readings_weighted_far_above_the_measurements() {
+    let qp = RiccatiSettings { tolerance: 1e-12, ..Default::default() };
+    let settings = MheSettings { iterations: 20, kkt_tolerance: 1e-14, qp, ..MheSettings::default() };
+    let mut mhe = Mhe::<Cart>::new(settings, &[100.0, 25.0], &[1e8]).unwrap();
+    let readings = |k: usize| [0.1 + 0.05 * (0.7 * k as f64).sin()];
+    for k in 0..10 {
+        let u = (k > 0).then(|| readings(k - 1));
+        mhe.update(Some(&reading(k)), u.as_ref().map(|u| &u[..])).unwrap();
+    }
+    // After 10 updates the window's 6 intervals hold the readings of
+    // intervals 3 to 8, the newest last.
+    for k in 0..6 {
+        let got = mhe.input_estimate(k).unwrap();
+        assert_eq!(got.len(), 1);
+        assert!((got[0] - readings(k + 3)[0]).abs() < 1e-5, "interval {k}: {got:?} against {:?}", readings(k + 3));
+    }
+    assert!(mhe.input_estimate(6).is_err(), "one beyond the newest interval");
+}
