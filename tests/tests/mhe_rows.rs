@@ -12,7 +12,9 @@ use ocp_runtime::{mhe, Mhe, MheSettings, RiccatiSettings};
 
 mhe! {
     /// A cart's position and speed driven by a measured acceleration; the
-    /// position read with a Huber row, the speed with a square.
+    /// position read with a Huber row, the speed with a square. The speed
+    /// bound, far from the readings, gives the QP rows (and the state
+    /// bounds something to set).
     pub struct Cart;
     window = 6;
     state p, v;
@@ -22,6 +24,7 @@ mhe! {
         next(v) = v + 0.1 * a;
     }
     measurement { huber(0.2) p; v; }
+    bounds { -10.0 <= v <= 10.0; }
 }
 
 const THRESHOLD: f64 = 0.2;
@@ -136,27 +139,12 @@ fn a_huber_threshold_must_be_positive_and_a_refused_one_changes_nothing() {
     assert_eq!(mhe.huber_thresholds(), &[0.3, 1.5]);
 }
 
-mhe! {
-    /// [`Cart`] with its speed bounded: the QP has rows, and its interior
-    /// point needs more than one iteration.
-    pub struct BoundedCart;
-    window = 6;
-    state p, v;
-    input a;
-    dynamics discrete(dt = 0.1) {
-        next(p) = p + 0.1 * v;
-        next(v) = v + 0.1 * a;
-    }
-    measurement { huber(0.2) p; v; }
-    bounds { -10.0 <= v <= 10.0; }
-}
-
 #[test]
 fn a_split_update_whose_first_half_failed_solves_the_window_again() {
     // One interior-point iteration does not solve the QP: no step is taken,
     // so there is no solution to move along its tangent.
     let qp = RiccatiSettings { tolerance: 1e-12, max_iterations: 1, ..Default::default() };
-    let mut mhe = Mhe::<BoundedCart>::new(MheSettings { qp, ..MheSettings::default() }, &[100.0, 25.0], &[4.0]).unwrap();
+    let mut mhe = Mhe::<Cart>::new(MheSettings { qp, ..MheSettings::default() }, &[100.0, 25.0], &[4.0]).unwrap();
     mhe.update(Some(&reading(0)), None).unwrap();
     mhe.prepare_update(Some(&[0.1])).unwrap();
     let report = mhe.finish_update(Some(&reading(1))).unwrap();
@@ -210,14 +198,14 @@ fn state_bounds_hold_where_declared_and_a_refused_set_changes_nothing() {
         let qp = RiccatiSettings { tolerance: 1e-10, ..Default::default() };
         MheSettings { iterations: 20, kkt_tolerance: 1e-12, qp, ..MheSettings::default() }
     };
-    let mut bounded = Mhe::<BoundedCart>::new(settings(), &[100.0, 25.0], &[4.0]).unwrap();
+    let mut bounded = Mhe::<Cart>::new(settings(), &[100.0, 25.0], &[4.0]).unwrap();
     // The readings say 1 m/s; a bound of 0.5 holds the estimate there.
     bounded.set_state_bounds(&[f64::NEG_INFINITY, -0.5], &[f64::INFINITY, 0.5]).unwrap();
     // Not declared bounded, so not boundable; the wrong length; crossed.
     assert!(bounded.set_state_bounds(&[-1.0, -0.5], &[1.0, 0.5]).is_err());
     assert!(bounded.set_state_bounds(&[-0.5], &[0.5]).is_err());
     assert!(bounded.set_state_bounds(&[f64::NEG_INFINITY, 0.5], &[f64::INFINITY, -0.5]).is_err());
-    let mut free = Mhe::<BoundedCart>::new(settings(), &[100.0, 25.0], &[4.0]).unwrap();
+    let mut free = Mhe::<Cart>::new(settings(), &[100.0, 25.0], &[4.0]).unwrap();
     for k in 0..5 {
         let u = (k > 0).then_some([0.1]);
         bounded.update(Some(&reading(k)), u.as_ref().map(|u| &u[..])).unwrap();
