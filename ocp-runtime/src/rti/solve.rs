@@ -94,6 +94,11 @@ impl<M: OcpModel> RtiSolver<M> {
 
     fn iterate(&mut self, x0: Option<&[f64]>) -> Result<SolveReport, SolverError> {
         let mut last: Option<StepReport> = None;
+        // Whether the last step moved the initial state to `x0`: its KKT
+        // value is then the price of a step at the old `x_0` (the cost's
+        // gradient there, zero on a guess of zero residuals), blind to
+        // where the move leaves the rest.
+        let mut moved_x0 = false;
         self.merit_sigma = 0.0;
         let searched = self.settings.globalization != Globalization::FullStep;
         let mut saddle = saddle::Searches::default();
@@ -101,7 +106,7 @@ impl<M: OcpModel> RtiSolver<M> {
             self.prepare()?;
             let mut escaped = false;
             if let Some(r) = last {
-                let point = self.first_order(&r);
+                let point = self.first_order(&r, moved_x0);
                 if saddle.search_now((point.near, point.measure), self.curvature.second_order()) {
                     escaped = self.escape_saddle()?;
                 }
@@ -119,6 +124,7 @@ impl<M: OcpModel> RtiSolver<M> {
                     col_mut(&mut self.x_old, 0).copy_from_slice(x0);
                 }
             }
+            moved_x0 = x0.is_some_and(|x0| col(&self.data.x, 0) != x0);
             let r = match x0 {
                 Some(x0) => self.feedback(x0)?,
                 None => self.feedback_estimation()?,
@@ -144,12 +150,13 @@ impl<M: OcpModel> RtiSolver<M> {
         // Out of iterations: the last step may still say converged.
         let last = last.expect("at least one iteration");
         self.prepare()?;
-        let point = self.first_order(&last);
+        let point = self.first_order(&last, moved_x0);
         Ok(self.report((self.settings.max_iterations, saddle.escapes), point.converged, last, point.residuals))
     }
 
-    /// The termination test at a point just prepared after the step `r`.
-    fn first_order(&mut self, r: &StepReport) -> FirstOrder {
+    /// The termination test at a point just prepared after the step `r`
+    /// (which moved the initial state: `moved_x0`).
+    fn first_order(&mut self, r: &StepReport, moved_x0: bool) -> FirstOrder {
         match self.settings.termination {
             Termination::Residuals(tol) => {
                 let residuals = self.kkt_residuals();
@@ -162,7 +169,13 @@ impl<M: OcpModel> RtiSolver<M> {
             }
             Termination::StepMeasure => {
                 let tol = self.settings.kkt_tolerance;
-                FirstOrder { converged: r.kkt < tol, near: r.kkt < saddle::NEAR * tol, measure: r.kkt, residuals: None }
+                let measured = !moved_x0;
+                FirstOrder {
+                    converged: measured && r.kkt < tol,
+                    near: measured && r.kkt < saddle::NEAR * tol,
+                    measure: r.kkt,
+                    residuals: None,
+                }
             }
         }
     }
