@@ -244,43 +244,38 @@ impl<M: OcpModel> RtiSolver<M> {
     /// merit (the simulation overflows): the iterate from before the step
     /// is then kept, as it is where the model fails to evaluate (`Err`).
     fn backtrack(&mut self) -> Result<bool, SolverError> {
-        // `dx` serves as scratch for the old trajectory's simulation.
-        let before = match self.simulated_merit(false) {
-            Ok(before) => before,
-            Err(e) => {
-                self.keep_old_iterate();
-                return Err(e);
+        let searched = self.simulated_search();
+        match searched {
+            Ok(Some(alpha)) => {
+                self.prepared = false;
+                self.multipliers.shorten(alpha, &self.rows);
             }
-        };
+            Ok(None) | Err(_) => self.keep_old_iterate(),
+        }
+        searched.map(|alpha| alpha.is_some())
+    }
+
+    /// The search of [`RtiSolver::backtrack`]: the accepted step's length,
+    /// `None` where none has a finite merit.
+    fn simulated_search(&mut self) -> Result<Option<f64>, SolverError> {
+        // `dx` serves as scratch for the old trajectory's simulation.
+        let before = self.simulated_merit(false)?;
         copy_matrix(&mut self.du, &self.data.u);
         self.du -= &self.u_old;
         let mut alpha = 1.0;
-        let taken = loop {
-            let merit = match self.simulated_merit(true) {
-                Ok(merit) => merit,
-                Err(e) => {
-                    self.keep_old_iterate();
-                    return Err(e);
-                }
-            };
+        loop {
+            let merit = self.simulated_merit(true)?;
             if merit.is_finite() && (merit <= before || alpha < LEAST_SIMULATED_STEP) {
-                break true;
+                return Ok(Some(alpha));
             }
             if alpha < LEAST_SIMULATED_STEP {
-                break false;
+                return Ok(None);
             }
             alpha *= 0.5;
             for ((u, &old), &d) in self.data.u.iter_mut().zip(self.u_old.iter()).zip(self.du.iter()) {
                 *u = old + alpha * d;
             }
-        };
-        if taken {
-            self.prepared = false;
-            self.multipliers.shorten(alpha, &self.rows);
-        } else {
-            self.keep_old_iterate();
         }
-        Ok(taken)
     }
 
     /// Back to the iterate from before the step, multipliers included.
