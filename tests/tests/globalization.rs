@@ -100,6 +100,11 @@ fn limited(globalization: Globalization) -> (ocp_runtime::SolveReport, Vec<f64>)
     (report, s.controls().iter().copied().collect())
 }
 
+/// The largest difference between two trajectories' entries.
+fn largest_gap<'a>(a: impl IntoIterator<Item = &'a f64>, b: impl IntoIterator<Item = &'a f64>) -> f64 {
+    a.into_iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+}
+
 #[test]
 fn the_merit_line_search_reaches_the_constrained_solution() {
     // The first full step pushes at 3.96 (its row violated by 14.7) and is
@@ -109,8 +114,7 @@ fn the_merit_line_search_reaches_the_constrained_solution() {
     let (merit, u) = limited(Globalization::MeritLineSearch);
     assert!(filter.converged && merit.converged, "{filter:?} {merit:?}");
     assert!(u.iter().all(|a| a * a <= 1.0 + 1e-8), "{u:?}");
-    let apart = u.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    assert!(apart < 1e-6, "{u:?} against the filter's {reference:?}");
+    assert!(largest_gap(&u, &reference) < 1e-6, "{u:?} against the filter's {reference:?}");
     // Pinned (full steps 33): another count means the search changed;
     // update it where that was meant.
     assert_eq!(merit.iterations, 15);
@@ -135,7 +139,7 @@ fn each_solve_starts_its_filter_afresh() {
     let (second, reference) = (again.solve(&[-3.0]).unwrap(), fresh.solve(&[-3.0]).unwrap());
     assert!(second.converged && reference.converged, "{second:?} {reference:?}");
     assert_eq!(second.iterations, reference.iterations);
-    let gap = again.controls().iter().zip(fresh.controls().iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let gap = largest_gap(again.controls().iter(), fresh.controls().iter());
     assert!(gap < 1e-9, "{gap:e}");
 }
 
@@ -147,8 +151,7 @@ fn the_simulated_cost_sees_the_path_constraints() {
     let (report, u) = limited(Globalization::SimulatedCost);
     let (_, reference) = limited(Globalization::FilterLineSearch);
     assert!(report.converged, "{report:?}");
-    let apart = u.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    assert!(apart < 1e-6, "{u:?} against the filter's {reference:?}");
+    assert!(largest_gap(&u, &reference) < 1e-6, "{u:?} against the filter's {reference:?}");
 }
 
 ocp! {
