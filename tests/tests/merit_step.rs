@@ -31,6 +31,20 @@ ocp! {
 }
 
 ocp! {
+    /// `SoftPush` with one row, priced so that a penalty of another shape
+    /// (another sum, product or ratio of `l1`, `l2` and `v`) moves the
+    /// accepted step by one halving.
+    pub struct SoftPushPriced;
+    horizon = 6;
+    state p;
+    control a;
+    dynamics discrete { next(p) = p + a; }
+    stage_residual { p - 4.0; 0.1 * a; }
+    terminal_residual { p - 4.0; }
+    path_constraints { soft(l1 = 20.0, l2 = 0.1) sq(a) <= 0.5; }
+}
+
+ocp! {
     /// A state bound that the guess crosses and the cost pulls across.
     pub struct StateBound;
     horizon = 6;
@@ -115,50 +129,72 @@ fn step_length(old: (&[f64], &[f64]), full: &(Vec<f64>, Vec<f64>), searched: &(V
     alpha
 }
 
-/// `SoftPush`'s merit at `(p, a)`: the cost (`r' r`) and both soft rows'
-/// penalties `l1 v + l2 v^2`; the defects are zero along the step.
-fn soft_push_merit(p: &[f64], a: &[f64]) -> f64 {
-    let penalty = |v: f64, l1: f64, l2: f64| {
-        let v = v.max(0.0);
-        l1 * v + l2 * v * v
-    };
+/// A soft row `sq(z) <= c` priced `l1 v + l2 v^2` for a violation `v`.
+struct SoftRow {
+    on_state: bool,
+    c: f64,
+    l1: f64,
+    l2: f64,
+}
+
+const PUSH_ROWS: [SoftRow; 2] =
+    [SoftRow { on_state: false, c: 0.25, l1: 10.0, l2: 10.0 }, SoftRow { on_state: true, c: 9.0, l1: 3.0, l2: 0.5 }];
+const PRICED_ROWS: [SoftRow; 1] = [SoftRow { on_state: false, c: 0.5, l1: 20.0, l2: 0.1 }];
+
+/// The merit at `(p, a)` of a `SoftPush` with the soft rows `rows`: the
+/// cost (`r' r`) and the rows' penalties; the defects are zero along the
+/// step.
+fn soft_push_merit(rows: &[SoftRow], p: &[f64], a: &[f64]) -> f64 {
     let mut merit = (p[N] - 4.0f64).powi(2);
     for k in 0..N {
         merit += (p[k] - 4.0f64).powi(2) + (0.1 * a[k]).powi(2);
-        merit += penalty(a[k] * a[k] - 0.25, 10.0, 10.0);
-        if k > 0 {
-            merit += penalty(p[k] * p[k] - 9.0, 3.0, 0.5);
+        for row in rows {
+            // A row on the state alone is not held at stage 0.
+            let z = match row.on_state {
+                true if k == 0 => continue,
+                true => p[k],
+                false => a[k],
+            };
+            let v = (z * z - row.c).max(0.0);
+            merit += row.l1 * v + row.l2 * v * v;
         }
     }
     merit
 }
 
-#[test]
-fn the_soft_rows_penalties_choose_the_step_length() {
+/// One step on `M` (a `SoftPush` with the soft rows `rows`) from the zero
+/// guess has the length the rule gives: the cost's slope along the step
+/// (the penalties are flat there; zero defects, so `sigma` plays no part),
+/// and the first halving that meets Armijo's test.
+fn soft_rows_choose_the_step_length<M: OcpModel>(rows: &[SoftRow]) -> f64 {
     let zero = [0.0; N + 1];
-    let full = one_step::<SoftPush>(Globalization::FullStep, &zero[..N]);
-    let searched = one_step::<SoftPush>(Globalization::MeritLineSearch, &zero[..N]);
+    let full = one_step::<M>(Globalization::FullStep, &zero[..N]);
+    let searched = one_step::<M>(Globalization::MeritLineSearch, &zero[..N]);
     let alpha = step_length((&zero, &zero[..N]), &full, &searched);
-    // The rule, from the guess (zero defects, so sigma plays no part):
-    // the cost's slope along the step (the penalties are flat there), and
-    // the first halving that meets Armijo's test.
     let (dp, da) = (&full.0, &full.1);
-    let slope: f64 = (0..N).map(|k| 2.0 * (0.0 - 4.0) * dp[k]).sum::<f64>() + 2.0 * (0.0 - 4.0) * dp[N];
-    let merit0 = soft_push_merit(&zero, &zero[..N]);
+    let slope: f64 = (0..=N).map(|k| 2.0 * (0.0 - 4.0) * dp[k]).sum();
+    let merit0 = soft_push_merit(rows, &zero, &zero[..N]);
     let at = |alpha: f64| {
         let p: Vec<f64> = dp.iter().map(|d| alpha * d).collect();
         let a: Vec<f64> = da.iter().map(|d| alpha * d).collect();
-        soft_push_merit(&p, &a)
+        soft_push_merit(rows, &p, &a)
     };
     let mut expected = 1.0;
     while at(expected) > merit0 + 1e-4 * expected * slope {
         expected *= 0.5;
     }
-    assert!(expected < 0.5, "the full step's pushes should cost more than they gain ({expected})");
     // Not a tie: the halving before is refused, this one accepted, by margins.
     let margin = |alpha: f64| (at(alpha) - merit0 - 1e-4 * alpha * slope).abs();
-    assert!(margin(expected) > 1e-6 && margin(2.0 * expected) > 1e-6);
+    assert!(margin(expected) > 1e-3 && margin(2.0 * expected) > 1e-3);
     assert_eq!(alpha, expected, "step length {alpha} against the rule's {expected}");
+    alpha
+}
+
+#[test]
+fn the_soft_rows_penalties_choose_the_step_length() {
+    let alpha = soft_rows_choose_the_step_length::<SoftPush>(&PUSH_ROWS);
+    assert!(alpha < 0.5, "the full step's pushes should cost more than they gain ({alpha})");
+    assert_eq!(soft_rows_choose_the_step_length::<SoftPushPriced>(&PRICED_ROWS), 0.5);
 }
 
 /// The full step from a guess beyond a hard row is taken in full: the
