@@ -41,6 +41,26 @@ pub(crate) struct Curvature {
 const FIRST_SHIFT: f64 = 1e-4;
 const LARGEST_SHIFT: f64 = 1e12;
 
+/// The remembered shift after a QP convex as it is: a third of it, but not
+/// below the first shift, so that a long run of convex QPs does not leave
+/// the next search hundreds of factors of ten to climb.
+fn decayed(last_shift: f64) -> f64 {
+    if last_shift > FIRST_SHIFT {
+        (last_shift / 3.0).max(FIRST_SHIFT)
+    } else {
+        last_shift
+    }
+}
+
+/// The first shift a search tries after the remembered one.
+fn first_trial(last_shift: f64) -> f64 {
+    if last_shift > 0.0 {
+        last_shift / 3.0
+    } else {
+        FIRST_SHIFT
+    }
+}
+
 impl Curvature {
     /// The buffers for `n` stages of `M`.
     pub fn new<M: OcpModel>(n: usize, hessian: Hessian, regularization: Regularization) -> Self {
@@ -182,10 +202,10 @@ impl Curvature {
         }
         self.shift_now = 0.0;
         if self.reduced.is_convex(qp, active, 0.0, free_x0) {
-            self.last_shift /= 3.0;
+            self.last_shift = decayed(self.last_shift);
             return 0.0;
         }
-        let mut shift = if self.last_shift > 0.0 { self.last_shift / 3.0 } else { FIRST_SHIFT };
+        let mut shift = first_trial(self.last_shift);
         while !self.reduced.is_convex(qp, active, shift, free_x0) {
             shift *= 10.0;
             if shift > LARGEST_SHIFT {
@@ -294,6 +314,25 @@ mod tests {
             let got = joined(&q, &s, &r);
             assert!((&got - &want).amax() < 1e-12, "{regularization:?}: {got} against {want}");
         }
+    }
+
+    #[test]
+    fn a_run_of_convex_qps_leaves_a_short_search() {
+        // Falling by thirds without a floor, 100 convex QPs would start a
+        // search for a shift of 1 near 1e-48 (49 trials, each a factorization).
+        let mut last = 1.0;
+        for _ in 0..1000 {
+            last = decayed(last);
+        }
+        assert_eq!(last, FIRST_SHIFT);
+        let trials = |start: f64| (0..).scan(start, |s, _| Some(core::mem::replace(s, *s * 10.0))).take_while(|&s| s < 1.0).count();
+        assert_eq!(trials(first_trial(last)), 5, "from a third of the first shift up to 1");
+        assert_eq!(first_trial(0.0), FIRST_SHIFT, "the first search starts at the first shift");
+        assert_eq!(first_trial(3.0), 1.0, "a third of the last shift");
+        assert_eq!(decayed(3.0), 1.0);
+        assert_eq!(decayed(2e-4), FIRST_SHIFT, "not below the first shift");
+        assert_eq!(decayed(5e-5), 5e-5, "a smaller shift found by a search is kept");
+        assert_eq!(decayed(0.0), 0.0);
     }
 
     #[test]

@@ -128,7 +128,8 @@ pub enum Regularization {
     /// dynamics (every reduced block `R + B'PB` of a Riccati recursion of the
     /// Hessian positive definite), else the smallest shift `delta I` of
     /// every block that makes it so: tried from a third of the last shift
-    /// (first 1e-4) upwards by factors of ten, IPOPT's inertia correction
+    /// (first 1e-4; a convex QP lowers the remembered shift by a third, not
+    /// below 1e-4) upwards by factors of ten, IPOPT's inertia correction
     /// on the stagewise QP. Blocks that are indefinite alone but convex
     /// together, as where a cost is bilinear, keep their exact curvature.
     /// The check holds the rows the last QP found active (a soft row whose
