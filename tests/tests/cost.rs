@@ -108,6 +108,32 @@ fn the_levenberg_marquardt_term_shortens_the_step() {
 }
 
 ocp! {
+    /// Linear least squares over two stages: the damped step has a closed form.
+    pub struct Damped;
+    horizon = 2;
+    state p;
+    control a;
+    dynamics discrete { next(p) = p + a; }
+    stage_residual { p - 1.0; a; }
+    terminal_residual { p - 1.0; }
+}
+
+#[test]
+fn the_levenberg_marquardt_term_damps_every_block() {
+    // From zero, with p_1 = a_0 and p_2 = a_0 + a_1, the QP minimizes
+    // (c/2)(a_0^2 + a_1^2 + p_1^2 + p_2^2) - p_1 - p_2 with c = 1 + mu on
+    // every block, the states' and the terminal one's included:
+    // a_0 = 3 / (5c), a_1 = 1 / (5c).
+    for mu in [0.0, 0.5, 4.0] {
+        let mut s = RtiSolver::<Damped>::new(SolverSettings::default().levenberg_marquardt(mu)).unwrap();
+        assert!(s.feedback(&[0.0]).unwrap().step_taken);
+        let c = 1.0 + mu;
+        let (a0, a1) = (s.control_at(0).unwrap()[0], s.control_at(1).unwrap()[0]);
+        assert!((a0 - 3.0 / (5.0 * c)).abs() < 1e-9 && (a1 - 1.0 / (5.0 * c)).abs() < 1e-9, "mu {mu}: {a0} {a1}");
+    }
+}
+
+ocp! {
     /// The control's only curvature is a general stage cost (no terminal
     /// one): the Gauss-Newton QP must take the cost's Hessian from it.
     pub struct StageCostOnly;
