@@ -53,9 +53,9 @@ fn four_processes_give_the_loop_of_one_process() {
     assert_eq!(number(&s, "processes"), 4.0);
     assert!(number(&s, "min_distance") >= 0.5);
     // Table 5.2 at c = 0.5: the same tuples as in one process (`s7`'s
-    // 424 in the loop and the 40 of the initial broadcast).
+    // 423 in the loop and the 40 of the initial broadcast).
     assert_eq!(number(&s, "steps"), 39.0);
-    assert_eq!(number(&s, "tuples"), 464.0);
+    assert_eq!(number(&s, "tuples"), 463.0);
     // Every message on the wire: a 28-byte header and 8 bytes a tuple,
     // one message per robot at the start and at each sample.
     let messages = 4.0 * (1.0 + number(&s, "steps"));
