@@ -13,16 +13,29 @@ use ocp_runtime::{ocp, Globalization, Hessian, OcpModel, RtiSolver, SolverSettin
 
 const N: usize = 6;
 
-ocp! {
+/// A position pushed by its control over six stages, `next(p) = p + a`,
+/// toward `target`, with the rows `$rows` (written as in `ocp!`): every
+/// model here is this one with its own rows.
+macro_rules! pushed {
+    ($(#[$doc:meta])* $name:ident, target = $target:tt, $($rows:tt)*) => {
+        ocp! {
+            $(#[$doc])*
+            pub struct $name;
+            horizon = 6;
+            state p;
+            control a;
+            dynamics discrete { next(p) = p + a; }
+            stage_residual { p - $target; 0.1 * a; }
+            terminal_residual { p - $target; }
+            $($rows)*
+        }
+    };
+}
+
+pushed! {
     /// Pushes whose price the QP does not see: both soft rows are flat at
     /// the guess `p = a = 0`, and a full step violates both.
-    pub struct SoftPush;
-    horizon = 6;
-    state p;
-    control a;
-    dynamics discrete { next(p) = p + a; }
-    stage_residual { p - 4.0; 0.1 * a; }
-    terminal_residual { p - 4.0; }
+    SoftPush, target = 4.0,
     path_constraints {
         soft(l1 = 10.0, l2 = 10.0) sq(a) <= 0.25;
         // State-only: not at stage 0, whose state is the measured one.
@@ -30,65 +43,35 @@ ocp! {
     }
 }
 
-ocp! {
+pushed! {
     /// `SoftPush` with one row, priced so that a penalty of another shape
     /// (another sum, product or ratio of `l1`, `l2` and `v`) moves the
     /// accepted step by one halving.
-    pub struct SoftPushPriced;
-    horizon = 6;
-    state p;
-    control a;
-    dynamics discrete { next(p) = p + a; }
-    stage_residual { p - 4.0; 0.1 * a; }
-    terminal_residual { p - 4.0; }
+    SoftPushPriced, target = 4.0,
     path_constraints { soft(l1 = 20.0, l2 = 0.1) sq(a) <= 0.5; }
 }
 
-ocp! {
+pushed! {
     /// A state bound that the guess crosses and the cost pulls across.
-    pub struct StateBound;
-    horizon = 6;
-    state p;
-    control a;
-    dynamics discrete { next(p) = p + a; }
-    stage_residual { p - 6.0; 0.1 * a; }
-    terminal_residual { p - 6.0; }
+    StateBound, target = 6.0,
     bounds { -10.0 <= p <= 3.5; }
 }
 
-ocp! {
+pushed! {
     /// A control bound that the guess crosses and the cost pulls across.
-    pub struct ControlBound;
-    horizon = 6;
-    state p;
-    control a;
-    dynamics discrete { next(p) = p + a; }
-    stage_residual { p - 6.0; 0.1 * a; }
-    terminal_residual { p - 6.0; }
+    ControlBound, target = 6.0,
     bounds { -3.0 <= a <= 3.0; }
 }
 
-ocp! {
+pushed! {
     /// A hard path row on the state alone (not held at stage 0).
-    pub struct StateRow;
-    horizon = 6;
-    state p;
-    control a;
-    dynamics discrete { next(p) = p + a; }
-    stage_residual { p - 6.0; 0.1 * a; }
-    terminal_residual { p - 6.0; }
+    StateRow, target = 6.0,
     path_constraints { 2.0 * p <= 7.0; }
 }
 
-ocp! {
+pushed! {
     /// A hard terminal row.
-    pub struct TerminalRow;
-    horizon = 6;
-    state p;
-    control a;
-    dynamics discrete { next(p) = p + a; }
-    stage_residual { p - 6.0; 0.1 * a; }
-    terminal_residual { p - 6.0; }
+    TerminalRow, target = 6.0,
     terminal_constraints { p <= 3.5; }
 }
 
@@ -120,8 +103,8 @@ fn one_step<M: OcpModel>(globalization: Globalization, u: &[f64]) -> (Vec<f64>, 
 /// entry by entry.
 fn step_length(old: (&[f64], &[f64]), full: &(Vec<f64>, Vec<f64>), searched: &(Vec<f64>, Vec<f64>)) -> f64 {
     let alpha = (searched.1[0] - old.1[0]) / (full.1[0] - old.1[0]);
-    let entries = |t: &(Vec<f64>, Vec<f64>)| t.0.iter().chain(&t.1).copied().collect::<Vec<_>>();
-    let (o, f, s) = (old.0.iter().chain(old.1).copied().collect::<Vec<_>>(), entries(full), entries(searched));
+    let entries = |x: &[f64], u: &[f64]| x.iter().chain(u).copied().collect::<Vec<_>>();
+    let (o, f, s) = (entries(old.0, old.1), entries(&full.0, &full.1), entries(&searched.0, &searched.1));
     for i in 0..o.len() {
         let along = o[i] + alpha * (f[i] - o[i]);
         assert!((s[i] - along).abs() < 1e-9 * (1.0 + along.abs()), "entry {i}: {} is not on the step ({along})", s[i]);
