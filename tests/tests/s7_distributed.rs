@@ -47,6 +47,9 @@ fn three_grids_reach_the_references_on_hard_rows_without_collision() {
 fn on_the_finest_grid_every_step_converges_on_the_hard_rows() {
     let r = run(&S7Config::new(0.5)).unwrap();
     assert_eq!(r.not_converged(), 0);
+    // Where a solve stalls or its QP is infeasible, the hard OCP from a
+    // detour guess comes before the relaxed one.
+    assert_eq!(r.relaxed_steps, 0, "robot-steps on the relaxed OCP");
     assert!(r.worst_relaxed_violation <= ROW_TOLERANCE, "relaxed plans inside a squircle by {}", r.worst_relaxed_violation);
 }
 

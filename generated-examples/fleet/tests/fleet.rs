@@ -3,6 +3,7 @@
 //! delay and a robot's restart. Every test starts its own simulator (which
 //! starts and stops its robots), bounded in time.
 
+use generated_examples::scenarios::s7::{run, S7Config, ROBOTS};
 use std::collections::HashMap;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -52,10 +53,12 @@ fn four_processes_give_the_loop_of_one_process() {
     assert_eq!(number(&s, "missing"), 0.0);
     assert_eq!(number(&s, "processes"), 4.0);
     assert!(number(&s, "min_distance") >= 0.5);
-    // Table 5.2 at c = 0.5: the same tuples as in one process (`s7`'s
-    // 423 in the loop and the 40 of the initial broadcast).
-    assert_eq!(number(&s, "steps"), 39.0);
-    assert_eq!(number(&s, "tuples"), 463.0);
+    // Table 5.2 at c = 0.5: the steps and tuples of the run in one process
+    // (its tuples in the loop, and the initial broadcast of N + 1 each).
+    let config = S7Config::new(0.5);
+    let one = run(&config).expect("S7 in one process");
+    assert_eq!(number(&s, "steps"), one.iterations() as f64);
+    assert_eq!(number(&s, "tuples"), (one.communication() + ROBOTS * (config.horizon + 1)) as f64);
     // Every message on the wire: a 28-byte header and 8 bytes a tuple,
     // one message per robot at the start and at each sample.
     let messages = 4.0 * (1.0 + number(&s, "steps"));

@@ -242,9 +242,18 @@ impl Robot {
         let hard = self.solver.solve(x)?;
         if hard.converged && hard.last.step_taken {
             if self.plan_stands(x) {
-                out.detoured = self.try_detours(x)?;
+                let standing = self.solver.objective()?;
+                out.detoured = self.try_detours(x, standing)?;
             }
             copy_plan(&self.solver, &mut self.relaxed)?;
+            out.converged = true;
+            return Ok(());
+        }
+        // An infeasible QP is the linearization's, not the OCP's: the hard
+        // OCP from the detour guesses before the relaxed one.
+        if self.try_detours(x, f64::INFINITY)? {
+            copy_plan(&self.solver, &mut self.relaxed)?;
+            out.detoured = true;
             out.converged = true;
             return Ok(());
         }
@@ -266,10 +275,9 @@ impl Robot {
     }
 
     /// Solves the hard OCP from each of [`DETOURS`] and keeps the cheapest
-    /// converged plan, where it is cheaper than the one standing; returns
-    /// whether one was.
-    fn try_detours(&mut self, x: &[f64; 3]) -> Result<bool, SolverError> {
-        let mut best = self.solver.objective()?;
+    /// converged plan, where it is cheaper than `best` (the objective of
+    /// the plan standing); returns whether one was.
+    fn try_detours(&mut self, x: &[f64; 3], mut best: f64) -> Result<bool, SolverError> {
         let mut found = false;
         for u in DETOURS {
             self.detour.initialize_by_simulation(x, &u)?;
