@@ -1,9 +1,10 @@
 //! The step measure (ACADO's KKT value of the last QP, the default
-//! termination) on the step it used to misjudge: the first step of a
+//! termination) on the steps it used to misjudge: the first step of a
 //! solve from a guess of zero residuals, whose cost gradient, and so the
-//! measure, is zero whatever the move of the initial state does.
+//! measure, is zero whatever the move of the initial state does; and a
+//! step that closes large defects where the cost is flat at the guess.
 
-use ocp_runtime::{ocp, Globalization, RtiSolver, SolveReport, SolverSettings, Termination};
+use ocp_runtime::{ocp, ClarabelSettings, Globalization, QpSettings, RiccatiSettings, RtiSolver, SolveReport, SolverSettings, Termination};
 
 ocp! {
     /// A pendulum pushed back to rest: nonlinear, and the zero guess has
@@ -15,6 +16,18 @@ ocp! {
     dynamics discrete { next(p) = p + 0.1 * v; next(v) = v + 0.1 * (a - 5.0 * sin(p)); }
     stage_residual { p; v; 0.1 * a; }
     terminal_residual { p; v; }
+}
+
+ocp! {
+    /// `next(p) = p^2 + a`: from `p_0 = 3` the zero guess has a defect of
+    /// 9 at stage 0, and a cost whose gradient is zero at every later one.
+    pub struct Squared;
+    horizon = 5;
+    state p;
+    control a;
+    dynamics discrete { next(p) = sq(p) + a; }
+    stage_residual { p; a; }
+    terminal_residual { p; }
 }
 
 fn swing(termination: Termination, globalization: Globalization) -> (SolveReport, Vec<f64>) {
@@ -34,5 +47,29 @@ fn the_step_that_moves_the_initial_state_does_not_end_a_solve() {
         assert!(report.converged && report.iterations > 1, "{globalization:?}: {report:?}");
         let gap = u.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         assert!(gap < 1e-3, "{globalization:?}: {gap:e} from the solution");
+    }
+}
+
+#[test]
+fn a_step_that_leaves_defects_does_not_end_a_solve() {
+    // Before, the Riccati back end's measure left out the dynamics'
+    // multipliers times the defects: "converged" after two steps with
+    // defects of 6.75 (20.25 on full steps), the controls 6.2 from the
+    // solution; and the merit search on the condensed form, whose
+    // multipliers leave out the dynamics', took a penalty too small to
+    // close the defects (100 steps, defects of 8.2).
+    let paths: [QpSettings; 3] =
+        [RiccatiSettings::default().into(), ClarabelSettings::sparse().into(), ClarabelSettings::condensed().into()];
+    for qp in paths {
+        let settings = SolverSettings::default().qp(qp.clone()).max_iterations(100);
+        let mut reference = RtiSolver::<Squared>::new(settings.clone().termination(Termination::residuals(1e-9))).unwrap();
+        assert!(reference.solve(&[3.0]).unwrap().converged, "{qp:?}");
+        for globalization in [Globalization::FilterLineSearch, Globalization::MeritLineSearch, Globalization::FullStep] {
+            let mut s = RtiSolver::<Squared>::new(settings.clone().globalization(globalization)).unwrap();
+            let report = s.solve(&[3.0]).unwrap();
+            assert!(report.converged && report.residuals.equality < 1e-6, "{qp:?} {globalization:?}: {report:?}");
+            let gap = (s.controls() - reference.controls()).amax();
+            assert!(gap < 1e-6, "{qp:?} {globalization:?}: {gap:e} from the solution");
+        }
     }
 }

@@ -59,10 +59,11 @@ pub(crate) trait OcpQpSolver {
     /// The last solution's step `(dx, du)` (`nx x (N + 1)`, `nu x N`).
     fn step_into(&self, qp: &OcpQp, dx0: &[f64], dx: &mut DMatrix<f64>, du: &mut DMatrix<f64>);
 
-    /// ACADO's KKT value `|g' z| + sum |lambda_i b_i|` of the last solution,
-    /// with each soft row's slack counted from the violation the row has at
-    /// the linearization point (see `step_measure`), and its largest slack
-    /// of a soft row.
+    /// ACADO's KKT value `|g' z| + sum |lambda_i b_i|` of the last solution
+    /// (the sum over the rows and, where the back end keeps them, the
+    /// dynamics, whose `b` are the defects), with each soft row's slack
+    /// counted from the violation the row has at the linearization point
+    /// (see `step_measure`), and its largest slack of a soft row.
     fn kkt_and_slack(&self, qp: &OcpQp) -> (f64, f64);
 
     /// The last solution's multipliers of the catalog's rows, in its

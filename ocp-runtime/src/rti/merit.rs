@@ -6,7 +6,7 @@
 
 use super::RtiSolver;
 use crate::error::SolverError;
-use crate::linalg::{col, copy_matrix, dot};
+use crate::linalg::{col, copy_matrix, dot, max_abs};
 use crate::model::OcpModel;
 use nalgebra::DMatrix;
 
@@ -82,8 +82,15 @@ impl<M: OcpModel> RtiSolver<M> {
     /// accepted point in `(x, u)`.
     pub(super) fn merit_backtrack(&mut self) -> Result<(), SolverError> {
         // The penalty exceeds the multipliers (cost units are twice the QP's).
-        self.merit_sigma = self.merit_sigma.max(4.0 * self.qp_solver.multiplier_bound());
+        self.merit_sigma = self.merit_sigma.max(4.0 * self.multiplier_bound());
         self.along_step(Self::backtrack_from)
+    }
+
+    /// The largest multiplier of the last QP, dynamics and rows, in QP
+    /// units: the back end's, or the dynamics' estimates where it has none
+    /// of its own (the condensed form eliminates the dynamics).
+    pub(super) fn multiplier_bound(&self) -> f64 {
+        self.qp_solver.multiplier_bound().max(max_abs(self.multipliers.nu().as_slice()))
     }
 
     /// After a full QP step from `(x_old, u_old)` to `(x, u)`: the step

@@ -13,7 +13,8 @@ pub struct StepReport {
     /// [`RtiSolver::control`](crate::RtiSolver::control) is the first control of the previous
     /// (shifted) solution: the fallback.
     pub step_taken: bool,
-    /// The KKT value `|q' z| + sum |lambda_i b_i|` of the QP (ACADO's measure).
+    /// The KKT value `|q' z| + sum |lambda_i b_i|` of the QP (ACADO's
+    /// measure), the sum over the rows and the dynamics' defects.
     pub kkt: f64,
     /// The largest slack of a soft constraint: positive when a constraint
     /// had to be softened.

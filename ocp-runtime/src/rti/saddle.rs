@@ -102,7 +102,7 @@ impl<M: OcpModel> RtiSolver<M> {
         };
         copy_matrix(&mut self.x_old, &self.data.x);
         copy_matrix(&mut self.u_old, &self.data.u);
-        let sigma = escape_sigma(self.merit_sigma, self.qp_solver.multiplier_bound());
+        let sigma = escape_sigma(self.merit_sigma, self.multiplier_bound());
         let (x_old, u_old) = (core::mem::take(&mut self.x_old), core::mem::take(&mut self.u_old));
         let searched = self.search_negative_curvature((&x_old, &u_old), sigma, curvature);
         if !matches!(searched, Ok(true)) {

@@ -47,8 +47,9 @@ pub enum Globalization {
 /// When [`RtiSolver::solve`](crate::RtiSolver::solve) stops.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Termination {
-    /// ACADO's KKT value of the last QP, `|g' z| + sum |lambda_i b_i|`,
-    /// below [`SolverSettings::kkt_tolerance`]: a measure of the step
+    /// ACADO's KKT value of the last QP, `|g' z| + sum |lambda_i b_i|`
+    /// (the sum over the rows and the dynamics, whose `b` are the
+    /// defects), below [`SolverSettings::kkt_tolerance`]: a measure of the step
     /// (the thesis's test). It floors where the QP's complementarity
     /// does (about 1e-8 with the Riccati IPM on large bound rows). A soft
     /// row violated at the solution counts as a step from its violation,

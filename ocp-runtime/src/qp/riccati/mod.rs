@@ -539,7 +539,11 @@ impl<D: StageDims> OcpQpSolver for RiccatiIpm<D> {
         }
         let rhs = qp.rhs.as_slice();
         let (to_g, to_rows) = soft_row_correction(&self.slack_sides, (&self.slack_l1, &self.slack_l2), (rhs, &self.lam), &self.s);
-        let kkt = (g + to_g).abs() + sum_abs_products(&self.lam, rhs) + to_rows;
+        // The dynamics' rows too, as the sparse matrix form counts them
+        // (`|nu_k' d_k|`): a step that closes large defects is not small
+        // where the cost is flat at the guess.
+        let defects = sum_abs_products(self.nu_mult.as_slice(), qp.d.as_slice());
+        let kkt = (g + to_g).abs() + sum_abs_products(&self.lam, rhs) + defects + to_rows;
         (kkt, self.s.iter().fold(0.0f64, |m, &s| m.max(s)))
     }
 
