@@ -533,6 +533,11 @@ impl Graph {
         jac
     }
 
+    /// Whether a `Select` is among the nodes `roots` depend on.
+    fn has_select(&self, roots: &[Id]) -> bool {
+        self.topo_order(roots).into_iter().any(|id| matches!(self.node(id), Node::Select(..)))
+    }
+
     fn accumulate(&mut self, adj: &mut HashMap<Id, Id>, node: Id, contrib: Id) {
         if contrib == Self::ZERO {
             return;
@@ -544,8 +549,15 @@ impl Graph {
 
     /// The Jacobian by whichever mode gives the fewer operations together
     /// with `also` (the function values, evaluated alongside).
+    /// Through a `Select` only forward mode is exact: reverse mode sends
+    /// a zero adjoint into the branch not taken, and zero times that
+    /// branch's partials is NaN where they are infinite (`v / w` under
+    /// `if abs(w) < small`, at `w = 0`).
     pub fn jacobian(&mut self, roots: &[Id], vars: &[usize], also: &[Id]) -> Vec<Vec<Id>> {
         let fwd = self.jacobian_forward(roots, vars);
+        if self.has_select(roots) {
+            return fwd;
+        }
         let rev = self.jacobian_reverse(roots, vars);
         let count = |g: &Graph, j: &Vec<Vec<Id>>| {
             let mut all: Vec<Id> = also.to_vec();
@@ -564,7 +576,12 @@ impl Graph {
     /// variable. Row-major and symmetric; only the lower triangle
     /// (`[i][j]`, `j <= i`) is filled, the rest is zero.
     pub fn hessian(&mut self, f: Id, vars: &[usize]) -> Vec<Vec<Id>> {
-        let grad = self.jacobian_reverse(&[f], vars).swap_remove(0);
+        // The gradient as `jacobian` takes it: forward through a `Select`.
+        let grad = if self.has_select(&[f]) {
+            self.jacobian_forward(&[f], vars).swap_remove(0)
+        } else {
+            self.jacobian_reverse(&[f], vars).swap_remove(0)
+        };
         let mut h = self.jacobian_forward(&grad, vars);
         for (i, row) in h.iter_mut().enumerate() {
             for entry in row.iter_mut().skip(i + 1) {
@@ -651,6 +668,36 @@ mod tests {
                 let exact = if j <= i { g.eval(&[h[i][j]], &x)[0] } else { 0.0 };
                 let want = if j <= i { fd(&g, grad[i], &x, j) } else { 0.0 };
                 assert!((exact - want).abs() < 1e-6 * (1.0 + want.abs()), "({i}, {j}): {exact} against {want}");
+            }
+        }
+    }
+
+    #[test]
+    #[allow(clippy::needless_range_loop, reason = "`i` and `j` index the Hessian, the gradient and the point together")]
+    fn derivatives_through_a_guarded_division_are_finite_at_the_guard() {
+        // f = if |w| < 1e-3 { v cos(w) } else { v sin(w) / w }, at w = 0:
+        // the branch not taken has partials 1 / w.
+        let mut g = Graph::new();
+        let (v, w) = (g.var(0), g.var(1));
+        let abs_w = g.unary(Op1::Abs, w);
+        let small = g.constant(1e-3);
+        let cos = g.unary(Op1::Cos, w);
+        let then = g.mul(v, cos);
+        let sin = g.unary(Op1::Sin, w);
+        let vs = g.mul(v, sin);
+        let other = g.div(vs, w);
+        let f = g.select(Cmp::Lt, abs_w, small, then, other);
+        let vars = [0, 1];
+        let x = [0.6, 0.0];
+        let grad = g.jacobian(&[f], &vars, &[f]).swap_remove(0);
+        let h = g.hessian(f, &vars);
+        // Of the branch taken, v cos(w): (cos w, -v sin w), [[0, -sin w], [-sin w, -v cos w]].
+        let want_grad = [1.0, 0.0];
+        let want_h = [[0.0, 0.0], [0.0, -0.6]];
+        for i in 0..2 {
+            assert_eq!(g.eval(&[grad[i]], &x)[0], want_grad[i], "gradient {i}");
+            for j in 0..=i {
+                assert_eq!(g.eval(&[h[i][j]], &x)[0], want_h[i][j], "Hessian ({i}, {j})");
             }
         }
     }

@@ -6,7 +6,7 @@
 use generated_examples::models::chain::{chain_line, Chain4, CHAIN_TARGET_END};
 use generated_examples::models::gallery::{CartPole, Obstacle, Quadrotor, QUADROTOR_HOVER, QUADROTOR_X0};
 use generated_examples::models::grid_robot::{stage_parameters, OTHERS};
-use generated_examples::models::{AerialMpcS1, GridRobot, GridRobotRelaxed};
+use generated_examples::models::{AerialMpcS1, GridRobot, GridRobotRelaxed, PathFollowing, UnicycleQuartic};
 use ocp_runtime::OcpModel;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -55,4 +55,19 @@ fn the_chapter6_and_gallery_models_have_the_right_second_derivatives() {
     }
     // Models without a general cost say so.
     const { assert!(!CartPole::HAS_STAGE_COST && !CartPole::HAS_TERMINAL_COST) };
+}
+
+#[test]
+fn guarded_branches_have_finite_second_derivatives_at_their_guard() {
+    // The unicycle's `if abs(w) < small`: at w = 0 the other branch
+    // divides by w. Its exact Hessian was NaN there, and so every solve
+    // from a guess with w = 0 (the default) failed at its first step.
+    let mut rng = StdRng::seed_from_u64(8);
+    for k in 0..40 {
+        let w = if k % 2 == 0 { 0.0 } else { rng.gen_range(-2e-3..2e-3) };
+        let x = [rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0), rng.gen_range(-4.0..4.0)];
+        check_hessians::<UnicycleQuartic>(&x, &[rng.gen_range(-0.6..0.6), w], &[], &mut rng);
+        let z = [x[0], x[1], x[2], rng.gen_range(-20.0..0.0)];
+        check_hessians::<PathFollowing>(&z, &[rng.gen_range(-0.6..0.6), w, rng.gen_range(0.0..4.0)], &[], &mut rng);
+    }
 }
