@@ -64,6 +64,20 @@ ocp! {
     terminal_residual { p; }
 }
 
+ocp! {
+    /// `next(p) = p^2 + a` with `a` free: a guess of large states or
+    /// controls overflows its linearization.
+    pub struct Squared;
+    horizon = 5;
+    state p;
+    control a;
+    dynamics discrete {
+        next(p) = sq(p) + a;
+    }
+    stage_residual { p; a; }
+    terminal_residual { p; }
+}
+
 fn paths() -> [QpSettings; 3] {
     [RiccatiSettings::default().into(), ClarabelSettings::sparse().into(), ClarabelSettings::condensed().into()]
 }
@@ -289,4 +303,51 @@ fn a_shift_whose_last_stage_is_not_finite_keeps_the_last_state() {
     s.set_parameters_all(&[1.0]).unwrap();
     s.prepare().unwrap();
     assert!(s.feedback(&[0.9]).unwrap().step_taken);
+}
+
+/// Every state of `s`'s guess is `x`.
+fn guess_is_constant(s: &RtiSolver<Squared>, x: f64) -> bool {
+    s.states().iter().all(|&v| v == x)
+}
+
+#[test]
+fn a_guess_that_overflows_the_model_is_replaced_at_the_measured_state() {
+    let overflowing = |s: &mut RtiSolver<Squared>| {
+        for k in 1..=5 {
+            s.set_state_guess(k, &[1e200]).unwrap();
+        }
+    };
+    for qp in paths() {
+        let mut s = RtiSolver::<Squared>::new(SolverSettings::default().qp(qp.clone())).unwrap();
+        // p^2 overflows at every stage but the first.
+        overflowing(&mut s);
+        // One failure leaves the guess as it is (it may be the user's,
+        // to correct); the second replaces it.
+        let diverged = s.states().clone();
+        for replaced in [false, true] {
+            let r = s.feedback(&[0.1]).unwrap();
+            assert!(!r.step_taken && r.qp_status == QpStatus::Failed, "{qp:?}: {r:?}");
+            assert_eq!(guess_is_constant(&s, 0.1), replaced, "{qp:?}: {:?}", s.states());
+            assert_eq!(s.states() == &diverged, !replaced, "{qp:?}");
+        }
+        // Without a shift, which would drop an overflowing stage.
+        let r = s.feedback(&[0.1]).unwrap();
+        assert!(r.step_taken, "{qp:?}: {r:?}");
+
+        // Controls that overflow the cost: kept by the first replacement,
+        // zero from the second.
+        for k in 0..5 {
+            s.set_control_guess(k, &[1e200]).unwrap();
+        }
+        for zero in [false, false, true] {
+            assert!(!s.feedback(&[0.1]).unwrap().step_taken, "{qp:?}");
+            assert_eq!(s.controls().iter().all(|&u| u == 0.0), zero, "{qp:?}: {:?}", s.controls());
+        }
+        assert!(s.feedback(&[0.1]).unwrap().step_taken, "{qp:?}");
+
+        // A solve replaces such a guess at once and iterates on.
+        overflowing(&mut s);
+        let r = s.solve(&[0.1]).unwrap();
+        assert!(r.converged && s.states().iter().all(|v| v.abs() <= 0.1), "{qp:?}: {r:?} {:?}", s.states());
+    }
 }

@@ -346,3 +346,27 @@ fn huber_mhe_updates_allocate_nothing() {
     assert!(mhe.downweighted_measurements() > 0);
     assert_eq!((n, bytes), (0, 0), "Huber MHE updates allocated");
 }
+
+#[test]
+fn replacing_a_guess_that_overflows_allocates_nothing() {
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut s = RtiSolver::<UnicycleQuartic>::new(SolverSettings::default().qp(RiccatiSettings::default())).unwrap();
+    let x0 = [0.0, 0.1, 0.0];
+    assert!(s.solve(&x0).unwrap().converged);
+    let (n, bytes) = count(|| {
+        // States whose cost overflows: the second failed feedback
+        // replaces the guess.
+        for k in 1..=s.horizon() {
+            s.set_state_guess(k, &[1e200, 1e200, 0.0]).unwrap();
+        }
+        for _ in 0..2 {
+            assert!(!s.feedback(&x0).unwrap().step_taken);
+        }
+        assert!(s.feedback(&x0).unwrap().step_taken);
+        for k in 1..=s.horizon() {
+            s.set_state_guess(k, &[1e200, 1e200, 0.0]).unwrap();
+        }
+        assert!(s.solve(&x0).unwrap().converged);
+    });
+    assert_eq!((n, bytes), (0, 0));
+}

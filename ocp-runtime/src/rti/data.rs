@@ -308,6 +308,25 @@ impl<M: OcpModel> RtiSolver<M> {
         self.prepared = false;
     }
 
+    /// Replaces a guess whose linearization is not finite, from which no
+    /// step can exist, by a cold start at the measured state `x0`: every
+    /// state `x0`, the controls clipped into their bounds, or zero
+    /// (clipped) once a replacement has failed too; the warm start and the
+    /// multiplier estimates are forgotten.
+    pub(super) fn reseed_guess(&mut self, x0: &[f64]) {
+        for k in 0..=self.n {
+            col_mut(&mut self.data.x, k).copy_from_slice(x0);
+        }
+        let replaced_before = self.unusable_guesses >= 3;
+        for v in self.data.u.iter_mut() {
+            if replaced_before || !v.is_finite() {
+                *v = 0.0;
+            }
+        }
+        self.clip_controls();
+        self.reset_warm_start();
+    }
+
     /// Initializes the guess by simulating the model from `x0` under a
     /// constant control `u`, and forgets the QP's warm start.
     pub fn initialize_by_simulation(&mut self, x0: &[f64], u: &[f64]) -> Result<(), SolverError> {

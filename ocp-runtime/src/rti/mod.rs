@@ -116,6 +116,9 @@ pub struct RtiSolver<M: OcpModel> {
     /// what the feedback will report of it.
     advanced: Option<StepReport>,
     linearization_ok: bool,
+    /// Feedbacks in a row whose linearization was not finite (see
+    /// [`RtiSolver::feedback`]).
+    unusable_guesses: u8,
     last: Option<StepReport>,
     timings: Timings,
     stopwatch: Stopwatch,
@@ -180,6 +183,7 @@ impl<M: OcpModel> RtiSolver<M> {
             prepared: false,
             advanced: None,
             linearization_ok: false,
+            unusable_guesses: 0,
             last: None,
             timings: Timings::default(),
             stopwatch: Stopwatch::default(),
@@ -303,7 +307,14 @@ impl<M: OcpModel> RtiSolver<M> {
     /// the prepared solution's tangent step to `x0` instead of solving.
     /// A non-finite `x0` is refused and changes nothing; a failed QP is
     /// reported in the [`StepReport`] and the guess is kept, so
-    /// [`RtiSolver::control`] returns the fallback.
+    /// [`RtiSolver::control`] returns the fallback. The one exception is a
+    /// guess whose linearization is not finite at two feedbacks in a row
+    /// (a state or control that overflows the model, after a divergence),
+    /// from which no step can come: the second replaces it by a cold start
+    /// at `x0`, every state `x0` and the controls kept within their bounds
+    /// (zero, clipped, from the third on), with the warm start forgotten,
+    /// and the next preparation starts from there. [`RtiSolver::solve`]
+    /// replaces such a guess at once and iterates on.
     // Not inlined: benches/callgrind_s1.sh counts it by its symbol.
     #[inline(never)]
     pub fn feedback(&mut self, x0: &[f64]) -> Result<StepReport, SolverError> {
@@ -353,6 +364,16 @@ impl<M: OcpModel> RtiSolver<M> {
             self.timings.qp = Default::default();
             StepReport::not_taken(QpStatus::Failed, 0)
         };
+        if report.step_taken {
+            self.unusable_guesses = 0;
+        } else if !self.linearization_ok && !free {
+            // One failure may be the user's (a kink at the guess they set);
+            // a second in a row is the guess's.
+            self.unusable_guesses = self.unusable_guesses.saturating_add(1);
+            if self.unusable_guesses >= 2 {
+                self.reseed_guess(x0);
+            }
+        }
         // The guess changed (or must be re-linearized after a failure).
         self.prepared = false;
         self.timings.feedback = self.stopwatch.since(t0);

@@ -131,6 +131,16 @@ impl<M: OcpModel> RtiSolver<M> {
             };
             last = Some(r);
             if !r.step_taken {
+                // A guess that could not be linearized: replaced at once
+                // (the feedback waits for a second failure), then once
+                // more with zero controls, iterating on from each.
+                if let Some(x0) = x0.filter(|_| !self.linearization_ok && self.unusable_guesses <= 3) {
+                    if self.unusable_guesses == 1 {
+                        self.unusable_guesses = 2;
+                        self.reseed_guess(x0);
+                    }
+                    continue;
+                }
                 self.prepare()?;
                 return Ok(self.report((it, saddle.escapes), false, r, None));
             }
