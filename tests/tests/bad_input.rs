@@ -2,6 +2,7 @@
 //! and the next step works. An infeasible QP gives a status and the
 //! fallback control, and the next feasible step works again.
 
+use generated_examples::models::squaring::Squaring;
 use ocp_macros::ocp;
 use ocp_runtime::{ClarabelSettings, OcpModel, QpSettings, QpStatus, RiccatiSettings, RtiSolver, SolverError, SolverSettings};
 
@@ -59,20 +60,6 @@ ocp! {
     param c;
     dynamics discrete {
         next(p) = p + 0.1 * sqrt(c) + 0.1 * a;
-    }
-    stage_residual { p; a; }
-    terminal_residual { p; }
-}
-
-ocp! {
-    /// `next(p) = p^2 + a` with `a` free: a guess of large states or
-    /// controls overflows its linearization.
-    pub struct Squared;
-    horizon = 5;
-    state p;
-    control a;
-    dynamics discrete {
-        next(p) = sq(p) + a;
     }
     stage_residual { p; a; }
     terminal_residual { p; }
@@ -306,19 +293,19 @@ fn a_shift_whose_last_stage_is_not_finite_keeps_the_last_state() {
 }
 
 /// Every state of `s`'s guess is `x`.
-fn guess_is_constant(s: &RtiSolver<Squared>, x: f64) -> bool {
+fn guess_is_constant(s: &RtiSolver<Squaring>, x: f64) -> bool {
     s.states().iter().all(|&v| v == x)
 }
 
 #[test]
 fn a_guess_that_overflows_the_model_is_replaced_at_the_measured_state() {
-    let overflowing = |s: &mut RtiSolver<Squared>| {
+    let overflowing = |s: &mut RtiSolver<Squaring>| {
         for k in 1..=5 {
             s.set_state_guess(k, &[1e200]).unwrap();
         }
     };
     for qp in paths() {
-        let mut s = RtiSolver::<Squared>::new(SolverSettings::default().qp(qp.clone())).unwrap();
+        let mut s = RtiSolver::<Squaring>::new(SolverSettings::default().qp(qp.clone())).unwrap();
         // p^2 overflows at every stage but the first.
         overflowing(&mut s);
         // One failure leaves the guess as it is (it may be the user's,

@@ -3,6 +3,7 @@
 //! the simulated trajectory, the backtracking halves it until the cost
 //! falls, and every iterate is a simulated trajectory.
 
+use generated_examples::models::squaring::Squaring;
 use ocp_runtime::{ocp, Globalization, Hessian, RtiSolver, SolverSettings};
 
 ocp! {
@@ -154,21 +155,9 @@ fn the_simulated_cost_sees_the_path_constraints() {
     assert!(largest_gap(&u, &reference) < 1e-6, "{u:?} against the filter's {reference:?}");
 }
 
-ocp! {
-    /// A state that squares itself: simulated from 10 it overflows within
-    /// the horizon, under any control.
-    pub struct Blowup;
-    horizon = 12;
-    state p;
-    control a;
-    dynamics discrete { next(p) = sq(p) + a; }
-    stage_residual { p; a; }
-    terminal_residual { p; }
-}
-
 #[test]
 fn a_simulation_that_overflows_ends_the_solve_and_loses_nothing() {
-    let mut s = RtiSolver::<Blowup>::new(settings(Globalization::SimulatedCost, 20)).unwrap();
+    let mut s = RtiSolver::<Squaring>::new(settings(Globalization::SimulatedCost, 20).horizon(12)).unwrap();
     // Not finite at any step length: the search gives up, keeps the
     // iterate from before the step and says so.
     let report = s.solve(&[10.0]).unwrap();

@@ -4,6 +4,7 @@
 //! measure, is zero whatever the move of the initial state does; and a
 //! step that closes large defects where the cost is flat at the guess.
 
+use generated_examples::models::squaring::Squaring;
 use ocp_runtime::{ocp, ClarabelSettings, Globalization, QpSettings, RiccatiSettings, RtiSolver, SolveReport, SolverSettings, Termination};
 
 ocp! {
@@ -16,18 +17,6 @@ ocp! {
     dynamics discrete { next(p) = p + 0.1 * v; next(v) = v + 0.1 * (a - 5.0 * sin(p)); }
     stage_residual { p; v; 0.1 * a; }
     terminal_residual { p; v; }
-}
-
-ocp! {
-    /// `next(p) = p^2 + a`: from `p_0 = 3` the zero guess has a defect of
-    /// 9 at stage 0, and a cost whose gradient is zero at every later one.
-    pub struct Squared;
-    horizon = 5;
-    state p;
-    control a;
-    dynamics discrete { next(p) = sq(p) + a; }
-    stage_residual { p; a; }
-    terminal_residual { p; }
 }
 
 fn swing(termination: Termination, globalization: Globalization) -> (SolveReport, Vec<f64>) {
@@ -62,10 +51,10 @@ fn a_step_that_leaves_defects_does_not_end_a_solve() {
         [RiccatiSettings::default().into(), ClarabelSettings::sparse().into(), ClarabelSettings::condensed().into()];
     for qp in paths {
         let settings = SolverSettings::default().qp(qp.clone()).max_iterations(100);
-        let mut reference = RtiSolver::<Squared>::new(settings.clone().termination(Termination::residuals(1e-9))).unwrap();
+        let mut reference = RtiSolver::<Squaring>::new(settings.clone().termination(Termination::residuals(1e-9))).unwrap();
         assert!(reference.solve(&[3.0]).unwrap().converged, "{qp:?}");
         for globalization in [Globalization::FilterLineSearch, Globalization::MeritLineSearch, Globalization::FullStep] {
-            let mut s = RtiSolver::<Squared>::new(settings.clone().globalization(globalization)).unwrap();
+            let mut s = RtiSolver::<Squaring>::new(settings.clone().globalization(globalization)).unwrap();
             let report = s.solve(&[3.0]).unwrap();
             assert!(report.converged && report.residuals.equality < 1e-6, "{qp:?} {globalization:?}: {report:?}");
             let gap = (s.controls() - reference.controls()).amax();

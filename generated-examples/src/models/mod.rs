@@ -8,6 +8,7 @@ pub mod grid_robot;
 pub mod ground;
 pub mod path_following;
 pub mod relative;
+pub mod squaring;
 pub mod unicycle;
 
 pub use aerial::{AerialMpcS1, AerialMpcS2};
