@@ -572,11 +572,11 @@ impl Graph {
     }
 
     /// The Hessian of the scalar `f` in `vars`, forward over reverse: one
-    /// adjoint sweep for the gradient, then one tangent sweep of it per
-    /// variable. Row-major and symmetric; only the lower triangle
+    /// adjoint sweep for the gradient (tangent sweeps where `f` has a
+    /// `Select`, as in [`Graph::jacobian`]), then one tangent sweep of it
+    /// per variable. Row-major and symmetric; only the lower triangle
     /// (`[i][j]`, `j <= i`) is filled, the rest is zero.
     pub fn hessian(&mut self, f: Id, vars: &[usize]) -> Vec<Vec<Id>> {
-        // The gradient as `jacobian` takes it: forward through a `Select`.
         let grad = if self.has_select(&[f]) {
             self.jacobian_forward(&[f], vars).swap_remove(0)
         } else {
