@@ -727,7 +727,7 @@ impl<M: OcpModel> Mhe<M> {
         let (p, p2, tmp_xx, tmp_xu) =
             (self.p.as_mut_slice(), self.p2.as_mut_slice(), self.tmp_xx.as_mut_slice(), self.tmp_xu.as_mut_slice());
         // P = (A + H_0' B H_0)^-1: lin.qp.q_xx[0] holds both (and the LM term).
-        p.copy_from_slice(lin.qp.q_xx[0].as_slice());
+        p.copy_from_slice(lin.qp.q_xx.slice(0));
         if !spd_inverse_sized(p, tmp_xx, nx) {
             return;
         }
@@ -735,7 +735,7 @@ impl<M: OcpModel> Mhe<M> {
             // Predict: P = X P X' + U R^-1 U'. R is diagonal for diagonal
             // input weights (the usual case): its inverse is the reciprocals
             // (the general inverse was a fifth of an update's time).
-            copy_matrix(&mut self.rinv, &lin.qp.r_uu[k]);
+            self.rinv.as_mut_slice().copy_from_slice(lin.qp.r_uu.slice(k));
             if crate::rti::is_diagonal(&self.rinv) {
                 let r = self.rinv.as_mut_slice();
                 for i in 0..nu {
@@ -748,7 +748,7 @@ impl<M: OcpModel> Mhe<M> {
             } else if !spd_inverse_in_place(&mut self.rinv, &mut self.work_u) {
                 return;
             }
-            let (a, b) = (lin.qp.a[k].as_slice(), lin.qp.b[k].as_slice());
+            let (a, b) = (lin.qp.a.slice(k), lin.qp.b.slice(k));
             gemm_sized(a, (nx, nx), p, nx, false, 0.0, tmp_xx);
             gemm_sized(tmp_xx, (nx, nx), a, nx, true, 0.0, p2);
             gemm_sized(b, (nx, nu), self.rinv.as_slice(), nu, false, 0.0, tmp_xu);
@@ -757,7 +757,7 @@ impl<M: OcpModel> Mhe<M> {
             if !spd_inverse_sized(p2, tmp_xx, nx) {
                 return;
             }
-            for (v, q) in p2.iter_mut().zip(lin.qp.q_xx[k + 1].as_slice()) {
+            for (v, q) in p2.iter_mut().zip(lin.qp.q_xx.slice(k + 1)) {
                 *v += q;
             }
             p.copy_from_slice(p2);

@@ -1,12 +1,13 @@
 //! Linear algebra without allocation for the real-time path: kernels on
 //! nalgebra matrices ([`dense`]), on slices of the stage sizes
-//! ([`sized`]), their eigenvalues ([`eigen`]), over iteration vectors ([`vector`]), and those that index
+//! ([`sized`]), per-stage matrices in one buffer ([`StageBlocks`]), their eigenvalues ([`eigen`]), over iteration vectors ([`vector`]), and those that index
 //! unchecked ([`unchecked`]: sparse columns, entry lists, triangular
 //! solves).
 
 mod dense;
 mod eigen;
 mod sized;
+mod stage_blocks;
 #[cfg(test)]
 mod tests;
 mod unchecked;
@@ -15,5 +16,6 @@ mod vector;
 pub use dense::*;
 pub use eigen::*;
 pub use sized::*;
+pub use stage_blocks::{BlockMut, StageBlocks};
 pub use unchecked::*;
 pub use vector::*;

@@ -12,25 +12,24 @@
 //! when a solver is created; the values change at every preparation.
 
 use super::rows::{RowKind, Rows};
-use crate::linalg::all_finite;
-use alloc::vec::Vec;
+use crate::linalg::{all_finite, BlockMut, StageBlocks};
 use nalgebra::{DMatrix, DVector};
 
 /// The values of one stagewise QP over `N` stages.
 #[derive(Clone)]
 pub struct OcpQp {
     /// `A_k = dF/dx` per stage.
-    pub a: Vec<DMatrix<f64>>,
+    pub a: StageBlocks,
     /// `B_k = dF/du` per stage.
-    pub b: Vec<DMatrix<f64>>,
+    pub b: StageBlocks,
     /// Defects `d_k = F(x_k, u_k) - x_{k+1}`, one column per stage.
     pub d: DMatrix<f64>,
     /// `Q_k` per stage `0..=N`.
-    pub q_xx: Vec<DMatrix<f64>>,
+    pub q_xx: StageBlocks,
     /// `S_k` per stage.
-    pub s_xu: Vec<DMatrix<f64>>,
+    pub s_xu: StageBlocks,
     /// `R_k` per stage.
-    pub r_uu: Vec<DMatrix<f64>>,
+    pub r_uu: StageBlocks,
     /// Gradient `q_k` in x, one column per stage `0..=N`.
     pub q_x: DMatrix<f64>,
     /// Gradient `r_k` in u, one column per stage.
@@ -38,9 +37,9 @@ pub struct OcpQp {
     /// Path constraint values, one column per stage.
     pub g: DMatrix<f64>,
     /// `dg/dx` of the path constraints per stage.
-    pub g_x: Vec<DMatrix<f64>>,
+    pub g_x: StageBlocks,
     /// `dg/du` of the path constraints per stage.
-    pub g_u: Vec<DMatrix<f64>>,
+    pub g_u: StageBlocks,
     /// Terminal constraint values.
     pub g_n: DVector<f64>,
     /// `dg_N/dx` of the terminal constraints.
@@ -52,7 +51,7 @@ pub struct OcpQp {
 impl OcpQp {
     /// Zero values for `n` stages of the given sizes, with `rows` rows.
     pub fn new((nx, nu, ng, ngn): (usize, usize, usize, usize), n: usize, rows: &Rows) -> Self {
-        let mats = |r: usize, c: usize, k: usize| (0..k).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
+        let mats = |r: usize, c: usize, k: usize| StageBlocks::zeros((r, c), k);
         OcpQp {
             a: mats(nx, nx, n),
             b: mats(nx, nu, n),
@@ -71,12 +70,17 @@ impl OcpQp {
         }
     }
 
+    /// Stage `k`'s Hessian blocks `(Q_k, S_k, R_k)`, `k < N`, to write.
+    pub fn hessian_blocks_mut(&mut self, k: usize) -> (BlockMut<'_>, BlockMut<'_>, BlockMut<'_>) {
+        (self.q_xx.view_mut(k), self.s_xu.view_mut(k), self.r_uu.view_mut(k))
+    }
+
     /// Whether the matrices are finite (a back end that reads them whole
     /// checks this in its preparation; the Riccati IPM checks the entries it
     /// gathers instead).
     #[cfg_attr(not(feature = "std"), allow(dead_code, reason = "only the clarabel back end, a `std` one, calls it"))]
     pub fn matrices_are_finite(&self) -> bool {
-        let all = |ms: &[DMatrix<f64>]| ms.iter().all(|m| all_finite(m.as_slice()));
+        let all = |ms: &StageBlocks| all_finite(ms.as_slice());
         all(&self.a)
             && all(&self.b)
             && all(&self.q_xx)
@@ -113,12 +117,12 @@ impl OcpQp {
             let (before, after) = nu.as_mut_slice().split_at_mut(k * nx);
             let out = &mut before[(k - 1) * nx..];
             out.copy_from_slice(&self.q_x.as_slice()[k * nx..(k + 1) * nx]);
-            let (q, xk) = (&self.q_xx[k], &dx.as_slice()[k * nx..(k + 1) * nx]);
+            let (q, xk) = (&self.q_xx.view(k), &dx.as_slice()[k * nx..(k + 1) * nx]);
             for (i, o) in out.iter_mut().enumerate() {
                 *o += (0..nx).map(|j| q[(i, j)] * xk[j]).sum::<f64>();
             }
             if k < n {
-                let (s, a, next) = (&self.s_xu[k], &self.a[k], &after[..nx]);
+                let (s, a, next) = (&self.s_xu.view(k), &self.a.view(k), &after[..nx]);
                 let uk = du.column(k);
                 for (i, o) in out.iter_mut().enumerate() {
                     *o += (0..uk.len()).map(|j| s[(i, j)] * uk[j]).sum::<f64>();
@@ -129,7 +133,10 @@ impl OcpQp {
                 let (row, l) = (&rows.rows[r], sign(rows.rows[r].upper) * lambda[r]);
                 match row.kind {
                     RowKind::State { i, .. } => out[i] += l,
-                    RowKind::Path { i, .. } => (0..nx).for_each(|j| out[j] += l * self.g_x[k][(i, j)]),
+                    RowKind::Path { i, .. } => {
+                        let gx = self.g_x.view(k);
+                        (0..nx).for_each(|j| out[j] += l * gx[(i, j)]);
+                    }
                     RowKind::Terminal { i } => (0..nx).for_each(|j| out[j] += l * self.g_n_x[(i, j)]),
                     RowKind::Control { .. } | RowKind::Slack { .. } => {}
                 }
@@ -157,7 +164,7 @@ impl OcpQp {
             gu.fill(0.0);
             if k < n {
                 gu.copy_from_slice(&self.r_u.as_slice()[k * nu_..(k + 1) * nu_]);
-                let (a, b, next) = (&self.a[k], &self.b[k], nu.column(k));
+                let (a, b, next) = (&self.a.view(k), &self.b.view(k), nu.column(k));
                 for (i, g) in gx.iter_mut().enumerate() {
                     *g += (0..nx).map(|j| a[(j, i)] * next[j]).sum::<f64>();
                 }
@@ -175,8 +182,9 @@ impl OcpQp {
                     RowKind::Control { i, .. } => gu[i] += l,
                     RowKind::State { i, .. } => gx[i] += l,
                     RowKind::Path { i, .. } => {
-                        (0..nx).for_each(|j| gx[j] += l * self.g_x[k][(i, j)]);
-                        (0..nu_).for_each(|j| gu[j] += l * self.g_u[k][(i, j)]);
+                        let (g_x, g_u) = (self.g_x.view(k), self.g_u.view(k));
+                        (0..nx).for_each(|j| gx[j] += l * g_x[(i, j)]);
+                        (0..nu_).for_each(|j| gu[j] += l * g_u[(i, j)]);
                     }
                     RowKind::Terminal { i } => (0..nx).for_each(|j| gx[j] += l * self.g_n_x[(i, j)]),
                     RowKind::Slack { .. } => {}
@@ -204,6 +212,7 @@ mod tests {
     use super::*;
     use crate::model::SoftPenalty;
     use crate::qp::rows::{Row, RowsByKind, Slack};
+    use alloc::vec::Vec;
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
 
@@ -241,13 +250,8 @@ mod tests {
     fn random_qp(rows: &Rows, rng: &mut StdRng) -> OcpQp {
         let mut qp = OcpQp::new(SIZES, N, rows);
         let mut fill = |m: &mut [f64]| m.iter_mut().for_each(|v| *v = rng.gen_range(-1.0..1.0));
-        for k in 0..N {
-            for m in [&mut qp.a[k], &mut qp.b[k], &mut qp.s_xu[k], &mut qp.r_uu[k], &mut qp.g_x[k], &mut qp.g_u[k]] {
-                fill(m.as_mut_slice());
-            }
-        }
-        for q in &mut qp.q_xx {
-            fill(q.as_mut_slice());
+        for m in [&mut qp.a, &mut qp.b, &mut qp.q_xx, &mut qp.s_xu, &mut qp.r_uu, &mut qp.g_x, &mut qp.g_u] {
+            fill(m.as_mut_slice());
         }
         for m in [&mut qp.d, &mut qp.q_x, &mut qp.r_u, &mut qp.g, &mut qp.g_n_x] {
             fill(m.as_mut_slice());
@@ -277,15 +281,15 @@ mod tests {
         let (mut h, mut g) = (DMatrix::zeros(nz, nz), DVector::zeros(nz));
         let (mut e, mut c) = (DMatrix::zeros(N * nx, nz), DMatrix::zeros(rows.len(), nz));
         for k in 0..=N {
-            h.view_mut((x[k], x[k]), (nx, nx)).copy_from(&qp.q_xx[k]);
+            h.view_mut((x[k], x[k]), (nx, nx)).copy_from(&qp.q_xx.view(k));
             g.rows_mut(x[k], nx).copy_from(&qp.q_x.column(k));
             if k < N {
-                h.view_mut((x[k], u[k]), (nx, nu)).copy_from(&qp.s_xu[k]);
-                h.view_mut((u[k], x[k]), (nu, nx)).copy_from(&qp.s_xu[k].transpose());
-                h.view_mut((u[k], u[k]), (nu, nu)).copy_from(&qp.r_uu[k]);
+                h.view_mut((x[k], u[k]), (nx, nu)).copy_from(&qp.s_xu.view(k));
+                h.view_mut((u[k], x[k]), (nu, nx)).copy_from(&qp.s_xu.view(k).transpose());
+                h.view_mut((u[k], u[k]), (nu, nu)).copy_from(&qp.r_uu.view(k));
                 g.rows_mut(u[k], nu).copy_from(&qp.r_u.column(k));
-                e.view_mut((k * nx, x[k]), (nx, nx)).copy_from(&qp.a[k]);
-                e.view_mut((k * nx, u[k]), (nx, nu)).copy_from(&qp.b[k]);
+                e.view_mut((k * nx, x[k]), (nx, nx)).copy_from(&qp.a.view(k));
+                e.view_mut((k * nx, u[k]), (nx, nu)).copy_from(&qp.b.view(k));
                 e.view_mut((k * nx, x[k + 1]), (nx, nx)).copy_from(&(-DMatrix::<f64>::identity(nx, nx)));
             }
         }
@@ -296,8 +300,8 @@ mod tests {
                 RowKind::Control { k, i } => put(u[k] + i, 1.0),
                 RowKind::State { k, i } => put(x[k] + i, 1.0),
                 RowKind::Path { k, i } => {
-                    (0..nx).for_each(|j| put(x[k] + j, qp.g_x[k][(i, j)]));
-                    (0..nu).for_each(|j| put(u[k] + j, qp.g_u[k][(i, j)]));
+                    (0..nx).for_each(|j| put(x[k] + j, qp.g_x.view(k)[(i, j)]));
+                    (0..nu).for_each(|j| put(u[k] + j, qp.g_u.view(k)[(i, j)]));
                 }
                 RowKind::Terminal { i } => (0..nx).for_each(|j| put(x[N] + j, qp.g_n_x[(i, j)])),
                 RowKind::Slack { .. } => {}
@@ -375,13 +379,13 @@ mod tests {
         let qp = OcpQp::new((2, 1, 1, 1), 2, &empty_rows());
         assert!(qp.matrices_are_finite() && qp.vectors_are_finite());
         let matrices: [fn(&mut OcpQp) -> &mut [f64]; 8] = [
-            |qp| qp.a[1].as_mut_slice(),
-            |qp| qp.b[1].as_mut_slice(),
-            |qp| qp.q_xx[2].as_mut_slice(),
-            |qp| qp.s_xu[1].as_mut_slice(),
-            |qp| qp.r_uu[1].as_mut_slice(),
-            |qp| qp.g_x[1].as_mut_slice(),
-            |qp| qp.g_u[1].as_mut_slice(),
+            |qp| qp.a.slice_mut(1),
+            |qp| qp.b.slice_mut(1),
+            |qp| qp.q_xx.slice_mut(2),
+            |qp| qp.s_xu.slice_mut(1),
+            |qp| qp.r_uu.slice_mut(1),
+            |qp| qp.g_x.slice_mut(1),
+            |qp| qp.g_u.slice_mut(1),
             |qp| qp.g_n_x.as_mut_slice(),
         ];
         for (i, entry) in matrices.iter().enumerate() {

@@ -8,7 +8,7 @@
 //! leave it free, not along their normals (where an obstacle's multiplier
 //! bends the Lagrangian concave, and the active rows keep the step out).
 
-use crate::linalg::{cholesky_in_place, col, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, symmetric_eigen_in_place};
+use crate::linalg::{cholesky_in_place, col, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, max_abs, symmetric_eigen_in_place};
 use crate::qp::{OcpQp, RowKind, Rows};
 use alloc::vec::Vec;
 use nalgebra::DMatrix;
@@ -129,7 +129,7 @@ impl ReducedHessian {
         let next = match failed_at {
             Some(k) => {
                 col_mut(du, k).copy_from_slice(v);
-                gemv_add(qp.b[k].as_slice(), nx, v, col_mut(dx, k + 1));
+                gemv_add(qp.b.slice(k), nx, v, col_mut(dx, k + 1));
                 k + 1
             }
             None => {
@@ -144,8 +144,8 @@ impl ReducedHessian {
             // u_j = -K_j x_j (`du` starts zero): the gain's product, negated.
             gemv_add(self.gains[j].as_slice(), uj.len(), xj, uj);
             uj.iter_mut().for_each(|v| *v = -*v);
-            gemv_add(qp.a[j].as_slice(), nx, xj, xn);
-            gemv_add(qp.b[j].as_slice(), nx, uj, xn);
+            gemv_add(qp.a.slice(j), nx, xj, xn);
+            gemv_add(qp.b.slice(j), nx, uj, xn);
         }
         Some(curvature)
     }
@@ -154,14 +154,14 @@ impl ReducedHessian {
     /// kept where `keep` says; the failing block left in `failed`.
     fn recurse(&mut self, qp: &OcpQp, active: Option<(&Rows, &[f64])>, shift: f64, free_x0: bool, keep: bool) -> Recursion {
         let n = qp.a.len();
-        let scale = 1.0 + qp.q_xx.iter().chain(&qp.r_uu).fold(0.0f64, |m, b| m.max(b.amax()));
+        let scale = 1.0 + max_abs(qp.q_xx.as_slice()).max(max_abs(qp.r_uu.as_slice()));
         let penalty = ACTIVE_PENALTY * scale;
         self.stage_blocks(qp, active, n, penalty);
         copy_matrix(&mut self.p, &self.q);
         add_diagonal(&mut self.p, shift);
         for k in (0..n).rev() {
             self.stage_blocks(qp, active, k, penalty);
-            let (a, b) = (&qp.a[k], &qp.b[k]);
+            let (a, b) = (&qp.a.view(k), &qp.b.view(k));
             gemm(1.0, &self.p, b, 0.0, &mut self.pb);
             gemm(1.0, &self.p, a, 0.0, &mut self.pa);
             copy_matrix(&mut self.rt, &self.r);
@@ -216,10 +216,10 @@ impl ReducedHessian {
     #[allow(clippy::needless_range_loop, reason = "`r` is a row's global index into both the rows and the multipliers")]
     fn stage_blocks(&mut self, qp: &OcpQp, active: Option<(&Rows, &[f64])>, k: usize, penalty: f64) {
         let n = qp.a.len();
-        copy_matrix(&mut self.q, &qp.q_xx[k]);
+        self.q.as_mut_slice().copy_from_slice(qp.q_xx.slice(k));
         if k < n {
-            copy_matrix(&mut self.s, &qp.s_xu[k]);
-            copy_matrix(&mut self.r, &qp.r_uu[k]);
+            self.s.as_mut_slice().copy_from_slice(qp.s_xu.slice(k));
+            self.r.as_mut_slice().copy_from_slice(qp.r_uu.slice(k));
         } else {
             self.s.fill(0.0);
             self.r.fill(0.0);
@@ -247,7 +247,8 @@ impl ReducedHessian {
                 // The outer products as `gx' gx` of one-row views: a row's
                 // `transpose()` would allocate.
                 RowKind::Path { i, .. } => {
-                    let (gx, gu) = (qp.g_x[k].rows(i, 1), qp.g_u[k].rows(i, 1));
+                    let (gxk, guk) = (qp.g_x.view(k), qp.g_u.view(k));
+                    let (gx, gu) = (gxk.rows(i, 1), guk.rows(i, 1));
                     gemm_tn(penalty, &gx, &gx, 1.0, &mut self.q);
                     gemm_tn(penalty, &gx, &gu, 1.0, &mut self.s);
                     gemm_tn(penalty, &gu, &gu, 1.0, &mut self.r);
@@ -277,20 +278,21 @@ fn below_rounding(curvature: f64, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> bool 
 /// `d' H d` of the step `(dx, du)` over the stage blocks of `qp`'s
 /// Hessian (the slacks' curvature left out). Allocation-free.
 fn step_curvature(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
-    let form = |m: &DMatrix<f64>, a: &[f64], b: &[f64]| -> f64 {
+    // `a' M b` of the column-major `M` with `a.len()` rows.
+    let form = |m: &[f64], a: &[f64], b: &[f64]| -> f64 {
         let mut sum = 0.0;
         for (j, &bj) in b.iter().enumerate() {
-            sum += bj * crate::linalg::dot(a, col(m, j));
+            sum += bj * crate::linalg::dot(a, &m[j * a.len()..(j + 1) * a.len()]);
         }
         sum
     };
     let mut c = 0.0;
-    for (k, q) in qp.q_xx.iter().enumerate() {
+    for k in 0..qp.q_xx.len() {
         let x = col(dx, k);
-        c += form(q, x, x);
+        c += form(qp.q_xx.slice(k), x, x);
         if k < qp.r_uu.len() {
             let u = col(du, k);
-            c += 2.0 * form(&qp.s_xu[k], x, u) + form(&qp.r_uu[k], u, u);
+            c += 2.0 * form(qp.s_xu.slice(k), x, u) + form(qp.r_uu.slice(k), u, u);
         }
     }
     c
@@ -340,12 +342,12 @@ mod tests {
         for k in 0..=N {
             let l = rand(NX + NU, NX + NU, 1.0);
             let w = &l * l.transpose() - DMatrix::identity(NX + NU, NX + NU) * lower;
-            qp.q_xx[k].copy_from(&w.view((0, 0), (NX, NX)));
+            qp.q_xx.view_mut(k).copy_from(&w.view((0, 0), (NX, NX)));
             if k < N {
-                qp.s_xu[k].copy_from(&w.view((0, NX), (NX, NU)));
-                qp.r_uu[k].copy_from(&w.view((NX, NX), (NU, NU)));
-                qp.a[k] = DMatrix::identity(NX, NX) + rand(NX, NX, 0.3);
-                qp.b[k] = rand(NX, NU, 0.5);
+                qp.s_xu.view_mut(k).copy_from(&w.view((0, NX), (NX, NU)));
+                qp.r_uu.view_mut(k).copy_from(&w.view((NX, NX), (NU, NU)));
+                qp.a.view_mut(k).copy_from(&(DMatrix::identity(NX, NX) + rand(NX, NX, 0.3)));
+                qp.b.view_mut(k).copy_from(&(rand(NX, NU, 0.5)));
             }
         }
         (qp, rows)
@@ -353,7 +355,7 @@ mod tests {
 
     /// The largest defect of `(dx, du)` in the homogeneous dynamics.
     fn defect(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
-        (0..N).map(|k| (&qp.a[k] * dx.column(k) + &qp.b[k] * du.column(k) - dx.column(k + 1)).amax()).fold(0.0, f64::max)
+        (0..N).map(|k| (qp.a.view(k) * dx.column(k) + qp.b.view(k) * du.column(k) - dx.column(k + 1)).amax()).fold(0.0, f64::max)
     }
 
     #[test]
@@ -387,7 +389,10 @@ mod tests {
     fn a_free_initial_state_can_carry_the_negative_curvature() {
         // Convex in the controls, concave in the initial state.
         let (mut qp, _) = qp(7, 0.0);
-        qp.q_xx[0] -= DMatrix::identity(NX, NX) * 100.0;
+        {
+            let mut m = qp.q_xx.view_mut(0);
+            m -= DMatrix::identity(NX, NX) * 100.0;
+        }
         let mut reduced = ReducedHessian::new(NX, NU, N);
         assert!(reduced.is_convex(&qp, None, 1e-3, false));
         let (mut dx, mut du) = (DMatrix::zeros(NX, N + 1), DMatrix::zeros(NU, N));
@@ -403,15 +408,15 @@ mod tests {
     fn plain_qp(r_last: DMatrix<f64>) -> (OcpQp, Rows) {
         let (mut qp, rows) = qp(0, 0.0);
         for k in 0..=N {
-            qp.q_xx[k] = DMatrix::identity(NX, NX);
+            qp.q_xx.view_mut(k).copy_from(&(DMatrix::identity(NX, NX)));
             if k < N {
-                qp.s_xu[k].fill(0.0);
-                qp.r_uu[k] = DMatrix::identity(NU, NU);
-                qp.a[k] = DMatrix::identity(NX, NX);
-                qp.b[k] = DMatrix::identity(NX, NU);
+                qp.s_xu.view_mut(k).fill(0.0);
+                qp.r_uu.view_mut(k).copy_from(&(DMatrix::identity(NU, NU)));
+                qp.a.view_mut(k).copy_from(&(DMatrix::identity(NX, NX)));
+                qp.b.view_mut(k).copy_from(&(DMatrix::identity(NX, NU)));
             }
         }
-        qp.r_uu[N - 1] = r_last;
+        qp.r_uu.view_mut(N - 1).copy_from(&(r_last));
         (qp, rows)
     }
 
@@ -439,11 +444,11 @@ mod tests {
         let rows = Rows { rows: Vec::new(), slacks: Vec::new(), stage_start: vec![0; N + 2], by_kind: RowsByKind::default() };
         let mut qp = OcpQp::new((3, 3, 0, 0), N, &rows);
         for k in 0..=N {
-            qp.q_xx[k] = DMatrix::identity(3, 3);
+            qp.q_xx.view_mut(k).copy_from(&(DMatrix::identity(3, 3)));
             if k < N {
-                qp.r_uu[k] = DMatrix::identity(3, 3);
-                qp.a[k] = DMatrix::identity(3, 3);
-                qp.b[k] = DMatrix::identity(3, 3);
+                qp.r_uu.view_mut(k).copy_from(&(DMatrix::identity(3, 3)));
+                qp.a.view_mut(k).copy_from(&(DMatrix::identity(3, 3)));
+                qp.b.view_mut(k).copy_from(&(DMatrix::identity(3, 3)));
             }
         }
         let mut reduced = ReducedHessian::new(3, 3, N);
@@ -452,7 +457,9 @@ mod tests {
             [[-1.0, -6.0, -3.0], [-6.0, -1.0, -3.0], [-3.0, -1.0, -6.0], [-1.0, -3.0, -6.0], [-6.0, -3.0, -1.0], [-3.0, -6.0, -1.0]]
         {
             // R = diag(order) - I, so that R + B'Q_N B = diag(order).
-            qp.r_uu[N - 1] = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(3, order.iter().map(|v| v - 1.0)));
+            qp.r_uu
+                .view_mut(N - 1)
+                .copy_from(&(DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(3, order.iter().map(|v| v - 1.0)))));
             let c = reduced.negative_direction((&qp, None), 0.0, false, (&mut dx, &mut du)).unwrap();
             assert_eq!(c, -6.0, "{order:?}");
         }
@@ -489,8 +496,8 @@ mod tests {
         inactive.fill(ACTIVE_MULTIPLIER);
         assert!(!reduced.is_convex(&qp, Some((&rows, &inactive)), 0.0, false));
         // Now concave along state 0 at stage N, which control 0 of stage N - 1 moves.
-        qp.r_uu[N - 1] = DMatrix::identity(NU, NU);
-        qp.q_xx[N][(0, 0)] = -4.0;
+        qp.r_uu.view_mut(N - 1).copy_from(&(DMatrix::identity(NU, NU)));
+        qp.q_xx.view_mut(N)[(0, 0)] = -4.0;
         let (k, i) = (rows.len() - 1, 0);
         active.fill(0.0);
         assert!(!reduced.is_convex(&qp, Some((&rows, &active)), 0.0, false));

@@ -6,6 +6,7 @@
 use super::convexity::ReducedHessian;
 use super::multipliers::Multipliers;
 use super::report::SecondOrder;
+use crate::linalg::BlockMut;
 use crate::linalg::{col, map_eigenvalues};
 use crate::model::{ModelError, OcpModel};
 use crate::qp::{OcpQp, Rows};
@@ -96,7 +97,7 @@ impl Curvature {
         (k, est): (usize, &Multipliers),
         (x, u, p): (&[f64], &[f64], &[f64]),
         w_res: &[f64],
-        (q, s, r): (&mut DMatrix<f64>, &mut DMatrix<f64>, &mut DMatrix<f64>),
+        (mut q, mut s, mut r): (BlockMut<'_>, BlockMut<'_>, BlockMut<'_>),
     ) -> Result<(), ModelError> {
         let (nx, ny, ng) = (M::NX, M::NY, M::NG);
         let lam = &mut self.lam;
@@ -129,7 +130,7 @@ impl Curvature {
         est: &Multipliers,
         (x, p): (&[f64], &[f64]),
         w_res: &[f64],
-        q: &mut DMatrix<f64>,
+        q: &mut [f64],
     ) -> Result<(), ModelError> {
         let nyn = M::NYN;
         let lam = &mut self.lam_n;
@@ -143,7 +144,7 @@ impl Curvature {
         }
         M::terminal_hessian(x, p, lam, &mut self.hess_n)?;
         for &e in M::TERMINAL_HESSIAN_NZ {
-            q.as_mut_slice()[e] += self.hess_n[e];
+            q[e] += self.hess_n[e];
         }
         Ok(())
     }
@@ -151,7 +152,7 @@ impl Curvature {
     /// Makes the stage block `[Q S; S' R]` (`R`, `S` empty at stage `N`)
     /// convex as the settings say. Where its eigenproblem fails (a value
     /// not finite) the block is left as it was, for the back end's checks.
-    pub fn regularize(&mut self, q: &mut DMatrix<f64>, s: &mut DMatrix<f64>, r: &mut DMatrix<f64>) {
+    pub fn regularize(&mut self, (mut q, mut s, mut r): (BlockMut<'_>, BlockMut<'_>, BlockMut<'_>)) {
         let Some(f) = self.regularization.map() else { return };
         let (nx, nu) = (q.nrows(), r.nrows());
         let nz = nx + nu;
@@ -215,10 +216,12 @@ impl Curvature {
         }
         self.last_shift = shift;
         self.shift_now = shift;
-        let shifted = qp.q_xx.iter_mut().chain(qp.r_uu.iter_mut());
-        for m in shifted {
-            for i in 0..m.nrows() {
-                m[(i, i)] += shift;
+        for blocks in [&mut qp.q_xx, &mut qp.r_uu] {
+            for k in 0..blocks.len() {
+                let mut m = blocks.view_mut(k);
+                for i in 0..m.nrows() {
+                    m[(i, i)] += shift;
+                }
             }
         }
         shift
@@ -307,7 +310,7 @@ mod tests {
         ];
         for (regularization, map) in maps {
             let (whole, mut q, mut s, mut r) = indefinite();
-            curvature(regularization, (2, 1)).regularize(&mut q, &mut s, &mut r);
+            curvature(regularization, (2, 1)).regularize((q.as_view_mut(), s.as_view_mut(), r.as_view_mut()));
             let eig = SymmetricEigen::new(whole);
             let mapped = DMatrix::from_diagonal(&eig.eigenvalues.map(map));
             let want = &eig.eigenvectors * mapped * eig.eigenvectors.transpose();
@@ -343,7 +346,7 @@ mod tests {
                 q[(1, 1)] = f64::NAN;
             }
             let before = (q.clone(), s.clone(), r.clone());
-            curvature(regularization, (2, 1)).regularize(&mut q, &mut s, &mut r);
+            curvature(regularization, (2, 1)).regularize((q.as_view_mut(), s.as_view_mut(), r.as_view_mut()));
             let same = |a: &DMatrix<f64>, b: &DMatrix<f64>| a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits());
             assert!(same(&q, &before.0) && same(&s, &before.1) && same(&r, &before.2), "{regularization:?}");
         }

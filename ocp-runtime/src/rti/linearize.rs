@@ -92,12 +92,13 @@ impl Linearization {
         (curv, est): (&mut Curvature, &Multipliers),
     ) -> Result<(), ModelError> {
         let curved = curv.active::<M>();
+        let (nx, nu) = (M::NX, M::NU);
         let (x, u, p, yref, w_n) = (&d.x, &d.u, &d.p, &d.yref, &d.w_n);
         let n = self.qp.a.len();
         let mut cost = 0.0;
         for k in 0..n {
             let (xk, uk, pk) = (col(x, k), col(u, k), col(p, k));
-            M::dynamics_jac(xk, uk, pk, self.f.as_mut_slice(), self.qp.a[k].as_mut_slice(), self.qp.b[k].as_mut_slice())?;
+            M::dynamics_jac(xk, uk, pk, self.f.as_mut_slice(), self.qp.a.slice_mut(k), self.qp.b.slice_mut(k))?;
             let next = col(x, k + 1);
             for (i, di) in col_mut(&mut self.qp.d, k).iter_mut().enumerate() {
                 *di = self.f[i] - next[i];
@@ -113,7 +114,7 @@ impl Linearization {
             }
             cost += self.res.dot(&self.w_res);
             if d.w_diagonal[k] {
-                let blocks = (&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
+                let blocks = (self.qp.q_xx.slice_mut(k), self.qp.s_xu.slice_mut(k), self.qp.r_uu.slice_mut(k));
                 gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, &self.stage_pattern);
                 // The gradients `J' W r` over the Jacobians' structural nonzeros.
                 sparse_tr_mul(&self.jac_x[k], &self.stage_pattern.x, &self.w_res, col_mut(&mut self.qp.q_x, k));
@@ -121,19 +122,15 @@ impl Linearization {
             } else {
                 gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
                 gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
-                gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.qp.q_xx[k]);
-                gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.qp.s_xu[k]);
-                gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.qp.r_uu[k]);
+                gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.qp.q_xx.view_mut(k));
+                gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.qp.s_xu.view_mut(k));
+                gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.qp.r_uu.view_mut(k));
                 self.qp.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x[k], &self.w_res, 0.0);
                 self.qp.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u[k], &self.w_res, 0.0);
             }
             if lm > 0.0 {
-                for i in 0..self.qp.q_xx[k].nrows() {
-                    self.qp.q_xx[k][(i, i)] += lm;
-                }
-                for i in 0..self.qp.r_uu[k].nrows() {
-                    self.qp.r_uu[k][(i, i)] += lm;
-                }
+                add_to_diagonal(self.qp.q_xx.slice_mut(k), nx, lm);
+                add_to_diagonal(self.qp.r_uu.slice_mut(k), nu, lm);
             }
             if curved {
                 if M::HAS_STAGE_COST {
@@ -143,20 +140,12 @@ impl Linearization {
                     self.qp.q_x.column_mut(k).axpy(0.5, &self.cost_gx, 1.0);
                     self.qp.r_u.column_mut(k).axpy(0.5, &self.cost_gu, 1.0);
                 }
-                let blocks = (&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
-                curv.add_stage::<M>((k, est), (xk, uk, pk), self.w_res.as_slice(), blocks)?;
-                curv.regularize(&mut self.qp.q_xx[k], &mut self.qp.s_xu[k], &mut self.qp.r_uu[k]);
+                curv.add_stage::<M>((k, est), (xk, uk, pk), self.w_res.as_slice(), self.qp.hessian_blocks_mut(k))?;
+                curv.regularize(self.qp.hessian_blocks_mut(k));
             }
 
             if M::NG > 0 {
-                M::path_constraints_jac(
-                    xk,
-                    uk,
-                    pk,
-                    col_mut(&mut self.qp.g, k),
-                    self.qp.g_x[k].as_mut_slice(),
-                    self.qp.g_u[k].as_mut_slice(),
-                )?;
+                M::path_constraints_jac(xk, uk, pk, col_mut(&mut self.qp.g, k), self.qp.g_x.slice_mut(k), self.qp.g_u.slice_mut(k))?;
             }
         }
         let (xn, pn) = (col(x, n), col(p, n));
@@ -169,25 +158,24 @@ impl Linearization {
         }
         cost += self.res_n.dot(&self.w_res_n);
         if d.w_n_diagonal {
-            let blocks = (&mut self.qp.q_xx[n], &mut self.no_s, &mut self.no_uu);
+            let blocks = (self.qp.q_xx.slice_mut(n), self.no_s.as_mut_slice(), self.no_uu.as_mut_slice());
             gauss_newton_diagonal(w_n, &self.jac_x_n, &self.no_u, blocks, &self.terminal_pattern);
             sparse_tr_mul(&self.jac_x_n, &self.terminal_pattern.x, &self.w_res_n, col_mut(&mut self.qp.q_x, n));
         } else {
             gemm(1.0, w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
-            gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.qp.q_xx[n]);
+            gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.qp.q_xx.view_mut(n));
             self.qp.q_x.column_mut(n).gemv_tr(1.0, &self.jac_x_n, &self.w_res_n, 0.0);
         }
-        for i in 0..self.qp.q_xx[n].nrows() {
-            self.qp.q_xx[n][(i, i)] += lm;
-        }
+        add_to_diagonal(self.qp.q_xx.slice_mut(n), nx, lm);
         if curved {
             if M::HAS_TERMINAL_COST {
                 M::terminal_cost_grad(xn, pn, &mut self.cost_value, self.cost_gx.as_mut_slice())?;
                 cost += self.cost_value[0];
                 self.qp.q_x.column_mut(n).axpy(0.5, &self.cost_gx, 1.0);
             }
-            curv.add_terminal::<M>(est, (xn, pn), self.w_res_n.as_slice(), &mut self.qp.q_xx[n])?;
-            curv.regularize(&mut self.qp.q_xx[n], &mut self.no_s, &mut self.no_uu);
+            curv.add_terminal::<M>(est, (xn, pn), self.w_res_n.as_slice(), self.qp.q_xx.slice_mut(n))?;
+            let no_u = (self.no_s.view_mut((0, 0), (nx, 0)), self.no_uu.view_mut((0, 0), (0, 0)));
+            curv.regularize((self.qp.q_xx.view_mut(n), no_u.0, no_u.1));
         }
         if M::NGN > 0 {
             M::terminal_constraints_jac(xn, pn, self.qp.g_n.as_mut_slice(), self.qp.g_n_x.as_mut_slice())?;
@@ -197,7 +185,8 @@ impl Linearization {
             for i in 0..self.f.len() {
                 self.f[i] = x[(i, 0)] - arr.x_hat[i];
             }
-            self.qp.q_xx[0] += arr.weight;
+            let mut q0 = self.qp.q_xx.view_mut(0);
+            q0 += arr.weight;
             self.qp.q_x.column_mut(0).gemv(1.0, arr.weight, &self.f, 1.0);
             for j in 0..self.f.len() {
                 for i in 0..self.f.len() {
@@ -302,13 +291,12 @@ fn gauss_newton_diagonal(
     w: &DMatrix<f64>,
     jx: &DMatrix<f64>,
     ju: &DMatrix<f64>,
-    (q, s, r): (&mut DMatrix<f64>, &mut DMatrix<f64>, &mut DMatrix<f64>),
+    (q, s, r): (&mut [f64], &mut [f64], &mut [f64]),
     pattern: &ResidualPattern,
 ) {
     // On slices: nalgebra's `fill` and `(i, j)` indexing went element by
     // element with bounds checks.
     let (nx, nu, ny) = (jx.ncols(), ju.ncols(), w.nrows());
-    let (q, s, r) = (q.as_mut_slice(), s.as_mut_slice(), r.as_mut_slice());
     let (jx, ju, w) = (jx.as_slice(), ju.as_slice(), w.as_slice());
     q.fill(0.0);
     s.fill(0.0);
@@ -321,6 +309,13 @@ fn gauss_newton_diagonal(
     }
     for &(i, a, b) in &pattern.uu {
         r[a + b * nu] += ju[i + a * ny] * (w[i + i * ny] * ju[i + b * ny]);
+    }
+}
+
+/// `m += shift I` for the `n x n` column-major `m`.
+fn add_to_diagonal(m: &mut [f64], n: usize, shift: f64) {
+    for i in 0..n {
+        m[i * (n + 1)] += shift;
     }
 }
 

@@ -97,19 +97,19 @@ impl Condensed {
         // sum_{l > i} Phi(l, i+1)' Q_l Gamma_{l,j} backwards.
         let p = &mut self.out.qp.p;
         for j in 0..n {
-            gemm(1.0, &ocp.q_xx[n], &self.gamma.view((n * nx, j * nu), (nx, nu)), 0.0, &mut self.v);
+            gemm(1.0, &ocp.q_xx.view(n), &self.gamma.view((n * nx, j * nu), (nx, nu)), 0.0, &mut self.v);
             for i in (j..n).rev() {
-                gemm_tn(1.0, &ocp.b[i], &self.v, 0.0, &mut self.h_block);
+                gemm_tn(1.0, &ocp.b.view(i), &self.v, 0.0, &mut self.h_block);
                 if i > j {
-                    gemm_tn(1.0, &ocp.s_xu[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 1.0, &mut self.h_block);
+                    gemm_tn(1.0, &ocp.s_xu.view(i), &self.gamma.view((i * nx, j * nu), (nx, nu)), 1.0, &mut self.h_block);
                 } else {
-                    self.h_block += &ocp.r_uu[j];
+                    self.h_block += &ocp.r_uu.view(j);
                 }
                 p.view_mut((i * nu, j * nu), (nu, nu)).copy_from(&self.h_block);
                 p.view_mut((j * nu, i * nu), (nu, nu)).tr_copy_from(&self.h_block);
                 if i > j {
-                    gemm(1.0, &ocp.q_xx[i], &self.gamma.view((i * nx, j * nu), (nx, nu)), 0.0, &mut self.v2);
-                    gemm_tn(1.0, &ocp.a[i], &self.v, 1.0, &mut self.v2);
+                    gemm(1.0, &ocp.q_xx.view(i), &self.gamma.view((i * nx, j * nu), (nx, nu)), 0.0, &mut self.v2);
+                    gemm_tn(1.0, &ocp.a.view(i), &self.v, 1.0, &mut self.v2);
                     core::mem::swap(&mut self.v, &mut self.v2);
                 }
             }
@@ -117,23 +117,23 @@ impl Condensed {
 
         // Gradient and its dependence on dx0, by the same recursion.
         self.w.copy_from(&ocp.q_x.column(n));
-        self.w.gemv(1.0, &ocp.q_xx[n], &self.c.column(n), 1.0);
-        gemm(1.0, &ocp.q_xx[n], &self.g.view((n * nx, 0), (nx, nx)), 0.0, &mut self.mx);
+        self.w.gemv(1.0, &ocp.q_xx.view(n), &self.c.column(n), 1.0);
+        gemm(1.0, &ocp.q_xx.view(n), &self.g.view((n * nx, 0), (nx, nx)), 0.0, &mut self.mx);
         for i in (0..n).rev() {
             let mut gi = self.out.q_c.rows_mut(i * nu, nu);
             gi.copy_from(&ocp.r_u.column(i));
-            gi.gemv_tr(1.0, &ocp.s_xu[i], &self.c.column(i), 1.0);
-            gi.gemv_tr(1.0, &ocp.b[i], &self.w, 1.0);
+            gi.gemv_tr(1.0, &ocp.s_xu.view(i), &self.c.column(i), 1.0);
+            gi.gemv_tr(1.0, &ocp.b.view(i), &self.w, 1.0);
             let mut gqi = self.out.gq.view_mut((i * nu, 0), (nu, nx));
-            gemm_tn(1.0, &ocp.s_xu[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut gqi);
-            gemm_tn(1.0, &ocp.b[i], &self.mx, 1.0, &mut gqi);
+            gemm_tn(1.0, &ocp.s_xu.view(i), &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut gqi);
+            gemm_tn(1.0, &ocp.b.view(i), &self.mx, 1.0, &mut gqi);
             if i > 0 {
                 self.w2.copy_from(&ocp.q_x.column(i));
-                self.w2.gemv(1.0, &ocp.q_xx[i], &self.c.column(i), 1.0);
-                self.w2.gemv_tr(1.0, &ocp.a[i], &self.w, 1.0);
+                self.w2.gemv(1.0, &ocp.q_xx.view(i), &self.c.column(i), 1.0);
+                self.w2.gemv_tr(1.0, &ocp.a.view(i), &self.w, 1.0);
                 core::mem::swap(&mut self.w, &mut self.w2);
-                gemm(1.0, &ocp.q_xx[i], &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut self.mx2);
-                gemm_tn(1.0, &ocp.a[i], &self.mx, 1.0, &mut self.mx2);
+                gemm(1.0, &ocp.q_xx.view(i), &self.g.view((i * nx, 0), (nx, nx)), 0.0, &mut self.mx2);
+                gemm_tn(1.0, &ocp.a.view(i), &self.mx, 1.0, &mut self.mx2);
                 core::mem::swap(&mut self.mx, &mut self.mx2);
             }
         }
@@ -149,15 +149,15 @@ impl Condensed {
         for k in 0..n {
             let (prev, next) = self.gamma.rows_range_pair_mut(k * nx..(k + 1) * nx, (k + 1) * nx..(k + 2) * nx);
             let mut next = next;
-            gemm(1.0, &ocp.a[k], &prev.columns(0, k * nu), 0.0, &mut next.columns_mut(0, k * nu));
-            next.columns_mut(k * nu, nu).copy_from(&ocp.b[k]);
+            gemm(1.0, &ocp.a.view(k), &prev.columns(0, k * nu), 0.0, &mut next.columns_mut(0, k * nu));
+            next.columns_mut(k * nu, nu).copy_from(&ocp.b.view(k));
             let (gp, gn) = self.g.rows_range_pair_mut(k * nx..(k + 1) * nx, (k + 1) * nx..(k + 2) * nx);
             let mut gn = gn;
-            gemm(1.0, &ocp.a[k], &gp, 0.0, &mut gn);
+            gemm(1.0, &ocp.a.view(k), &gp, 0.0, &mut gn);
             let (cp, cn) = self.c.columns_range_pair_mut(k, k + 1);
             let mut cn = cn;
             cn.copy_from(&ocp.d.column(k));
-            cn.gemv(1.0, &ocp.a[k], &cp, 1.0);
+            cn.gemv(1.0, &ocp.a.view(k), &cp, 1.0);
         }
     }
 
@@ -174,10 +174,10 @@ impl Condensed {
                 let gamma_k = self.gamma.view((k * nx, 0), (nx, n * nu));
                 let g_k = self.g.view((k * nx, 0), (nx, nx));
                 if k < n {
-                    gemm(1.0, &ocp.g_x[k], &gamma_k, 0.0, &mut self.lg);
-                    self.lg.columns_mut(k * nu, nu).copy_from(&ocp.g_u[k]);
-                    gemm(1.0, &ocp.g_x[k], &g_k, 0.0, &mut self.gg);
-                    self.gc.gemv(1.0, &ocp.g_x[k], &self.c.column(k), 0.0);
+                    gemm(1.0, &ocp.g_x.view(k), &gamma_k, 0.0, &mut self.lg);
+                    self.lg.columns_mut(k * nu, nu).copy_from(&ocp.g_u.view(k));
+                    gemm(1.0, &ocp.g_x.view(k), &g_k, 0.0, &mut self.gg);
+                    self.gc.gemv(1.0, &ocp.g_x.view(k), &self.c.column(k), 0.0);
                 } else {
                     gemm(1.0, &ocp.g_n_x, &gamma_k, 0.0, &mut self.lg_n);
                     gemm(1.0, &ocp.g_n_x, &g_k, 0.0, &mut self.gg_n);
@@ -235,8 +235,8 @@ impl Condensed {
             let (prev, next) = dx.columns_range_pair_mut(k, k + 1);
             let mut next = next;
             next.copy_from(&ocp.d.column(k));
-            next.gemv(1.0, &ocp.a[k], &prev, 1.0);
-            next.gemv(1.0, &ocp.b[k], &du.column(k), 1.0);
+            next.gemv(1.0, &ocp.a.view(k), &prev, 1.0);
+            next.gemv(1.0, &ocp.b.view(k), &du.column(k), 1.0);
         }
     }
 

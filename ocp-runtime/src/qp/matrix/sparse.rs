@@ -79,20 +79,20 @@ impl Sparse {
         let uo = self.u_offset();
         let out = &mut self.out;
         for k in 0..=n {
-            out.qp.p.view_mut((k * nx, k * nx), (nx, nx)).copy_from(&ocp.q_xx[k]);
+            out.qp.p.view_mut((k * nx, k * nx), (nx, nx)).copy_from(&ocp.q_xx.view(k));
             out.q_c.rows_mut(k * nx, nx).copy_from(&ocp.q_x.column(k));
         }
         for k in 0..n {
-            out.qp.p.view_mut((k * nx, uo + k * nu), (nx, nu)).copy_from(&ocp.s_xu[k]);
-            out.qp.p.view_mut((uo + k * nu, k * nx), (nu, nx)).tr_copy_from(&ocp.s_xu[k]);
-            out.qp.p.view_mut((uo + k * nu, uo + k * nu), (nu, nu)).copy_from(&ocp.r_uu[k]);
+            out.qp.p.view_mut((k * nx, uo + k * nu), (nx, nu)).copy_from(&ocp.s_xu.view(k));
+            out.qp.p.view_mut((uo + k * nu, k * nx), (nu, nx)).tr_copy_from(&ocp.s_xu.view(k));
+            out.qp.p.view_mut((uo + k * nu, uo + k * nu), (nu, nu)).copy_from(&ocp.r_uu.view(k));
             out.q_c.rows_mut(uo + k * nu, nu).copy_from(&ocp.r_u.column(k));
             let r0 = (k + 1) * nx;
-            out.qp.a.view_mut((r0, k * nx), (nx, nx)).copy_from(&ocp.a[k]);
+            out.qp.a.view_mut((r0, k * nx), (nx, nx)).copy_from(&ocp.a.view(k));
             out.qp.a.view_mut((r0, k * nx), (nx, nx)).neg_mut();
             let mut id = out.qp.a.view_mut((r0, (k + 1) * nx), (nx, nx));
             id.fill_with_identity();
-            out.qp.a.view_mut((r0, uo + k * nu), (nx, nu)).copy_from(&ocp.b[k]);
+            out.qp.a.view_mut((r0, uo + k * nu), (nx, nu)).copy_from(&ocp.b.view(k));
             out.qp.a.view_mut((r0, uo + k * nu), (nx, nu)).neg_mut();
             out.b_c.rows_mut(r0, nx).copy_from(&ocp.d.column(k));
         }
@@ -104,11 +104,12 @@ impl Sparse {
                 RowKind::Control { k, i } => out.qp.a[(r, uo + k * nu + i)] = s,
                 RowKind::State { k, i } => out.qp.a[(r, k * nx + i)] = s,
                 RowKind::Path { k, i } => {
+                    let (gx, gu) = (ocp.g_x.view(k), ocp.g_u.view(k));
                     for c in 0..nx {
-                        out.qp.a[(r, k * nx + c)] = s * ocp.g_x[k][(i, c)];
+                        out.qp.a[(r, k * nx + c)] = s * gx[(i, c)];
                     }
                     for c in 0..nu {
-                        out.qp.a[(r, uo + k * nu + c)] = s * ocp.g_u[k][(i, c)];
+                        out.qp.a[(r, uo + k * nu + c)] = s * gu[(i, c)];
                     }
                 }
                 RowKind::Terminal { i } => {

@@ -294,7 +294,7 @@ fn a_solve_refused_for_its_coefficients_leaves_no_tangent() {
     let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10));
     check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
     assert!(ipm.tangent_ready());
-    qp.b[1][(0, 0)] = f64::NAN;
+    qp.b.view_mut(1)[(0, 0)] = f64::NAN;
     assert_eq!(ipm.solve(&qp, &dx0), QpStatus::Failed);
     assert!(!ipm.tangent_ready(), "a tangent on the factors of the QP before");
 }

@@ -413,13 +413,13 @@ impl<D: StageDims> RiccatiIpm<D> {
         let (nx, nu) = (D::NX, D::NU);
         let mut finite = self.c.gather(lin, nx);
         for k in 0..self.n {
-            finite &= self.a_sp[k].gather_sized(lin.a[k].as_slice(), (nx, nx));
-            finite &= self.b_sp[k].gather_sized(lin.b[k].as_slice(), (nx, nu));
-            finite &= self.s_sp[k].gather_sized(lin.s_xu[k].as_slice(), (nx, nu));
-            finite &= self.r_sp[k].gather_sized(lin.r_uu[k].as_slice(), (nu, nu));
+            finite &= self.a_sp[k].gather_sized(lin.a.slice(k), (nx, nx));
+            finite &= self.b_sp[k].gather_sized(lin.b.slice(k), (nx, nu));
+            finite &= self.s_sp[k].gather_sized(lin.s_xu.slice(k), (nx, nu));
+            finite &= self.r_sp[k].gather_sized(lin.r_uu.slice(k), (nu, nu));
         }
         for k in 0..=self.n {
-            finite &= self.q_sp[k].gather_sized(lin.q_xx[k].as_slice(), (nx, nx));
+            finite &= self.q_sp[k].gather_sized(lin.q_xx.slice(k), (nx, nx));
         }
         finite
     }

@@ -207,8 +207,9 @@ impl RowMatrix {
         match self.source[r] {
             Source::Unit => vals.fill(sg),
             Source::Path { k, i } => {
+                let (gx, gu) = (lin.g_x.view(k), lin.g_u.view(k));
                 for (v, &j) in vals.iter_mut().zip(cols) {
-                    *v = sg * if j < nx { lin.g_x[k][(i, j)] } else { lin.g_u[k][(i, j - nx)] };
+                    *v = sg * if j < nx { gx[(i, j)] } else { gu[(i, j - nx)] };
                 }
             }
             Source::Terminal { i } => {

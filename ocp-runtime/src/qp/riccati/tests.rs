@@ -125,13 +125,13 @@ pub(super) fn dense(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64]) -> Dense {
     let mut h = DMatrix::zeros(ny, ny);
     let mut g = DVector::zeros(ny);
     for k in 0..=n {
-        h.view_mut((xi(k), xi(k)), (NX, NX)).copy_from(&qp.q_xx[k]);
+        h.view_mut((xi(k), xi(k)), (NX, NX)).copy_from(&qp.q_xx.view(k));
         g.rows_mut(xi(k), NX).copy_from(&qp.q_x.column(k));
     }
     for k in 0..n {
-        h.view_mut((xi(k), ui(k)), (NX, NU)).copy_from(&qp.s_xu[k]);
-        h.view_mut((ui(k), xi(k)), (NU, NX)).copy_from(&qp.s_xu[k].transpose());
-        h.view_mut((ui(k), ui(k)), (NU, NU)).copy_from(&qp.r_uu[k]);
+        h.view_mut((xi(k), ui(k)), (NX, NU)).copy_from(&qp.s_xu.view(k));
+        h.view_mut((ui(k), xi(k)), (NU, NX)).copy_from(&qp.s_xu.view(k).transpose());
+        h.view_mut((ui(k), ui(k)), (NU, NU)).copy_from(&qp.r_uu.view(k));
         g.rows_mut(ui(k), NU).copy_from(&qp.r_u.column(k));
     }
     for (j, s) in rows.slacks.iter().enumerate() {
@@ -143,8 +143,8 @@ pub(super) fn dense(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64]) -> Dense {
     let mut e = DVector::zeros(m_eq);
     for k in 0..n {
         let r = k * NX;
-        e_mat.view_mut((r, xi(k)), (NX, NX)).copy_from(&qp.a[k]);
-        e_mat.view_mut((r, ui(k)), (NX, NU)).copy_from(&qp.b[k]);
+        e_mat.view_mut((r, xi(k)), (NX, NX)).copy_from(&qp.a.view(k));
+        e_mat.view_mut((r, ui(k)), (NX, NU)).copy_from(&qp.b.view(k));
         for i in 0..NX {
             e_mat[(r + i, xi(k + 1) + i)] = -1.0;
         }
@@ -164,10 +164,10 @@ pub(super) fn dense(sh: &Shape, rows: &Rows, qp: &OcpQp, dx0: &[f64]) -> Dense {
             RowKind::State { k, i } => c[(r, xi(k) + i)] = sign,
             RowKind::Path { k, i } => {
                 for j in 0..NX {
-                    c[(r, xi(k) + j)] = sign * qp.g_x[k][(i, j)];
+                    c[(r, xi(k) + j)] = sign * qp.g_x.view(k)[(i, j)];
                 }
                 for j in 0..NU {
-                    c[(r, ui(k) + j)] = sign * qp.g_u[k][(i, j)];
+                    c[(r, ui(k) + j)] = sign * qp.g_u.view(k)[(i, j)];
                 }
             }
             RowKind::Terminal { i } => {
@@ -194,17 +194,17 @@ pub(super) fn random_qp(sh: &Shape, rows: &Rows, rng: &mut StdRng, dx0: &[f64]) 
         // A positive definite stage Hessian [Q S; S' R], split in blocks.
         let l = rand(NX + NU, NX + NU, 1.0);
         let w = &l * l.transpose() + DMatrix::identity(NX + NU, NX + NU) * 0.2;
-        qp.q_xx[k].copy_from(&w.view((0, 0), (NX, NX)));
+        qp.q_xx.view_mut(k).copy_from(&w.view((0, 0), (NX, NX)));
         qp.q_x.column_mut(k).copy_from(&rand(NX, 1, 1.0).column(0));
         if k < n {
-            qp.s_xu[k].copy_from(&w.view((0, NX), (NX, NU)));
-            qp.r_uu[k].copy_from(&w.view((NX, NX), (NU, NU)));
+            qp.s_xu.view_mut(k).copy_from(&w.view((0, NX), (NX, NU)));
+            qp.r_uu.view_mut(k).copy_from(&w.view((NX, NX), (NU, NU)));
             qp.r_u.column_mut(k).copy_from(&rand(NU, 1, 1.0).column(0));
-            qp.a[k] = DMatrix::identity(NX, NX) + rand(NX, NX, 0.3);
-            qp.b[k] = rand(NX, NU, 0.5);
+            qp.a.view_mut(k).copy_from(&(DMatrix::identity(NX, NX) + rand(NX, NX, 0.3)));
+            qp.b.view_mut(k).copy_from(&(rand(NX, NU, 0.5)));
             qp.d.column_mut(k).copy_from(&rand(NX, 1, 0.1).column(0));
-            qp.g_x[k] = rand(sh.ng(), NX, 1.0);
-            qp.g_u[k] = rand(sh.ng(), NU, 1.0);
+            qp.g_x.view_mut(k).copy_from(&(rand(sh.ng(), NX, 1.0)));
+            qp.g_u.view_mut(k).copy_from(&(rand(sh.ng(), NU, 1.0)));
         }
     }
     qp.g_n_x = rand(sh.ngn, NX, 1.0);
@@ -217,7 +217,7 @@ pub(super) fn random_qp(sh: &Shape, rows: &Rows, rng: &mut StdRng, dx0: &[f64]) 
     for k in 0..n {
         let u = rand(NU, 1, 0.1);
         y.rows_mut((n + 1) * NX + k * NU, NU).copy_from(&u.column(0));
-        let next = &qp.a[k] * y.rows(k * NX, NX) + &qp.b[k] * u.column(0) + qp.d.column(k);
+        let next = qp.a.view(k) * y.rows(k * NX, NX) + qp.b.view(k) * u.column(0) + qp.d.column(k);
         y.rows_mut((k + 1) * NX, NX).copy_from(&next);
     }
     qp.rhs.fill(0.0);
@@ -400,16 +400,16 @@ fn a_non_finite_coefficient_is_refused_in_the_preparation() {
     let dx0 = vec![0.0; NX];
     let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
     let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default());
-    qp.g_u[1][(0, 1)] = f64::NAN;
+    qp.g_u.view_mut(1)[(0, 1)] = f64::NAN;
     assert!(!ipm.prepare(&qp));
-    qp.g_u[1][(0, 1)] = 0.3;
-    qp.a[2][(1, 1)] = f64::INFINITY;
+    qp.g_u.view_mut(1)[(0, 1)] = 0.3;
+    qp.a.view_mut(2)[(1, 1)] = f64::INFINITY;
     assert!(!ipm.prepare(&qp));
-    qp.a[2][(1, 1)] = 1.0;
+    qp.a.view_mut(2)[(1, 1)] = 1.0;
     check_against_dense(&sh, &rows, &mut ipm, &qp, &dx0);
     // After a gather, only the varying rows are taken again: a NaN there
     // must still be seen.
-    qp.g_x[2][(0, 2)] = f64::NAN;
+    qp.g_x.view_mut(2)[(0, 2)] = f64::NAN;
     assert!(!ipm.prepare(&qp));
 }
 
@@ -709,7 +709,7 @@ fn a_newton_system_not_factorizable_off_the_active_set_is_shifted() {
         let dx0 = vec![0.0; NX];
         let mut qp = random_qp(&sh, &rows, &mut rng, &dx0);
         for k in 0..sh.n {
-            qp.r_uu[k][(0, 0)] -= 12.0;
+            qp.r_uu.view_mut(k)[(0, 0)] -= 12.0;
             qp.r_u[(0, k)] = -20.0;
         }
         let mut ipm = new_ipm(&sh, &rows, RiccatiSettings::default().tolerance(1e-10).warm_start(false));

@@ -1,0 +1,95 @@
+//! One matrix of the same shape per stage, all in one column-major buffer
+//! (HPIPM's and acados's layout): one allocation where a `Vec` of matrices
+//! takes one per stage, and the whole horizon one slice, which is what a
+//! solver carved from a caller's memory needs.
+
+use alloc::vec::Vec;
+use nalgebra::{DMatrixView, DMatrixViewMut};
+
+/// One stage's matrix, to write.
+pub type BlockMut<'a> = DMatrixViewMut<'a, f64>;
+
+/// `count` matrices of `rows x cols`, stage `k`'s at `k * rows * cols`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageBlocks {
+    values: Vec<f64>,
+    rows: usize,
+    cols: usize,
+    count: usize,
+}
+
+impl StageBlocks {
+    /// `count` zero matrices of `rows x cols`.
+    pub fn zeros((rows, cols): (usize, usize), count: usize) -> Self {
+        StageBlocks { values: vec![0.0; rows * cols * count], rows, cols, count }
+    }
+
+    /// The number of stages.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    /// Stage `k`'s matrix, column-major.
+    #[inline]
+    pub fn slice(&self, k: usize) -> &[f64] {
+        let size = self.rows * self.cols;
+        &self.values[k * size..(k + 1) * size]
+    }
+
+    /// Stage `k`'s matrix, column-major, to write.
+    #[inline]
+    pub fn slice_mut(&mut self, k: usize) -> &mut [f64] {
+        let size = self.rows * self.cols;
+        &mut self.values[k * size..(k + 1) * size]
+    }
+
+    /// Stage `k`'s matrix as a matrix view.
+    #[inline]
+    pub fn view(&self, k: usize) -> DMatrixView<'_, f64> {
+        let (rows, cols) = (self.rows, self.cols);
+        DMatrixView::from_slice(self.slice(k), rows, cols)
+    }
+
+    /// Stage `k`'s matrix as a mutable matrix view.
+    #[inline]
+    pub fn view_mut(&mut self, k: usize) -> DMatrixViewMut<'_, f64> {
+        let (rows, cols) = (self.rows, self.cols);
+        DMatrixViewMut::from_slice(self.slice_mut(k), rows, cols)
+    }
+
+    /// Every stage's matrix, one after the other.
+    #[inline]
+    pub fn as_slice(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// Every stage's matrix, one after the other, to write.
+    #[cfg(test)]
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        &mut self.values
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_stage_is_its_own_column_major_block() {
+        let mut blocks = StageBlocks::zeros((2, 3), 4);
+        assert_eq!((blocks.len(), blocks.view(0).shape(), blocks.as_slice().len()), (4, (2, 3), 24));
+        blocks.view_mut(2)[(1, 2)] = 5.0;
+        blocks.slice_mut(3)[0] = 7.0;
+        assert_eq!(blocks.slice(2)[1 + 2 * 2], 5.0);
+        assert_eq!(blocks.as_slice()[2 * 6 + 5], 5.0);
+        assert_eq!(blocks.view(3)[(0, 0)], 7.0);
+        assert_eq!(blocks.as_slice().iter().filter(|v| **v != 0.0).count(), 2);
+    }
+
+    #[test]
+    fn empty_blocks_keep_their_stage_count() {
+        let blocks = StageBlocks::zeros((3, 0), 5);
+        assert_eq!((blocks.len(), blocks.view(4).shape()), (5, (3, 0)));
+    }
+}
