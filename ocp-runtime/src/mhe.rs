@@ -736,7 +736,7 @@ impl<M: OcpModel> Mhe<M> {
             // input weights (the usual case): its inverse is the reciprocals
             // (the general inverse was a fifth of an update's time).
             self.rinv.as_mut_slice().copy_from_slice(lin.qp.r_uu.slice(k));
-            if crate::rti::is_diagonal(&self.rinv) {
+            if crate::rti::is_diagonal(self.rinv.as_slice(), nu) {
                 let r = self.rinv.as_mut_slice();
                 for i in 0..nu {
                     let d = r[i * (nu + 1)];

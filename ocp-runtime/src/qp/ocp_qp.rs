@@ -12,24 +12,24 @@
 //! when a solver is created; the values change at every preparation.
 
 use super::rows::{RowKind, Rows};
-use crate::linalg::{all_finite, BlockMut, StageBlocks};
+use crate::linalg::{all_finite, BlockMut, StageMatrices};
 use nalgebra::{DMatrix, DVector};
 
 /// The values of one stagewise QP over `N` stages.
 #[derive(Clone)]
 pub struct OcpQp {
     /// `A_k = dF/dx` per stage.
-    pub a: StageBlocks,
+    pub a: StageMatrices,
     /// `B_k = dF/du` per stage.
-    pub b: StageBlocks,
+    pub b: StageMatrices,
     /// Defects `d_k = F(x_k, u_k) - x_{k+1}`, one column per stage.
     pub d: DMatrix<f64>,
     /// `Q_k` per stage `0..=N`.
-    pub q_xx: StageBlocks,
+    pub q_xx: StageMatrices,
     /// `S_k` per stage.
-    pub s_xu: StageBlocks,
+    pub s_xu: StageMatrices,
     /// `R_k` per stage.
-    pub r_uu: StageBlocks,
+    pub r_uu: StageMatrices,
     /// Gradient `q_k` in x, one column per stage `0..=N`.
     pub q_x: DMatrix<f64>,
     /// Gradient `r_k` in u, one column per stage.
@@ -37,9 +37,9 @@ pub struct OcpQp {
     /// Path constraint values, one column per stage.
     pub g: DMatrix<f64>,
     /// `dg/dx` of the path constraints per stage.
-    pub g_x: StageBlocks,
+    pub g_x: StageMatrices,
     /// `dg/du` of the path constraints per stage.
-    pub g_u: StageBlocks,
+    pub g_u: StageMatrices,
     /// Terminal constraint values.
     pub g_n: DVector<f64>,
     /// `dg_N/dx` of the terminal constraints.
@@ -51,7 +51,7 @@ pub struct OcpQp {
 impl OcpQp {
     /// Zero values for `n` stages of the given sizes, with `rows` rows.
     pub fn new((nx, nu, ng, ngn): (usize, usize, usize, usize), n: usize, rows: &Rows) -> Self {
-        let mats = |r: usize, c: usize, k: usize| StageBlocks::zeros((r, c), k);
+        let mats = |r: usize, c: usize, k: usize| StageMatrices::zeros((r, c), k);
         OcpQp {
             a: mats(nx, nx, n),
             b: mats(nx, nu, n),
@@ -80,7 +80,7 @@ impl OcpQp {
     /// gathers instead).
     #[cfg_attr(not(feature = "std"), allow(dead_code, reason = "only the clarabel back end, a `std` one, calls it"))]
     pub fn matrices_are_finite(&self) -> bool {
-        let all = |ms: &StageBlocks| all_finite(ms.as_slice());
+        let all = |ms: &StageMatrices| all_finite(ms.as_slice());
         all(&self.a)
             && all(&self.b)
             && all(&self.q_xx)

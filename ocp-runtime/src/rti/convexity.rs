@@ -8,7 +8,9 @@
 //! leave it free, not along their normals (where an obstacle's multiplier
 //! bends the Lagrangian concave, and the active rows keep the step out).
 
-use crate::linalg::{cholesky_in_place, col, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, max_abs, symmetric_eigen_in_place};
+use crate::linalg::{
+    cholesky_in_place, col, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, max_abs, symmetric_eigen_in_place, StageMatrices,
+};
 use crate::qp::{OcpQp, RowKind, Rows};
 use alloc::vec::Vec;
 use nalgebra::DMatrix;
@@ -35,7 +37,7 @@ pub(crate) struct ReducedHessian {
     /// For [`ReducedHessian::negative_direction`]: the feedback gains
     /// `(R~)^-1 M'` of the stages already passed, the block that failed
     /// (before its factorization) and its eigenvectors.
-    gains: Vec<DMatrix<f64>>,
+    gains: StageMatrices,
     failed: DMatrix<f64>,
     vectors: Vec<f64>,
     /// The last check held a soft row at its kink as a hard one, where
@@ -71,7 +73,7 @@ impl ReducedHessian {
             q: DMatrix::zeros(nx, nx),
             s: DMatrix::zeros(nx, nu),
             r: DMatrix::zeros(nu, nu),
-            gains: (0..n).map(|_| DMatrix::zeros(nu, nx)).collect(),
+            gains: StageMatrices::zeros((nu, nx), n),
             failed: DMatrix::zeros(wide, wide),
             vectors: vec![0.0; wide * wide],
             held_kinks: false,
@@ -142,7 +144,7 @@ impl ReducedHessian {
             let (xj, xn) = (&before[j * nx..], &mut after[..nx]);
             let uj = col_mut(du, j);
             // u_j = -K_j x_j (`du` starts zero): the gain's product, negated.
-            gemv_add(self.gains[j].as_slice(), uj.len(), xj, uj);
+            gemv_add(self.gains.slice(j), uj.len(), xj, uj);
             uj.iter_mut().for_each(|v| *v = -*v);
             gemv_add(qp.a.slice(j), nx, xj, xn);
             gemv_add(qp.b.slice(j), nx, uj, xn);
@@ -181,9 +183,8 @@ impl ReducedHessian {
                 return Recursion::NotFinite;
             }
             if keep {
-                let gain = &mut self.gains[k];
-                copy_matrix(gain, &self.mt);
-                if !self.rt.tr_solve_lower_triangular_mut(gain) {
+                self.gains.slice_mut(k).copy_from_slice(self.mt.as_slice());
+                if !self.rt.tr_solve_lower_triangular_mut(&mut self.gains.view_mut(k)) {
                     return Recursion::NotFinite;
                 }
             }

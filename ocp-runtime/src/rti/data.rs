@@ -4,7 +4,7 @@
 
 use super::RtiSolver;
 use crate::error::{check_finite, check_len, check_nonnegative, check_symmetric, SolverError};
-use crate::linalg::{col, col_mut, is_positive_semidefinite};
+use crate::linalg::{col, col_mut, is_positive_semidefinite, StageMatrices};
 use crate::model::OcpModel;
 use alloc::vec::Vec;
 use nalgebra::{DMatrix, DVector};
@@ -18,9 +18,8 @@ pub struct ArrivalCost<'a> {
 }
 
 /// Whether a square matrix has no nonzero entry off its diagonal.
-pub(crate) fn is_diagonal(w: &DMatrix<f64>) -> bool {
-    let n = w.nrows();
-    n == 0 || w.as_slice().chunks_exact(n).enumerate().all(|(j, col)| col.iter().enumerate().all(|(i, &v)| v == 0.0 || i == j))
+pub(crate) fn is_diagonal(w: &[f64], n: usize) -> bool {
+    n == 0 || w.chunks_exact(n).enumerate().all(|(j, col)| col.iter().enumerate().all(|(i, &v)| v == 0.0 || i == j))
 }
 
 /// The problem's data and the guess, one column per stage.
@@ -30,7 +29,7 @@ pub(crate) struct ProblemData {
     pub p: DMatrix<f64>,
     pub yref: DMatrix<f64>,
     pub yref_n: DVector<f64>,
-    pub w: Vec<DMatrix<f64>>,
+    pub w: StageMatrices,
     pub w_n: DMatrix<f64>,
     /// Whether each weight is diagonal, kept by the setters: the
     /// linearization takes a cheaper path for those.
@@ -56,7 +55,7 @@ impl ProblemData {
             p: DMatrix::zeros(np, n + 1),
             yref: DMatrix::zeros(ny, n),
             yref_n: DVector::zeros(nyn),
-            w: (0..n).map(|_| DMatrix::identity(ny, ny)).collect(),
+            w: StageMatrices::identities(ny, n),
             w_n: DMatrix::identity(nyn, nyn),
             w_diagonal: vec![true; n],
             w_n_diagonal: true,
@@ -137,8 +136,8 @@ impl<M: OcpModel> RtiSolver<M> {
     pub fn set_weight(&mut self, stage: usize, w: &[f64]) -> Result<(), SolverError> {
         self.check_stage(stage, self.n.saturating_sub(1))?;
         self.check_weight(stage, M::NY, w)?;
-        self.data.w[stage].copy_from_slice(w);
-        self.data.w_diagonal[stage] = is_diagonal(&self.data.w[stage]);
+        self.data.w.slice_mut(stage).copy_from_slice(w);
+        self.data.w_diagonal[stage] = is_diagonal(w, M::NY);
         self.prepared = false;
         Ok(())
     }
@@ -151,7 +150,7 @@ impl<M: OcpModel> RtiSolver<M> {
         check_nonnegative("weight diagonal", stage, diag)?;
         // On the slice: nalgebra's `fill` goes entry by entry (the MHE sets
         // every stage's weights on every update).
-        let wk = self.data.w[stage].as_mut_slice();
+        let wk = self.data.w.slice_mut(stage);
         wk.fill(0.0);
         for (i, &d) in diag.iter().enumerate() {
             wk[i * (M::NY + 1)] = d;
@@ -164,10 +163,10 @@ impl<M: OcpModel> RtiSolver<M> {
     /// Sets the same stage weight for every stage.
     pub fn set_weights(&mut self, w: &[f64]) -> Result<(), SolverError> {
         self.check_weight(0, M::NY, w)?;
-        for wk in &mut self.data.w {
+        for wk in self.data.w.as_mut_slice().chunks_exact_mut(w.len().max(1)) {
             wk.copy_from_slice(w);
         }
-        let diagonal = is_diagonal(&self.data.w[0]);
+        let diagonal = is_diagonal(w, M::NY);
         self.data.w_diagonal.fill(diagonal);
         self.prepared = false;
         Ok(())
@@ -178,10 +177,11 @@ impl<M: OcpModel> RtiSolver<M> {
         check_len("weight diagonal", M::NY, diag)?;
         check_finite("weight diagonal", 0, diag)?;
         check_nonnegative("weight diagonal", 0, diag)?;
-        for wk in &mut self.data.w {
+        for k in 0..self.data.w.len() {
+            let wk = self.data.w.slice_mut(k);
             wk.fill(0.0);
             for (i, &d) in diag.iter().enumerate() {
-                wk[(i, i)] = d;
+                wk[i * (M::NY + 1)] = d;
             }
         }
         self.data.w_diagonal.fill(true);
@@ -193,7 +193,7 @@ impl<M: OcpModel> RtiSolver<M> {
     pub fn set_terminal_weight(&mut self, w: &[f64]) -> Result<(), SolverError> {
         self.check_weight(self.n, M::NYN, w)?;
         self.data.w_n.copy_from_slice(w);
-        self.data.w_n_diagonal = is_diagonal(&self.data.w_n);
+        self.data.w_n_diagonal = is_diagonal(self.data.w_n.as_slice(), M::NYN);
         self.prepared = false;
         Ok(())
     }
@@ -422,12 +422,12 @@ mod tests {
 
     #[test]
     fn diagonal_means_every_entry_off_the_diagonal_is_zero() {
-        assert!(is_diagonal(&DMatrix::zeros(0, 0)));
-        assert!(is_diagonal(&DMatrix::from_diagonal(&DVector::from_column_slice(&[2.0, 0.0, -1.0]))));
+        assert!(is_diagonal(&[], 0));
+        assert!(is_diagonal(DMatrix::from_diagonal(&DVector::from_column_slice(&[2.0, 0.0, -1.0])).as_slice(), 3));
         for (i, j) in [(1, 0), (0, 2), (2, 1)] {
             let mut w = DMatrix::identity(3, 3);
             w[(i, j)] = 1e-300;
-            assert!(!is_diagonal(&w), "({i}, {j})");
+            assert!(!is_diagonal(w.as_slice(), 3), "({i}, {j})");
         }
     }
 }

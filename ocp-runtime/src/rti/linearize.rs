@@ -4,7 +4,7 @@
 use super::curvature::Curvature;
 use super::data::ProblemData;
 use super::multipliers::Multipliers;
-use crate::linalg::{col, col_mut, gemm, gemm_tn};
+use crate::linalg::{col, col_mut, gemm, gemm_tn, StageMatrices};
 use crate::model::{wrap_angle, ModelError, OcpModel};
 use crate::qp::{OcpQp, Rows};
 use alloc::vec::Vec;
@@ -27,8 +27,8 @@ pub struct Linearization {
     pub jac_x_n: DMatrix<f64>,
     // Jacobian buffers, one per stage: the generated functions write only
     // their structural nonzeros, so each buffer keeps its zeros for good.
-    jac_x: Vec<DMatrix<f64>>,
-    jac_u: Vec<DMatrix<f64>>,
+    jac_x: StageMatrices,
+    jac_u: StageMatrices,
     res: DVector<f64>,
     res_n: DVector<f64>,
     w_jx: DMatrix<f64>,
@@ -55,12 +55,11 @@ impl Linearization {
     /// Buffers for `n` stages of `M`.
     pub fn new<M: OcpModel>(n: usize, rows: &Rows) -> Self {
         let (nx, nu, ny, nyn, ng, ngn) = (M::NX, M::NU, M::NY, M::NYN, M::NG, M::NGN);
-        let mats = |r: usize, c: usize, k: usize| (0..k).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
         Linearization {
             qp: OcpQp::new((nx, nu, ng, ngn), n, rows),
             cost: 0.0,
-            jac_x: mats(ny, nx, n),
-            jac_u: mats(ny, nu, n),
+            jac_x: StageMatrices::zeros((ny, nx), n),
+            jac_u: StageMatrices::zeros((ny, nu), n),
             jac_x_n: DMatrix::zeros(nyn, nx),
             res: DVector::zeros(ny),
             res_n: DVector::zeros(nyn),
@@ -104,29 +103,29 @@ impl Linearization {
                 *di = self.f[i] - next[i];
             }
 
-            M::stage_residual_jac(xk, uk, pk, self.res.as_mut_slice(), self.jac_x[k].as_mut_slice(), self.jac_u[k].as_mut_slice())?;
+            M::stage_residual_jac(xk, uk, pk, self.res.as_mut_slice(), self.jac_x.slice_mut(k), self.jac_u.slice_mut(k))?;
             residual_minus_reference(self.res.as_mut_slice(), col(yref, k), M::STAGE_RESIDUAL_ANGLES);
-            let w = &d.w[k];
+            let w = d.w.view(k);
             if d.w_diagonal[k] {
-                diagonal_mul(w, &self.res, &mut self.w_res);
+                diagonal_mul(d.w.slice(k), &self.res, &mut self.w_res);
             } else {
-                self.w_res.gemv(1.0, w, &self.res, 0.0);
+                self.w_res.gemv(1.0, &w, &self.res, 0.0);
             }
             cost += self.res.dot(&self.w_res);
             if d.w_diagonal[k] {
                 let blocks = (self.qp.q_xx.slice_mut(k), self.qp.s_xu.slice_mut(k), self.qp.r_uu.slice_mut(k));
-                gauss_newton_diagonal(w, &self.jac_x[k], &self.jac_u[k], blocks, &self.stage_pattern);
+                gauss_newton_diagonal(d.w.slice(k), (self.jac_x.slice(k), self.jac_u.slice(k)), blocks, &self.stage_pattern);
                 // The gradients `J' W r` over the Jacobians' structural nonzeros.
-                sparse_tr_mul(&self.jac_x[k], &self.stage_pattern.x, &self.w_res, col_mut(&mut self.qp.q_x, k));
-                sparse_tr_mul(&self.jac_u[k], &self.stage_pattern.u, &self.w_res, col_mut(&mut self.qp.r_u, k));
+                sparse_tr_mul(self.jac_x.slice(k), &self.stage_pattern.x, &self.w_res, col_mut(&mut self.qp.q_x, k));
+                sparse_tr_mul(self.jac_u.slice(k), &self.stage_pattern.u, &self.w_res, col_mut(&mut self.qp.r_u, k));
             } else {
-                gemm(1.0, w, &self.jac_x[k], 0.0, &mut self.w_jx);
-                gemm(1.0, w, &self.jac_u[k], 0.0, &mut self.w_ju);
-                gemm_tn(1.0, &self.jac_x[k], &self.w_jx, 0.0, &mut self.qp.q_xx.view_mut(k));
-                gemm_tn(1.0, &self.jac_x[k], &self.w_ju, 0.0, &mut self.qp.s_xu.view_mut(k));
-                gemm_tn(1.0, &self.jac_u[k], &self.w_ju, 0.0, &mut self.qp.r_uu.view_mut(k));
-                self.qp.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x[k], &self.w_res, 0.0);
-                self.qp.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u[k], &self.w_res, 0.0);
+                gemm(1.0, &w, &self.jac_x.view(k), 0.0, &mut self.w_jx);
+                gemm(1.0, &w, &self.jac_u.view(k), 0.0, &mut self.w_ju);
+                gemm_tn(1.0, &self.jac_x.view(k), &self.w_jx, 0.0, &mut self.qp.q_xx.view_mut(k));
+                gemm_tn(1.0, &self.jac_x.view(k), &self.w_ju, 0.0, &mut self.qp.s_xu.view_mut(k));
+                gemm_tn(1.0, &self.jac_u.view(k), &self.w_ju, 0.0, &mut self.qp.r_uu.view_mut(k));
+                self.qp.q_x.column_mut(k).gemv_tr(1.0, &self.jac_x.view(k), &self.w_res, 0.0);
+                self.qp.r_u.column_mut(k).gemv_tr(1.0, &self.jac_u.view(k), &self.w_res, 0.0);
             }
             if lm > 0.0 {
                 add_to_diagonal(self.qp.q_xx.slice_mut(k), nx, lm);
@@ -152,15 +151,15 @@ impl Linearization {
         M::terminal_residual_jac(xn, pn, self.res_n.as_mut_slice(), self.jac_x_n.as_mut_slice())?;
         residual_minus_reference(self.res_n.as_mut_slice(), d.yref_n.as_slice(), M::TERMINAL_RESIDUAL_ANGLES);
         if d.w_n_diagonal {
-            diagonal_mul(w_n, &self.res_n, &mut self.w_res_n);
+            diagonal_mul(w_n.as_slice(), &self.res_n, &mut self.w_res_n);
         } else {
             self.w_res_n.gemv(1.0, w_n, &self.res_n, 0.0);
         }
         cost += self.res_n.dot(&self.w_res_n);
         if d.w_n_diagonal {
             let blocks = (self.qp.q_xx.slice_mut(n), self.no_s.as_mut_slice(), self.no_uu.as_mut_slice());
-            gauss_newton_diagonal(w_n, &self.jac_x_n, &self.no_u, blocks, &self.terminal_pattern);
-            sparse_tr_mul(&self.jac_x_n, &self.terminal_pattern.x, &self.w_res_n, col_mut(&mut self.qp.q_x, n));
+            gauss_newton_diagonal(w_n.as_slice(), (self.jac_x_n.as_slice(), self.no_u.as_slice()), blocks, &self.terminal_pattern);
+            sparse_tr_mul(self.jac_x_n.as_slice(), &self.terminal_pattern.x, &self.w_res_n, col_mut(&mut self.qp.q_x, n));
         } else {
             gemm(1.0, w_n, &self.jac_x_n, 0.0, &mut self.w_jx_n);
             gemm_tn(1.0, &self.jac_x_n, &self.w_jx_n, 0.0, &mut self.qp.q_xx.view_mut(n));
@@ -209,7 +208,7 @@ impl Linearization {
         for k in 0..n {
             M::stage_residual(col(x, k), col(u, k), col(p, k), self.res.as_mut_slice())?;
             residual_minus_reference(self.res.as_mut_slice(), col(yref, k), M::STAGE_RESIDUAL_ANGLES);
-            self.w_res.gemv(1.0, &d.w[k], &self.res, 0.0);
+            self.w_res.gemv(1.0, &d.w.view(k), &self.res, 0.0);
             cost += self.res.dot(&self.w_res);
             if M::HAS_STAGE_COST {
                 M::stage_cost(col(x, k), col(u, k), col(p, k), &mut self.cost_value)?;
@@ -254,6 +253,8 @@ impl Linearization {
 /// S1's 21 residual rows of one entry each, loops per row cost more in
 /// their set-up than in their arithmetic.
 struct ResidualPattern {
+    /// The residual's length.
+    rows: usize,
     /// `(row, column)` of each entry of `dr/dx`, of `dr/du`, row by row
     /// (columns ascending within a row).
     x: Vec<(usize, usize)>,
@@ -280,7 +281,7 @@ impl ResidualPattern {
             }
             out
         };
-        ResidualPattern { xx: pairs(&x, &x), xu: pairs(&x, &u), uu: pairs(&u, &u), x, u }
+        ResidualPattern { rows, xx: pairs(&x, &x), xu: pairs(&x, &u), uu: pairs(&u, &u), x, u }
     }
 }
 
@@ -288,16 +289,15 @@ impl ResidualPattern {
 /// `W`, over the pairs of structural nonzeros in each row (row by row, as
 /// a dense product sums them).
 fn gauss_newton_diagonal(
-    w: &DMatrix<f64>,
-    jx: &DMatrix<f64>,
-    ju: &DMatrix<f64>,
+    w: &[f64],
+    (jx, ju): (&[f64], &[f64]),
     (q, s, r): (&mut [f64], &mut [f64], &mut [f64]),
     pattern: &ResidualPattern,
 ) {
     // On slices: nalgebra's `fill` and `(i, j)` indexing went element by
     // element with bounds checks.
-    let (nx, nu, ny) = (jx.ncols(), ju.ncols(), w.nrows());
-    let (jx, ju, w) = (jx.as_slice(), ju.as_slice(), w.as_slice());
+    let ny = pattern.rows;
+    let (nx, nu) = (jx.len() / ny.max(1), ju.len() / ny.max(1));
     q.fill(0.0);
     s.fill(0.0);
     r.fill(0.0);
@@ -320,18 +320,17 @@ fn add_to_diagonal(m: &mut [f64], n: usize, shift: f64) {
 }
 
 /// `out = W r` for a diagonal `W`.
-fn diagonal_mul(w: &DMatrix<f64>, r: &DVector<f64>, out: &mut DVector<f64>) {
-    let n = w.nrows();
+fn diagonal_mul(w: &[f64], r: &DVector<f64>, out: &mut DVector<f64>) {
+    let n = r.len();
     for (i, (o, v)) in out.iter_mut().zip(r.iter()).enumerate() {
-        *o = w.as_slice()[i + i * n] * v;
+        *o = w[i + i * n] * v;
     }
 }
 
 /// `out = J' v` over `J`'s structural nonzeros (`entries`, row by row),
 /// in the order of a dense product's sums (the zeros skipped).
-fn sparse_tr_mul(j: &DMatrix<f64>, entries: &[(usize, usize)], v: &DVector<f64>, out: &mut [f64]) {
-    let ny = j.nrows();
-    let (js, v) = (j.as_slice(), v.as_slice());
+fn sparse_tr_mul(js: &[f64], entries: &[(usize, usize)], v: &DVector<f64>, out: &mut [f64]) {
+    let (ny, v) = (v.len(), v.as_slice());
     out.fill(0.0);
     for &(i, a) in entries {
         out[a] += js[i + a * ny] * v[i];

@@ -9,7 +9,6 @@ use crate::linalg::{
     axpy, cholesky_inv_sized, copy_matrix, gemv_add, gemv_t_add, solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized,
     symmetrize, syrk_sub_sized, transpose_sized, SparseCols,
 };
-use nalgebra::DMatrix;
 
 /// The first shift [`RiccatiIpm::factorize`] tries on a Newton system
 /// whose factorization fails, and the largest: past it the QP is taken to
@@ -59,10 +58,10 @@ impl<D: StageDims> RiccatiIpm<D> {
             // the stage Hessian in between), from their gathered nonzeros:
             // stores alone, where copies of the dense blocks loaded them too
             // (S1's Q and R are diagonal, its S zero).
-            let q = self.p[k].as_mut_slice();
+            let q = self.p.slice_mut(k);
             self.q_sp[k].scatter_sized(q, (nx, nx));
             let (s, r): (&mut [f64], &mut [f64]) = if k < n {
-                let (s, r) = (self.ylt[k].as_mut_slice(), self.chol[k].as_mut_slice());
+                let (s, r) = (self.ylt.slice_mut(k), self.chol.slice_mut(k));
                 self.s_sp[k].scatter_sized(s, (nx, nu));
                 self.r_sp[k].scatter_sized(r, (nu, nu));
                 (s, r)
@@ -129,34 +128,32 @@ impl<D: StageDims> RiccatiIpm<D> {
         // a sparse transpose times a dense matrix strides through both (a
         // quarter of the recursion's time).
         for k in (0..n).rev() {
-            let (head, tail) = self.p.split_at_mut(k + 1);
-            let pn = tail[0].as_slice();
+            let (pk, pn) = self.p.stage_and_next_mut(k);
             self.b_sp[k].left_mul_into(pn, nx, self.pb.as_mut_slice());
             self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
             transpose_sized(self.pb.as_slice(), (nx, nu), self.bpt.as_mut_slice());
             transpose_sized(self.pa.as_slice(), (nx, nx), self.apt.as_mut_slice());
-            let re = &mut self.chol[k];
-            self.b_sp[k].left_mul_add(self.bpt.as_slice(), nu, re.as_mut_slice());
+            let re = self.chol.slice_mut(k);
+            self.b_sp[k].left_mul_add(self.bpt.as_slice(), nu, re);
             let inv_diag = &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu];
-            if !cholesky_inv_sized(re.as_mut_slice(), nu, inv_diag) {
+            if !cholesky_inv_sized(re, nu, inv_diag) {
                 return false;
             }
-            let yt = &mut self.ylt[k];
-            self.b_sp[k].left_mul_add(self.apt.as_slice(), nx, yt.as_mut_slice());
+            let yt = self.ylt.slice_mut(k);
+            self.b_sp[k].left_mul_add(self.apt.as_slice(), nx, yt);
             // Y' L' = Se': column c of Y' from the columns before it.
-            solve_right_lower_t_sized(yt.as_mut_slice(), re.as_slice(), inv_diag, nx, nu);
+            solve_right_lower_t_sized(yt, re, inv_diag, nx, nu);
             if k > 0 || self.free_x0 {
-                let pk = &mut head[k];
-                self.a_sp[k].left_mul_add(self.apt.as_slice(), nx, pk.as_mut_slice());
-                let ps = pk.as_mut_slice();
+                self.a_sp[k].left_mul_add(self.apt.as_slice(), nx, pk);
+                let ps = pk;
                 // `bpt` is free again: scratch for the long-column path.
-                syrk_sub_sized(ps, yt.as_slice(), nx, nu, self.bpt.as_mut_slice());
+                syrk_sub_sized(ps, yt, nx, nu, self.bpt.as_mut_slice());
                 // A'PA is symmetric only up to rounding: average the pairs.
                 symmetrize(ps, nx);
             }
         }
         if self.free_x0 {
-            copy_matrix(&mut self.chol0, &self.p[0]);
+            self.chol0.as_mut_slice().copy_from_slice(self.p.slice(0));
             if !cholesky_inv_sized(self.chol0.as_mut_slice(), nx, self.chol0_inv.as_mut_slice()) {
                 return false;
             }
@@ -218,12 +215,12 @@ impl<D: StageDims> RiccatiIpm<D> {
             // is then one addition here, not the whole product.
             let h = &mut self.h.as_mut_slice()[..nx];
             h.fill(0.0);
-            gemv_add(self.p[k + 1].as_slice(), nx, &self.re.as_slice()[k * nx..(k + 1) * nx], h);
+            gemv_add(self.p.slice(k + 1), nx, &self.re.as_slice()[k * nx..(k + 1) * nx], h);
             axpy(1.0, &self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx], h);
             let ru = self.ru.as_mut_slice();
             ru.copy_from_slice(&self.gu.as_slice()[k * nu..(k + 1) * nu]);
             self.b_sp[k].tr_mul_vec_add(h, ru);
-            solve_lower_sized(self.chol[k].as_slice(), &self.chol_inv.as_slice()[k * nu..(k + 1) * nu], nu, ru);
+            solve_lower_sized(self.chol.slice(k), &self.chol_inv.as_slice()[k * nu..(k + 1) * nu], nu, ru);
             self.kff.as_mut_slice()[k * nu..(k + 1) * nu].copy_from_slice(ru);
             if k > 0 || self.free_x0 {
                 let pvk = &mut self.pv.as_mut_slice()[k * nx..(k + 1) * nx];
@@ -233,7 +230,7 @@ impl<D: StageDims> RiccatiIpm<D> {
                 for v in ru.iter_mut() {
                     *v = -*v;
                 }
-                gemv_add(self.ylt[k].as_slice(), nx, ru, pvk);
+                gemv_add(self.ylt.slice(k), nx, ru, pvk);
             }
         }
     }
@@ -264,9 +261,9 @@ impl<D: StageDims> RiccatiIpm<D> {
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
             let stage = SweepStage {
-                chol: &self.chol[k],
+                chol: self.chol.slice(k),
                 chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu],
-                ylt: &self.ylt[k],
+                ylt: self.ylt.slice(k),
                 a: &self.a_sp[k],
                 b: &self.b_sp[k],
             };
@@ -274,7 +271,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             stage.step((nx, nu), xk, Some((r, d)), uk, xn);
             let dn = &mut self.dnu.as_mut_slice()[k * nx..(k + 1) * nx];
             dn.copy_from_slice(&self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx]);
-            gemv_add(self.p[k + 1].as_slice(), nx, xn, dn);
+            gemv_add(self.p.slice(k + 1), nx, xn, dn);
         }
     }
 
@@ -303,9 +300,9 @@ impl<D: StageDims> RiccatiIpm<D> {
 
 /// One stage of the Riccati recursion's factors, for a forward sweep.
 pub(super) struct SweepStage<'a> {
-    pub(super) chol: &'a DMatrix<f64>,
+    pub(super) chol: &'a [f64],
     pub(super) chol_inv: &'a [f64],
-    pub(super) ylt: &'a DMatrix<f64>,
+    pub(super) ylt: &'a [f64],
     pub(super) a: &'a SparseCols,
     pub(super) b: &'a SparseCols,
 }
@@ -327,8 +324,8 @@ impl SweepStage<'_> {
                 xn.fill(0.0);
             }
         }
-        gemv_t_add(self.ylt.as_slice(), nx, xk, uk);
-        solve_lower_t_sized(self.chol.as_slice(), self.chol_inv, nu, uk);
+        gemv_t_add(self.ylt, nx, xk, uk);
+        solve_lower_t_sized(self.chol, self.chol_inv, nu, uk);
         uk.iter_mut().for_each(|v| *v = -*v);
         self.a.mul_vec_add(xk, xn);
         self.b.mul_vec_add(uk, xn);

@@ -42,7 +42,7 @@ mod tangent;
 mod tests;
 mod warm_start;
 
-use crate::linalg::{copy_matrix, dot, max_abs, sum_abs_products, SparseCols};
+use crate::linalg::{copy_matrix, dot, max_abs, sum_abs_products, SparseCols, StageMatrices};
 use crate::model::OcpModel;
 use crate::qp::step_measure::{soft_row_correction, SlackSides};
 use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows, Tangents};
@@ -196,12 +196,12 @@ pub struct RiccatiIpm<D: StageDims> {
     // The Riccati recursion: P_k, p_k, the Cholesky factor L_k of
     // R + B'PB, Y_k' = (S + A'PB) L_k^-T (`nx x nu`), and the last vector
     // pass's `r_k = L_k^-1 (g_u + B'h)` (the feedforward is `-L_k^-T r_k`).
-    p: Vec<DMatrix<f64>>,
+    p: StageMatrices,
     pv: DMatrix<f64>,
-    chol: Vec<DMatrix<f64>>,
+    chol: StageMatrices,
     /// The reciprocals of each `L_k`'s diagonal, one column per stage.
     chol_inv: DMatrix<f64>,
-    ylt: Vec<DMatrix<f64>>,
+    ylt: StageMatrices,
     kff: DMatrix<f64>,
     /// Per slack, from the factorization: `1 / D` and `(a - b) / D` of
     /// its elimination (see `factorize`), for the two passes of each solve.
@@ -277,7 +277,6 @@ impl<D: StageDims> RiccatiIpm<D> {
                 RowKind::Control { .. } | RowKind::Slack { .. } => None,
             })
             .collect();
-        let mats = |r: usize, c: usize, count: usize| (0..count).map(|_| DMatrix::zeros(r, c)).collect::<Vec<_>>();
         RiccatiIpm {
             dims: PhantomData,
             n,
@@ -327,11 +326,11 @@ impl<D: StageDims> RiccatiIpm<D> {
             r_sp: (0..n).map(|_| SparseCols::new(nu, nu)).collect(),
             gx: DMatrix::zeros(nx, n + 1),
             gu: DMatrix::zeros(nu, n),
-            p: mats(nx, nx, n + 1),
+            p: StageMatrices::zeros((nx, nx), n + 1),
             pv: DMatrix::zeros(nx, n + 1),
-            chol: mats(nu, nu, n),
+            chol: StageMatrices::zeros((nu, nu), n),
             chol_inv: DMatrix::zeros(nu, n),
-            ylt: mats(nx, nu, n),
+            ylt: StageMatrices::zeros((nx, nu), n),
             kff: DMatrix::zeros(nu, n),
             slack_inv_d: vec![0.0; ns],
             slack_amb_d: vec![0.0; ns],

@@ -68,9 +68,9 @@ impl<D: StageDims> RiccatiIpm<D> {
             let xn = &mut after[..nx];
             let uk = &mut us[k * nu..(k + 1) * nu];
             let stage = SweepStage {
-                chol: &self.chol[k],
+                chol: self.chol.slice(k),
                 chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu],
-                ylt: &self.ylt[k],
+                ylt: self.ylt.slice(k),
                 a: &self.a_sp[k],
                 b: &self.b_sp[k],
             };

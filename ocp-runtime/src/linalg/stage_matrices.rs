@@ -11,17 +11,26 @@ pub type BlockMut<'a> = DMatrixViewMut<'a, f64>;
 
 /// `count` matrices of `rows x cols`, stage `k`'s at `k * rows * cols`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct StageBlocks {
+pub struct StageMatrices {
     values: Vec<f64>,
     rows: usize,
     cols: usize,
     count: usize,
 }
 
-impl StageBlocks {
+impl StageMatrices {
     /// `count` zero matrices of `rows x cols`.
     pub fn zeros((rows, cols): (usize, usize), count: usize) -> Self {
-        StageBlocks { values: vec![0.0; rows * cols * count], rows, cols, count }
+        StageMatrices { values: vec![0.0; rows * cols * count], rows, cols, count }
+    }
+
+    /// `count` identity matrices of `n x n`.
+    pub fn identities(n: usize, count: usize) -> Self {
+        let mut blocks = StageMatrices::zeros((n, n), count);
+        for k in 0..count {
+            blocks.slice_mut(k).iter_mut().step_by(n + 1).for_each(|v| *v = 1.0);
+        }
+        blocks
     }
 
     /// The number of stages.
@@ -42,6 +51,15 @@ impl StageBlocks {
     pub fn slice_mut(&mut self, k: usize) -> &mut [f64] {
         let size = self.rows * self.cols;
         &mut self.values[k * size..(k + 1) * size]
+    }
+
+    /// Stage `k`'s matrix to write and stage `k + 1`'s to read (a backward
+    /// recursion's pair).
+    #[inline]
+    pub fn stage_and_next_mut(&mut self, k: usize) -> (&mut [f64], &[f64]) {
+        let size = self.rows * self.cols;
+        let (this, next) = self.values[k * size..(k + 2) * size].split_at_mut(size);
+        (this, next)
     }
 
     /// Stage `k`'s matrix as a matrix view.
@@ -65,7 +83,7 @@ impl StageBlocks {
     }
 
     /// Every stage's matrix, one after the other, to write.
-    #[cfg(test)]
+    #[inline]
     pub fn as_mut_slice(&mut self) -> &mut [f64] {
         &mut self.values
     }
@@ -77,7 +95,7 @@ mod tests {
 
     #[test]
     fn each_stage_is_its_own_column_major_block() {
-        let mut blocks = StageBlocks::zeros((2, 3), 4);
+        let mut blocks = StageMatrices::zeros((2, 3), 4);
         assert_eq!((blocks.len(), blocks.view(0).shape(), blocks.as_slice().len()), (4, (2, 3), 24));
         blocks.view_mut(2)[(1, 2)] = 5.0;
         blocks.slice_mut(3)[0] = 7.0;
@@ -88,8 +106,17 @@ mod tests {
     }
 
     #[test]
+    fn identities_are_one_on_each_diagonal() {
+        let blocks = StageMatrices::identities(3, 2);
+        for k in 0..2 {
+            assert_eq!(blocks.view(k), nalgebra::DMatrix::<f64>::identity(3, 3));
+        }
+        assert_eq!(StageMatrices::identities(0, 4).len(), 4);
+    }
+
+    #[test]
     fn empty_blocks_keep_their_stage_count() {
-        let blocks = StageBlocks::zeros((3, 0), 5);
+        let blocks = StageMatrices::zeros((3, 0), 5);
         assert_eq!((blocks.len(), blocks.view(4).shape()), (5, (3, 0)));
     }
 }
