@@ -51,11 +51,11 @@ fn register_kernels_match_nalgebra_on_both_paths() {
         // A sparse factor with an empty column between full ones.
         let mut s = test_matrix(k, k, 6);
         s.column_mut(k / 2).fill(0.0);
-        let mut sp = SparseCols::new(k, k);
-        sp.gather(&s);
+        let mut sp = StageSparse::new((k, k), 1);
+        sp.gather(0, &s);
         let d = test_matrix(n, k, 7);
         let mut out = DMatrix::from_element(n, k, 9.0);
-        sp.left_mul_into(d.as_slice(), n, out.as_mut_slice());
+        sp.stage(0).left_mul_into(d.as_slice(), n, out.as_mut_slice());
         assert!((out - &d * &s).amax() < 1e-12, "D S, {n} x {k}");
     }
 }
@@ -69,10 +69,10 @@ fn left_mul_into_zeroes_the_columns_without_entries() {
     s.column_mut(0).fill(0.0);
     s.column_mut(5).fill(0.0);
     for m in [s, DMatrix::zeros(5, 6)] {
-        let mut sp = SparseCols::new(5, 6);
-        sp.gather(&m);
+        let mut sp = StageSparse::new((5, 6), 1);
+        sp.gather(0, &m);
         let mut out = DMatrix::from_element(12, 6, 9.0);
-        sp.left_mul_into(d.as_slice(), 12, out.as_mut_slice());
+        sp.stage(0).left_mul_into(d.as_slice(), 12, out.as_mut_slice());
         assert!((out - &d * &m).amax() < 1e-12);
     }
 }
@@ -80,30 +80,30 @@ fn left_mul_into_zeroes_the_columns_without_entries() {
 #[test]
 fn gather_follows_values_and_patterns() {
     let d = test_matrix(3, 4, 8);
-    let check = |sp: &SparseCols, m: &DMatrix<f64>| {
+    let check = |sp: &StageSparse, m: &DMatrix<f64>| {
         let mut out = DMatrix::zeros(3, 4);
-        sp.left_mul_into(d.as_slice(), 3, out.as_mut_slice());
+        sp.stage(0).left_mul_into(d.as_slice(), 3, out.as_mut_slice());
         assert_eq!(out, &d * m);
     };
-    let mut sp = SparseCols::new(4, 4);
+    let mut sp = StageSparse::new((4, 4), 1);
     let mut m = DMatrix::from_fn(4, 4, |i, j| if i == j { 1.0 + i as f64 } else { 0.0 });
-    sp.gather(&m);
+    sp.gather(0, &m);
     check(&sp, &m);
     // Same pattern, new values; then as many nonzeros in other places;
     // then one more, and one fewer.
     m *= -2.0;
-    sp.gather(&m);
+    sp.gather(0, &m);
     check(&sp, &m);
     m[(3, 3)] = 0.0;
     m[(0, 3)] = 5.0;
-    sp.gather(&m);
+    sp.gather(0, &m);
     check(&sp, &m);
     m[(2, 0)] = -1.0;
-    sp.gather(&m);
+    sp.gather(0, &m);
     check(&sp, &m);
     m[(0, 0)] = 0.0;
     m[(2, 0)] = 0.0;
-    sp.gather(&m);
+    sp.gather(0, &m);
     check(&sp, &m);
 }
 
@@ -207,24 +207,24 @@ fn kernels_match_nalgebra() {
 #[test]
 fn sparse_and_triangular_kernels_match_nalgebra() {
     let s = DMatrix::from_fn(6, 4, |i, j| if (i + 2 * j) % 3 == 0 { (i + j) as f64 - 2.5 } else { 0.0 });
-    let mut sp = SparseCols::new(6, 4);
-    sp.gather(&s);
+    let mut sp = StageSparse::new((6, 4), 1);
+    sp.gather(0, &s);
     let d = DMatrix::from_fn(5, 6, |i, j| (i * 2 + j) as f64 * 0.3 - 1.0);
     let mut out = DMatrix::zeros(5, 4);
-    sp.left_mul_into(d.as_slice(), 5, out.as_mut_slice());
+    sp.stage(0).left_mul_into(d.as_slice(), 5, out.as_mut_slice());
     assert!((&out - &d * &s).amax() < 1e-12);
     let mut acc = DMatrix::from_element(5, 4, 1.0);
-    sp.left_mul_add(d.as_slice(), 5, acc.as_mut_slice());
+    sp.stage(0).left_mul_add(d.as_slice(), 5, acc.as_mut_slice());
     assert!((&acc - (&d * &s + DMatrix::from_element(5, 4, 1.0))).amax() < 1e-12);
     let mut dt = DMatrix::zeros(6, 5);
     transpose_sized(d.as_slice(), (5, 6), dt.as_mut_slice());
     assert_eq!(dt, d.transpose());
     let x = nalgebra::DVector::from_fn(4, |i, _| i as f64 - 1.0);
     let mut y = nalgebra::DVector::from_element(6, 0.5);
-    sp.mul_vec_add(x.as_slice(), y.as_mut_slice());
+    sp.stage(0).mul_vec_add(x.as_slice(), y.as_mut_slice());
     assert!((&y - (&s * &x + nalgebra::DVector::from_element(6, 0.5))).amax() < 1e-12);
     let mut z = nalgebra::DVector::zeros(4);
-    sp.tr_mul_vec_add(y.as_slice(), z.as_mut_slice());
+    sp.stage(0).tr_mul_vec_add(y.as_slice(), z.as_mut_slice());
     assert!((&z - s.transpose() * &y).amax() < 1e-12);
     let b = DMatrix::from_fn(4, 4, |i, j| ((i * 5 + j * 3) % 4) as f64 + if i == j { 4.0 } else { 0.0 });
     let spd = b.transpose() * &b;
@@ -289,10 +289,10 @@ fn dense_and_sparse(rows: usize, cols: usize, seed: usize) -> [(DMatrix<f64>, bo
     [(dense, true), (sparse, false)]
 }
 
-/// `m` gathered into a `SparseCols` of its shape.
-fn gathered(m: &DMatrix<f64>) -> SparseCols {
-    let mut sp = SparseCols::new(m.nrows(), m.ncols());
-    sp.gather(m);
+/// `m` gathered into a `StageSparse` of its shape, one stage.
+fn gathered(m: &DMatrix<f64>) -> StageSparse {
+    let mut sp = StageSparse::new((m.nrows(), m.ncols()), 1);
+    sp.gather(0, m);
     sp
 }
 
@@ -305,14 +305,14 @@ fn dense_factors_take_the_blocked_product_and_agree_exactly() {
         for (s, blocked) in dense_and_sparse(inner, cols, 13) {
             let sp = gathered(&s);
             // Only a factor with more than 16 rows is kept dense.
-            assert_eq!(sp.is_dense(), blocked && inner > 16, "{rows} x {inner} x {cols}");
+            assert_eq!(sp.stage(0).is_dense(), blocked && inner > 16, "{rows} x {inner} x {cols}");
             let s = &s;
             let want = &d * s;
             let mut out = DMatrix::from_element(rows, cols, 9.0);
-            sp.left_mul_into(d.as_slice(), rows, out.as_mut_slice());
+            sp.stage(0).left_mul_into(d.as_slice(), rows, out.as_mut_slice());
             assert!((&out - &want).amax() < 1e-12, "D S, {rows} x {inner} x {cols}");
             let before = out.clone();
-            sp.left_mul_add(d.as_slice(), rows, out.as_mut_slice());
+            sp.stage(0).left_mul_add(d.as_slice(), rows, out.as_mut_slice());
             assert!((&out - (&before + &want)).amax() < 1e-12, "D S added, {rows} x {inner} x {cols}");
             // The sum of the entries' products in the same order: equal to
             // the last bit, zeros skipped or not.
@@ -327,20 +327,20 @@ fn dense_factors_take_the_blocked_product_and_agree_exactly() {
                 }
             }
             let mut added = DMatrix::from_element(rows, cols, 9.0);
-            sp.left_mul_add(d.as_slice(), rows, added.as_mut_slice());
+            sp.stage(0).left_mul_add(d.as_slice(), rows, added.as_mut_slice());
             assert_eq!(added, by_entries, "{rows} x {inner} x {cols}");
         }
         // Products with vectors, S with `rows` rows (dense: through the
         // blocked kernels above 16 rows), exactly as summed by entries.
         for (s, blocked) in dense_and_sparse(rows, inner, 14) {
             let sp = gathered(&s);
-            assert_eq!(sp.is_dense(), blocked, "{rows} x {inner}");
+            assert_eq!(sp.stage(0).is_dense(), blocked, "{rows} x {inner}");
             let s = &s;
             let x: Vec<f64> = (0..inner).map(|i| 0.3 * i as f64 - 1.1).collect();
             let xt: Vec<f64> = (0..rows).map(|i| 0.7 - 0.2 * i as f64).collect();
             let (mut y, mut yt) = (vec![0.5; rows + 2], vec![-0.25; inner + 1]);
-            sp.mul_vec_add(&x, &mut y);
-            sp.tr_mul_vec_add(&xt, &mut yt);
+            sp.stage(0).mul_vec_add(&x, &mut y);
+            sp.stage(0).tr_mul_vec_add(&xt, &mut yt);
             let (mut want, mut want_t) = (vec![0.5; rows + 2], vec![-0.25; inner + 1]);
             for j in 0..inner {
                 for i in 0..rows {

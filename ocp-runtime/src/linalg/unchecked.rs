@@ -51,9 +51,9 @@ pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]
     }
 }
 
-/// A matrix by its nonzero entries (column by column), rebuilt from a dense
-/// one without allocating (the buffers hold every entry). The Riccati
-/// recursion multiplies by the dynamics Jacobians `A_k`, `B_k` through it:
+/// A matrix by its nonzero entries (column by column), as [`StageSparse`]
+/// gathers it from a dense one without allocating (its buffers hold every
+/// entry). The Riccati recursion multiplies by the dynamics Jacobians `A_k`, `B_k` through it:
 /// in S1 they are 80-90% structural zeros. Each product is one flat loop
 /// over the entries: with one to three entries per column, a loop per
 /// column would cost more in its set-up than in its arithmetic. A matrix
@@ -61,87 +61,135 @@ pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]
 /// (the hanging chain's RK4 Jacobians) is also kept dense, and its
 /// products by long columns go through the register-blocked
 /// [`gemm_blocked_sized`].
-#[derive(Clone, Debug)]
-pub struct SparseCols {
+#[derive(Clone, Copy, Debug)]
+pub struct SparseCols<'a> {
     nrows: usize,
     ncols: usize,
-    /// Entries `..nnz` of these hold the nonzeros.
-    row: Vec<usize>,
-    col: Vec<usize>,
-    val: Vec<f64>,
-    nnz: usize,
+    /// The nonzeros' rows, columns and values, all of the same length.
+    row: &'a [usize],
+    col: &'a [usize],
+    val: &'a [f64],
     /// The whole matrix, column-major, when `dense`.
-    full: Vec<f64>,
+    full: &'a [f64],
     dense: bool,
 }
 
-impl SparseCols {
-    /// Buffers for an `nrows x ncols` matrix.
-    pub fn new(nrows: usize, ncols: usize) -> Self {
-        let cap = nrows * ncols;
+/// One [`SparseCols`] of the same shape per stage, each stage's buffers a
+/// piece of one buffer per field (room for every entry of every stage).
+#[derive(Clone, Debug)]
+pub struct StageSparse {
+    nrows: usize,
+    ncols: usize,
+    row: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+    /// Per stage, the entries `..nnz` of its pieces of the three above
+    /// hold its nonzeros.
+    nnz: Vec<usize>,
+    /// Every stage's whole matrix, column-major, for those kept dense.
+    full: Vec<f64>,
+    dense: Vec<bool>,
+}
+
+impl StageSparse {
+    /// Buffers for `count` matrices of `nrows x ncols`.
+    pub fn new((nrows, ncols): (usize, usize), count: usize) -> Self {
+        let cap = nrows * ncols * count;
         // Only a matrix with long columns can take the dense products: the
         // others need no copy (S1's blocks would hold 95 KB more).
         let full = if nrows > REGISTER_COLUMN { vec![0.0; cap] } else { Vec::new() };
-        SparseCols { nrows, ncols, row: vec![0; cap], col: vec![0; cap], val: vec![0.0; cap], nnz: 0, full, dense: false }
+        StageSparse {
+            nrows,
+            ncols,
+            row: vec![0; cap],
+            col: vec![0; cap],
+            val: vec![0.0; cap],
+            nnz: vec![0; count],
+            full,
+            dense: vec![false; count],
+        }
     }
 
-    /// Takes the nonzeros of `m` (same shape). Returns whether they are
-    /// all finite (see [`SparseCols::gather_sized`]).
+    /// Stage `k`'s matrix, as the last gather left it.
+    #[inline(always)]
+    pub fn stage(&self, k: usize) -> SparseCols<'_> {
+        let (size, nnz) = (self.nrows * self.ncols, self.nnz[k]);
+        let at = k * size;
+        let full = if self.full.is_empty() { &[][..] } else { &self.full[at..at + size] };
+        SparseCols {
+            nrows: self.nrows,
+            ncols: self.ncols,
+            row: &self.row[at..at + nnz],
+            col: &self.col[at..at + nnz],
+            val: &self.val[at..at + nnz],
+            full,
+            dense: self.dense[k],
+        }
+    }
+
+    /// Takes the nonzeros of `m` (same shape) as stage `k`'s. Returns
+    /// whether they are all finite (see [`StageSparse::gather_sized`]).
     #[cfg(test)]
-    pub fn gather(&mut self, m: &DMatrix<f64>) -> bool {
-        self.gather_sized(m.as_slice(), m.shape())
+    pub fn gather(&mut self, k: usize, m: &DMatrix<f64>) -> bool {
+        self.gather_sized(k, m.as_slice(), m.shape())
     }
 
-    /// [`SparseCols::gather`] from a column-major slice of `shape` (see
+    /// [`StageSparse::gather`] from a column-major slice of `shape` (see
     /// [`cholesky_sized`]). Returns whether every entry of `m` is finite:
     /// a NaN or an infinity is not zero, so it is among the gathered
     /// values, which are checked right after they are copied (a check of
     /// the dense matrix would read all of it once more).
     #[inline(always)]
-    pub fn gather_sized(&mut self, m: &[f64], shape: (usize, usize)) -> bool {
+    pub fn gather_sized(&mut self, k: usize, m: &[f64], shape: (usize, usize)) -> bool {
         assert!(shape == (self.nrows, self.ncols) && m.len() == shape.0 * shape.1);
-        let rows = shape.0;
+        let (rows, size) = (shape.0, m.len());
+        let at = k * size;
+        let (row, col, val) = (&mut self.row[at..at + size], &mut self.col[at..at + size], &mut self.val[at..at + size]);
         // The pattern seldom changes from one linearization to the next:
         // where `m` has as many nonzeros as the last gather and each of its
         // places is still nonzero, the pattern is the same and only the
         // values are copied. The count vectorizes; the compaction below
         // carries its write position from entry to entry.
         let nonzeros = m.iter().fold(0usize, |c, &v| c + (v != 0.0) as usize);
-        self.dense = self.nrows > REGISTER_COLUMN && 4 * nonzeros >= m.len();
-        if self.dense {
-            self.full.copy_from_slice(m);
+        let dense = self.nrows > REGISTER_COLUMN && 4 * nonzeros >= m.len();
+        self.dense[k] = dense;
+        if dense {
+            self.full[at..at + size].copy_from_slice(m);
         }
-        if nonzeros == self.nnz {
+        let nnz = self.nnz[k];
+        if nonzeros == nnz {
             let mut same = true;
-            let places = self.row[..self.nnz].iter().zip(&self.col[..self.nnz]);
-            for (v, (&i, &j)) in self.val[..self.nnz].iter_mut().zip(places) {
+            let places = row[..nnz].iter().zip(&col[..nnz]);
+            for (v, (&i, &j)) in val[..nnz].iter_mut().zip(places) {
                 *v = m[i + j * rows];
                 same &= *v != 0.0;
             }
             if same {
-                return all_finite(&self.val[..self.nnz]);
+                return all_finite(&val[..nnz]);
             }
         }
         // Branch-free compaction: every entry is written at the next free
         // place, which moves on only past a nonzero (half the instructions
         // of a test and three pushes per entry).
         let mut n = 0;
-        for (j, col) in m.chunks_exact(rows.max(1)).enumerate() {
-            for (i, &v) in col.iter().enumerate() {
+        for (j, column) in m.chunks_exact(rows.max(1)).enumerate() {
+            for (i, &v) in column.iter().enumerate() {
                 // SAFETY: `n` is at most the index `i + j * nrows` of this
-                // entry, below the buffers' length `nrows * ncols`.
+                // entry, below the pieces' length `nrows * ncols`.
                 unsafe {
-                    *self.row.get_unchecked_mut(n) = i;
-                    *self.col.get_unchecked_mut(n) = j;
-                    *self.val.get_unchecked_mut(n) = v;
+                    *row.get_unchecked_mut(n) = i;
+                    *col.get_unchecked_mut(n) = j;
+                    *val.get_unchecked_mut(n) = v;
                 }
                 n += (v != 0.0) as usize;
             }
         }
-        self.nnz = n;
-        all_finite(&self.val[..n])
+        self.nnz[k] = n;
+        all_finite(&val[..n])
     }
+}
 
+impl SparseCols<'_> {
     /// Whether the last gather kept the matrix dense as well.
     #[cfg(test)]
     pub fn is_dense(&self) -> bool {
@@ -150,8 +198,7 @@ impl SparseCols {
 
     #[inline]
     fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
-        let n = self.nnz;
-        self.row[..n].iter().zip(&self.col[..n]).zip(&self.val[..n]).map(|((&i, &j), &v)| (i, j, v))
+        self.row.iter().zip(self.col).zip(self.val).map(|((&i, &j), &v)| (i, j, v))
     }
 
     /// The dense matrix into a column-major slice of `shape` (see
@@ -187,7 +234,7 @@ impl SparseCols {
     fn left_mul_columns(&self, d: &[f64], rows: usize, out: &mut [f64], into: bool) {
         assert!(d.len() >= rows * self.nrows && out.len() >= rows * self.ncols);
         if self.dense && rows > REGISTER_COLUMN {
-            gemm_blocked_sized(d, rows, &self.full, (self.nrows, self.ncols), out, into);
+            gemm_blocked_sized(d, rows, self.full, (self.nrows, self.ncols), out, into);
             return;
         }
         if rows > REGISTER_COLUMN {
@@ -260,12 +307,12 @@ impl SparseCols {
     // instructions with these inlined beside them, unused).
     #[inline(never)]
     fn dense_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
-        gemm_blocked_sized(&self.full, self.nrows, &x[..self.ncols], (self.ncols, 1), &mut y[..self.nrows], false);
+        gemm_blocked_sized(self.full, self.nrows, &x[..self.ncols], (self.ncols, 1), &mut y[..self.nrows], false);
     }
 
     #[inline(never)]
     fn dense_tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
-        gemv_t_add_in_order(&self.full, self.nrows, x, &mut y[..self.ncols]);
+        gemv_t_add_in_order(self.full, self.nrows, x, &mut y[..self.ncols]);
     }
 }
 

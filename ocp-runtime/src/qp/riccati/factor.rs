@@ -59,11 +59,11 @@ impl<D: StageDims> RiccatiIpm<D> {
             // stores alone, where copies of the dense blocks loaded them too
             // (S1's Q and R are diagonal, its S zero).
             let q = self.p.slice_mut(k);
-            self.q_sp[k].scatter_sized(q, (nx, nx));
+            self.q_sp.stage(k).scatter_sized(q, (nx, nx));
             let (s, r): (&mut [f64], &mut [f64]) = if k < n {
                 let (s, r) = (self.ylt.slice_mut(k), self.chol.slice_mut(k));
-                self.s_sp[k].scatter_sized(s, (nx, nu));
-                self.r_sp[k].scatter_sized(r, (nu, nu));
+                self.s_sp.stage(k).scatter_sized(s, (nx, nu));
+                self.r_sp.stage(k).scatter_sized(r, (nu, nu));
                 (s, r)
             } else {
                 (&mut [], &mut [])
@@ -129,22 +129,22 @@ impl<D: StageDims> RiccatiIpm<D> {
         // quarter of the recursion's time).
         for k in (0..n).rev() {
             let (pk, pn) = self.p.stage_and_next_mut(k);
-            self.b_sp[k].left_mul_into(pn, nx, self.pb.as_mut_slice());
-            self.a_sp[k].left_mul_into(pn, nx, self.pa.as_mut_slice());
+            self.b_sp.stage(k).left_mul_into(pn, nx, self.pb.as_mut_slice());
+            self.a_sp.stage(k).left_mul_into(pn, nx, self.pa.as_mut_slice());
             transpose_sized(self.pb.as_slice(), (nx, nu), self.bpt.as_mut_slice());
             transpose_sized(self.pa.as_slice(), (nx, nx), self.apt.as_mut_slice());
             let re = self.chol.slice_mut(k);
-            self.b_sp[k].left_mul_add(self.bpt.as_slice(), nu, re);
+            self.b_sp.stage(k).left_mul_add(self.bpt.as_slice(), nu, re);
             let inv_diag = &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu];
             if !cholesky_inv_sized(re, nu, inv_diag) {
                 return false;
             }
             let yt = self.ylt.slice_mut(k);
-            self.b_sp[k].left_mul_add(self.apt.as_slice(), nx, yt);
+            self.b_sp.stage(k).left_mul_add(self.apt.as_slice(), nx, yt);
             // Y' L' = Se': column c of Y' from the columns before it.
             solve_right_lower_t_sized(yt, re, inv_diag, nx, nu);
             if k > 0 || self.free_x0 {
-                self.a_sp[k].left_mul_add(self.apt.as_slice(), nx, pk);
+                self.a_sp.stage(k).left_mul_add(self.apt.as_slice(), nx, pk);
                 let ps = pk;
                 // `bpt` is free again: scratch for the long-column path.
                 syrk_sub_sized(ps, yt, nx, nu, self.bpt.as_mut_slice());
@@ -219,13 +219,13 @@ impl<D: StageDims> RiccatiIpm<D> {
             axpy(1.0, &self.pv.as_slice()[(k + 1) * nx..(k + 2) * nx], h);
             let ru = self.ru.as_mut_slice();
             ru.copy_from_slice(&self.gu.as_slice()[k * nu..(k + 1) * nu]);
-            self.b_sp[k].tr_mul_vec_add(h, ru);
+            self.b_sp.stage(k).tr_mul_vec_add(h, ru);
             solve_lower_sized(self.chol.slice(k), &self.chol_inv.as_slice()[k * nu..(k + 1) * nu], nu, ru);
             self.kff.as_mut_slice()[k * nu..(k + 1) * nu].copy_from_slice(ru);
             if k > 0 || self.free_x0 {
                 let pvk = &mut self.pv.as_mut_slice()[k * nx..(k + 1) * nx];
                 pvk.copy_from_slice(&self.gx.as_slice()[k * nx..(k + 1) * nx]);
-                self.a_sp[k].tr_mul_vec_add(h, pvk);
+                self.a_sp.stage(k).tr_mul_vec_add(h, pvk);
                 // -Y'r: r is no longer needed after it, so it is negated in place.
                 for v in ru.iter_mut() {
                     *v = -*v;
@@ -264,8 +264,8 @@ impl<D: StageDims> RiccatiIpm<D> {
                 chol: self.chol.slice(k),
                 chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu],
                 ylt: self.ylt.slice(k),
-                a: &self.a_sp[k],
-                b: &self.b_sp[k],
+                a: self.a_sp.stage(k),
+                b: self.b_sp.stage(k),
             };
             let (r, d) = (&self.kff.as_slice()[k * nu..(k + 1) * nu], &self.re.as_slice()[k * nx..(k + 1) * nx]);
             stage.step((nx, nu), xk, Some((r, d)), uk, xn);
@@ -303,8 +303,8 @@ pub(super) struct SweepStage<'a> {
     pub(super) chol: &'a [f64],
     pub(super) chol_inv: &'a [f64],
     pub(super) ylt: &'a [f64],
-    pub(super) a: &'a SparseCols,
-    pub(super) b: &'a SparseCols,
+    pub(super) a: SparseCols<'a>,
+    pub(super) b: SparseCols<'a>,
 }
 
 impl SweepStage<'_> {

@@ -67,24 +67,24 @@ impl<D: StageDims> RiccatiIpm<D> {
             for ((r, d), xn) in re.iter_mut().zip(&lin.d.as_slice()[k * nx..(k + 1) * nx]).zip(&xs[(k + 1) * nx..(k + 2) * nx]) {
                 *r = d - xn;
             }
-            self.a_sp[k].mul_vec_add(xk, re);
-            self.b_sp[k].mul_vec_add(&us[k * nu..(k + 1) * nu], re);
+            self.a_sp.stage(k).mul_vec_add(xk, re);
+            self.b_sp.stage(k).mul_vec_add(&us[k * nu..(k + 1) * nu], re);
         }
         for k in 0..=n {
             let xk = &xs[k * nx..(k + 1) * nx];
             let gx = &mut self.g0x.as_mut_slice()[k * nx..(k + 1) * nx];
             gx.copy_from_slice(&lin.q_x.as_slice()[k * nx..(k + 1) * nx]);
-            self.q_sp[k].mul_vec_add(xk, gx);
+            self.q_sp.stage(k).mul_vec_add(xk, gx);
             if k < n {
                 let uk = &us[k * nu..(k + 1) * nu];
                 let nuk = &nus[k * nx..(k + 1) * nx];
-                self.s_sp[k].mul_vec_add(uk, gx);
-                self.a_sp[k].tr_mul_vec_add(nuk, gx);
+                self.s_sp.stage(k).mul_vec_add(uk, gx);
+                self.a_sp.stage(k).tr_mul_vec_add(nuk, gx);
                 let gu = &mut self.g0u.as_mut_slice()[k * nu..(k + 1) * nu];
                 gu.copy_from_slice(&lin.r_u.as_slice()[k * nu..(k + 1) * nu]);
-                self.r_sp[k].mul_vec_add(uk, gu);
-                self.s_sp[k].tr_mul_vec_add(xk, gu);
-                self.b_sp[k].tr_mul_vec_add(nuk, gu);
+                self.r_sp.stage(k).mul_vec_add(uk, gu);
+                self.s_sp.stage(k).tr_mul_vec_add(xk, gu);
+                self.b_sp.stage(k).tr_mul_vec_add(nuk, gu);
             }
             if k > 0 {
                 for (g, v) in gx.iter_mut().zip(&nus[(k - 1) * nx..k * nx]) {

@@ -42,7 +42,7 @@ mod tangent;
 mod tests;
 mod warm_start;
 
-use crate::linalg::{copy_matrix, dot, max_abs, sum_abs_products, SparseCols, StageMatrices};
+use crate::linalg::{copy_matrix, dot, max_abs, sum_abs_products, StageMatrices, StageSparse};
 use crate::model::OcpModel;
 use crate::qp::step_measure::{soft_row_correction, SlackSides};
 use crate::qp::{OcpQp, OcpQpSolver, QpStatus, RowKind, Rows, Tangents};
@@ -184,13 +184,13 @@ pub struct RiccatiIpm<D: StageDims> {
     g0u: DMatrix<f64>,
     g0s: Vec<f64>,
     /// The dynamics Jacobians without their zeros, per stage.
-    a_sp: Vec<SparseCols>,
-    b_sp: Vec<SparseCols>,
+    a_sp: StageSparse,
+    b_sp: StageSparse,
     /// The Gauss-Newton blocks `Q_k` (`0..=N`), `S_k`, `R_k` without their
     /// zeros, for the residuals (in S1 `Q` and `R` are diagonal, `S` zero).
-    q_sp: Vec<SparseCols>,
-    s_sp: Vec<SparseCols>,
-    r_sp: Vec<SparseCols>,
+    q_sp: StageSparse,
+    s_sp: StageSparse,
+    r_sp: StageSparse,
     gx: DMatrix<f64>,
     gu: DMatrix<f64>,
     // The Riccati recursion: P_k, p_k, the Cholesky factor L_k of
@@ -319,11 +319,11 @@ impl<D: StageDims> RiccatiIpm<D> {
             g0x: DMatrix::zeros(nx, n + 1),
             g0u: DMatrix::zeros(nu, n),
             g0s: vec![0.0; ns],
-            a_sp: (0..n).map(|_| SparseCols::new(nx, nx)).collect(),
-            b_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
-            q_sp: (0..=n).map(|_| SparseCols::new(nx, nx)).collect(),
-            s_sp: (0..n).map(|_| SparseCols::new(nx, nu)).collect(),
-            r_sp: (0..n).map(|_| SparseCols::new(nu, nu)).collect(),
+            a_sp: StageSparse::new((nx, nx), n),
+            b_sp: StageSparse::new((nx, nu), n),
+            q_sp: StageSparse::new((nx, nx), n + 1),
+            s_sp: StageSparse::new((nx, nu), n),
+            r_sp: StageSparse::new((nu, nu), n),
             gx: DMatrix::zeros(nx, n + 1),
             gu: DMatrix::zeros(nu, n),
             p: StageMatrices::zeros((nx, nx), n + 1),
@@ -412,13 +412,13 @@ impl<D: StageDims> RiccatiIpm<D> {
         let (nx, nu) = (D::NX, D::NU);
         let mut finite = self.c.gather(lin, nx);
         for k in 0..self.n {
-            finite &= self.a_sp[k].gather_sized(lin.a.slice(k), (nx, nx));
-            finite &= self.b_sp[k].gather_sized(lin.b.slice(k), (nx, nu));
-            finite &= self.s_sp[k].gather_sized(lin.s_xu.slice(k), (nx, nu));
-            finite &= self.r_sp[k].gather_sized(lin.r_uu.slice(k), (nu, nu));
+            finite &= self.a_sp.gather_sized(k, lin.a.slice(k), (nx, nx));
+            finite &= self.b_sp.gather_sized(k, lin.b.slice(k), (nx, nu));
+            finite &= self.s_sp.gather_sized(k, lin.s_xu.slice(k), (nx, nu));
+            finite &= self.r_sp.gather_sized(k, lin.r_uu.slice(k), (nu, nu));
         }
         for k in 0..=self.n {
-            finite &= self.q_sp[k].gather_sized(lin.q_xx.slice(k), (nx, nx));
+            finite &= self.q_sp.gather_sized(k, lin.q_xx.slice(k), (nx, nx));
         }
         finite
     }
@@ -460,11 +460,11 @@ impl<D: StageDims> RiccatiIpm<D> {
             // and S_0' dx0; the state's is not in the stationarity norm.
             let (nx, nu) = (D::NX, D::NU);
             let dx = dx0;
-            self.a_sp[0].mul_vec_add(dx, &mut self.re.as_mut_slice()[..nx]);
-            self.q_sp[0].mul_vec_add(dx, &mut self.g0x.as_mut_slice()[..nx]);
-            self.s_sp[0].tr_mul_vec_add(dx, &mut self.g0u.as_mut_slice()[..nu]);
+            self.a_sp.stage(0).mul_vec_add(dx, &mut self.re.as_mut_slice()[..nx]);
+            self.q_sp.stage(0).mul_vec_add(dx, &mut self.g0x.as_mut_slice()[..nx]);
+            self.s_sp.stage(0).tr_mul_vec_add(dx, &mut self.g0u.as_mut_slice()[..nu]);
             let stat_u0 = self.prepared_stat_u0.as_mut_slice();
-            self.s_sp[0].tr_mul_vec_add(dx, stat_u0);
+            self.s_sp.stage(0).tr_mul_vec_add(dx, stat_u0);
             (stat.max(max_abs(stat_u0)), rdyn.max(max_abs(&self.re.as_slice()[..nx])), rprim)
         });
         let mut done = 0;

@@ -71,8 +71,8 @@ impl<D: StageDims> RiccatiIpm<D> {
                 chol: self.chol.slice(k),
                 chol_inv: &self.chol_inv.as_slice()[k * nu..(k + 1) * nu],
                 ylt: self.ylt.slice(k),
-                a: &self.a_sp[k],
-                b: &self.b_sp[k],
+                a: self.a_sp.stage(k),
+                b: self.b_sp.stage(k),
             };
             stage.step((nx, nu), xk, None, uk, xn);
         }

@@ -92,7 +92,7 @@ impl<D: StageDims> RiccatiIpm<D> {
             // use), and the defect of stage 0 (A_0 dx0, added by `solve`).
             let nu = D::NU;
             let dx0 = &self.x.as_slice()[..D::NX];
-            self.s_sp[0].tr_mul_vec_add(dx0, &mut self.gu.as_mut_slice()[..nu]);
+            self.s_sp.stage(0).tr_mul_vec_add(dx0, &mut self.gu.as_mut_slice()[..nu]);
             self.backward_pass(0, 1);
             self.forward_pass();
         } else {
