@@ -68,13 +68,13 @@ impl<D: StageDims> RiccatiIpm<D> {
             } else {
                 (&mut [], &mut [])
             };
-            let terms = &self.stage_terms[k];
+            let terms = &self.stage_terms;
             // Soft rows with their slack eliminated: for the constraint row
             // `g' y` with upper multiplier ratio a and lower b, the Schur
             // complement `sum sigma c c' - v v' / D` equals
             // `((a + b)(l2 + sigma_s) + 4 a b) / D  g g'`, a form without the
             // cancellation of the former once a or b is huge.
-            for &j in &terms.slacks {
+            for &j in terms.slacks.stage(k) {
                 let (a, b) = slack_pair(&self.slack_upper, &self.slack_lower, j, &self.sigma);
                 let base = self.slack_l2[j] + self.sigma[self.slack_row[j]];
                 let inv_d = 1.0 / (base + a + b);
@@ -83,23 +83,23 @@ impl<D: StageDims> RiccatiIpm<D> {
                 self.slack_weight[j] = ((a + b) * base + 4.0 * a * b) * inv_d;
             }
             let val = &self.c.val;
-            for d in &terms.plain_q {
+            for d in terms.plain_q.stage(k) {
                 d.add(&self.sigma, val, q);
             }
-            for d in &terms.plain_r {
+            for d in terms.plain_r.stage(k) {
                 d.add(&self.sigma, val, r);
             }
             let hs = &mut StageBlocks { q, s, r };
-            for &row in &terms.plain_outer {
+            for &row in terms.plain_outer.stage(k) {
                 self.c.add_outer(row, self.sigma[row], hs, (nx, nu));
             }
-            for &j in &terms.slack_outer {
+            for &j in terms.slack_outer.stage(k) {
                 self.c.add_outer(self.slack_ref[j], self.slack_weight[j], hs, (nx, nu));
             }
-            for d in &terms.slack_q {
+            for d in terms.slack_q.stage(k) {
                 d.add(&self.slack_weight, val, hs.q);
             }
-            for d in &terms.slack_r {
+            for d in terms.slack_r.stage(k) {
                 d.add(&self.slack_weight, val, hs.r);
             }
             if shift > 0.0 {

@@ -132,7 +132,7 @@ pub struct RiccatiIpm<D: StageDims> {
     floorless: bool,
     c: RowMatrix,
     /// Per stage, the rows as the assembly adds them (see [`StageTerms`]).
-    stage_terms: Vec<StageTerms>,
+    stage_terms: StageTerms,
     /// Per slack, the weight of its constraint's row in the modified
     /// Hessian (the Schur complement of the slack), from the factorization.
     slack_weight: Vec<f64>,

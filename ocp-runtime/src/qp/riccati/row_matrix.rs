@@ -3,7 +3,7 @@
 //! entry lists for the passes over all rows, and per stage the terms the
 //! assembly adds to the modified Hessian.
 
-use crate::linalg::{axpy, IndexedEntries};
+use crate::linalg::{axpy, IndexedEntries, StageLists};
 use crate::qp::{OcpQp, RowKind, Rows};
 use alloc::vec::Vec;
 
@@ -223,23 +223,37 @@ impl RowMatrix {
     }
 }
 
-/// A stage's rows as [`RiccatiIpm::factorize`] adds them to its blocks:
-/// a row with one entry (a bound, a bound written as a constraint) as one
-/// term on the diagonal of `Q` or `R`, any other row as an outer product.
-/// Each soft row enters once, with its slack eliminated. Most of S1's rows
-/// have one entry, and an outer product's set-up per row (its entries'
-/// ranges, checked) cost more than its one product.
+/// Each stage's rows as [`RiccatiIpm::factorize`] adds them to its blocks
+/// (every list holds all stages', `stage(k)` stage `k`'s): a row with one
+/// entry (a bound, a bound written as a constraint) as one term on the
+/// diagonal of `Q` or `R`, any other row as an outer product. Each soft
+/// row enters once, with its slack eliminated. Most of S1's rows have one
+/// entry, and an outer product's set-up per row (its entries' ranges,
+/// checked) cost more than its one product.
 #[derive(Clone, Default)]
 pub(super) struct StageTerms {
     /// Rows without a slack: one-entry rows onto `Q`, onto `R`, the others.
-    pub(super) plain_q: Vec<DiagonalTerm>,
-    pub(super) plain_r: Vec<DiagonalTerm>,
-    pub(super) plain_outer: Vec<usize>,
+    pub(super) plain_q: StageLists<DiagonalTerm>,
+    pub(super) plain_r: StageLists<DiagonalTerm>,
+    pub(super) plain_outer: StageLists<usize>,
     /// The stage's slacks; their rows as above.
-    pub(super) slacks: Vec<usize>,
-    pub(super) slack_q: Vec<DiagonalTerm>,
-    pub(super) slack_r: Vec<DiagonalTerm>,
-    pub(super) slack_outer: Vec<usize>,
+    pub(super) slacks: StageLists<usize>,
+    pub(super) slack_q: StageLists<DiagonalTerm>,
+    pub(super) slack_r: StageLists<DiagonalTerm>,
+    pub(super) slack_outer: StageLists<usize>,
+}
+
+impl StageTerms {
+    /// Ends the stage being built in every list.
+    fn end_stage(&mut self) {
+        self.plain_q.end_stage();
+        self.plain_r.end_stage();
+        self.plain_outer.end_stage();
+        self.slacks.end_stage();
+        self.slack_q.end_stage();
+        self.slack_r.end_stage();
+        self.slack_outer.end_stage();
+    }
 }
 
 /// `block[offset] += w v^2`, with the weight `w` of row or slack `weight`
@@ -272,7 +286,7 @@ pub(super) struct StageBlocks<'a> {
 /// The catalog's rows laid out for the iterations, built once.
 pub(super) struct RowLayout {
     pub(super) c: RowMatrix,
-    pub(super) stage_terms: Vec<StageTerms>,
+    pub(super) stage_terms: StageTerms,
     pub(super) slack_upper: Vec<Option<usize>>,
     pub(super) slack_lower: Vec<Option<usize>>,
     pub(super) slack_row: Vec<usize>,
@@ -362,26 +376,26 @@ impl RowLayout {
                 (on_q, DiagonalTerm { weight, entry, offset })
             })
         };
-        let stage_terms = (0..=n)
-            .map(|k| {
-                let mut t = StageTerms { slacks: stage_slacks[k].clone(), ..StageTerms::default() };
-                for &r in &stage_plain_rows[k] {
-                    match diagonal(r, r) {
-                        Some((true, d)) => t.plain_q.push(d),
-                        Some((false, d)) => t.plain_r.push(d),
-                        None => t.plain_outer.push(r),
-                    }
+        let mut t = StageTerms::default();
+        for k in 0..=n {
+            for &r in &stage_plain_rows[k] {
+                match diagonal(r, r) {
+                    Some((true, d)) => t.plain_q.push(d),
+                    Some((false, d)) => t.plain_r.push(d),
+                    None => t.plain_outer.push(r),
                 }
-                for &j in &stage_slacks[k] {
-                    match diagonal(slack_ref[j], j) {
-                        Some((true, d)) => t.slack_q.push(d),
-                        Some((false, d)) => t.slack_r.push(d),
-                        None => t.slack_outer.push(j),
-                    }
+            }
+            for &j in &stage_slacks[k] {
+                t.slacks.push(j);
+                match diagonal(slack_ref[j], j) {
+                    Some((true, d)) => t.slack_q.push(d),
+                    Some((false, d)) => t.slack_r.push(d),
+                    None => t.slack_outer.push(j),
                 }
-                t
-            })
-            .collect();
+            }
+            t.end_stage();
+        }
+        let stage_terms = t;
         let slack_ref_sign = (0..ns).map(|j| if slack_upper[j].is_some() { 1.0 } else { -1.0 }).collect();
         for r in 0..m {
             assert!(mid[r] >= ptr[r] && mid[r] <= ptr[r + 1]);

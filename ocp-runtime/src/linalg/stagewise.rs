@@ -1,7 +1,8 @@
-//! One matrix of the same shape per stage, all in one column-major buffer
-//! (HPIPM's and acados's layout): one allocation where a `Vec` of matrices
-//! takes one per stage, and the whole horizon one slice, which is what a
-//! solver carved from a caller's memory needs.
+//! Per-stage storage in one buffer: a matrix of the same shape per stage,
+//! all in one column-major buffer (HPIPM's and acados's layout), and lists
+//! of any length per stage, one after the other. One allocation where a
+//! `Vec` per stage takes one each, and the whole horizon one slice, which
+//! is what a solver carved from a caller's memory needs.
 
 use alloc::vec::Vec;
 use nalgebra::{DMatrixView, DMatrixViewMut};
@@ -89,6 +90,38 @@ impl StageMatrices {
     }
 }
 
+/// A list per stage, all in one buffer (compressed rows): stage `k`'s
+/// items are `items[start[k]..start[k + 1]]`. Built stage after stage.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageLists<T> {
+    items: Vec<T>,
+    start: Vec<usize>,
+}
+
+impl<T> Default for StageLists<T> {
+    fn default() -> Self {
+        StageLists { items: Vec::new(), start: vec![0] }
+    }
+}
+
+impl<T> StageLists<T> {
+    /// Appends `item` to the stage being built.
+    pub fn push(&mut self, item: T) {
+        self.items.push(item);
+    }
+
+    /// Ends the stage being built; the next push starts the next one.
+    pub fn end_stage(&mut self) {
+        self.start.push(self.items.len());
+    }
+
+    /// Stage `k`'s items.
+    #[inline]
+    pub fn stage(&self, k: usize) -> &[T] {
+        &self.items[self.start[k]..self.start[k + 1]]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,6 +145,18 @@ mod tests {
             assert_eq!(blocks.view(k), nalgebra::DMatrix::<f64>::identity(3, 3));
         }
         assert_eq!(StageMatrices::identities(0, 4).len(), 4);
+    }
+
+    #[test]
+    fn each_stage_lists_what_was_pushed_before_it_ended() {
+        let mut lists = StageLists::default();
+        lists.push(1);
+        lists.push(2);
+        lists.end_stage();
+        lists.end_stage();
+        lists.push(3);
+        lists.end_stage();
+        assert_eq!((lists.stage(0), lists.stage(1), lists.stage(2)), (&[1, 2][..], &[][..], &[3][..]));
     }
 
     #[test]
