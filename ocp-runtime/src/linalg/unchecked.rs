@@ -113,17 +113,24 @@ impl StageSparse {
     /// Stage `k`'s matrix, as the last gather left it.
     #[inline(always)]
     pub fn stage(&self, k: usize) -> SparseCols<'_> {
-        let (size, nnz) = (self.nrows * self.ncols, self.nnz[k]);
+        let (size, nnz, dense) = (self.nrows * self.ncols, self.nnz[k], self.dense[k]);
         let at = k * size;
-        let full = if self.full.is_empty() { &[][..] } else { &self.full[at..at + size] };
-        SparseCols {
-            nrows: self.nrows,
-            ncols: self.ncols,
-            row: &self.row[at..at + nnz],
-            col: &self.col[at..at + nnz],
-            val: &self.val[at..at + nnz],
-            full,
-            dense: self.dense[k],
+        // One check where the products call this often: `k` is a stage
+        // (checked above), so its piece `at..at + size` lies in every buffer
+        // of `count * size` entries, and a gather leaves `nnz <= size`.
+        debug_assert!(nnz <= size && self.row.len() >= at + size);
+        // SAFETY: as just said; `full` is empty or of the same length.
+        unsafe {
+            let full = if self.full.is_empty() { &[][..] } else { self.full.get_unchecked(at..at + size) };
+            SparseCols {
+                nrows: self.nrows,
+                ncols: self.ncols,
+                row: self.row.get_unchecked(at..at + nnz),
+                col: self.col.get_unchecked(at..at + nnz),
+                val: self.val.get_unchecked(at..at + nnz),
+                full,
+                dense,
+            }
         }
     }
 
@@ -143,8 +150,16 @@ impl StageSparse {
     pub fn gather_sized(&mut self, k: usize, m: &[f64], shape: (usize, usize)) -> bool {
         assert!(shape == (self.nrows, self.ncols) && m.len() == shape.0 * shape.1);
         let (rows, size) = (shape.0, m.len());
-        let at = k * size;
-        let (row, col, val) = (&mut self.row[at..at + size], &mut self.col[at..at + size], &mut self.val[at..at + size]);
+        let (at, nnz) = (k * size, self.nnz[k]);
+        assert!(self.row.len() >= at + size && self.col.len() >= at + size && self.val.len() >= at + size);
+        // SAFETY: the three pieces are in bounds, as just asserted.
+        let (row, col, val) = unsafe {
+            (
+                self.row.get_unchecked_mut(at..at + size),
+                self.col.get_unchecked_mut(at..at + size),
+                self.val.get_unchecked_mut(at..at + size),
+            )
+        };
         // The pattern seldom changes from one linearization to the next:
         // where `m` has as many nonzeros as the last gather and each of its
         // places is still nonzero, the pattern is the same and only the
@@ -156,7 +171,6 @@ impl StageSparse {
         if dense {
             self.full[at..at + size].copy_from_slice(m);
         }
-        let nnz = self.nnz[k];
         if nonzeros == nnz {
             let mut same = true;
             let places = row[..nnz].iter().zip(&col[..nnz]);
