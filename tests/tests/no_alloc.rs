@@ -1,5 +1,9 @@
 //! The real-time path never allocates: a counting global allocator around
 //! preparation, feedback and shift of every solver we ship, after warm-up.
+//! And a solver's storage is a fixed set of buffers: the heap blocks it
+//! holds once created do not grow with the horizon (each per-stage
+//! quantity is one buffer for all stages), the precondition for carving a
+//! solver out of one caller-provided buffer.
 //!
 //! clarabel 0.11 allocates once in every `solve()`: its timers rebuild a
 //! hash map (`Timers::reset_timer` drops the sub-timers, and the first
@@ -8,12 +12,13 @@
 //! allocation per step and fail on anything our own code adds.
 
 use generated_examples::models::bump::{bump_setup, Bump, BUMP_X0};
+use generated_examples::models::gallery::{Cstr, Obstacle};
 use generated_examples::models::grid_robot::stage_parameters;
 use generated_examples::models::{AerialMpcS1, AerialMpcS2, GridRobot, PathFollowing, UnicycleQuartic};
 use ocp_runtime::{ClarabelSettings, Globalization, Hessian, OcpModel, RiccatiSettings, RtiSolver, SolverSettings, Termination};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicIsize, AtomicUsize, Ordering};
 
 struct Counting;
 
@@ -24,6 +29,8 @@ thread_local! {
 }
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 static BYTES: AtomicUsize = AtomicUsize::new(0);
+/// Blocks allocated less blocks freed (a reallocation keeps its block).
+static HELD: AtomicIsize = AtomicIsize::new(0);
 
 fn counting() -> bool {
     COUNTING.try_with(|c| c.get()).unwrap_or(false)
@@ -34,10 +41,14 @@ unsafe impl GlobalAlloc for Counting {
         if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
             BYTES.fetch_add(layout.size(), Ordering::Relaxed);
+            HELD.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        if counting() {
+            HELD.fetch_sub(1, Ordering::Relaxed);
+        }
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
@@ -60,6 +71,7 @@ static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 fn count(f: impl FnOnce()) -> (usize, usize) {
     ALLOCATIONS.store(0, Ordering::SeqCst);
     BYTES.store(0, Ordering::SeqCst);
+    HELD.store(0, Ordering::SeqCst);
     COUNTING.with(|c| c.set(true));
     f();
     COUNTING.with(|c| c.set(false));
@@ -369,4 +381,30 @@ fn replacing_a_guess_that_overflows_allocates_nothing() {
         assert!(s.solve(&x0).unwrap().converged);
     });
     assert_eq!((n, bytes), (0, 0));
+}
+
+/// The heap blocks a solver of `M` over `n` stages holds once created.
+fn blocks_held<M: OcpModel>(settings: SolverSettings, n: usize) -> isize {
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut solver = None;
+    count(|| solver = Some(RtiSolver::<M>::new(settings.horizon(n)).expect("the solver is created")));
+    HELD.load(Ordering::SeqCst)
+}
+
+fn same_blocks_at_every_horizon<M: OcpModel>(what: &str, settings: SolverSettings) {
+    let counts: Vec<isize> = [4, 20, 60].iter().map(|&n| blocks_held::<M>(settings.clone(), n)).collect();
+    assert!(counts[0] > 0, "{what}: the counter saw nothing");
+    assert!(counts.iter().all(|&c| c == counts[0]), "{what}: blocks held at N = 4, 20, 60: {counts:?}");
+}
+
+#[test]
+fn the_blocks_a_solver_holds_do_not_grow_with_its_horizon() {
+    same_blocks_at_every_horizon::<Cstr>("Cstr, Gauss-Newton", SolverSettings::default());
+    same_blocks_at_every_horizon::<Obstacle>("Obstacle, Gauss-Newton", SolverSettings::default());
+    same_blocks_at_every_horizon::<AerialMpcS1>("S1", SolverSettings::default());
+    let exact = SolverSettings { hessian: Hessian::Exact, ..SolverSettings::default() };
+    same_blocks_at_every_horizon::<Obstacle>("Obstacle, exact Hessian", exact);
+    for (what, form) in [("sparse", ClarabelSettings::sparse()), ("condensed", ClarabelSettings::condensed())] {
+        same_blocks_at_every_horizon::<Obstacle>(&format!("Obstacle, clarabel {what}"), SolverSettings::default().qp(form));
+    }
 }
