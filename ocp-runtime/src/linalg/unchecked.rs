@@ -294,7 +294,7 @@ impl SparseCols<'_> {
         // Dense with long columns: in registers, each entry summed in the
         // same order as by entries (see `left_mul_columns`).
         if self.dense {
-            return self.dense_mul_vec_add(x, y);
+            return dense_mul_vec_add(self.full, (self.nrows, self.ncols), x, y);
         }
         for (l, j, v) in self.entries() {
             // SAFETY: `gather` stores rows `l` below `nrows` and columns
@@ -308,26 +308,27 @@ impl SparseCols<'_> {
     pub fn tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
         assert!(x.len() >= self.nrows && y.len() >= self.ncols);
         if self.dense {
-            return self.dense_tr_mul_vec_add(x, y);
+            return dense_tr_mul_vec_add(self.full, (self.nrows, self.ncols), x, y);
         }
         for (l, i, v) in self.entries() {
             // SAFETY: as in `mul_vec_add`.
             unsafe { *y.get_unchecked_mut(i) += v * x.get_unchecked(l) };
         }
     }
+}
 
-    // Out of line, so that the products by entries stay small enough to
-    // inline where they are called (S1's feedback took 0.9% more
-    // instructions with these inlined beside them, unused).
-    #[inline(never)]
-    fn dense_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
-        gemm_blocked_sized(self.full, self.nrows, &x[..self.ncols], (self.ncols, 1), &mut y[..self.nrows], false);
-    }
+// Out of line, so that the products by entries stay small enough to
+// inline where they are called (S1's feedback took 0.9% more instructions
+// with these inlined beside them, unused). They take the view's fields,
+// not the view: a view passed by reference would be stored first.
+#[inline(never)]
+fn dense_mul_vec_add(full: &[f64], (nrows, ncols): (usize, usize), x: &[f64], y: &mut [f64]) {
+    gemm_blocked_sized(full, nrows, &x[..ncols], (ncols, 1), &mut y[..nrows], false);
+}
 
-    #[inline(never)]
-    fn dense_tr_mul_vec_add(&self, x: &[f64], y: &mut [f64]) {
-        gemv_t_add_in_order(self.full, self.nrows, x, &mut y[..self.ncols]);
-    }
+#[inline(never)]
+fn dense_tr_mul_vec_add(full: &[f64], (nrows, ncols): (usize, usize), x: &[f64], y: &mut [f64]) {
+    gemv_t_add_in_order(full, nrows, x, &mut y[..ncols]);
 }
 
 /// Entries `(row, offset, value)` for products over many rows at once
