@@ -53,13 +53,13 @@ pub fn solve_lower_t_sized(ls: &[f64], inv_diag: &[f64], n: usize, x: &mut [f64]
 
 /// A matrix by its nonzero entries (column by column), as [`StageSparse`]
 /// gathers it from a dense one without allocating (its buffers hold every
-/// entry). The Riccati recursion multiplies by the dynamics Jacobians `A_k`, `B_k` through it:
-/// in S1 they are 80-90% structural zeros. Each product is one flat loop
-/// over the entries: with one to three entries per column, a loop per
-/// column would cost more in its set-up than in its arithmetic. A matrix
-/// with more than 16 rows and at least a quarter of its entries nonzero
-/// (the hanging chain's RK4 Jacobians) is also kept dense, and its
-/// products by long columns go through the register-blocked
+/// entry). The Riccati recursion multiplies by the dynamics Jacobians
+/// `A_k`, `B_k` through it: in S1 they are 80-90% structural zeros. Each
+/// product is one flat loop over the entries: with one to three entries
+/// per column, a loop per column would cost more in its set-up than in its
+/// arithmetic. A matrix with more than 16 rows and at least a quarter of
+/// its entries nonzero (the hanging chain's RK4 Jacobians) is also kept
+/// dense, and its products by long columns go through the register-blocked
 /// [`gemm_blocked_sized`].
 #[derive(Clone, Copy, Debug)]
 pub struct SparseCols<'a> {

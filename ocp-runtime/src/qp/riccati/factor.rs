@@ -145,11 +145,10 @@ impl<D: StageDims> RiccatiIpm<D> {
             solve_right_lower_t_sized(yt, re, inv_diag, nx, nu);
             if k > 0 || self.free_x0 {
                 self.a_sp.stage(k).left_mul_add(self.apt.as_slice(), nx, pk);
-                let ps = pk;
                 // `bpt` is free again: scratch for the long-column path.
-                syrk_sub_sized(ps, yt, nx, nu, self.bpt.as_mut_slice());
+                syrk_sub_sized(pk, yt, nx, nu, self.bpt.as_mut_slice());
                 // A'PA is symmetric only up to rounding: average the pairs.
-                symmetrize(ps, nx);
+                symmetrize(pk, nx);
             }
         }
         if self.free_x0 {
