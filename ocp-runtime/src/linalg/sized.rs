@@ -18,6 +18,14 @@ pub fn is_positive_semidefinite(w: &[f64], n: usize, scratch: &mut [f64]) -> boo
     cholesky_sized(s, n)
 }
 
+/// `m += shift I` for the column-major `n x n` slice `m`.
+#[inline]
+pub fn add_to_diagonal(m: &mut [f64], n: usize, shift: f64) {
+    for i in 0..n {
+        m[i * (n + 1)] += shift;
+    }
+}
+
 /// [`cholesky_in_place`] on a column-major `n x n` slice. Like every
 /// `*_sized` kernel it takes its sizes as arguments and is always inlined:
 /// where they are constants (a solver compiled for one model's stage

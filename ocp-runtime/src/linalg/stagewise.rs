@@ -84,7 +84,7 @@ impl StageMatrices {
     }
 
     /// Every stage's matrix, one after the other, to write.
-    #[inline]
+    #[cfg(test)]
     pub fn as_mut_slice(&mut self) -> &mut [f64] {
         &mut self.values
     }

@@ -9,7 +9,8 @@
 //! bends the Lagrangian concave, and the active rows keep the step out).
 
 use crate::linalg::{
-    cholesky_in_place, col, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, max_abs, symmetric_eigen_in_place, StageMatrices,
+    add_to_diagonal, cholesky_in_place, col, col_mut, copy_matrix, gemm, gemm_tn, gemv_add, max_abs, symmetric_eigen_in_place,
+    StageMatrices,
 };
 use crate::qp::{OcpQp, RowKind, Rows};
 use alloc::vec::Vec;
@@ -158,16 +159,17 @@ impl ReducedHessian {
         let n = qp.a.len();
         let scale = 1.0 + max_abs(qp.q_xx.as_slice()).max(max_abs(qp.r_uu.as_slice()));
         let penalty = ACTIVE_PENALTY * scale;
+        let (nx, nu) = (self.q.nrows(), self.r.nrows());
         self.stage_blocks(qp, active, n, penalty);
         copy_matrix(&mut self.p, &self.q);
-        add_diagonal(&mut self.p, shift);
+        add_to_diagonal(self.p.as_mut_slice(), nx, shift);
         for k in (0..n).rev() {
             self.stage_blocks(qp, active, k, penalty);
             let (a, b) = (&qp.a.view(k), &qp.b.view(k));
             gemm(1.0, &self.p, b, 0.0, &mut self.pb);
             gemm(1.0, &self.p, a, 0.0, &mut self.pa);
             copy_matrix(&mut self.rt, &self.r);
-            add_diagonal(&mut self.rt, shift);
+            add_to_diagonal(self.rt.as_mut_slice(), nu, shift);
             gemm_tn(1.0, b, &self.pb, 1.0, &mut self.rt);
             if keep {
                 keep_block(&mut self.failed, &self.rt);
@@ -189,7 +191,7 @@ impl ReducedHessian {
                 }
             }
             copy_matrix(&mut self.next, &self.q);
-            add_diagonal(&mut self.next, shift);
+            add_to_diagonal(self.next.as_mut_slice(), nx, shift);
             gemm_tn(1.0, a, &self.pa, 1.0, &mut self.next);
             gemm_tn(-1.0, &self.mt, &self.mt, 1.0, &mut self.next);
             core::mem::swap(&mut self.p, &mut self.next);
@@ -303,12 +305,6 @@ fn step_curvature(qp: &OcpQp, dx: &DMatrix<f64>, du: &DMatrix<f64>) -> f64 {
 fn keep_block(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
     let len = src.len();
     dst.as_mut_slice()[..len].copy_from_slice(src.as_slice());
-}
-
-fn add_diagonal(m: &mut DMatrix<f64>, shift: f64) {
-    for i in 0..m.nrows().min(m.ncols()) {
-        m[(i, i)] += shift;
-    }
 }
 
 #[cfg(test)]

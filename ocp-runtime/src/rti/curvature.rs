@@ -6,8 +6,7 @@
 use super::convexity::ReducedHessian;
 use super::multipliers::Multipliers;
 use super::report::SecondOrder;
-use crate::linalg::BlockMut;
-use crate::linalg::{col, map_eigenvalues};
+use crate::linalg::{add_to_diagonal, col, map_eigenvalues, BlockMut};
 use crate::model::{ModelError, OcpModel};
 use crate::qp::{OcpQp, Rows};
 use crate::settings::{Hessian, Regularization};
@@ -216,12 +215,10 @@ impl Curvature {
         }
         self.last_shift = shift;
         self.shift_now = shift;
-        for blocks in [&mut qp.q_xx, &mut qp.r_uu] {
+        let (nx, nu) = (qp.q_x.nrows(), qp.r_u.nrows());
+        for (blocks, size) in [(&mut qp.q_xx, nx), (&mut qp.r_uu, nu)] {
             for k in 0..blocks.len() {
-                let mut m = blocks.view_mut(k);
-                for i in 0..m.nrows() {
-                    m[(i, i)] += shift;
-                }
+                add_to_diagonal(blocks.slice_mut(k), size, shift);
             }
         }
         shift

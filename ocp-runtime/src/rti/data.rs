@@ -163,8 +163,8 @@ impl<M: OcpModel> RtiSolver<M> {
     /// Sets the same stage weight for every stage.
     pub fn set_weights(&mut self, w: &[f64]) -> Result<(), SolverError> {
         self.check_weight(0, M::NY, w)?;
-        for wk in self.data.w.as_mut_slice().chunks_exact_mut(w.len().max(1)) {
-            wk.copy_from_slice(w);
+        for k in 0..self.data.w.len() {
+            self.data.w.slice_mut(k).copy_from_slice(w);
         }
         let diagonal = is_diagonal(w, M::NY);
         self.data.w_diagonal.fill(diagonal);

@@ -4,7 +4,7 @@
 use super::curvature::Curvature;
 use super::data::ProblemData;
 use super::multipliers::Multipliers;
-use crate::linalg::{col, col_mut, gemm, gemm_tn, StageMatrices};
+use crate::linalg::{add_to_diagonal, col, col_mut, gemm, gemm_tn, StageMatrices};
 use crate::model::{wrap_angle, ModelError, OcpModel};
 use crate::qp::{OcpQp, Rows};
 use alloc::vec::Vec;
@@ -309,13 +309,6 @@ fn gauss_newton_diagonal(
     }
     for &(i, a, b) in &pattern.uu {
         r[a + b * nu] += ju[i + a * ny] * (w[i + i * ny] * ju[i + b * ny]);
-    }
-}
-
-/// `m += shift I` for the `n x n` column-major `m`.
-fn add_to_diagonal(m: &mut [f64], n: usize, shift: f64) {
-    for i in 0..n {
-        m[i * (n + 1)] += shift;
     }
 }
 

@@ -6,8 +6,8 @@
 use super::row_matrix::StageBlocks;
 use super::{RiccatiIpm, StageDims};
 use crate::linalg::{
-    axpy, cholesky_inv_sized, copy_matrix, gemv_add, gemv_t_add, solve_lower_sized, solve_lower_t_sized, solve_right_lower_t_sized,
-    symmetrize, syrk_sub_sized, transpose_sized, SparseCols,
+    add_to_diagonal, axpy, cholesky_inv_sized, copy_matrix, gemv_add, gemv_t_add, solve_lower_sized, solve_lower_t_sized,
+    solve_right_lower_t_sized, symmetrize, syrk_sub_sized, transpose_sized, SparseCols,
 };
 
 /// The first shift [`RiccatiIpm::factorize`] tries on a Newton system
@@ -103,9 +103,9 @@ impl<D: StageDims> RiccatiIpm<D> {
                 d.add(&self.slack_weight, val, hs.r);
             }
             if shift > 0.0 {
-                (0..nx).for_each(|i| hs.q[i * (nx + 1)] += shift);
+                add_to_diagonal(hs.q, nx, shift);
                 if k < n {
-                    (0..nu).for_each(|i| hs.r[i * (nu + 1)] += shift);
+                    add_to_diagonal(hs.r, nu, shift);
                 }
             }
         }
@@ -129,22 +129,23 @@ impl<D: StageDims> RiccatiIpm<D> {
         // quarter of the recursion's time).
         for k in (0..n).rev() {
             let (pk, pn) = self.p.stage_and_next_mut(k);
-            self.b_sp.stage(k).left_mul_into(pn, nx, self.pb.as_mut_slice());
-            self.a_sp.stage(k).left_mul_into(pn, nx, self.pa.as_mut_slice());
+            let (a, b) = (self.a_sp.stage(k), self.b_sp.stage(k));
+            b.left_mul_into(pn, nx, self.pb.as_mut_slice());
+            a.left_mul_into(pn, nx, self.pa.as_mut_slice());
             transpose_sized(self.pb.as_slice(), (nx, nu), self.bpt.as_mut_slice());
             transpose_sized(self.pa.as_slice(), (nx, nx), self.apt.as_mut_slice());
             let re = self.chol.slice_mut(k);
-            self.b_sp.stage(k).left_mul_add(self.bpt.as_slice(), nu, re);
+            b.left_mul_add(self.bpt.as_slice(), nu, re);
             let inv_diag = &mut self.chol_inv.as_mut_slice()[k * nu..(k + 1) * nu];
             if !cholesky_inv_sized(re, nu, inv_diag) {
                 return false;
             }
             let yt = self.ylt.slice_mut(k);
-            self.b_sp.stage(k).left_mul_add(self.apt.as_slice(), nx, yt);
+            b.left_mul_add(self.apt.as_slice(), nx, yt);
             // Y' L' = Se': column c of Y' from the columns before it.
             solve_right_lower_t_sized(yt, re, inv_diag, nx, nu);
             if k > 0 || self.free_x0 {
-                self.a_sp.stage(k).left_mul_add(self.apt.as_slice(), nx, pk);
+                a.left_mul_add(self.apt.as_slice(), nx, pk);
                 // `bpt` is free again: scratch for the long-column path.
                 syrk_sub_sized(pk, yt, nx, nu, self.bpt.as_mut_slice());
                 // A'PA is symmetric only up to rounding: average the pairs.
